@@ -1,0 +1,589 @@
+/* ----------------------------------------------------------------------
+   wetgran - pair style hertz/capillary
+------------------------------------------------------------------------- */
+
+#include "pair_hertz_capillary.h"
+
+#include "fix_bridge_store.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "modify.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using Wetgran::BridgeEvent;
+using Wetgran::Exponent;
+
+static constexpr const char *STORE_ID = "HERTZ_CAPILLARY_BRIDGES";
+
+/* ---------------------------------------------------------------------- */
+
+PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
+    Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
+    ecap(nullptr), scrit(nullptr), cut(nullptr), store(nullptr), lost_warned(false)
+{
+  single_enable = 1;
+  restartinfo = 1;
+  finitecutflag = 1;
+
+  // ghost pairs are tallied with weight 1/2 by ev_tally(), never via f.r
+  no_virial_fdotr_compute = 1;
+
+  nextra = NEXTRA;
+  pvector = new double[nextra];
+  for (int k = 0; k < nextra; k++) pvector[k] = 0.0;
+}
+
+/* ---------------------------------------------------------------------- */
+
+PairHertzCapillary::~PairHertzCapillary()
+{
+  delete[] pvector;
+  if (allocated) {
+    memory->destroy(setflag);
+    memory->destroy(cutsq);
+    memory->destroy(hardness);
+    memory->destroy(fcap);
+    memory->destroy(ecap);
+    memory->destroy(scrit);
+    memory->destroy(cut);
+  }
+  if (store && modify->get_fix_by_id(STORE_ID)) modify->delete_fix(STORE_ID);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::allocate()
+{
+  allocated = 1;
+  const int n = atom->ntypes + 1;
+  memory->create(setflag, n, n, "pair:setflag");
+  for (int i = 1; i < n; i++)
+    for (int j = i; j < n; j++) setflag[i][j] = 0;
+  memory->create(cutsq, n, n, "pair:cutsq");
+  memory->create(hardness, n, n, "pair:hardness");
+  memory->create(fcap, n, n, "pair:fcap");
+  memory->create(ecap, n, n, "pair:ecap");
+  memory->create(scrit, n, n, "pair:scrit");
+  memory->create(cut, n, n, "pair:cut");
+}
+
+/* ----------------------------------------------------------------------
+   pair_style hertz/capillary [exponent n]
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::settings(int narg, char **arg)
+{
+  exponent = 1.5;
+  int iarg = 0;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "exponent") == 0) {
+      if (iarg + 2 > narg)
+        error->all(FLERR,
+                   "pair_style hertz/capillary: keyword 'exponent' needs a value, "
+                   "e.g. 'pair_style hertz/capillary exponent 1.5'");
+      exponent = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!(exponent > 0.0))
+        error->all(FLERR,
+                   "pair_style hertz/capillary: exponent n = {} is out of range; it must be "
+                   "> 0 (1.5 = Hertz, 0.5 = Eq. 3a of the paper)",
+                   arg[iarg + 1]);
+      iarg += 2;
+    } else
+      error->all(FLERR,
+                 "pair_style hertz/capillary: unknown argument '{}'; usage: "
+                 "pair_style hertz/capillary [exponent n] with n > 0",
+                 arg[iarg]);
+  }
+  kind = Wetgran::classify_exponent(exponent);
+}
+
+/* ----------------------------------------------------------------------
+   pair_coeff I J C Fc eps
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::coeff(int narg, char **arg)
+{
+  if (narg != 5)
+    error->all(FLERR,
+               "pair_coeff for hertz/capillary takes 5 arguments 'I J C Fc eps', got {}; "
+               "e.g. 'pair_coeff * * 1000.0 1.0 0.01'",
+               narg);
+  if (!allocated) allocate();
+
+  int ilo, ihi, jlo, jhi;
+  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+
+  const double c_one = utils::numeric(FLERR, arg[2], false, lmp);
+  const double fc_one = utils::numeric(FLERR, arg[3], false, lmp);
+  const double eps_one = utils::numeric(FLERR, arg[4], false, lmp);
+
+  if (!(c_one > 0.0))
+    error->all(FLERR,
+               "pair_coeff hertz/capillary: hardness C = {} is out of range; it must be > 0",
+               arg[2]);
+  if (!(fc_one >= 0.0))
+    error->all(FLERR,
+               "pair_coeff hertz/capillary: bridge force Fc = {} is out of range; it must be "
+               ">= 0 (0 switches bridges off)",
+               arg[3]);
+  if (!(eps_one >= 0.0))
+    error->all(FLERR,
+               "pair_coeff hertz/capillary: rupture energy eps = {} is out of range; it must "
+               "be >= 0 (0 switches bridges off)",
+               arg[4]);
+
+  int count = 0;
+  for (int i = ilo; i <= ihi; i++) {
+    for (int j = std::max(jlo, i); j <= jhi; j++) {
+      hardness[i][j] = c_one;
+      fcap[i][j] = fc_one;
+      ecap[i][j] = eps_one;
+      setflag[i][j] = 1;
+      count++;
+    }
+  }
+  if (count == 0)
+    error->all(FLERR, "pair_coeff hertz/capillary: no type pair matches '{} {}'", arg[0], arg[1]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::init_style()
+{
+  if (!atom->radius_flag)
+    error->all(FLERR,
+               "Pair style hertz/capillary requires per-atom radius: use 'atom_style sphere' "
+               "(or an atom style with a radius attribute)");
+  if (atom->tag_enable == 0)
+    error->all(FLERR, "Pair style hertz/capillary requires atom IDs ('atom_modify id yes')");
+
+  // our own half list with newton off, whatever the global setting: every
+  // pair with an owned atom is visited on that atom's rank, so each rank
+  // can keep the bridges of its owned atoms without reverse communication
+
+  neighbor->add_request(this, NeighConst::REQ_NEWTON_OFF);
+
+  if (!store) {
+    store = dynamic_cast<FixBridgeStore *>(modify->get_fix_by_id(STORE_ID));
+    if (!store)
+      store = dynamic_cast<FixBridgeStore *>(
+          modify->add_fix(fmt::format("{} all {}", STORE_ID, FixBridgeStore::STYLE)));
+    if (!store) error->all(FLERR, "Pair style hertz/capillary could not create its bridge store");
+  }
+
+  for (int i = 1; i <= atom->ntypes; i++)
+    if (!setflag[i][i])
+      error->all(FLERR,
+                 "pair_coeff hertz/capillary: coefficients for type pair {} {} are not set; "
+                 "add 'pair_coeff {} {} C Fc eps'",
+                 i, i, i, i);
+
+  compute_maxrad();
+  lost_warned = false;
+}
+
+/* ----------------------------------------------------------------------
+   largest radius per type sets the type-pair cutoff; types without atoms
+   fall back to the largest radius overall
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::compute_maxrad()
+{
+  const int ntypes = atom->ntypes;
+  std::vector<double> local(ntypes + 1, 0.0);
+  const double *radius = atom->radius;
+  const int *type = atom->type;
+  for (int i = 0; i < atom->nlocal; i++) local[type[i]] = std::max(local[type[i]], radius[i]);
+  maxrad.assign(ntypes + 1, 0.0);
+  MPI_Allreduce(local.data(), maxrad.data(), ntypes + 1, MPI_DOUBLE, MPI_MAX, world);
+  const double biggest = *std::max_element(maxrad.begin(), maxrad.end());
+  if (!(biggest > 0.0))
+    error->all(FLERR, "Pair style hertz/capillary: all atoms have radius 0; set diameters > 0");
+  for (int i = 1; i <= ntypes; i++)
+    if (maxrad[i] == 0.0) maxrad[i] = biggest;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairHertzCapillary::init_one(int i, int j)
+{
+  // mixing: geometric mean of all three coefficients
+  if (setflag[i][j] == 0) {
+    hardness[i][j] = std::sqrt(hardness[i][i] * hardness[j][j]);
+    fcap[i][j] = std::sqrt(fcap[i][i] * fcap[j][j]);
+    ecap[i][j] = std::sqrt(ecap[i][i] * ecap[j][j]);
+  }
+
+  scrit[i][j] = (fcap[i][j] > 0.0 && ecap[i][j] > 0.0) ? ecap[i][j] / fcap[i][j] : 0.0;
+
+  // a bridge lives up to s_c beyond contact: the cutoff must cover it,
+  // or a stretched bridge would drop out of the neighbor list
+  cut[i][j] = maxrad[i] + maxrad[j] + scrit[i][j];
+
+  hardness[j][i] = hardness[i][j];
+  fcap[j][i] = fcap[i][j];
+  ecap[j][i] = ecap[i][j];
+  scrit[j][i] = scrit[i][j];
+  cut[j][i] = cut[i][j];
+  return cut[i][j];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::setup()
+{
+  check_box();
+}
+
+/* ----------------------------------------------------------------------
+   an atom must never see two images of the same partner, or bridges keyed
+   by atom ID would be confused: periodic widths must exceed twice the
+   cutoff (for a tilted box, at the largest tilt fix deform flips at)
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::check_box()
+{
+  const double lx = domain->xprd, ly = domain->yprd, lz = domain->zprd;
+  double wx = lx, wy = ly, wz = lz;
+  if (domain->triclinic) {
+    const double xy = std::max(std::fabs(domain->xy), 0.5 * lx);
+    wx = lx * ly / std::sqrt(ly * ly + xy * xy);
+    if (domain->dimension == 3) {
+      const double xz = std::max(std::fabs(domain->xz), 0.5 * lx);
+      const double yz = std::max(std::fabs(domain->yz), 0.5 * ly);
+      wx = std::min(wx, lx * lz / std::sqrt(lz * lz + xz * xz));
+      wy = ly * lz / std::sqrt(lz * lz + yz * yz);
+    }
+  }
+  const double need = 2.0 * cutforce;
+  const char *dims = "xyz";
+  const double widths[3] = {wx, wy, wz};
+  for (int d = 0; d < domain->dimension; d++) {
+    if (domain->periodicity[d] && widths[d] < need)
+      error->all(FLERR,
+                 "Pair style hertz/capillary: periodic box width {:.6g} along {} is below twice "
+                 "the pair cutoff ({:.6g}); enlarge the box to at least {:.6g}",
+                 widths[d], dims[d], cutforce, need);
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+
+  if (evflag) {
+    switch (kind) {
+      case Exponent::HALF: eval<Exponent::HALF, 1>(); break;
+      case Exponent::ONE: eval<Exponent::ONE, 1>(); break;
+      case Exponent::THREEHALF: eval<Exponent::THREEHALF, 1>(); break;
+      default: eval<Exponent::GENERAL, 1>(); break;
+    }
+  } else {
+    switch (kind) {
+      case Exponent::HALF: eval<Exponent::HALF, 0>(); break;
+      case Exponent::ONE: eval<Exponent::ONE, 0>(); break;
+      case Exponent::THREEHALF: eval<Exponent::THREEHALF, 0>(); break;
+      default: eval<Exponent::GENERAL, 0>(); break;
+    }
+  }
+
+  if (eflag_global) tally_pvector();
+}
+
+/* ---------------------------------------------------------------------- */
+
+template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
+{
+  double **x = atom->x;
+  double **f = atom->f;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  const int *type = atom->type;
+  const int nlocal = atom->nlocal;
+  const double n = exponent;
+
+  std::vector<BridgeRecord> &records = store->records;
+  if ((int) next.size() < nlocal) next.resize(nlocal);
+  seen.assign(nlocal, 0);
+  for (int i = 0; i < nlocal; i++) next[i].clear();
+
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
+    const double radi = radius[i];
+    const int itype = type[i];
+    BridgeRecord &reci = records[i];
+    const auto &old = reci.partners;
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double delx = xtmp - x[j][0];
+      const double dely = ytmp - x[j][1];
+      const double delz = ztmp - x[j][2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      const int jtype = type[j];
+      const bool jlocal = j < nlocal;
+
+      // bridge state before this evaluation
+      bool bridged = false;
+      if (!old.empty()) bridged = std::find(old.begin(), old.end(), tag[j]) != old.end();
+      if (!bridged && rsq >= cutsq[itype][jtype]) continue;
+      if (bridged) {
+        seen[i]++;
+        if (jlocal) seen[j]++;
+      }
+
+      const double r = std::sqrt(rsq);
+      const double s = r - (radi + radius[j]);
+      const double fc = fcap[itype][jtype];
+
+      // hysteretic bridge update, before forces
+      const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
+      if (event != BridgeEvent::NONE) {
+        if (event == BridgeEvent::FORMED) {
+          reci.formed += 0.5;
+          if (jlocal) records[j].formed += 0.5;
+        } else {
+          const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
+          reci.ruptured += 0.5;
+          reci.dissipated += ediss;
+          if (jlocal) {
+            records[j].ruptured += 0.5;
+            records[j].dissipated += ediss;
+          }
+        }
+      }
+      if (bridged) {
+        next[i].push_back(tag[j]);
+        if (jlocal) next[j].push_back(tag[i]);
+      }
+
+      // forces: Eq. (3a) repulsion on overlap, constant bridge attraction
+      double fscalar = 0.0, evdwl = 0.0;
+      if (s < 0.0) {
+        const double delta = -s;
+        const double cij = Wetgran::hardness_ij(hardness[itype][jtype], radi, radius[j]);
+        const double frep = Wetgran::repulsion_force<E>(cij, delta, n);
+        fscalar += frep;
+        if (EVFLAG) evdwl += Wetgran::repulsion_energy(frep, delta, n);
+      }
+      if (bridged) {
+        fscalar += Wetgran::bridge_force(fc);
+        if (EVFLAG) evdwl += Wetgran::bridge_energy(fc, s);
+      }
+      if (fscalar == 0.0 && evdwl == 0.0) continue;
+
+      const double fpair = (r > 0.0) ? fscalar / r : 0.0;
+      f[i][0] += delx * fpair;
+      f[i][1] += dely * fpair;
+      f[i][2] += delz * fpair;
+      if (jlocal) {
+        f[j][0] -= delx * fpair;
+        f[j][1] -= dely * fpair;
+        f[j][2] -= delz * fpair;
+      }
+      if (EVFLAG) ev_tally(i, j, nlocal, 0, evdwl, 0.0, fpair, delx, dely, delz);
+    }
+  }
+
+  // commit the new bridge state; a bridge that was never met has lost its
+  // partner from the neighbor list (deleted atom or a too lazy rebuild)
+  std::size_t maxpartners = 0;
+  bigint lost = 0;
+  for (int i = 0; i < nlocal; i++) {
+    lost += (bigint) records[i].partners.size() - seen[i];
+    records[i].partners.swap(next[i]);
+    maxpartners = std::max(maxpartners, records[i].partners.size());
+  }
+  store->update_maxexchange((int) maxpartners);
+
+  if (lost > 0 && !lost_warned) {
+    lost_warned = true;
+    error->warning(FLERR,
+                   "Pair style hertz/capillary: {} capillary bridge end(s) disappeared without "
+                   "rupture: a partner atom was deleted or left the neighbor list (check "
+                   "'neigh_modify every/check' settings)",
+                   lost);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   per-rank contributions; compute pair sums them over ranks
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::tally_pvector()
+{
+  double nb = 0.0, nr = 0.0, nf = 0.0, ed = 0.0;
+  const std::vector<BridgeRecord> &records = store->records;
+  for (int i = 0; i < atom->nlocal; i++) {
+    nb += 0.5 * records[i].partners.size();
+    nr += records[i].ruptured;
+    nf += records[i].formed;
+    ed += records[i].dissipated;
+  }
+  pvector[NBRIDGES] = nb;
+  pvector[NRUPTURED] = nr;
+  pvector[NFORMED] = nf;
+  pvector[EDISSIPATED] = ed;
+}
+
+/* ----------------------------------------------------------------------
+   pair energy and force with the bridge state as stored now
+------------------------------------------------------------------------- */
+
+double PairHertzCapillary::single(int i, int j, int itype, int jtype, double rsq,
+                                  double /*factor_coul*/, double /*factor_lj*/, double &fforce)
+{
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+
+  bool bridged = false;
+  if (store) {
+    const auto &recs = store->records;
+    if (i < nlocal) {
+      const auto &p = recs[i].partners;
+      bridged = std::find(p.begin(), p.end(), tag[j]) != p.end();
+    } else if (j < nlocal) {
+      const auto &p = recs[j].partners;
+      bridged = std::find(p.begin(), p.end(), tag[i]) != p.end();
+    }
+  }
+
+  const double r = std::sqrt(rsq);
+  const double s = r - (radius[i] + radius[j]);
+  double fscalar = 0.0, eng = 0.0;
+  if (s < 0.0) {
+    const double delta = -s;
+    const double cij = Wetgran::hardness_ij(hardness[itype][jtype], radius[i], radius[j]);
+    const double frep = Wetgran::repulsion_force<Exponent::GENERAL>(cij, delta, exponent);
+    fscalar += frep;
+    eng += Wetgran::repulsion_energy(frep, delta, exponent);
+  }
+  if (bridged) {
+    fscalar += Wetgran::bridge_force(fcap[itype][jtype]);
+    eng += Wetgran::bridge_energy(fcap[itype][jtype], s);
+  }
+  fforce = (r > 0.0) ? fscalar / r : 0.0;
+  return eng;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::write_restart(FILE *fp)
+{
+  write_restart_settings(fp);
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      fwrite(&setflag[i][j], sizeof(int), 1, fp);
+      if (setflag[i][j]) {
+        fwrite(&hardness[i][j], sizeof(double), 1, fp);
+        fwrite(&fcap[i][j], sizeof(double), 1, fp);
+        fwrite(&ecap[i][j], sizeof(double), 1, fp);
+      }
+    }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::read_restart(FILE *fp)
+{
+  read_restart_settings(fp);
+  allocate();
+  const int me = comm->me;
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      if (me == 0) utils::sfread(FLERR, &setflag[i][j], sizeof(int), 1, fp, nullptr, error);
+      MPI_Bcast(&setflag[i][j], 1, MPI_INT, 0, world);
+      if (setflag[i][j]) {
+        if (me == 0) {
+          utils::sfread(FLERR, &hardness[i][j], sizeof(double), 1, fp, nullptr, error);
+          utils::sfread(FLERR, &fcap[i][j], sizeof(double), 1, fp, nullptr, error);
+          utils::sfread(FLERR, &ecap[i][j], sizeof(double), 1, fp, nullptr, error);
+        }
+        MPI_Bcast(&hardness[i][j], 1, MPI_DOUBLE, 0, world);
+        MPI_Bcast(&fcap[i][j], 1, MPI_DOUBLE, 0, world);
+        MPI_Bcast(&ecap[i][j], 1, MPI_DOUBLE, 0, world);
+      }
+    }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::write_restart_settings(FILE *fp)
+{
+  fwrite(&exponent, sizeof(double), 1, fp);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::read_restart_settings(FILE *fp)
+{
+  if (comm->me == 0) utils::sfread(FLERR, &exponent, sizeof(double), 1, fp, nullptr, error);
+  MPI_Bcast(&exponent, 1, MPI_DOUBLE, 0, world);
+  kind = Wetgran::classify_exponent(exponent);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::write_data(FILE *fp)
+{
+  for (int i = 1; i <= atom->ntypes; i++)
+    fmt::print(fp, "{} {:.17g} {:.17g} {:.17g}\n", i, hardness[i][i], fcap[i][i], ecap[i][i]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::write_data_all(FILE *fp)
+{
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++)
+      fmt::print(fp, "{} {} {:.17g} {:.17g} {:.17g}\n", i, j, hardness[i][j], fcap[i][j],
+                 ecap[i][j]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void *PairHertzCapillary::extract(const char *str, int &dim)
+{
+  dim = 2;
+  if (strcmp(str, "C") == 0) return (void *) hardness;
+  if (strcmp(str, "Fc") == 0) return (void *) fcap;
+  if (strcmp(str, "eps") == 0) return (void *) ecap;
+  if (strcmp(str, "sc") == 0) return (void *) scrit;
+  dim = 0;
+  if (strcmp(str, "exponent") == 0) return (void *) &exponent;
+  return nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairHertzCapillary::memory_usage()
+{
+  double bytes = Pair::memory_usage();
+  bytes += (double) next.capacity() * sizeof(std::vector<tagint>);
+  for (const auto &v : next) bytes += (double) v.capacity() * sizeof(tagint);
+  bytes += (double) seen.capacity() * sizeof(int);
+  return bytes;
+}

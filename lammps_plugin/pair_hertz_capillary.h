@@ -1,0 +1,72 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   wetgran - pair style hertz/capillary
+
+   Hertz-like repulsion C_ij delta^n (Eq. 3) plus the hysteretic minimal
+   capillary bridge: a bridge forms on contact, pulls with constant force
+   Fc and ruptures beyond s_c = eps/Fc, dissipating eps.
+------------------------------------------------------------------------- */
+
+#ifndef WETGRAN_PAIR_HERTZ_CAPILLARY_H
+#define WETGRAN_PAIR_HERTZ_CAPILLARY_H
+
+#include "pair.h"
+
+#include "hertz_capillary_law.h"
+
+#include <vector>
+
+namespace LAMMPS_NS {
+
+class PairHertzCapillary : public Pair {
+ public:
+  // entries of pvector, read by compute pair
+  enum { NBRIDGES, NRUPTURED, NFORMED, EDISSIPATED, NEXTRA };
+
+  PairHertzCapillary(class LAMMPS *);
+  ~PairHertzCapillary() override;
+
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double init_one(int, int) override;
+  void setup() override;
+
+  void write_restart(FILE *) override;
+  void read_restart(FILE *) override;
+  void write_restart_settings(FILE *) override;
+  void read_restart_settings(FILE *) override;
+  void write_data(FILE *) override;
+  void write_data_all(FILE *) override;
+
+  double single(int, int, int, int, double, double, double, double &) override;
+  void *extract(const char *, int &) override;
+  double memory_usage() override;
+
+ protected:
+  double exponent;    // n of Eq. (3a)
+  Wetgran::Exponent kind;
+
+  double **hardness;    // C, Eq. (3b)
+  double **fcap;        // bridge force Fc
+  double **ecap;        // rupture energy eps
+  double **scrit;       // rupture distance s_c = eps/Fc (0: no bridges)
+  double **cut;         // R_i,max + R_j,max + s_c
+
+  std::vector<double> maxrad;    // largest radius per atom type
+
+  class FixBridgeStore *store;
+  std::vector<std::vector<tagint>> next;    // bridges after this evaluation
+  std::vector<int> seen;                    // old bridges met in this evaluation
+  bool lost_warned;
+
+  void allocate();
+  void compute_maxrad();
+  void check_box();
+  void tally_pvector();
+  template <Wetgran::Exponent E, int EVFLAG> void eval();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,129 @@
+"""Start LAMMPS from Python with MPI resolved and the wetgran plugin loaded.
+
+The ``lammps`` wheel links ``liblammps.so`` against ``libmpi.so.12`` from the
+``mpich`` wheel, which lives outside the loader path.  :func:`preload_mpi`
+loads it with ``RTLD_GLOBAL`` before :mod:`lammps` is imported, so no
+``LD_LIBRARY_PATH`` is needed.  :func:`launch` is the one documented way to
+get a :class:`lammps.lammps` instance that knows ``pair_style
+hertz/capillary``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.metadata
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+PLUGIN_NAME = "wetgranplugin.so"
+_PACKAGE_DIR = Path(__file__).resolve().parent
+_mpi_handle: ctypes.CDLL | None = None
+
+
+class PluginNotFoundError(FileNotFoundError):
+    """The compiled plugin ``wetgranplugin.so`` could not be located."""
+
+
+def _mpi_library() -> Path | None:
+    """Path of ``libmpi.so*`` shipped by the ``mpich`` wheel, if installed."""
+    try:
+        files = importlib.metadata.files("mpich") or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for entry in files:
+        if entry.name == "libmpi.so.12":
+            return Path(str(entry.locate())).resolve()
+    candidate = Path(sys.prefix) / "lib" / "libmpi.so.12"
+    return candidate if candidate.exists() else None
+
+
+def preload_mpi() -> None:
+    """Load the MPICH runtime globally so that ``liblammps.so`` can resolve it."""
+    global _mpi_handle
+    if _mpi_handle is not None:
+        return
+    lib = _mpi_library()
+    if lib is not None:
+        _mpi_handle = ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+
+
+def plugin_dir() -> str:
+    """Directory holding ``wetgranplugin.so``.
+
+    This is also the ``lammps.plugins`` entry point: the ``lmp`` command of
+    the wheel appends it to ``LAMMPS_PLUGIN_PATH`` and auto-loads the plugin.
+    """
+    return str(plugin_path().parent)
+
+
+def plugin_path() -> Path:
+    """Absolute path of the built plugin.
+
+    Looked up in this order: the ``WETGRAN_PLUGIN`` environment variable, the
+    package's ``_plugin`` directory (where ``make build`` installs it), and
+    the ``build`` directory of a source checkout.
+
+    Raises
+    ------
+    PluginNotFoundError
+        If no built plugin exists; the message says how to build it.
+    """
+    env = os.environ.get("WETGRAN_PLUGIN")
+    candidates = [Path(env)] if env else []
+    candidates += [_PACKAGE_DIR / "_plugin" / PLUGIN_NAME, _PACKAGE_DIR.parents[1] / "build" / PLUGIN_NAME]
+    for cand in candidates:
+        if cand.is_file():
+            return cand.resolve()
+    raise PluginNotFoundError(
+        f"{PLUGIN_NAME} not found (looked in {', '.join(str(c) for c in candidates)}): "
+        "build it with 'make build' or set WETGRAN_PLUGIN to its path"
+    )
+
+
+def launch(
+    args: Sequence[str] | None = None,
+    *,
+    screen: bool = False,
+    log: str | None = "none",
+    comm: Any = None,
+) -> Any:
+    """Create a LAMMPS instance with the ``hertz/capillary`` plugin loaded.
+
+    Parameters
+    ----------
+    args
+        Extra LAMMPS command-line arguments.
+    screen
+        Print LAMMPS screen output (default off).
+    log
+        Log file name passed to ``-log``; ``"none"`` (default) writes none.
+    comm
+        An ``mpi4py`` communicator, if LAMMPS should run on a sub-communicator.
+
+    Returns
+    -------
+    lammps.lammps
+        The instance; call ``close()`` when done.
+    """
+    preload_mpi()
+    import lammps  # noqa: PLC0415  (must follow preload_mpi)
+
+    cmdargs = list(args or [])
+    if not screen:
+        cmdargs += ["-screen", "none"]
+    if log is not None:
+        cmdargs += ["-log", log]
+    lmp = lammps.lammps(cmdargs=cmdargs, comm=comm) if comm is not None else lammps.lammps(
+        cmdargs=cmdargs
+    )
+    if not lmp.has_style("pair", "hertz/capillary"):
+        lmp.command(f"plugin load {plugin_path()}")
+    return lmp
+
+
+def lammps_version() -> str:
+    """Version of the installed LAMMPS wheel, without starting LAMMPS."""
+    return importlib.metadata.version("lammps")
