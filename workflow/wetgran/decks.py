@@ -1,0 +1,96 @@
+"""The LAMMPS input decks in ``inputs/`` and how the driver feeds them.
+
+The physics lives in plain LAMMPS scripts parameterised by index variables
+with defaults (``variable NAME index DEFAULT``).  The driver only *sets*
+variables and *includes* decks; it never pastes physics into command strings.
+
+``shear_setup.lmp``
+    reads a packing, defines ``hertz/capillary``, the stress and temperature
+    computes and the integrator.
+``shear_rate.lmp``
+    one rung of the shear-rate ladder: switch the Lees-Edwards rate, adapt the
+    streaming profile, sample, run.
+``ladder.lmp``
+    the whole ladder as one standalone script (``lmp -in inputs/ladder.lmp``).
+``compress.lmp``
+    compression of a random placement to the target packing fraction.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SERIES_COLUMNS", "deck_dir", "deck_path", "render_standalone", "set_variables"]
+
+SERIES_COLUMNS = (
+    "step", "strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured", "formed", "dissipated",
+)
+"""Columns of the sample files written by ``shear_rate.lmp`` (fix ave/time)."""
+
+
+def deck_dir() -> Path:
+    """Directory of the input decks.
+
+    ``WETGRAN_INPUTS`` overrides it; otherwise ``inputs/`` of the source tree,
+    falling back to the copy installed inside the package.
+    """
+    env = os.environ.get("WETGRAN_INPUTS")
+    if env:
+        return Path(env).resolve()
+    here = Path(__file__).resolve().parent
+    for cand in (here.parents[1] / "inputs", here / "inputs"):
+        if (cand / "shear_setup.lmp").is_file():
+            return cand
+    raise FileNotFoundError(
+        f"LAMMPS decks not found in {here.parents[1] / 'inputs'}: set WETGRAN_INPUTS to the "
+        "directory holding shear_setup.lmp"
+    )
+
+
+def deck_path(name: str) -> Path:
+    """Absolute path of deck ``name`` (e.g. ``"shear_rate.lmp"``)."""
+    path = deck_dir() / name
+    if not path.is_file():
+        raise FileNotFoundError(f"no deck {name!r} in {deck_dir()}")
+    return path
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return " ".join(_format(v) for v in value)
+    text = str(value)
+    if any(c.isspace() for c in text) or not text:
+        raise ValueError(f"LAMMPS variable value {text!r} must be one word without spaces")
+    return text
+
+
+def set_variables(lmp: Any, values: Mapping[str, Any]) -> None:
+    """(Re)define LAMMPS index variables on a running instance.
+
+    Existing variables of the same name are deleted first, so the decks'
+    ``variable NAME index DEFAULT`` lines keep these values.
+    """
+    for name, value in values.items():
+        lmp.command(f"variable {name} delete")
+        lmp.command(f"variable {name} index {_format(value)}")
+
+
+def render_standalone(values: Mapping[str, Any], deck: str = "ladder.lmp") -> str:
+    """A complete input script: the variable settings followed by ``deck``.
+
+    The result runs as it is with ``lmp -in FILE`` once the plugin is loaded
+    (the wheel's ``lmp`` loads it by itself).
+    """
+    lines = ["# wetgran run deck: parameters, then the ladder deck", ""]
+    settings = {"deckdir": str(deck_dir()), **values}
+    for name, value in settings.items():
+        lines.append(f"variable {name} index {_format(value)}")
+    lines += ["", f"include {deck_dir() / deck}", ""]
+    return "\n".join(lines)

@@ -1,0 +1,169 @@
+"""Run one shear-rate ladder through LAMMPS and collect its time series.
+
+:func:`run_ladder` builds the packing of a :class:`~wetgran.params.RunParams`,
+starts LAMMPS with the plugin, includes ``shear_setup.lmp`` and then
+``shear_rate.lmp`` once per rate, from fast to slow, each rate continuing from
+the state reached at the previous one.  The samples of every rate come back
+as a :class:`RateSeries`; nothing is analysed here.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .decks import SERIES_COLUMNS, deck_path, set_variables
+from .engine import launch
+from .packing import build_packing
+from .params import RunParams
+
+__all__ = ["LadderRun", "RateSeries", "run_ladder", "setup_variables"]
+
+ProgressCallback = Callable[[int, int, float], None]
+"""Called as ``progress(done_rates, n_rates, rate)`` after each rate."""
+
+
+@dataclass(frozen=True)
+class RateSeries:
+    """Samples taken at one shear rate.
+
+    Attributes
+    ----------
+    rate : float
+        Shear rate (1/tau).
+    steps : int
+        Time steps run at this rate.
+    data : dict of str to ndarray
+        One array per column of :data:`~wetgran.decks.SERIES_COLUMNS`; the
+        stresses use the pressure sign convention of the paper.
+    dump : Path or None
+        Trajectory file written at this rate, if any.
+    """
+
+    rate: float
+    steps: int
+    data: dict[str, np.ndarray]
+    dump: Path | None = None
+
+
+@dataclass(frozen=True)
+class LadderRun:
+    """Raw output of one ladder run.
+
+    Attributes
+    ----------
+    params : RunParams
+    n_atoms : int
+    series : tuple of RateSeries
+        In ladder order (fast to slow).
+    wall_time : float
+        Seconds spent in LAMMPS for the whole ladder (packing included).
+    """
+
+    params: RunParams
+    n_atoms: int
+    series: tuple[RateSeries, ...]
+    wall_time: float
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
+    """Variables of ``shear_setup.lmp`` for a run."""
+    m, integ = params.model, params.integration
+    return {
+        "datafile": str(datafile),
+        "C": m.C,
+        "exponent": m.exponent,
+        "Fc": m.Fc,
+        "eps": m.eps,
+        "dt": integ.dt,
+        "skin": integ.skin,
+    }
+
+
+def _read_series(path: Path) -> dict[str, np.ndarray]:
+    table = np.loadtxt(path, comments="#", ndmin=2)
+    if table.shape[1] != len(SERIES_COLUMNS):
+        raise RuntimeError(f"{path}: expected {len(SERIES_COLUMNS)} columns, got {table.shape[1]}")
+    return {name: table[:, k].copy() for k, name in enumerate(SERIES_COLUMNS)}
+
+
+def run_ladder(
+    params: RunParams,
+    workdir: Path | None = None,
+    *,
+    dump_every: int = 0,
+    progress: ProgressCallback | None = None,
+) -> LadderRun:
+    """Run the whole shear-rate ladder of ``params``.
+
+    Parameters
+    ----------
+    params
+        The run.  The packing is rebuilt from ``params.system.seed``.
+    workdir
+        Directory for the data file, sample files and dumps; a temporary
+        directory (deleted afterwards) when ``None``.
+    dump_every
+        Write a trajectory dump every this many steps at each rate (0: none).
+    progress
+        Optional callback after each rate.
+
+    Returns
+    -------
+    LadderRun
+    """
+    if workdir is None:
+        with tempfile.TemporaryDirectory(prefix="wetgran-") as tmp:
+            return run_ladder(params, Path(tmp), dump_every=dump_every, progress=progress)
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+
+    m, s = params.model, params.system
+    packing = build_packing(
+        s.phi, s.length, s.seed, size_ratio=m.size_ratio, mean_diameter=m.mean_diameter,
+        density=m.density, C=m.C, exponent=m.exponent,
+    )
+    datafile = workdir / "packing.data"
+    packing.write_data(datafile)
+
+    ladder, dt = params.ladder, params.integration.dt
+    series: list[RateSeries] = []
+    lmp = launch()
+    try:
+        set_variables(lmp, setup_variables(params, datafile))
+        lmp.command(f"include {deck_path('shear_setup.lmp')}")
+        prev = 0.0
+        for k, rate in enumerate(ladder.rates):
+            steps = ladder.steps_at(rate, dt)
+            out = workdir / f"series_{k:02d}.dat"
+            dump = workdir / f"traj_{k:02d}.lammpstrj" if dump_every > 0 else None
+            set_variables(lmp, {
+                "rate": rate,
+                "prev_rate": prev,
+                "steps": steps,
+                "sample": ladder.sample_every,
+                "series": str(out),
+                "dumpfile": str(dump) if dump else "none",
+                "dump_every": max(dump_every, 1),
+                "thermo_every": max(steps // 10, 1),
+            })
+            lmp.command(f"include {deck_path('shear_rate.lmp')}")
+            data = _read_series(out)
+            # drop the sample at the first step: it belongs to the previous rate
+            data = {key: val[1:] for key, val in data.items()}
+            series.append(RateSeries(rate=rate, steps=steps, data=data, dump=dump))
+            prev = rate
+            if progress is not None:
+                progress(k + 1, len(ladder.rates), rate)
+        n_atoms = int(lmp.get_natoms())
+    finally:
+        lmp.close()
+    return LadderRun(params=params, n_atoms=n_atoms, series=tuple(series),
+                     wall_time=time.perf_counter() - start)
