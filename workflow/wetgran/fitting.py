@@ -10,6 +10,9 @@ extrapolates a shear-rate ladder with one of the models (all of the form
 * ``"exponential"``: ``S(rate) = S0 + A * (1 - exp(-rate / gamma0))``, ``gamma0 > 0``;
 * ``"power_law"`` (Herschel--Bulkley): ``S(rate) = S0 + A * rate**b``, ``0 < b <= 2``
   (``b`` is bounded to ``[0.01, 2]``);
+* ``"constant"``: ``S(rate) = S0`` -- the measured rates already lie on the plateau
+  (rate-independent, quasi-static stress); without it AICc would have to choose between
+  degenerate three-parameter fits of flat data;
 * ``"linear"``: ``S(rate) = S0 + A * rate``, a fallback used only when there are too
   few rates for the three-parameter models (fewer than 5, see :func:`fit_offset`).
 
@@ -45,6 +48,8 @@ __all__ = [
     "FLAG_FEW_POINTS",
     "FLAG_NO_PLATEAU",
     "FLAG_POOR_FIT",
+    "DEFAULT_MODELS",
+    "MIN_POINTS",
     "MODELS",
     "PHI_RCP",
     "ModelFit",
@@ -92,13 +97,13 @@ GAMMA0_RANGE: float = 1e3
 class _Model:
     """``S = S0 + A * g(x; theta)`` in scaled units ``x = rate / x_scale``, ``y = S / y_scale``.
 
-    Internal parameters are ``(S0, A)`` or ``(S0, A, theta)``; ``public`` maps them to
-    the reported parameters and returns the Jacobian of that map.
+    Internal parameters are ``(S0,)`` (no ``shape``), ``(S0, A)`` or ``(S0, A, theta)``;
+    ``public`` maps them to the reported parameters and returns the Jacobian of that map.
     """
 
     name: str
     param_names: tuple[str, ...]
-    shape: Callable[[FloatArray, float], FloatArray]
+    shape: Callable[[FloatArray, float], FloatArray] | None
     dshape: Callable[[FloatArray, float], FloatArray] | None
     theta_grid: Callable[[FloatArray], FloatArray] | None
     theta_bounds: Callable[[FloatArray], tuple[float, float]] | None
@@ -110,15 +115,28 @@ class _Model:
         return len(self.param_names)
 
     def func(self, x: FloatArray, *p: float) -> FloatArray:
-        theta = p[2] if len(p) > 2 else 0.0
-        return p[0] + p[1] * self.shape(x, theta)
+        out = np.full_like(x, p[0])
+        if self.shape is not None:
+            out += p[1] * self.shape(x, p[2] if len(p) > 2 else 0.0)
+        return out
 
     def jac(self, x: FloatArray, *p: float) -> FloatArray:
         theta = p[2] if len(p) > 2 else 0.0
-        cols = [np.ones_like(x), self.shape(x, theta)]
+        cols = [np.ones_like(x)]
+        if self.shape is not None:
+            cols.append(self.shape(x, theta))
         if self.dshape is not None:
             cols.append(p[1] * self.dshape(x, theta))
         return np.column_stack(cols)
+
+
+# constant (the data already lie on the plateau)
+def _const_public(p: FloatArray, xs: float, ys: float) -> tuple[FloatArray, FloatArray]:
+    return np.array([ys * p[0]]), np.array([[ys]])
+
+
+def _const_evaluate(rate: FloatArray, s0: float) -> FloatArray:
+    return np.full_like(rate, s0)
 
 
 # exponential, theta = ln(gamma0 / x_scale)
@@ -192,6 +210,9 @@ def _lin_evaluate(rate: FloatArray, s0: float, a: float) -> FloatArray:
 
 MODELS: Mapping[str, _Model] = MappingProxyType(
     {
+        "constant": _Model(
+            "constant", ("S0",), None, None, None, None, _const_public, _const_evaluate
+        ),
         "exponential": _Model(
             "exponential", ("S0", "A", "gamma0"), _exp_shape, _exp_dshape, _exp_grid,
             _exp_bounds, _exp_public, _exp_evaluate,
@@ -207,7 +228,10 @@ MODELS: Mapping[str, _Model] = MappingProxyType(
 )
 """Available offset models by name."""
 
-_DEFAULT_MODELS: tuple[str, ...] = ("exponential", "power_law")
+DEFAULT_MODELS: tuple[str, ...] = ("constant", "exponential", "power_law")
+"""Candidate models of :func:`fit_offset` by default."""
+MIN_POINTS: int = 5
+"""Fewer rates than this: only the linear fallback is fitted."""
 _FALLBACK_MODEL = "linear"
 
 
@@ -278,16 +302,16 @@ def _prepare(rates: ArrayLike, values: ArrayLike, errors: ArrayLike) -> _Data:
 def _start_values(model: _Model, x: FloatArray, y: FloatArray, sigma: FloatArray) -> FloatArray:
     """Best grid point of the nonlinear parameter with (S0, A) solved linearly."""
     thetas = model.theta_grid(x) if model.theta_grid is not None else np.zeros(1)
-    best: tuple[float, FloatArray] | None = None
+    starts: list[tuple[float, FloatArray]] = []
     for theta in thetas:
-        design = np.column_stack([np.ones_like(x), model.shape(x, float(theta))]) / sigma[:, None]
+        cols = [np.ones_like(x)]
+        if model.shape is not None:
+            cols.append(model.shape(x, float(theta)))
+        design = np.column_stack(cols) / sigma[:, None]
         coef, *_ = np.linalg.lstsq(design, y / sigma, rcond=None)
         chi2 = float(np.sum((design @ coef - y / sigma) ** 2))
-        if best is None or chi2 < best[0]:
-            p = np.append(coef, theta) if model.theta_grid is not None else coef
-            best = (chi2, p)
-    assert best is not None
-    return best[1]
+        starts.append((chi2, np.append(coef, theta) if model.theta_grid is not None else coef))
+    return min(starts, key=lambda item: item[0])[1]
 
 
 def _fit_model(
@@ -450,17 +474,20 @@ class OffsetFit:
 
 
 def _candidates(models: Sequence[str] | None, n: int) -> tuple[_Model, ...]:
-    names = tuple(_DEFAULT_MODELS if models is None else models)
+    names = tuple(DEFAULT_MODELS if models is None else models)
     unknown = [m for m in names if m not in MODELS]
     if unknown or not names:
         raise ValueError(f"models must be a non-empty subset of {sorted(MODELS)}, got {names}")
-    usable = tuple(MODELS[m] for m in names if n >= MODELS[m].n_params + 2)
-    return usable or (MODELS[_FALLBACK_MODEL],)
+    if n < MIN_POINTS:
+        return (MODELS[_FALLBACK_MODEL],)
+    return tuple(MODELS[m] for m in names)
 
 
 def _approach(raw: _RawFit, data: _Data) -> tuple[float, float, float]:
     """Unresolved approach ``g = S(rate_min) - S0``, its error and ``approach_fraction``."""
     model, p = raw.model, raw.p
+    if model.shape is None:
+        return 0.0, 0.0, 0.0
     theta = float(p[2]) if p.size > 2 else 0.0
     g_all = p[1] * model.shape(data.x, theta)
     grad = model.jac(data.x[:1], *p)[0]
@@ -492,10 +519,10 @@ def fit_offset(
     squares (``curve_fit``, ``absolute_sigma=True``, bounds on ``gamma0``/``b``), started
     from the best point of a grid in the nonlinear parameter with ``(S0, A)`` solved
     linearly.  **Model choice: the smallest AICc among the models that converged**,
-    ``AICc = chi2 + 2k + 2k(k+1)/(n-k-1)`` (``k`` parameters, ``n`` rates).  A model with
-    ``k`` parameters is a candidate only if ``n >= k + 2`` (finite AICc); when no
-    requested model qualifies (``n < 5`` for the default models) the linear fallback
-    ``S0 + A * rate`` is used.
+    ``AICc = chi2 + 2k + 2k(k+1)/(n-k-1)`` (``k`` parameters, ``n`` rates; ties go to
+    the smaller chi2).  The three-parameter models need ``n >= 5`` for a finite AICc;
+    with fewer rates only the linear fallback ``S0 + A * rate`` is fitted, whatever
+    ``models`` says.
 
     Flags
     -----
@@ -525,7 +552,8 @@ def fit_offset(
     values, errors : array_like
         Stress component and its standard error (> 0) at each rate.
     models : Sequence[str], optional
-        Candidate models (default ``("exponential", "power_law")``).
+        Candidate models, keys of :data:`MODELS` (default :data:`DEFAULT_MODELS`,
+        ``("constant", "exponential", "power_law")``).
 
     Returns
     -------
@@ -551,7 +579,7 @@ def _offset_fit(best: _RawFit, fits: Mapping[str, _RawFit | None], data: _Data) 
     offset, offset_err = chosen.params["S0"], chosen.param_errors["S0"]
     gap, gap_err, fraction = _approach(best, data)
     resid_low = abs(data.y[0] - float(best.model.func(data.x[:1], *best.p)[0])) / data.sigma[0]
-    spread = max(float(np.ptp(data.values)), float(np.median(data.errors)))
+    spread = max(float(np.ptp(data.values)), 3.0 * float(np.median(data.errors)))
     no_plateau = (
         not math.isfinite(offset_err)
         or offset_err > spread
@@ -641,7 +669,14 @@ def bootstrap_offsets(
         )
     if n_boot < 2:
         raise ValueError(f"n_boot must be at least 2, got {n_boot}")
-    err_arr = None if errors is None else np.asarray(errors, dtype=float).reshape(s.shape)
+    err_arr = None
+    if errors is not None:
+        err_arr = np.asarray(errors, dtype=float)
+        if err_arr.size != s.size:
+            raise ValueError(
+                f"errors must have the shape of samples_per_seed {s.shape}, got {err_arr.shape}"
+            )
+        err_arr = err_arr.reshape(s.shape)
     mean, mean_err = seed_average(s, err_arr)
     data = _prepare(rates, mean, mean_err)
     fits = {m.name: _fit_model(m, data) for m in _candidates(models, data.n)}

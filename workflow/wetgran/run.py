@@ -150,8 +150,8 @@ def run_ladder(
                 "steps": steps,
                 "sample": ladder.sample_every,
                 "series": str(out),
-                "dumpfile": str(dump) if dump else "none",
-                "dump_every": max(dump_every, 1),
+                "dumpfile": str(dump) if dump else "traj.lammpstrj",
+                "dump_every": dump_every,
                 "thermo_every": max(steps // 10, 1),
             })
             lmp.command(f"include {deck_path('shear_rate.lmp')}")

@@ -1,5 +1,6 @@
 """Versions of the software that produced a result, recorded with every run."""
 
+import functools
 import importlib.metadata
 import platform
 
@@ -34,6 +35,9 @@ def distribution_version(name: str, fallback: str) -> str:
 def versions() -> dict[str, str]:
     """Return the versions of LAMMPS, the plugin, wetgran, Python, numpy, h5py and HDF5.
 
+    The metadata are looked up once per process (installing packages meanwhile is not noticed);
+    every call returns a fresh dict.
+
     Returns
     -------
     dict of str to str
@@ -41,6 +45,12 @@ def versions() -> dict[str, str]:
         (``"0+unknown"`` if wetgran is not installed, e.g. run from a checkout),
         ``python``, ``numpy``, ``h5py`` and ``hdf5`` (the HDF5 library h5py uses).
     """
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
+    """Look the versions up (cached; callers get copies)."""
     return {
         "lammps": distribution_version("lammps", "not installed"),
         "plugin": PLUGIN_VERSION,
