@@ -113,7 +113,9 @@ def setup_commands(
     """
     bnd = " ".join("p" if p else "f" for p in periodic)
     style = "hertz/capillary" if exponent is None else f"hertz/capillary exponent {exponent!r}"
-    pc = "\n".join(f"pair_coeff {i} {j} {c!r} {fc!r} {e!r}" for (i, j), (c, fc, e) in coeffs.items())
+    pc = "\n".join(
+        f"pair_coeff {i} {j} {c!r} {fc!r} {e!r}" for (i, j), (c, fc, e) in coeffs.items()
+    )
     return f"""
 units lj
 dimension {dimension}

@@ -235,7 +235,7 @@ MIN_POINTS: int = 5
 _FALLBACK_MODEL = "linear"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Data:
     """Validated, sorted (ascending rate) and scaled ladder."""
 
@@ -499,11 +499,16 @@ def _approach(raw: _RawFit, data: _Data) -> tuple[float, float, float]:
     return gap, gap_err, fraction
 
 
-def _select(fits: Mapping[str, _RawFit | None], data: _Data) -> _RawFit:
+def _fit_ladder(
+    data: _Data, models: Sequence[str] | None
+) -> tuple[_RawFit, dict[str, _RawFit | None]]:
+    """Fit every candidate model; return the one with the smallest AICc and all fits."""
+    fits = {m.name: _fit_model(m, data) for m in _candidates(models, data.n)}
     converged = [f for f in fits.values() if f is not None]
     if not converged:
         raise RuntimeError(f"no offset model converged (tried {sorted(fits)})")
-    return min(converged, key=lambda f: (_aicc(f.chi2, f.model.n_params, data.n), f.chi2))
+    best = min(converged, key=lambda f: (_aicc(f.chi2, f.model.n_params, data.n), f.chi2))
+    return best, fits
 
 
 def fit_offset(
@@ -523,26 +528,6 @@ def fit_offset(
     the smaller chi2).  The three-parameter models need ``n >= 5`` for a finite AICc;
     with fewer rates only the linear fallback ``S0 + A * rate`` is fitted, whatever
     ``models`` says.
-
-    Flags
-    -----
-    ``"few_points"``
-        fewer than 4 rates.
-    ``"poor_fit"``
-        chi-square p-value of the selected model below ``1e-3`` (needs ``dof >= 1``).
-    ``"no_plateau"``
-        the data give no evidence of an approach to a finite offset, i.e. any of
-
-        (a) ``offset_err`` is not finite or exceeds the spread of the data,
-            ``max(ptp(values), median(errors))`` -- the offset is not constrained;
-        (b) the approach to ``S0`` happens mostly below the lowest measured rate: the
-            fitted ``g = S(rate_min) - S0`` is significant, ``|g| > 2 err(g)``, and
-            ``approach_fraction = |g| / max_i |S(rate_i) - S0| > 0.5`` (e.g. an
-            exponential with ``gamma0`` far below ``rate_min`` or a power law with
-            ``b -> 0``, i.e. a logarithmic divergence);
-        (c) the lowest-rate point is not described by the model,
-            ``|values(rate_min) - S(rate_min)| > 3 errors(rate_min)`` -- the data at the
-            low end have not converged to the fitted approach.
 
     Parameters
     ----------
@@ -565,11 +550,32 @@ def fit_offset(
         On invalid ``rates``, ``values``, ``errors`` or ``models``.
     RuntimeError
         If no candidate model converged.
+
+    Notes
+    -----
+    Flags (see also the module constants ``POOR_FIT_P_VALUE``, ``PLATEAU_FRACTION``,
+    ``PLATEAU_Z``, ``RESIDUAL_Z``):
+
+    ``"few_points"``
+        fewer than 4 rates.
+    ``"poor_fit"``
+        chi-square p-value of the selected model below ``1e-3`` (needs ``dof >= 1``).
+    ``"no_plateau"``
+        the data give no evidence of an approach to a finite offset, i.e. any of
+
+        (a) ``offset_err`` is not finite or exceeds the spread of the data,
+            ``max(ptp(values), 3 * median(errors))`` -- the offset is not constrained;
+        (b) the approach to ``S0`` happens mostly below the lowest measured rate: the
+            fitted ``g = S(rate_min) - S0`` is significant, ``|g| > 2 err(g)``, and
+            ``approach_fraction = |g| / max_i |S(rate_i) - S0| > 0.5`` (e.g. an
+            exponential with ``gamma0`` far below ``rate_min`` or a power law with
+            ``b -> 0``, i.e. a logarithmic divergence);
+        (c) the lowest-rate point is not described by the model,
+            ``|values(rate_min) - S(rate_min)| > 3 errors(rate_min)`` -- the data at the
+            low end have not converged to the fitted approach.
     """
     data = _prepare(rates, values, errors)
-    candidates = _candidates(models, data.n)
-    fits = {m.name: _fit_model(m, data) for m in candidates}
-    best = _select(fits, data)
+    best, fits = _fit_ladder(data, models)
     return _offset_fit(best, fits, data)
 
 
@@ -679,8 +685,7 @@ def bootstrap_offsets(
         err_arr = err_arr.reshape(s.shape)
     mean, mean_err = seed_average(s, err_arr)
     data = _prepare(rates, mean, mean_err)
-    fits = {m.name: _fit_model(m, data) for m in _candidates(models, data.n)}
-    best = _select(fits, data)
+    best, _ = _fit_ladder(data, models)
     offset = float(best.p[0]) * data.y_scale
     generator = np.random.default_rng(rng)
     n_seeds = s.shape[0]

@@ -68,10 +68,11 @@ __all__ = [
     "random_placement",
 ]
 
-PHI_START = 0.35
+PHI_START = 0.45
 """Packing fraction of the random placement before compression."""
 
 _MAX_PLACEMENT_ROUNDS = 10_000
+_TRIALS = 32
 
 
 # ----------------------------------------------------------------------- packing
@@ -251,9 +252,12 @@ def random_placement(radii_: NDArray[np.float64], box: float,
                      rng: np.random.Generator) -> NDArray[np.float64]:
     """Place disks uniformly at random in a periodic square box without overlaps.
 
-    All centres are drawn at once; then, round after round, of every pair that
-    overlaps the disk with the larger index is drawn anew, until no pair
-    overlaps.  The result depends only on the state of ``rng``.
+    All centres are drawn at once; of every overlapping pair the disk with the
+    larger index becomes a candidate for a new position.  Then, round after
+    round, every candidate draws :data:`_TRIALS` uniform positions and takes
+    the first that overlaps no settled disk; of two candidates whose new
+    positions overlap, the one with the larger index tries again in the next
+    round.  The result depends only on the state of ``rng``.
 
     Parameters
     ----------
@@ -272,24 +276,50 @@ def random_placement(radii_: NDArray[np.float64], box: float,
     Raises
     ------
     RuntimeError
-        If overlaps remain after many rounds (the box is too full).
+        If candidates remain after many rounds (the box is too full).
     """
     radii_ = np.asarray(radii_, dtype=float)
-    pos = rng.uniform(0.0, box, size=(len(radii_), 2))
-    rmax = float(radii_.max())
+    n = len(radii_)
+    reach = 2.0 * float(radii_.max())
+    pos = rng.uniform(0.0, box, size=(n, 2))
+    candidates = _overlap_losers(pos, np.arange(n), radii_, box, reach)
     for _ in range(_MAX_PLACEMENT_ROUNDS):
-        tree = cKDTree(pos, boxsize=box)
-        pairs = tree.query_pairs(2.0 * rmax, output_type="ndarray")
-        if len(pairs):
-            d = _minimum_image(pos[pairs[:, 0]] - pos[pairs[:, 1]], box)
-            hit = np.hypot(d[:, 0], d[:, 1]) < radii_[pairs[:, 0]] + radii_[pairs[:, 1]]
-            pairs = pairs[hit]
-        if len(pairs) == 0:
+        if len(candidates) == 0:
             return pos
-        redo = np.unique(pairs.max(axis=1))
-        pos[redo] = rng.uniform(0.0, box, size=(len(redo), 2))
-    raise RuntimeError(f"random placement of {len(radii_)} disks in a box of side {box:g} "
-                       f"still overlaps after {_MAX_PLACEMENT_ROUNDS} rounds: lower PHI_START")
+        settled = np.ones(n, dtype=bool)
+        settled[candidates] = False
+        settled_idx = np.flatnonzero(settled)
+        trials = rng.uniform(0.0, box, size=(len(candidates), _TRIALS, 2))
+        owner = np.repeat(candidates, _TRIALS)
+        bad = np.zeros(len(owner), dtype=bool)
+        if len(settled_idx):
+            near = cKDTree(trials.reshape(-1, 2), boxsize=box).sparse_distance_matrix(
+                cKDTree(pos[settled_idx], boxsize=box), reach, output_type="ndarray")
+            hit = near["v"] < radii_[owner[near["i"]]] + radii_[settled_idx[near["j"]]]
+            bad[near["i"][hit]] = True
+        free = ~bad.reshape(len(candidates), _TRIALS)
+        placed = free.any(axis=1)
+        first = free.argmax(axis=1)
+        moved = candidates[placed]
+        pos[moved] = trials[placed, first[placed]]
+        losers = _overlap_losers(pos, moved, radii_, box, reach)
+        candidates = np.union1d(candidates[~placed], losers)
+    raise RuntimeError(f"random placement of {n} disks in a box of side {box:g} still "
+                       f"overlaps after {_MAX_PLACEMENT_ROUNDS} rounds: lower PHI_START")
+
+
+def _overlap_losers(pos: NDArray[np.float64], subset: NDArray[np.intp],
+                    radii_: NDArray[np.float64], box: float, reach: float) -> NDArray[np.intp]:
+    """Of every overlapping pair within ``subset``, the larger index (sorted, unique)."""
+    if len(subset) < 2:
+        return np.zeros(0, dtype=np.intp)
+    pairs = cKDTree(pos[subset], boxsize=box).query_pairs(reach, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros(0, dtype=np.intp)
+    a, b = subset[pairs[:, 0]], subset[pairs[:, 1]]
+    d = _minimum_image(pos[a] - pos[b], box)
+    hit = np.hypot(d[:, 0], d[:, 1]) < radii_[a] + radii_[b]
+    return np.unique(np.maximum(a[hit], b[hit]))
 
 
 # ------------------------------------------------------------------ compression

@@ -527,7 +527,7 @@ class IntegrationParams(_Section):
 
     integrator: str = _param("verlet", choices=("verlet",), example="verlet",
                              why="only velocity Verlet is implemented so far")
-    dt: float = _param(2e-3, lo=0.0, example="0.002", why="the time step must be positive")
+    dt: float = _param(1e-3, lo=0.0, example="0.001", why="the time step must be positive")
     skin: float = _param(0.3, lo=0.0, example="0.3",
                          why="the neighbour-list skin must be positive")
 

@@ -1,0 +1,104 @@
+"""The wetgran command: help, JSON output, decks and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from wetgran.cli import main
+
+from tiny_setup import TINY_CLI
+
+
+def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "wetgran.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("command", ["measure", "sweep", "report", "deck"])
+def test_help(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    assert "usage: wetgran" in capsys.readouterr().out
+
+
+BAD = [
+    (["measure", "--phi", "0.9", "--eps", "0.01"], r"phi = 0\.9 is outside \(0, 0\.84\)"),
+    (["measure", "--phi", "0", "--eps", "0.01"], r"phi = 0\.0 is outside"),
+    (["measure", "--phi", "0.8", "--eps", "-0.1"], r"eps = -0\.1 is outside \[0, inf\)"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--rates", "0.01,0.1"],
+     r"not strictly decreasing"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--rates", "0.1,0"], r"rates\[1\] = 0\.0"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--rates", "fast"], r"not a list of numbers"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--length", "3"],
+     r"length = 3\.0 is outside \[4\.71, inf\).*cutoff"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--preset", "slow"], r"invalid choice"),
+    (["report", "missing.h5"], r"'missing\.h5' does not exist"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD)
+def test_bad_input_one_line(args: list[str], message: str, tmp_path: Path) -> None:
+    res = subprocess.run([sys.executable, "-m", "wetgran.cli", *args], capture_output=True,
+                         text=True, cwd=tmp_path, timeout=60)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert "Traceback" not in res.stderr
+    import re
+
+    assert re.search(message, lines[0]), lines[0]
+
+
+def test_unknown_config_key(tmp_path: Path) -> None:
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text('phi = [0.8]\neps = [0.01]\nshear = 3\n')
+    res = _run("sweep", "--config", str(cfg), timeout=60)
+    assert res.returncode == 2
+    assert "unknown config key(s) shear" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("content", [b"", b"not an hdf5 file at all"])
+def test_corrupt_results_file(tmp_path: Path, content: bytes) -> None:
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(content)
+    res = _run("report", str(bad), timeout=60)
+    assert res.returncode == 2
+    assert "bad.h5" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_measure_json(tmp_path: Path) -> None:
+    out = tmp_path / "m.h5"
+    res = _run("measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), "--json", *TINY_CLI)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    for key in ("sigma_y", "sigma_y_err", "offsets", "principal", "rates", "seeds", "flags"):
+        assert key in data
+    assert set(data["offsets"]) == {"Sxx", "Syy", "Sxy"}
+    assert all("error" in v for v in data["offsets"].values())
+    assert set(data["principal"]) >= {"sigma1", "sigma2"}
+    assert data["rates"] == [0.1, 0.05, 0.02]
+    assert out.exists()
+
+
+def test_deck_runs_with_lmp(tmp_path: Path) -> None:
+    """The printed deck runs as it is with the wheel's lmp (plugin auto-loaded)."""
+    res = _run("deck", "--phi", "0.8", "--eps", "0.01", "--data", str(tmp_path / "p.data"),
+               "--length", "6", "--rates", "0.1,0.05", "--strain-per-rate", "0.05",
+               "--sample-every", "10", "--transient-strain", "0.01", timeout=60)
+    assert res.returncode == 0, res.stderr
+    deck = tmp_path / "run.lmp"
+    deck.write_text(res.stdout)
+    lmp = Path(sys.executable).with_name("lmp")
+    ran = subprocess.run([str(lmp), "-in", str(deck), "-log", "none"], capture_output=True,
+                         text=True, cwd=tmp_path, timeout=120)
+    assert ran.returncode == 0, ran.stdout[-2000:] + ran.stderr
+    series = sorted(tmp_path.glob("series_*.dat"))
+    assert len(series) == 2
+    assert "ERROR" not in ran.stdout

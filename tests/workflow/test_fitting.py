@@ -1,0 +1,302 @@
+"""Tests of wetgran.fitting on synthetic shear-rate ladders with known offsets."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from wetgran.fitting import (
+    FLAG_FEW_POINTS,
+    FLAG_NO_PLATEAU,
+    FLAG_POOR_FIT,
+    bootstrap_offsets,
+    eq6_scaling,
+    fit_eps_exponent,
+    fit_eq6,
+    fit_eq7,
+    fit_offset,
+)
+
+RATES = np.logspace(-4, -1, 10)
+
+
+def noisy(
+    curve: Callable[[np.ndarray], np.ndarray], seed: int, rel: float = 0.01, rates=RATES
+) -> tuple[np.ndarray, np.ndarray]:
+    """Curve plus Gaussian noise of 1 % of its largest magnitude; returns (values, errors)."""
+    clean = curve(rates)
+    err = np.full(rates.size, rel * np.max(np.abs(clean)))
+    return clean + err * np.random.default_rng(seed).standard_normal(rates.size), err
+
+
+def exponential(s0: float, a: float, gamma0: float) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda r: s0 + a * (1.0 - np.exp(-r / gamma0))
+
+
+def power_law(s0: float, a: float, b: float) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda r: s0 + a * r**b
+
+
+@pytest.mark.parametrize(
+    ("s0", "a", "gamma0"), [(2.0, 3.0, 1e-2), (-1.0, -0.5, 3e-3), (0.5, 2.0, 1e-3)]
+)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_exponential_offset_recovered(s0: float, a: float, gamma0: float, seed: int) -> None:
+    values, err = noisy(exponential(s0, a, gamma0), seed)
+    fit = fit_offset(RATES, values, err)
+    assert fit.model == "exponential"
+    assert abs(fit.offset - s0) < 3.0 * fit.offset_err
+    assert abs(fit.params["gamma0"] - gamma0) < 3.0 * fit.param_errors["gamma0"]
+    assert FLAG_NO_PLATEAU not in fit.flags and FLAG_FEW_POINTS not in fit.flags
+
+
+@pytest.mark.parametrize(("s0", "a", "b"), [(2.0, 5.0, 0.5), (2.0, 50.0, 1.5), (-3.0, -4.0, 0.3)])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_power_law_offset_recovered(s0: float, a: float, b: float, seed: int) -> None:
+    values, err = noisy(power_law(s0, a, b), seed)
+    fit = fit_offset(RATES, values, err)
+    assert fit.model == "power_law"
+    assert abs(fit.offset - s0) < 3.0 * fit.offset_err
+    assert abs(fit.params["b"] - b) < 3.0 * fit.param_errors["b"]
+    assert abs(fit.params["A"] - a) < 3.0 * fit.param_errors["A"]  # rate units restored
+    assert not fit.flags
+
+
+def test_offset_pulls_have_unit_width() -> None:
+    """(offset - truth) / offset_err over 40 seeds has std 1 (tolerance +-0.35, ~3 sigma)."""
+    pulls = []
+    for seed in range(40):
+        values, err = noisy(exponential(2.0, 3.0, 1e-2), 100 + seed)
+        fit = fit_offset(RATES, values, err)
+        pulls.append((fit.offset - 2.0) / fit.offset_err)
+    assert 0.65 < np.std(pulls) < 1.35
+    assert abs(np.mean(pulls)) < 3.0 / math.sqrt(40)
+
+
+def test_constant_model_is_the_weighted_mean() -> None:
+    values, err = noisy(lambda r: np.full_like(r, 1.5), seed=3)
+    err = err * np.linspace(1.0, 2.0, err.size)
+    fit = fit_offset(RATES, values, err, models=["constant"])
+    weights = err**-2
+    assert fit.offset == pytest.approx(np.sum(weights * values) / np.sum(weights))
+    assert fit.offset_err == pytest.approx(1.0 / math.sqrt(np.sum(weights)))
+    assert fit.approach_fraction == 0.0
+
+
+def test_flat_data_select_the_plateau() -> None:
+    """AICc prefers the constant for flat data: Delta AICc = 7.5 for n = 10, so the
+    three-parameter models win only by chance (~5 %); require >= 16 of 20 seeds."""
+    fits = [fit_offset(RATES, *noisy(lambda r: np.full_like(r, 1.5), seed=s)) for s in range(20)]
+    assert sum(f.model == "constant" for f in fits) >= 16
+    assert sum(FLAG_NO_PLATEAU in f.flags for f in fits) <= 2
+    for f in fits:
+        if f.model == "constant":
+            assert abs(f.offset - 1.5) < 4.0 * f.offset_err
+
+
+def test_model_choice_is_smallest_aicc() -> None:
+    values, err = noisy(exponential(2.0, 3.0, 1e-2), seed=4)
+    fit = fit_offset(RATES, values, err)
+    converged = {k: m for k, m in fit.all_models.items() if m.converged}
+    assert set(fit.all_models) == {"constant", "exponential", "power_law"}
+    assert fit.model == min(converged, key=lambda k: converged[k].aicc)
+    k, n = 3, RATES.size
+    assert fit.aicc == pytest.approx(fit.chi2 + 2 * k + 2 * k * (k + 1) / (n - k - 1))
+    np.testing.assert_allclose(fit.evaluate(RATES), values, atol=4 * err[0])
+
+
+@pytest.mark.parametrize(
+    "curve",
+    [
+        pytest.param(lambda r: np.log(r / 1e-6), id="logarithmic"),
+        pytest.param(lambda r: (r / 1e-1) ** -0.5, id="steep_growth"),
+        pytest.param(lambda r: 3.0 + (r / 1e-1) ** -0.2, id="weak_divergence"),
+    ],
+)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_no_plateau_flagged_for_divergent_data(curve: Callable, seed: int) -> None:
+    values, err = noisy(curve, seed)
+    fit = fit_offset(RATES, values, err)
+    assert FLAG_NO_PLATEAU in fit.flags
+
+
+def test_no_plateau_when_approach_lies_below_the_data() -> None:
+    """Power law with b = 0.05: less than 30 % of the approach happens within the data."""
+    values, err = noisy(power_law(1.0, 4.0, 0.05), seed=0, rel=0.001)
+    fit = fit_offset(RATES, values, err, models=["power_law"])
+    assert fit.approach_fraction > 0.5
+    assert FLAG_NO_PLATEAU in fit.flags
+
+
+def test_poor_fit_flagged_for_underestimated_errors() -> None:
+    values, err = noisy(exponential(2.0, 3.0, 1e-2), seed=5, rel=0.05)
+    fit = fit_offset(RATES, values, err / 10.0)
+    assert FLAG_POOR_FIT in fit.flags
+    assert fit.p_value < 1e-3 and fit.reduced_chi2 > 5
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_linear_fallback_for_few_points(n: int) -> None:
+    """Exact weighted least squares for a line: var(S0) = s^2 sum x^2 / (n sum x^2 - (sum x)^2)."""
+    rates = np.array([0.01, 0.02, 0.04, 0.08])[:n]
+    err = np.full(n, 0.05)
+    fit = fit_offset(rates, 1.0 + 20.0 * rates, err)
+    assert fit.model == "linear" and set(fit.all_models) == {"linear"}
+    assert fit.offset == pytest.approx(1.0, rel=1e-8)
+    assert fit.params["A"] == pytest.approx(20.0, rel=1e-8)
+    sx, sxx = rates.sum(), (rates**2).sum()
+    assert fit.offset_err == pytest.approx(0.05 * math.sqrt(sxx / (n * sxx - sx**2)), rel=1e-6)
+    assert (FLAG_FEW_POINTS in fit.flags) == (n < 4)
+
+
+def test_decreasing_rates_are_sorted() -> None:
+    values, err = noisy(exponential(2.0, 3.0, 1e-2), seed=6)
+    up = fit_offset(RATES, values, err)
+    down = fit_offset(RATES[::-1], values[::-1], err[::-1])
+    assert down.offset == pytest.approx(up.offset, rel=1e-9)
+    assert down.offset_err == pytest.approx(up.offset_err, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("rates", "values", "errors", "kwargs", "match"),
+    [
+        ([1e-3, 3e-3, 2e-3, 4e-3, 5e-3], np.ones(5), np.ones(5), {}, "rates must be strictly"),
+        ([1e-3, 1e-3, 2e-3, 4e-3, 5e-3], np.ones(5), np.ones(5), {}, "rates must be strictly"),
+        ([-1e-3, 1e-3, 2e-3, 4e-3, 5e-3], np.ones(5), np.ones(5), {}, "rates must be positive"),
+        ([1e-3], [1.0], [1.0], {}, "rates must hold at least 2"),
+        ([1e-3, 2e-3, 3e-3], [1.0, 2.0], [1.0, 1.0, 1.0], {}, "same length"),
+        ([1e-3, 2e-3, 3e-3], [1.0, np.nan, 2.0], [1.0, 1.0, 1.0], {}, "values contains NaN"),
+        ([1e-3, 2e-3, 3e-3], [1.0, 1.0, 2.0], [1.0, 0.0, 1.0], {}, "errors must be positive"),
+        (RATES, np.ones(10), np.ones(10), {"models": ["spline"]}, "models must be"),
+    ],
+)
+def test_fit_offset_rejects_bad_input(
+    rates: list, values: list, errors: list, kwargs: dict, match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        fit_offset(rates, values, errors, **kwargs)
+
+
+def test_bootstrap_over_seeds_known_answer() -> None:
+    """Seeds differ by pure offsets c_i: the fit of the mean is S0 + mean(c) exactly, and the
+    bootstrap error is std(c, ddof=0) / sqrt(n_seeds) (tolerance 15 %, n_boot = 200)."""
+    rates = np.logspace(-4, -1, 8)
+    shifts = np.random.default_rng(0).normal(0.0, 0.1, size=8)
+    samples = exponential(2.0, 3.0, 1e-2)(rates)[np.newaxis, :] + shifts[:, np.newaxis]
+    offset, err = bootstrap_offsets(rates, samples, n_boot=200, rng=1, models=["exponential"])
+    assert offset == pytest.approx(2.0 + shifts.mean(), abs=1e-6)
+    assert err == pytest.approx(np.std(shifts) / math.sqrt(8), rel=0.15)
+
+
+def test_parametric_bootstrap_for_one_seed_matches_fit_error() -> None:
+    rates = np.logspace(-4, -1, 8)
+    values, err = noisy(exponential(2.0, 3.0, 1e-2), seed=7, rates=rates)
+    fit = fit_offset(rates, values, err)
+    offset, boot_err = bootstrap_offsets(rates, values[np.newaxis, :], err, n_boot=200, rng=2)
+    assert offset == pytest.approx(fit.offset, rel=1e-12)
+    assert boot_err == pytest.approx(fit.offset_err, rel=0.2)
+
+
+def test_bootstrap_is_reproducible() -> None:
+    rates = np.logspace(-4, -1, 6)
+    values, err = noisy(exponential(2.0, 3.0, 1e-2), seed=8, rates=rates)
+    first = bootstrap_offsets(rates, values, err, n_boot=30, rng=np.random.default_rng(5))
+    second = bootstrap_offsets(rates, values, err, n_boot=30, rng=np.random.default_rng(5))
+    other = bootstrap_offsets(rates, values, err, n_boot=30, rng=np.random.default_rng(6))
+    assert first == second
+    assert first[1] != other[1]
+
+
+@pytest.mark.parametrize(
+    ("samples", "errors", "kwargs", "match"),
+    [
+        (np.ones((1, 6)), None, {}, "errors is required"),
+        (np.ones((3, 5)), None, {}, "samples_per_seed must have shape"),
+        (np.ones((1, 6)), np.ones(5), {}, "errors must have the shape"),
+        (np.ones((2, 6)), None, {"n_boot": 1}, "n_boot"),
+    ],
+)
+def test_bootstrap_rejects_bad_input(
+    samples: np.ndarray, errors: np.ndarray | None, kwargs: dict, match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        bootstrap_offsets(np.logspace(-4, -1, 6), samples, errors, **kwargs)
+
+
+# ---------------------------------------------------------------------- phase diagram
+
+
+def test_eq6_scaling_hand_value() -> None:
+    """At phi = phi_rcp / 2 the ratio phi / (phi_rcp - phi) is 1, so f = phi^2."""
+    assert eq6_scaling(0.42) == pytest.approx(0.42**2)
+    assert eq6_scaling(0.3, phi_rcp=0.6) == pytest.approx(0.09)
+    np.testing.assert_allclose(eq6_scaling([0.42, 0.63]), [0.1764, 3 ** (2 / 3) * 0.63**2])
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.84, 0.9, -0.1, np.nan])
+def test_eq6_scaling_rejects_phi_outside_range(phi: float) -> None:
+    with pytest.raises(ValueError, match="phi must lie in the open interval"):
+        eq6_scaling(phi)
+
+
+PHI = np.repeat([0.6, 0.7, 0.8], 3)
+EPS = np.tile([0.01, 0.05, 0.1], 3)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fit_eq6_recovers_prefactor(seed: int) -> None:
+    phi = np.linspace(0.55, 0.82, 8)
+    clean = 1.7 * eq6_scaling(phi)
+    err = 0.05 * clean
+    fit = fit_eq6(phi, clean + err * np.random.default_rng(seed).standard_normal(phi.size), err)
+    assert abs(fit.prefactor - 1.7) < 3.0 * fit.prefactor_err
+    assert fit.dof == 7 and fit.model == "eq6"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fit_eq7_recovers_b(seed: int) -> None:
+    clean = 9.1 * np.sqrt(EPS) * eq6_scaling(PHI)
+    err = 0.05 * clean
+    noisy_y = clean + err * np.random.default_rng(seed).standard_normal(PHI.size)
+    fit = fit_eq7(PHI, EPS, noisy_y, err)
+    assert abs(fit.prefactor - 9.1) < 3.0 * fit.prefactor_err
+    assert fit.p_value > 1e-3
+
+
+def test_fit_eq7_exact_and_error() -> None:
+    """Noise-free data: B exact, chi2 = 0; err(B) = 1 / sqrt(sum f^2 / err^2)."""
+    basis = np.sqrt(EPS) * eq6_scaling(PHI)
+    err = np.full(PHI.size, 0.1)
+    fit = fit_eq7(PHI, EPS, 9.1 * basis, err)
+    assert fit.prefactor == pytest.approx(9.1, rel=1e-12)
+    assert fit.chi2 == pytest.approx(0.0, abs=1e-18)
+    assert fit.prefactor_err == pytest.approx(0.1 / np.sqrt(np.sum(basis**2)), rel=1e-12)
+
+
+@pytest.mark.parametrize(("exponent", "consistent"), [(0.5, True), (0.3, False)])
+def test_fit_eps_exponent(exponent: float, consistent: bool) -> None:
+    eps = np.array([0.005, 0.01, 0.02, 0.05, 0.1, 0.2])
+    clean = 3.0 * eps**exponent
+    err = 0.02 * clean
+    y = clean + err * np.random.default_rng(3).standard_normal(eps.size)
+    fit = fit_eps_exponent(eps, y, err)
+    assert abs(fit.params["exponent"] - exponent) < 3.0 * fit.param_errors["exponent"]
+    assert (abs(fit.z_score("exponent", 0.5)) < 3.0) == consistent
+
+
+@pytest.mark.parametrize(
+    ("func", "args", "match"),
+    [
+        (fit_eq6, ([0.6, 0.9], [1.0, 2.0], [0.1, 0.1]), "phi must lie"),
+        (fit_eq6, ([0.6, 0.7], [1.0, 2.0], [0.1, 0.0]), "err must be positive"),
+        (fit_eq6, ([0.6, 0.7], [1.0], [0.1, 0.1]), "sigma_y must be 1-D with 2"),
+        (fit_eq7, ([0.6, 0.7], [0.01, -0.1], [1.0, 2.0], [0.1, 0.1]), "eps must be positive"),
+        (fit_eps_exponent, ([0.01, 0.01, 0.1], [1.0, 1.0, 2.0], [0.1] * 3), "3 distinct"),
+        (fit_eps_exponent, ([0.01, 0.02, 0.1], [1.0, -1.0, 2.0], [0.1] * 3), "sigma_y must be"),
+    ],
+)
+def test_scaling_fits_reject_bad_input(func: Callable, args: tuple, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        func(*args)

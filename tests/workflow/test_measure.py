@@ -1,0 +1,117 @@
+"""End-to-end measurements through the real LAMMPS with the real plugin."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from wetgran.measure import StatePoint, measure, sweep
+from wetgran.storage import ResultsFile
+from wetgran.stress import von_mises_from_components
+
+from tiny_setup import TINY_CLI
+
+
+def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None:
+    out = tmp_path / "m.h5"
+    m = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1, 2), **tiny)
+
+    # one run per seed in the file, each with its parameters and versions
+    rf = ResultsFile(out)
+    assert rf.finished_runs() == set(m.run_ids)
+    run = rf.read_run(m.run_ids[0])
+    assert run["params"]["system"]["phi"] == 0.8
+    assert {"lammps", "wetgran", "plugin"} <= set(run["versions"])
+    summary = run["data"]["summary"]
+    assert np.allclose(summary["rate"], [0.1, 0.05, 0.02])
+    # a cohesive dense packing: bridges exist and rupture under shear
+    assert np.all(summary["z_bridge"] > 0.5)
+    assert np.all(summary["rupture_rate"] > 0)
+    # the granular temperature falls with the shear rate (Fig. 2, inset)
+    assert summary["T_G"][0] > summary["T_G"][-1]
+
+    # the measurement is consistent with Eqs. 1 and 2 of its own offsets
+    o = {c: v for c, (v, _) in m.offsets.items()}
+    assert m.yield_stress.sigma_y == pytest.approx(
+        von_mises_from_components(o["Sxx"], o["Syy"], o["Sxy"]), rel=1e-12)
+    assert m.yield_stress.sigma_y > 0 and m.yield_stress.sigma_y_err > 0
+    # shear stress resists the imposed shear (pressure sign convention)
+    assert m.curves["Sxy"][0][0] < 0
+
+    with h5py.File(out, "r") as f:
+        g = f[f"measurements/{m.point.key}"]
+        assert g.attrs["sigma_y"] == pytest.approx(m.yield_stress.sigma_y)
+        assert json.loads(g.attrs["run_ids"]) == list(m.run_ids)
+        assert "profile" in f[f"runs/{m.run_ids[0]}"]
+
+
+def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
+                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "m.h5"
+    first = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1,), **tiny)
+    stamp = ResultsFile(out).read_run(first.run_ids[0])["finished_utc"]
+
+    import wetgran.measure as wm
+
+    calls: list[str] = []
+    real = wm.execute_run
+
+    def counting(params_dict: dict, dump_frames: int = 0) -> dict:
+        calls.append(params_dict["system"]["seed"])
+        return real(params_dict, dump_frames)
+
+    monkeypatch.setattr(wm, "execute_run", counting)
+    second = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1, 2), **tiny)
+    assert calls == [2]  # seed 1 was already in the file
+    assert ResultsFile(out).read_run(first.run_ids[0])["finished_utc"] == stamp
+    assert second.run_ids[0] == first.run_ids[0]
+
+
+def test_killed_sweep_resumes(tmp_path: Path) -> None:
+    """SIGKILL a sweep once a run is stored; the rerun keeps it and finishes the rest."""
+    out = tmp_path / "sweep.h5"
+    cmd = [sys.executable, "-m", "wetgran.cli", "sweep", "--phi", "0.8", "--eps", "0.01,0.05",
+           "--seeds", "2", "--out", str(out), *TINY_CLI]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if out.exists() and len(ResultsFile(out).finished_runs()) >= 1:
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"sweep ended early: {proc.stderr.read().decode()}")
+            time.sleep(0.2)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    kept = ResultsFile(out).finished_runs()
+    assert 1 <= len(kept) < 4
+    stamps = {rid: ResultsFile(out).read_run(rid)["finished_utc"] for rid in kept}
+
+    done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert len(result["measurements"]) == 2
+    rf = ResultsFile(out)
+    assert len(rf.finished_runs()) == 4
+    for rid, stamp in stamps.items():
+        assert rf.read_run(rid)["finished_utc"] == stamp
+
+
+def test_sweep_fits_phase_diagram(tmp_path: Path, tiny: dict[str, object]) -> None:
+    diagram = sweep([StatePoint(0.75, 0.01, 6.0), StatePoint(0.8, 0.01, 6.0)],
+                    tmp_path / "s.h5", seeds=(1,), **tiny)
+    assert len(diagram.measurements) == 2
+    assert 0.01 in diagram.eq6 and diagram.eq7 is not None
+    assert diagram.eq7.prefactor > 0
+    with h5py.File(tmp_path / "s.h5", "r") as f:
+        assert f["phase_diagram"].attrs["eq7_B"] == pytest.approx(diagram.eq7.prefactor)

@@ -1,0 +1,202 @@
+"""Tests of wetgran.stress: Eqs. 1 and 2, error propagation and seed averages."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import FrozenInstanceError
+
+import numpy as np
+import pytest
+from wetgran.stress import (
+    YieldStress,
+    principal_stresses,
+    seed_average,
+    von_mises,
+    von_mises_from_components,
+    yield_stress,
+)
+
+SQRT3 = math.sqrt(3.0)
+
+
+@pytest.mark.parametrize(
+    ("sxx", "syy", "sxy", "sigma1", "sigma2", "sigma_y"),
+    [
+        (2.0, 0.0, 0.0, 2.0, 0.0, 2.0),  # uniaxial tension
+        (-2.0, 0.0, 0.0, 0.0, -2.0, 2.0),  # uniaxial compression
+        (0.0, 0.0, 1.5, 1.5, -1.5, SQRT3 * 1.5),  # pure shear: sigma_y = sqrt(3) tau
+        (-1.0, -1.0, 0.0, -1.0, -1.0, 1.0),  # isotropic (hydrostatic) stress
+        (3.0, 1.0, SQRT3, 4.0, 0.0, 4.0),  # centre 2, Mohr radius sqrt(1 + 3) = 2
+        (1.0, -1.0, 0.0, 1.0, -1.0, SQRT3),  # pure shear in principal axes
+    ],
+)
+def test_hand_worked_cases(
+    sxx: float, syy: float, sxy: float, sigma1: float, sigma2: float, sigma_y: float
+) -> None:
+    s1, s2 = principal_stresses(sxx, syy, sxy)
+    assert isinstance(s1, float) and isinstance(s2, float)
+    assert s1 == pytest.approx(sigma1, abs=1e-12)
+    assert s2 == pytest.approx(sigma2, abs=1e-12)
+    assert von_mises(s1, s2) == pytest.approx(sigma_y, abs=1e-12)
+    assert von_mises_from_components(sxx, syy, sxy) == pytest.approx(sigma_y, abs=1e-12)
+
+
+def _random_tensors(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    sxx, syy, sxy = rng.normal(scale=2.0, size=(3, n))
+    return sxx, syy, sxy
+
+
+def test_principal_stresses_vectorised_invariants() -> None:
+    sxx, syy, sxy = _random_tensors(1000, seed=1)
+    s1, s2 = principal_stresses(sxx, syy, sxy)
+    assert np.shape(s1) == (1000,)
+    assert np.all(s1 >= s2)
+    np.testing.assert_allclose(s1 + s2, sxx + syy, atol=1e-12)  # trace
+    np.testing.assert_allclose(s1 * s2, sxx * syy - sxy**2, atol=1e-10)  # determinant
+
+
+def test_principal_stresses_broadcast() -> None:
+    s1, s2 = principal_stresses(np.array([1.0, 2.0]), 0.0, 0.0)
+    np.testing.assert_allclose(s1, [1.0, 2.0])
+    np.testing.assert_allclose(s2, [0.0, 0.0])
+
+
+def test_von_mises_identity_from_components() -> None:
+    """sigma_y^2 = Sxx^2 + Syy^2 - Sxx Syy + 3 Sxy^2 equals Eq. 2 applied to Eq. 1."""
+    sxx, syy, sxy = _random_tensors(1000, seed=2)
+    via_principal = von_mises(*principal_stresses(sxx, syy, sxy))
+    direct = von_mises_from_components(sxx, syy, sxy)
+    np.testing.assert_allclose(via_principal, direct, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(direct**2, sxx**2 + syy**2 - sxx * syy + 3 * sxy**2, rtol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.3, 1.0, 2.5])
+def test_von_mises_is_rotation_invariant(angle: float) -> None:
+    sxx, syy, sxy = 1.3, -0.4, 0.7
+    c, s = math.cos(angle), math.sin(angle)
+    rot = np.array([[c, -s], [s, c]])
+    tensor = rot @ np.array([[sxx, sxy], [sxy, syy]]) @ rot.T
+    rotated = von_mises_from_components(tensor[0, 0], tensor[1, 1], tensor[0, 1])
+    assert rotated == pytest.approx(von_mises_from_components(sxx, syy, sxy), rel=1e-12)
+    assert principal_stresses(tensor[0, 0], tensor[1, 1], tensor[0, 1]) == pytest.approx(
+        principal_stresses(sxx, syy, sxy), rel=1e-12
+    )
+
+
+def _monte_carlo(
+    mean: np.ndarray, cov: np.ndarray, n: int = 200_000, seed: int = 3
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    draws = rng.multivariate_normal(mean, cov, size=n)
+    s1, s2 = principal_stresses(draws[:, 0], draws[:, 1], draws[:, 2])
+    return von_mises_from_components(*draws.T), np.asarray(s1), np.asarray(s2)
+
+
+@pytest.mark.parametrize("correlation", [0.0, 0.6])
+def test_yield_stress_error_matches_monte_carlo(correlation: float) -> None:
+    """Linear propagation vs Monte Carlo; 1-2 % input errors, tolerance rtol = 3 %.
+
+    With 2e5 draws the Monte-Carlo standard deviations are known to ~0.2 %; the rest of
+    the tolerance covers the second-order terms neglected by linear propagation.
+    """
+    value = np.array([-2.0, -1.5, 0.4])
+    err = np.array([0.02, 0.03, 0.01])
+    corr = np.array([[1.0, correlation, 0.0], [correlation, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    cov = corr * np.outer(err, err)
+    offsets = {k: (v, e) for k, v, e in zip(("Sxx", "Syy", "Sxy"), value, err, strict=True)}
+    ys = yield_stress(offsets, cov=cov if correlation else None)
+    mc_y, mc_1, mc_2 = _monte_carlo(value, cov)
+    assert ys.sigma_y == pytest.approx(von_mises_from_components(*value), rel=1e-12)
+    assert ys.sigma_y_err == pytest.approx(np.std(mc_y), rel=0.03)
+    assert ys.sigma1_err == pytest.approx(np.std(mc_1), rel=0.03)
+    assert ys.sigma2_err == pytest.approx(np.std(mc_2), rel=0.03)
+
+
+@pytest.mark.parametrize("rho", [-0.9, 0.0, 0.9])
+def test_yield_stress_error_hand_worked(rho: float) -> None:
+    """s = (-2, -2, 0.1): grad sigma_y = (-1, -1, 0.3) / sigma_y, sigma_y^2 = 4.03.
+
+    Hence var = (e^2 (2 + 2 rho) + 0.09 e_xy^2) / 4.03 with corr(Sxx, Syy) = rho.
+    """
+    e, e_xy = 0.05, 0.01
+    offsets = {"Sxx": (-2.0, e), "Syy": (-2.0, e), "Sxy": (0.1, e_xy)}
+    cov = np.diag([e**2, e**2, e_xy**2])
+    cov[0, 1] = cov[1, 0] = rho * e**2
+    ys = yield_stress(offsets, cov=cov)
+    assert ys.sigma_y == pytest.approx(math.sqrt(4.03), rel=1e-12)
+    expected = math.sqrt((e**2 * (2 + 2 * rho) + 0.09 * e_xy**2) / 4.03)
+    assert ys.sigma_y_err == pytest.approx(expected, rel=1e-10)
+
+
+def test_zero_stress_uses_rms_error() -> None:
+    """At sigma_y = 0 the gradient is undefined; the error is the RMS sqrt(E[sigma_y^2])."""
+    err = np.array([0.1, 0.2, 0.05])
+    ys = yield_stress({"Sxx": (0.0, 0.1), "Syy": (0.0, 0.2), "Sxy": (0.0, 0.05)})
+    mc_y, _, _ = _monte_carlo(np.zeros(3), np.diag(err**2))
+    assert ys.sigma_y == 0.0
+    assert ys.sigma_y_err == pytest.approx(np.sqrt(np.mean(mc_y**2)), rel=0.02)
+
+
+def test_yield_stress_to_dict_and_frozen() -> None:
+    ys = yield_stress({"Sxx": (0.0, 0.0), "Syy": (0.0, 0.0), "Sxy": (2.0, 0.1), "T_G": (1, 1)})
+    d = ys.to_dict()
+    assert set(d) == {"sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err"}
+    assert all(type(v) is float for v in d.values())
+    assert d["sigma_y"] == pytest.approx(2 * SQRT3)
+    assert d["sigma_y_err"] == pytest.approx(SQRT3 * 0.1)  # d sigma_y / d Sxy = sqrt(3)
+    assert d["sigma1"] == pytest.approx(2.0) and d["sigma2"] == pytest.approx(-2.0)
+    with pytest.raises(FrozenInstanceError):
+        ys.sigma_y = 1.0  # type: ignore[misc]
+    assert isinstance(ys, YieldStress)
+
+
+@pytest.mark.parametrize(
+    ("offsets", "cov", "match"),
+    [
+        ({"Sxx": (1.0, 0.1), "Syy": (1.0, 0.1)}, None, "missing the stress component"),
+        ({"Sxx": (1.0, -0.1), "Syy": (1.0, 0.1), "Sxy": (0.0, 0.1)}, None, "non-negative"),
+        ({"Sxx": (np.nan, 0.1), "Syy": (1.0, 0.1), "Sxy": (0.0, 0.1)}, None, "finite"),
+        ({"Sxx": 1.0, "Syy": (1.0, 0.1), "Sxy": (0.0, 0.1)}, None, "pair"),
+        ({"Sxx": (1.0, 0.1), "Syy": (1.0, 0.1), "Sxy": (0.0, 0.1)}, np.eye(2), "3x3"),
+        ({"Sxx": (1.0, 0.1), "Syy": (1.0, 0.1), "Sxy": (0.0, 0.1)}, np.eye(3), "diagonal"),
+        (
+            {"Sxx": (1.0, 1.0), "Syy": (1.0, 1.0), "Sxy": (0.0, 1.0)},
+            np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+            "positive semi-definite",
+        ),
+    ],
+)
+def test_yield_stress_rejects_bad_input(offsets: dict, cov: np.ndarray | None, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        yield_stress(offsets, cov=cov)
+
+
+def test_seed_average_uses_seed_scatter() -> None:
+    values = np.array([[1.0, 10.0], [2.0, 12.0], [3.0, 14.0], [6.0, 16.0]])
+    mean, err = seed_average(values, errors=np.full(values.shape, 100.0))
+    np.testing.assert_allclose(mean, [3.0, 13.0])
+    np.testing.assert_allclose(err, np.std(values, axis=0, ddof=1) / 2.0)
+
+
+def test_seed_average_single_seed_uses_block_errors() -> None:
+    mean, err = seed_average(np.array([[1.0, 2.0, 3.0]]), errors=np.array([[0.1, 0.2, 0.3]]))
+    np.testing.assert_allclose(mean, [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(err, [0.1, 0.2, 0.3])
+    scalar_mean, scalar_err = seed_average([4.0], errors=[0.5])
+    assert (scalar_mean, scalar_err) == (4.0, 0.5)
+
+
+@pytest.mark.parametrize(
+    ("values", "errors", "match"),
+    [
+        ([[1.0, 2.0]], None, "errors is required"),
+        ([], None, "at least one seed"),
+        ([1.0, np.nan], None, "NaN"),
+        ([[1.0, 2.0]], [[0.1, 0.2, 0.3]], "does not broadcast"),
+        ([1.0, 2.0], [-0.1, 0.1], "non-negative"),
+    ],
+)
+def test_seed_average_rejects_bad_input(values: list, errors: list | None, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        seed_average(values, errors)

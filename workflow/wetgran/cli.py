@@ -1,0 +1,324 @@
+"""Command-line interface: ``wetgran measure | sweep | report | deck``.
+
+Every command prints ``--help``; bad input ends with one readable line on
+stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tomllib
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from .params import PRESETS, IntegrationParams, LadderParams, ModelParams, RunParams, preset
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+class CLIError(Exception):
+    """A user error, reported as one line."""
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a list of numbers; write e.g. '0.1,0.05,0.02'") from None
+    if not values:
+        raise argparse.ArgumentTypeError("empty list; write e.g. '0.1,0.05,0.02'")
+    return values
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is below 1; give a whole number >= 1")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
+    many = "comma-separated list" if lists else "value"
+    p.add_argument("--phi", type=_floats if lists else float, required=not lists,
+                   help=f"packing fraction(s) in (0, 0.84) ({many})")
+    p.add_argument("--eps", type=_floats if lists else float, required=not lists,
+                   help=f"capillary energy/energies eps >= 0, in units Fc*D ({many})")
+    p.add_argument("--length", type=float, default=None, help="box length L in D (default 20)")
+    p.add_argument("--seeds", type=_positive_int, default=None,
+                   help="number of initial conditions (seeds 1..N; default 1)")
+    p.add_argument("--first-seed", type=_positive_int, default=None, help="first seed (default 1)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="rate ladder and averaging lengths (default quick)")
+    p.add_argument("--rates", type=_floats, default=None,
+                   help="shear rates in 1/tau, strictly decreasing, e.g. 0.1,0.05,0.02")
+    p.add_argument("--strain-per-rate", type=float, default=None, help="strain run at each rate")
+    p.add_argument("--sample-every", type=_positive_int, default=None,
+                   help="time steps between samples")
+    p.add_argument("--transient-strain", type=float, default=None,
+                   help="strain discarded at each rate before transient detection")
+    p.add_argument("--C", type=float, default=None, dest="C", help="hardness C of Eq. 3b")
+    p.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
+    p.add_argument("--dt", type=float, default=None, help="time step in tau")
+    p.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
+    p.add_argument("--jobs", type=_positive_int, default=None, help="parallel runs (default 1)")
+    p.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
+                   help="send runs to an existing Dask distributed scheduler")
+    p.add_argument("--dump-frames", type=int, default=None,
+                   help="trajectory frames per rate for the velocity profile (0: none; default 20)")
+    p.add_argument("--out", type=Path, default=None, help="results file (HDF5)")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                   help="also write the figures and report.md to DIR")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``wetgran`` command."""
+    parser = _Parser(prog="wetgran", description="Direct measurement of the yield stress of wet "
+                     "granular matter with LAMMPS (pair style hertz/capillary).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("measure", help="one yield-stress measurement",
+                       description="Measure sigma_y at one (phi, eps, L), averaged over seeds.")
+    _run_options(p, lists=False)
+
+    p = sub.add_parser("sweep", help="a grid of measurements and the phase diagram",
+                       description="Measure sigma_y on a grid of phi and eps; fit Eqs. 6 and 7. "
+                       "Rerunning the same command skips finished runs.")
+    _run_options(p, lists=True)
+    p.add_argument("--config", type=Path, default=None,
+                   help="TOML or JSON file with the same options (command line wins)")
+
+    p = sub.add_parser("report", help="figures and a Markdown report of a results file")
+    p.add_argument("file", type=Path, help="results file (HDF5)")
+    p.add_argument("--outdir", type=Path, default=None, help="output directory (default: FILE_report)")
+
+    p = sub.add_parser("deck", help="print the LAMMPS input deck of a run",
+                       description="Build the packing, write it to --data, and print a deck that "
+                       "runs the whole ladder with 'lmp -in'.")
+    _run_options(p, lists=False)
+    p.add_argument("--data", type=Path, default=Path("packing.data"),
+                   help="where to write the packing (default packing.data)")
+    return parser
+
+
+# ----------------------------------------------------------------- options
+
+
+CONFIG_KEYS = {
+    "phi", "eps", "length", "seeds", "first_seed", "preset", "rates", "strain_per_rate",
+    "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "jobs",
+    "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
+}
+
+
+def _load_config(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise CLIError(f"cannot read config file '{path}': {exc.strerror}") from None
+    try:
+        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise CLIError(f"config file '{path}' is not valid {path.suffix.lstrip('.') or 'TOML'}: "
+                       f"{exc}") from None
+    unknown = sorted(set(data) - CONFIG_KEYS)
+    if unknown:
+        raise CLIError(f"unknown config key(s) {', '.join(unknown)} in '{path}'; allowed: "
+                       f"{', '.join(sorted(CONFIG_KEYS))}")
+    for key in ("phi", "eps", "rates"):
+        if key in data and not isinstance(data[key], list):
+            data[key] = [data[key]]
+    return data
+
+
+def _merged(args: argparse.Namespace) -> dict[str, Any]:
+    opts: dict[str, Any] = {}
+    config = getattr(args, "config", None)
+    if config is not None:
+        opts.update(_load_config(config))
+    opts.update({k: v for k, v in vars(args).items() if v is not None and v is not False})
+    return opts
+
+
+def _ladder(opts: dict[str, Any]) -> LadderParams:
+    base = preset(opts.get("preset", "quick"))
+    changes: dict[str, Any] = {}
+    if "rates" in opts:
+        changes["rates"] = tuple(float(r) for r in opts["rates"])
+    if "strain_per_rate" in opts:
+        changes["strain_per_rate"] = float(opts["strain_per_rate"])
+    elif "rates" in opts:
+        changes["strain_per_rate"] = base.strain_per_rate[-1]
+    for key in ("sample_every", "transient_strain"):
+        if key in opts:
+            changes[key] = opts[key]
+    return LadderParams(**{**base.to_dict(), **changes}) if changes else base
+
+
+def _model(opts: dict[str, Any]) -> ModelParams:
+    return ModelParams(**{k: opts[k] for k in ("C", "exponent") if k in opts})
+
+
+def _integration(opts: dict[str, Any]) -> IntegrationParams:
+    return IntegrationParams(**{k: opts[k] for k in ("dt", "skin") if k in opts})
+
+
+def _progress(quiet: bool) -> Any:
+    if quiet:
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit="run", desc="runs", file=sys.stderr, leave=False)
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+        if done == total:
+            bar.close()
+
+    return update
+
+
+def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[float],
+                  default_out: str) -> Any:
+    from .measure import StatePoint, sweep
+
+    length = float(opts.get("length", 20.0))
+    n_seeds, first = int(opts.get("seeds", 1)), int(opts.get("first_seed", 1))
+    ladder, model, integration = _ladder(opts), _model(opts), _integration(opts)
+    points = [StatePoint(float(phi), float(eps), length) for phi in phis for eps in epss]
+    # validate every point before any run starts
+    for pt in points:
+        RunParams(model=replace(model, eps=pt.eps), integration=integration, ladder=ladder,
+                  system=RunParams.SECTIONS["system"](phi=pt.phi, length=pt.length, seed=first))
+    out = Path(opts.get("out", default_out))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    diagram = sweep(points, out, seeds=tuple(range(first, first + n_seeds)), ladder=ladder,
+                    model=model, integration=integration, jobs=int(opts.get("jobs", 1)),
+                    dask_scheduler=opts.get("dask_scheduler"),
+                    dump_frames=int(opts.get("dump_frames", 20)),
+                    progress=_progress(bool(opts.get("quiet"))))
+    if opts.get("figures"):
+        from .report import make_report
+
+        make_report(out, opts["figures"])
+    return diagram, out
+
+
+def _cmd_measure(args: argparse.Namespace) -> int:
+    opts = _merged(args)
+    diagram, out = _measure_like(opts, [opts["phi"]], [opts["eps"]], "wetgran-measure.h5")
+    m = diagram.measurements[0]
+    if opts.get("json"):
+        print(json.dumps(m.to_json()))
+    else:
+        ys = m.yield_stress
+        print(f"phi = {m.point.phi:g}, eps = {m.point.eps:g}, L = {m.point.length:g}, "
+              f"{len(m.seeds)} seed(s)")
+        for comp, (v, e) in m.offsets.items():
+            print(f"  offset {comp} = {v:.5g} +- {e:.2g}  ({m.fits[comp].model})")
+        print(f"  sigma1 = {ys.sigma1:.5g} +- {ys.sigma1_err:.2g}, "
+              f"sigma2 = {ys.sigma2:.5g} +- {ys.sigma2_err:.2g}")
+        print(f"sigma_y = {ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  (F_c/D)")
+        if m.flags:
+            print(f"flags: {', '.join(m.flags)}")
+        print(f"results: {out}")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    opts = _merged(args)
+    for key in ("phi", "eps"):
+        if key not in opts:
+            raise CLIError(f"--{key} is required (on the command line or in --config)")
+    diagram, out = _measure_like(opts, opts["phi"], opts["eps"], "wetgran-sweep.h5")
+    if opts.get("json"):
+        print(json.dumps({"measurements": [m.to_json() for m in diagram.measurements],
+                          "eq7_B": diagram.eq7.prefactor if diagram.eq7 else None,
+                          "eq7_B_err": diagram.eq7.param_errors["prefactor"]
+                          if diagram.eq7 else None}))
+    else:
+        for m in diagram.measurements:
+            ys = m.yield_stress
+            print(f"phi = {m.point.phi:<5g} eps = {m.point.eps:<6g} sigma_y = "
+                  f"{ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  {' '.join(m.flags)}")
+        if diagram.eq7 is not None:
+            print(f"Eq. 7: B = {diagram.eq7.prefactor:.4g} +- "
+                  f"{diagram.eq7.param_errors['prefactor']:.2g} (paper: 9.1 +- 1.1)")
+        print(f"results: {out}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import make_report
+
+    outdir = args.outdir or args.file.with_name(args.file.stem + "_report")
+    result = make_report(args.file, outdir)
+    print(f"report: {result.markdown}")
+    return 0
+
+
+def _cmd_deck(args: argparse.Namespace) -> int:
+    from .decks import render_standalone
+    from .packing import build_packing
+    from .run import setup_variables
+
+    opts = _merged(args)
+    params = RunParams(model=replace(_model(opts), eps=float(opts["eps"])),
+                       system=RunParams.SECTIONS["system"](
+                           phi=float(opts["phi"]), length=float(opts.get("length", 20.0)),
+                           seed=int(opts.get("first_seed", 1))),
+                       integration=_integration(opts), ladder=_ladder(opts))
+    m, s = params.model, params.system
+    packing = build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
+                            mean_diameter=m.mean_diameter, density=m.density, C=m.C,
+                            exponent=m.exponent)
+    data = packing.write_data(args.data)
+    lad = params.ladder
+    values = {**setup_variables(params, Path(data).resolve()),
+              "rate": lad.rates, "strain_per_rate": lad.strain_per_rate[0],
+              "sample": lad.sample_every}
+    print(f"# run id {params.run_id}: {json.dumps(params.to_dict())}")
+    print(render_standalone(values))
+    return 0
+
+
+COMMANDS = {"measure": _cmd_measure, "sweep": _cmd_sweep, "report": _cmd_report,
+            "deck": _cmd_deck}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``wetgran`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except KeyboardInterrupt:
+        print("wetgran: interrupted; finished runs are kept in the results file", file=sys.stderr)
+        return 130
+    except (CLIError, ValueError, OSError, RuntimeError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"wetgran {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

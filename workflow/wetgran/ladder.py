@@ -1,0 +1,115 @@
+"""Reduce the raw time series of one ladder run to per-rate averages.
+
+:class:`LadderAnalysis` owns the loop over the rates of a
+:class:`~wetgran.run.LadderRun` (in the manner of MDAnalysis' ``AnalysisBase``):
+at each rate it drops the prescribed transient strain, lets
+:class:`~wetgran.analysis.StationaryAverages` find the rest of the transient
+and block-average the stresses, the granular temperature and the bridge
+coordination, and measures the rupture rate.  The result is a
+:class:`LadderSummary` of plain arrays, one value per rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .analysis import StationaryAverages
+from .run import LadderRun
+
+__all__ = ["AVERAGED", "LadderAnalysis", "LadderSummary"]
+
+AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
+"""Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
+
+
+@dataclass(frozen=True)
+class LadderSummary:
+    """Per-rate averages of one run, in ladder order (fast to slow).
+
+    Attributes
+    ----------
+    rate : ndarray
+    mean, error : dict of str to ndarray
+        For each name of :data:`AVERAGED`.
+    tau_int : dict of str to ndarray
+        Integrated autocorrelation times (time units).
+    rupture_rate : ndarray
+        Ruptures per particle per unit time in the stationary window.
+    start_index : ndarray of int
+        First sample of the stationary window at each rate.
+    """
+
+    rate: np.ndarray
+    mean: dict[str, np.ndarray]
+    error: dict[str, np.ndarray]
+    tau_int: dict[str, np.ndarray]
+    rupture_rate: np.ndarray
+    start_index: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_tree(self) -> dict[str, Any]:
+        """Flat ``name -> array`` mapping for the results file (``summary/`` group)."""
+        tree: dict[str, Any] = {"rate": self.rate, "rupture_rate": self.rupture_rate,
+                                "start_index": self.start_index}
+        for name in self.mean:
+            tree[name] = self.mean[name]
+            tree[f"{name}_err"] = self.error[name]
+            tree[f"{name}_tau"] = self.tau_int[name]
+        return tree
+
+
+class LadderAnalysis:
+    """Stationary averages at every rate of a ladder run.
+
+    Parameters
+    ----------
+    run
+        Output of :func:`~wetgran.run.run_ladder`.
+
+    Examples
+    --------
+    >>> summary = LadderAnalysis(run).run()          # doctest: +SKIP
+    >>> summary.mean["Sxy"], summary.error["Sxy"]    # doctest: +SKIP
+    """
+
+    def __init__(self, run: LadderRun) -> None:
+        self._run = run
+        self.results: LadderSummary | None = None
+
+    def run(self) -> LadderSummary:
+        """Analyse every rate; the result is also stored as :attr:`results`."""
+        p = self._run.params
+        ladder, dt = p.ladder, p.integration.dt
+        n_atoms = self._run.n_atoms
+        sample_dt = ladder.sample_interval(dt)
+        means: dict[str, list[float]] = {k: [] for k in AVERAGED}
+        errors: dict[str, list[float]] = {k: [] for k in AVERAGED}
+        taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
+        ruptures, starts = [], []
+        for rs in self._run.series:
+            skip = ladder.transient_samples(rs.rate, dt)
+            d = {k: v[skip:] for k, v in rs.data.items()}
+            series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],
+                      "z_bridge": 2.0 * d["bridges"] / n_atoms}
+            res = StationaryAverages(series, dt=sample_dt).run()
+            for k in AVERAGED:
+                means[k].append(res[k].mean)
+                errors[k].append(res[k].error)
+                taus[k].append(res[k].tau_int)
+            start = res.start_index
+            ruptured = d["ruptured"][start:]
+            span = (ruptured.size - 1) * sample_dt
+            ruptures.append((ruptured[-1] - ruptured[0]) / (n_atoms * span) if span > 0 else 0.0)
+            starts.append(skip + start)
+        self.results = LadderSummary(
+            rate=np.array([rs.rate for rs in self._run.series]),
+            mean={k: np.array(v) for k, v in means.items()},
+            error={k: np.array(v) for k, v in errors.items()},
+            tau_int={k: np.array(v) for k, v in taus.items()},
+            rupture_rate=np.array(ruptures),
+            start_index=np.array(starts, dtype=int),
+        )
+        return self.results

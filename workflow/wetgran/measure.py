@@ -1,0 +1,402 @@
+"""Yield-stress measurements and sweeps: run, store, resume, aggregate.
+
+:func:`measure` turns one state point (packing fraction, capillary energy,
+box length) into a yield stress: one ladder run per seed, each stored
+atomically in the results file the moment it finishes, then the seed
+average of every stress component at every rate, the offsets at vanishing
+shear rate (:mod:`wetgran.fitting`), the principal stresses (Eq. 1) and the
+von Mises yield stress (Eq. 2, :mod:`wetgran.stress`).  :func:`sweep` does
+this for a grid of state points, runs all of their seeds in one pool of
+workers, and fits Eqs. 6 and 7 to the result.
+
+Runs already in the results file (same parameters, hence the same run id)
+are never recomputed: rerunning an interrupted measurement resumes it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import fitting
+from .ladder import LadderAnalysis
+from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
+from .run import run_ladder
+from .storage import ResultsFile
+from .stress import COMPONENTS, seed_average, yield_stress
+from .versions import versions
+
+__all__ = [
+    "Measurement",
+    "PhaseDiagram",
+    "StatePoint",
+    "execute_run",
+    "measure",
+    "measurement_key",
+    "sweep",
+]
+
+CURVES = (*COMPONENTS, "T_G", "z_bridge")
+"""Seed-averaged quantities stored with a measurement."""
+
+
+@dataclass(frozen=True)
+class StatePoint:
+    """One point of the phase diagram: its runs differ only by the seed."""
+
+    phi: float
+    eps: float
+    length: float
+
+    @property
+    def key(self) -> str:
+        """Group name in the results file, e.g. ``phi0.8_eps0.01_L20``."""
+        return measurement_key(self.phi, self.eps, self.length)
+
+
+def measurement_key(phi: float, eps: float, length: float) -> str:
+    """Name of a measurement in the results file."""
+    return f"phi{phi:g}_eps{eps:g}_L{length:g}"
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A yield-stress measurement at one state point.
+
+    Attributes
+    ----------
+    point : StatePoint
+    run_ids : tuple of str
+        One per seed.
+    rates : ndarray
+        The ladder (fast to slow).
+    curves : dict
+        ``name -> (mean, error)`` arrays over seeds, for :data:`CURVES`.
+    fits : dict of str to fitting.OffsetFit
+        Offset fit per stress component.
+    offsets : dict
+        ``component -> (offset, error)``; errors from the bootstrap over seeds.
+    yield_stress : stress.YieldStress
+    flags : tuple of str
+        Warnings: ``"<component>:no_plateau"`` and other fit flags,
+        ``"shear_banding"``, ``"low_phi"``.
+    """
+
+    point: StatePoint
+    run_ids: tuple[str, ...]
+    seeds: tuple[int, ...]
+    rates: np.ndarray
+    curves: dict[str, tuple[np.ndarray, np.ndarray]]
+    fits: dict[str, fitting.OffsetFit]
+    offsets: dict[str, tuple[float, float]]
+    yield_stress: Any
+    flags: tuple[str, ...]
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON object printed by ``wetgran measure --json``."""
+        ys = self.yield_stress
+        return {
+            "phi": self.point.phi,
+            "eps": self.point.eps,
+            "length": self.point.length,
+            "sigma_y": ys.sigma_y,
+            "sigma_y_err": ys.sigma_y_err,
+            "offsets": {c: {"value": v, "error": e} for c, (v, e) in self.offsets.items()},
+            "principal": {"sigma1": ys.sigma1, "sigma1_err": ys.sigma1_err,
+                          "sigma2": ys.sigma2, "sigma2_err": ys.sigma2_err},
+            "fits": {c: {"model": f.model, "flags": list(f.flags)} for c, f in self.fits.items()},
+            "rates": [float(r) for r in self.rates],
+            "seeds": list(self.seeds),
+            "run_ids": list(self.run_ids),
+            "flags": list(self.flags),
+            **self.extra,
+        }
+
+    def to_tree(self) -> dict[str, Any]:
+        """Layout of ``/measurements/<key>`` in the results file."""
+        ys = self.yield_stress
+        tree: dict[str, Any] = {
+            "phi": self.point.phi, "eps": self.point.eps, "length": self.point.length,
+            "n_seeds": len(self.seeds), "run_ids": json.dumps(list(self.run_ids)),
+            "seeds": json.dumps(list(self.seeds)), "flags": json.dumps(list(self.flags)),
+            **ys.to_dict(), "rate": self.rates,
+        }
+        for name, (mean, err) in self.curves.items():
+            tree[name] = mean
+            tree[f"{name}_err"] = err
+        tree["fits"] = {
+            c: {"model": f.model, "offset": self.offsets[c][0], "offset_err": self.offsets[c][1],
+                "fit_offset_err": f.offset_err, "params": json.dumps(dict(f.params)),
+                "flags": json.dumps(list(f.flags)), "reduced_chi2": f.reduced_chi2}
+            for c, f in self.fits.items()
+        }
+        return tree
+
+
+@dataclass(frozen=True)
+class PhaseDiagram:
+    """Fits of Eq. 6 (per capillary energy) and Eq. 7 (all points) to a sweep."""
+
+    measurements: tuple[Measurement, ...]
+    eq6: dict[float, fitting.ScalingFit]
+    eq7: fitting.ScalingFit | None
+
+    def to_tree(self) -> dict[str, Any]:
+        """Layout of ``/phase_diagram`` in the results file."""
+        tree: dict[str, Any] = {"eq6": {
+            f"eps{eps:g}": {"eps": eps, "K": fit.prefactor, "K_err": fit.param_errors["prefactor"]}
+            for eps, fit in self.eq6.items()
+        }}
+        if self.eq7 is not None:
+            tree.update(eq7_B=self.eq7.prefactor, eq7_B_err=self.eq7.param_errors["prefactor"],
+                        eq7_chi2=self.eq7.chi2)
+        return tree
+
+
+# ------------------------------------------------------------------ run level
+
+
+def execute_run(params_dict: dict[str, Any], dump_frames: int = 0) -> dict[str, Any]:
+    """Run one ladder and reduce it; the unit of work sent to a worker.
+
+    Takes and returns plain data so that it can cross process boundaries.
+
+    Returns
+    -------
+    dict
+        ``{"run_id", "params", "data"}`` with ``data`` ready for
+        :meth:`~wetgran.storage.ResultsFile.add_run`.
+    """
+    params = RunParams.from_dict(params_dict)
+    dump_every = 0
+    if dump_frames > 0:
+        shortest = min(params.ladder.steps_at(r, params.integration.dt) for r in params.ladder.rates)
+        dump_every = max(params.ladder.sample_every, shortest // dump_frames)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
+        run = run_ladder(params, Path(tmp), dump_every=dump_every)
+        summary = LadderAnalysis(run).run()
+        profiles = _profiles(run) if dump_every else {}
+    series = {
+        f"{k:02d}": {"rate": rs.rate, "steps": rs.steps,
+                     "start_index": int(summary.start_index[k]),
+                     **{name: rs.data[name] for name in
+                        ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured")}}
+        for k, rs in enumerate(run.series)
+    }
+    data = {"n_atoms": run.n_atoms, "wall_time": run.wall_time,
+            "phi_realised": params.realised_phi, "summary": summary.to_tree(), "series": series}
+    if profiles:
+        data["profile"] = profiles
+    return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
+
+
+def _profiles(run: Any) -> dict[str, Any]:
+    """Velocity profile and coordination from the dumps, one group per rate."""
+    from .trajectory import Coordination, VelocityProfile, load_dump
+
+    m = run.params.model
+    s_c = m.eps / m.Fc if m.Fc > 0 else 0.0
+    out: dict[str, Any] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k, rs in enumerate(run.series):
+            if rs.dump is None or not rs.dump.exists():
+                continue
+            u = load_dump(rs.dump)
+            prof = VelocityProfile(u, rate=rs.rate, nbins=8).run()
+            coord = Coordination(u, s_c).run()
+            out[f"{k:02d}"] = {"rate": rs.rate, "y": prof.results.y, "vx": prof.results.vx,
+                               **prof.results.summary.to_dict(),
+                               "z_contact": coord.results.z_contact,
+                               "z_bridge_max": coord.results.z_bridge_max}
+    return out
+
+
+# ------------------------------------------------------------- orchestration
+
+
+def _make_executor(jobs: int, dask_scheduler: str | None) -> Executor | None:
+    if dask_scheduler:
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise RuntimeError("--dask-scheduler needs dask.distributed: "
+                               "pip install 'wetgran[dask]'") from exc
+        return Client(dask_scheduler).get_executor()
+    if jobs > 1:
+        return ProcessPoolExecutor(max_workers=jobs)
+    return None
+
+
+def run_all(
+    params: Sequence[RunParams],
+    results: ResultsFile,
+    *,
+    jobs: int = 1,
+    dask_scheduler: str | None = None,
+    dump_frames: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[str]:
+    """Run every parameter set not yet in ``results``; store each as it finishes.
+
+    Returns
+    -------
+    list of str
+        The run ids that were computed now (finished ones are skipped).
+    """
+    done = results.finished_runs() if results.exists() else set()
+    todo = {p.run_id: p for p in params if p.run_id not in done}
+    total, finished = len(params), len(params) - len(todo)
+    if progress:
+        progress(finished, total)
+    vers = versions()
+    computed: list[str] = []
+
+    def store(out: dict[str, Any]) -> None:
+        nonlocal finished
+        results.add_run(out["run_id"], out["params"], out["data"], vers)
+        computed.append(out["run_id"])
+        finished += 1
+        if progress:
+            progress(finished, total)
+
+    executor = _make_executor(jobs, dask_scheduler) if len(todo) > 1 else None
+    if executor is None:
+        for p in todo.values():
+            store(execute_run(p.to_dict(), dump_frames))
+        return computed
+    with executor:
+        futures: list[Future[dict[str, Any]]] = [
+            executor.submit(execute_run, p.to_dict(), dump_frames) for p in todo.values()
+        ]
+        for fut in as_completed(futures):
+            store(fut.result())
+    return computed
+
+
+def _run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,
+                integration: IntegrationParams) -> RunParams:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # low phi is flagged per measurement
+        return RunParams(model=replace(model, eps=point.eps),
+                         system=SystemParams(phi=point.phi, length=point.length, seed=seed),
+                         integration=integration, ladder=ladder)
+
+
+def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile, *,
+              n_boot: int = 200, rng_seed: int = 12345) -> Measurement:
+    """Seed averages, offsets and the yield stress of the stored runs of one point."""
+    stored = [results.read_run(p.run_id)["data"] for p in runs]
+    rates = np.asarray(stored[0]["summary"]["rate"], dtype=float)
+    per_seed = {name: np.array([s["summary"][name] for s in stored]) for name in CURVES}
+    per_seed_err = {name: np.array([s["summary"][f"{name}_err"] for s in stored])
+                    for name in CURVES}
+    curves = {}
+    for name in CURVES:
+        mean, err = seed_average(per_seed[name], per_seed_err[name])
+        curves[name] = (np.atleast_1d(mean), np.atleast_1d(err))
+
+    flags: list[str] = []
+    fits, offsets = {}, {}
+    rng = np.random.default_rng(rng_seed)
+    for comp in COMPONENTS:
+        mean, err = curves[comp]
+        fit = fitting.fit_offset(rates, mean, err)
+        fits[comp] = fit
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            value, boot_err = fitting.bootstrap_offsets(
+                rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
+                models=[fit.model])
+        offsets[comp] = (float(value), float(boot_err) if math.isfinite(boot_err)
+                         else float(fit.offset_err))
+        flags += [f"{comp}:{f}" for f in fit.flags]
+    ys = yield_stress(offsets)
+
+    if point.phi < 0.54:
+        flags.append("low_phi")
+    banded = [bool(p["banded"]) for s in stored for p in s.get("profile", {}).values()]
+    if any(banded):
+        flags.append("shear_banding")
+    extra: dict[str, Any] = {
+        "phi_realised": float(stored[0]["phi_realised"]),
+        "n_atoms": int(stored[0]["n_atoms"]),
+        "T_G": [float(v) for v in curves["T_G"][0]],
+        "bridges_per_particle": [float(v) / 2 for v in curves["z_bridge"][0]],
+        "rupture_rate": [float(np.mean([s["summary"]["rupture_rate"][k] for s in stored]))
+                         for k in range(rates.size)],
+    }
+    return Measurement(point=point, run_ids=tuple(p.run_id for p in runs),
+                       seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
+                       fits=fits, offsets=offsets, yield_stress=ys, flags=tuple(flags),
+                       extra=extra)
+
+
+def sweep(
+    points: Iterable[StatePoint],
+    out: str | Path,
+    *,
+    seeds: Sequence[int] = (1,),
+    ladder: LadderParams,
+    model: ModelParams | None = None,
+    integration: IntegrationParams | None = None,
+    jobs: int = 1,
+    dask_scheduler: str | None = None,
+    dump_frames: int = 20,
+    n_boot: int = 200,
+    progress: Callable[[int, int], None] | None = None,
+) -> PhaseDiagram:
+    """Measure every state point; fit Eqs. 6 and 7 when the points allow it.
+
+    All runs of all points share one pool of ``jobs`` workers; every run is
+    written to ``out`` when it finishes, so an interrupted sweep resumes.
+    """
+    model = model or ModelParams()
+    integration = integration or IntegrationParams()
+    points = list(points)
+    plan = {pt: [_run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
+    results = ResultsFile(out)
+    run_all([p for runs in plan.values() for p in runs], results, jobs=jobs,
+            dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress)
+    measurements = []
+    for pt, runs in plan.items():
+        m = aggregate(pt, runs, results, n_boot=n_boot)
+        results.add_group(f"measurements/{pt.key}", m.to_tree(), overwrite=True)
+        measurements.append(m)
+    diagram = _phase_diagram(measurements)
+    if diagram.eq6 or diagram.eq7 is not None:
+        results.add_group("phase_diagram", diagram.to_tree(), overwrite=True)
+    return diagram
+
+
+def measure(point: StatePoint, out: str | Path, **kwargs: Any) -> Measurement:
+    """One yield-stress measurement; keyword arguments as for :func:`sweep`."""
+    return sweep([point], out, **kwargs).measurements[0]
+
+
+def _phase_diagram(measurements: Sequence[Measurement]) -> PhaseDiagram:
+    usable = [m for m in measurements if m.yield_stress.sigma_y_err > 0]
+    eq6 = {}
+    for eps in sorted({m.point.eps for m in usable}):
+        group = [m for m in usable if m.point.eps == eps]
+        if len({m.point.phi for m in group}) >= 2:
+            eq6[eps] = fitting.fit_eq6([m.point.phi for m in group],
+                                       [m.yield_stress.sigma_y for m in group],
+                                       [m.yield_stress.sigma_y_err for m in group])
+    eq7 = None
+    if len(usable) >= 2 and len({(m.point.phi, m.point.eps) for m in usable}) >= 2:
+        eq7 = fitting.fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
+                              [m.yield_stress.sigma_y for m in usable],
+                              [m.yield_stress.sigma_y_err for m in usable])
+    return PhaseDiagram(measurements=tuple(measurements), eq6=eq6, eq7=eq7)
