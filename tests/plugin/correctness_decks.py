@@ -39,7 +39,16 @@ Coeff = tuple[str, str, float, float, float]
 """One ``pair_coeff I J C Fc eps`` line."""
 
 TRACE_COLUMNS = (
-    "step", "epair", "bridges", "ruptured", "formed", "dissipated", "xy", "temp", "pxx", "pyy",
+    "step",
+    "epair",
+    "bridges",
+    "ruptured",
+    "formed",
+    "dissipated",
+    "xy",
+    "temp",
+    "pxx",
+    "pyy",
     "pxy",
 )
 """Columns of a trace file: step, ``c_ID``, ``c_ID[1..4]``, the tilt ``xy``, the
@@ -278,8 +287,7 @@ def snapshot(workdir: Path, name: str) -> Stage:
     cols = " ".join(DUMP_COLUMNS)
     box = " ".join(f"$({v}:%.17g)" for v in ("xlo", "xhi", "ylo", "yhi", "zlo", "zhi", "xy"))
     return [
-        f"write_dump all custom {workdir / name}.dump {cols} "
-        "modify sort id format float %.17g",
+        f"write_dump all custom {workdir / name}.dump {cols} modify sort id format float %.17g",
         f'print "{box}" file {workdir / name}.box screen no',
     ]
 

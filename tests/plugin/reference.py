@@ -121,7 +121,8 @@ class Box:
         f = np.asarray(f, dtype=float)
         return f @ self.h.T + np.asarray(self.lo, dtype=float)
 
-    def _periodic_dims(self) -> list[int]:
+    def periodic_dims(self) -> list[int]:
+        """Indices of the periodic directions within the dimension."""
         return [k for k in range(self.dimension) if self.periodic[k]]
 
     def minimum_image(self, d: ArrayLike) -> FloatArray:
@@ -135,7 +136,7 @@ class Box:
         d = np.array(d, dtype=float)
         shape = d.shape
         d = d.reshape(-1, 3)
-        dims = self._periodic_dims()
+        dims = self.periodic_dims()
         if not dims:
             return d.reshape(shape)
         h = self.h
@@ -295,7 +296,7 @@ def pair_geometry(
     types = np.asarray(types, dtype=np.int64)
     if reach is not None:
         w = box.widths()
-        for k in box._periodic_dims():
+        for k in box.periodic_dims():
             if w[k] <= 2.0 * reach:
                 raise ValueError(f"box width {w[k]} along {'xyz'[k]} <= 2 x reach {reach}")
     i, j = np.triu_indices(len(x), 1)

@@ -68,7 +68,7 @@ __all__ = [
     "random_placement",
 ]
 
-PHI_START = 0.45
+PHI_START = 0.35
 """Packing fraction of the random placement before compression."""
 
 _MAX_PLACEMENT_ROUNDS = 10_000

@@ -1,0 +1,620 @@
+"""Correctness of pair style ``hertz/capillary`` in real LAMMPS runs.
+
+Every test runs the real plugin in real LAMMPS (in this process, or under
+``mpiexec`` in a subprocess for the ``mpi`` tests) and checks, besides its
+own subject, the bookkeeping invariant ``c_ID[1] == c_ID[3] - c_ID[2]``
+(bridges now = formed - ruptured) exactly at every time step.
+
+Tolerances.  Two runs that do the same physics in a different order
+(neighbor lists of another skin, other MPI decompositions, a restart, ...)
+differ by floating-point round-off, which the chaotic dynamics amplifies;
+over the runs used here (<= 1000 steps) the observed differences are below
+1e-10.  Hence:
+
+* bridge counts (now, formed, ruptured) and step numbers must be equal exactly,
+* unwrapped positions must agree to :data:`POS_ATOL` = 1e-8 (disk diameter 1),
+* other trace quantities (pair energy, dissipated energy, virial, flow
+  temperature, tilt) must agree to :data:`REL_TOL` = 1e-8 relative to the
+  largest magnitude of that quantity in the run.
+
+A single bridge formed or ruptured differently changes the pair energy by
+about ``Fc * s_c = 0.05`` and the positions by far more than 1e-8 within a
+few steps, so these tolerances separate round-off from real differences by
+many orders of magnitude.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import correctness_decks as decks
+import numpy as np
+import pytest
+from correctness_decks import Shear
+from numpy.typing import NDArray
+
+NSTEPS = 1000
+"""Length of the reference shear run (10 time units at dt = 0.01, strain 1)."""
+
+POS_ATOL = 1e-8
+"""Absolute tolerance of unwrapped positions between equivalent runs."""
+
+REL_TOL = 1e-8
+"""Tolerance of continuous trace quantities, relative to their largest magnitude."""
+
+COUNTS = ("bridges", "ruptured", "formed")
+"""Trace columns that must agree exactly."""
+
+CONTINUOUS = ("epair", "dissipated", "xy", "temp", "pxx", "pyy", "pxy")
+"""Trace columns that must agree to round-off."""
+
+LOST_WARNING = "disappeared without rupture"
+"""Part of the plugin's warning about bridges that vanished without a rupture."""
+
+TWO_RANKS = pytest.param(2, marks=pytest.mark.mpi, id="2ranks")
+ONE_RANK = pytest.param(1, id="1rank")
+
+Trace = dict[str, NDArray[np.float64]]
+Atoms = dict[str, NDArray[np.float64]]
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+@dataclass(frozen=True)
+class Output:
+    """Files of one run, read back.
+
+    Parameters
+    ----------
+    trace
+        Per-step trace (all trace files of the run, concatenated).
+    start, end
+        Atoms at the start and at the end (``None`` if not dumped).
+    log
+        Text of all LAMMPS logs of the run.
+    workdir
+        Directory of the run.
+    """
+
+    trace: Trace
+    start: Atoms | None
+    end: Atoms | None
+    log: str
+    workdir: Path
+
+
+def load(workdir: Path, traces: Sequence[str] = ("run",)) -> Output:
+    """Read the trace files ``traces``, ``start.dump``, ``end.dump`` and logs of a run."""
+
+    def dump(name: str) -> Atoms | None:
+        path = workdir / f"{name}.dump"
+        return decks.read_dump(path) if path.exists() else None
+
+    logs = "".join(p.read_text() for p in sorted(workdir.glob("log*.lammps")))
+    trace = decks.read_trace(*(workdir / f"{t}.trace" for t in traces))
+    return Output(trace, dump("start"), dump("end"), logs, workdir)
+
+
+def shear_stage(p: Shear, workdir: Path, runs: Sequence[int]) -> decks.Stage:
+    """Sheared system with trace, start and end snapshots and the given ``run`` commands."""
+    return (
+        decks.shear_deck(p)
+        + decks.observe(workdir, "run")
+        + decks.snapshot(workdir, "start")
+        + [f"run {n}" for n in runs]
+        + decks.snapshot(workdir, "end")
+    )
+
+
+@pytest.fixture(scope="module")
+def shear(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Output]:
+    """Memoised sheared-system runs, shared by the tests of this module.
+
+    Returns
+    -------
+    Callable
+        ``shear(p, nprocs=1, runs=(NSTEPS,))`` runs :class:`Shear` ``p`` on
+        ``nprocs`` ranks with one ``run`` command per entry of ``runs`` and
+        returns its :class:`Output`.
+    """
+    cache: dict[tuple[Shear, int, tuple[int, ...]], Output] = {}
+
+    def get(p: Shear, nprocs: int = 1, runs: Sequence[int] = (NSTEPS,)) -> Output:
+        key = (p, nprocs, tuple(runs))
+        if key not in cache:
+            workdir = tmp_path_factory.mktemp("shear")
+            decks.run([shear_stage(p, workdir, runs)], workdir, nprocs)
+            cache[key] = load(workdir)
+        return cache[key]
+
+    return get
+
+
+def ranks(nprocs: int) -> str:
+    """``processors`` argument: a 2 x 1 grid on 2 ranks (split along the flow)."""
+    return "2 1 1" if nprocs == 2 else "* * 1"
+
+
+def assert_invariant(trace: Trace, what: str = "") -> None:
+    """Assert ``bridges == formed - ruptured`` exactly at every step, with integer counts."""
+    nb, nf, nr = trace["bridges"], trace["formed"], trace["ruptured"]
+    bad = np.flatnonzero(nb != nf - nr)
+    assert bad.size == 0, (
+        f"{what}: c_ID[1] != c_ID[3] - c_ID[2] at {bad.size} steps, first at step "
+        f"{int(trace['step'][bad[0]])}: bridges {nb[bad[0]]}, formed {nf[bad[0]]}, "
+        f"ruptured {nr[bad[0]]}"
+        if bad.size
+        else ""
+    )
+    for name in COUNTS:
+        assert np.all(trace[name] == np.round(trace[name])), f"{what}: {name} not integer"
+    assert np.all(nb >= 0), f"{what}: negative bridge count"
+    assert np.all(np.diff(nf) >= 0) and np.all(np.diff(nr) >= 0), f"{what}: counter decreased"
+
+
+def assert_same_run(actual: Output, expected: Output, what: str, skip: Sequence[str] = ()) -> None:
+    """Assert that two runs of the same physics agree (counts exactly, the rest to round-off).
+
+    Parameters
+    ----------
+    actual, expected
+        The runs.
+    what
+        Label for failure messages.
+    skip
+        Trace columns not to compare.
+    """
+    np.testing.assert_array_equal(actual.trace["step"], expected.trace["step"], f"{what}: steps")
+    for name in COUNTS:
+        a, e = actual.trace[name], expected.trace[name]
+        bad = np.flatnonzero(a != e)
+        assert bad.size == 0, (
+            f"{what}: {name} differ at {bad.size} steps, first at step "
+            f"{int(expected.trace['step'][bad[0]])}: {a[bad[0]]} vs {e[bad[0]]}; "
+            f"final {a[-1]} vs {e[-1]}"
+            if bad.size
+            else ""
+        )
+    for name in CONTINUOUS:
+        if name in skip:
+            continue
+        e = expected.trace[name]
+        atol = REL_TOL * max(float(np.max(np.abs(e))), 1e-300)
+        np.testing.assert_allclose(
+            actual.trace[name], e, rtol=0, atol=atol, err_msg=f"{what}: {name}"
+        )
+    assert actual.end is not None and expected.end is not None
+    np.testing.assert_array_equal(actual.end["id"], expected.end["id"])
+    for name in ("xu", "yu"):
+        np.testing.assert_allclose(
+            actual.end[name], expected.end[name], rtol=0, atol=POS_ATOL, err_msg=f"{what}: {name}"
+        )
+
+
+def assert_meaningful(out: Output) -> None:
+    """The reference shear run has many bridges and many formation and rupture events."""
+    tr = out.trace
+    assert tr["bridges"].min() >= 100, "too few bridges for a meaningful test"
+    assert tr["formed"][-1] - tr["formed"][0] >= 100, "too few bridges formed during the run"
+    assert tr["ruptured"][-1] >= 100, "too few ruptures during the run"
+
+
+def touching(atoms: Atoms, box_file: Path) -> int:
+    """Number of pairs in contact (``s <= 0``, nearest image) in a snapshot."""
+    return int(np.count_nonzero(decks.separations(atoms, decks.read_box(box_file)) <= 0.0))
+
+
+def flip_steps(trace: Trace) -> NDArray[np.int64]:
+    """Trace indices of the steps at which ``fix deform`` flipped the tilt (xy dropped)."""
+    return np.flatnonzero(np.diff(trace["xy"]) < 0.0) + 1
+
+
+# ------------------------------------------------------------------------ tests
+
+
+@pytest.mark.parametrize("skin", [0.5, 0.05, 0.001])
+def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], skin: float) -> None:
+    """1. Same bridges, events and positions at any skin, down to skin << s_c.
+
+    The sheared, cohesive bidisperse system (168 disks, 160-330 bridges, ~400
+    formations and ~200 ruptures in 1000 steps, s_c = 0.05) is run with
+    ``neigh_modify every 1 delay 0 check yes`` and skins 0.5, 0.05 and
+    0.001; at 0.001 the lists are rebuilt almost every step.  The bridge
+    state is keyed by atom IDs, so it must not depend on the rebuilds: the
+    per-step bridge, formed and ruptured counts must equal those of skin
+    0.5 exactly, positions to round-off, and no bridge may vanish without
+    rupture (the plugin's warning).
+    """
+    ref = shear(Shear(skin=0.5))
+    assert_meaningful(ref)
+    out = shear(Shear(skin=skin))
+    assert LOST_WARNING not in out.log, f"skin {skin}: bridges vanished without rupture"
+    assert_invariant(out.trace, f"skin {skin}")
+    assert_same_run(out, ref, f"skin {skin} vs 0.5")
+
+
+@pytest.mark.mpi
+def test_migration_one_vs_two_ranks(shear: Callable[..., Output]) -> None:
+    """2. One rank and two ranks (``processors 2 1 1``) give the same run.
+
+    Under shear the disks stream along x across the boundary between the
+    two subdomains; at least 5 of them must have changed their owning rank
+    over the run (dump keyword ``proc``), taking their bridges with them.
+    """
+    ref = shear(Shear())
+    out = shear(Shear(processors=ranks(2)), nprocs=2)
+    assert out.start is not None and out.end is not None
+    assert set(out.start["proc"]) == {0, 1}
+    migrated = int(np.count_nonzero(out.start["proc"] != out.end["proc"]))
+    assert migrated >= 5, f"only {migrated} atoms changed rank; the test needs migration"
+    assert LOST_WARNING not in out.log
+    assert_invariant(out.trace, "2 ranks")
+    assert_same_run(out, ref, "2 ranks vs 1 rank")
+
+
+def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
+    """3. Box flips of ``fix deform ... remap v flip yes`` leave the bridges intact.
+
+    A tall, narrow box (lx/ly = 0.29, 144 disks) sheared at erate 0.5 flips
+    every 58 steps.  We check that xy really flipped sign at least 3 times,
+    that at every flip step (and its neighbours) the change of the bridge
+    count equals formed minus ruptured in that step, that bridges keep
+    forming and rupturing between flips, and that the whole run equals the
+    same run with ``flip no`` (identical physics, no flips) to round-off.
+    """
+    p = Shear(erate=0.5, nx=6, ny=12)
+    out = shear(p, runs=(300,))
+    ref = shear(replace(p, flip=False), runs=(300,))
+    tr = out.trace
+    flips = flip_steps(tr)
+    assert flips.size >= 3, f"only {flips.size} flips"
+    assert np.all(tr["xy"][flips - 1] > 0.0) and np.all(tr["xy"][flips] < 0.0), (
+        "xy did not flip sign"
+    )
+    assert flip_steps(ref.trace).size == 0 and ref.trace["xy"][-1] > 3.0 * tr["xy"].max()
+    assert_invariant(tr, "flip yes")
+    assert_invariant(ref.trace, "flip no")
+    for k in flips:
+        for j in range(k - 1, k + 2):
+            dnb = tr["bridges"][j] - tr["bridges"][j - 1]
+            dnf = tr["formed"][j] - tr["formed"][j - 1]
+            dnr = tr["ruptured"][j] - tr["ruptured"][j - 1]
+            assert dnb == dnf - dnr, f"step {int(tr['step'][j])}: bridge count jumped by {dnb}"
+    for a, b in zip(flips[:-1], flips[1:], strict=True):
+        assert tr["formed"][b] > tr["formed"][a] and tr["ruptured"][b] > tr["ruptured"][a]
+    assert LOST_WARNING not in out.log
+    assert_same_run(out, ref, "flip yes vs flip no", skip=("xy",))
+
+
+@pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
+def test_restart_mid_run(shear: Callable[..., Output], tmp_path: Path, nprocs: int) -> None:
+    """4. ``write_restart`` / ``read_restart`` mid-run with bridges alive.
+
+    Run A: 1000 steps.  Run B: 500 steps, ``write_restart``; a new LAMMPS
+    instance (plugin loaded) reads it, re-issues neighbor settings, fixes and
+    computes (pair style and coefficients come from the file) and runs 500
+    more.  At the restart there must be stretched bridges (more bridges than
+    touching pairs), which only the stored bridge state can restore.  Counts
+    (also the cumulative ones right after reading) are compared exactly,
+    positions to 1e-8.
+    """
+    p = Shear(processors=ranks(nprocs))
+    ref = shear(p, nprocs)
+    half = NSTEPS // 2
+    restart = tmp_path / "mid.restart"
+    first = (
+        decks.shear_deck(p)
+        + decks.observe(tmp_path, "first")
+        + [f"run {half}"]
+        + decks.snapshot(tmp_path, "mid")
+        + [f"write_restart {restart}"]
+    )
+    second = (
+        [f"processors {p.processors}", f"read_restart {restart}"]
+        + decks.shear_dynamics(p)
+        + decks.observe(tmp_path, "second")
+        + [f"run {half}"]
+        + decks.snapshot(tmp_path, "end")
+    )
+    decks.run([first, second], tmp_path, nprocs)
+    out = load(tmp_path, traces=("first", "second"))
+    before = decks.read_trace(tmp_path / "first.trace")
+    after = decks.read_trace(tmp_path / "second.trace")
+
+    mid = decks.read_dump(tmp_path / "mid.dump")
+    stretched = before["bridges"][-1] - touching(mid, tmp_path / "mid.box")
+    assert stretched >= 5, f"only {stretched} stretched bridges at the restart"
+    assert after["step"][0] == half
+    for name in (*COUNTS, "dissipated"):
+        assert after[name][0] == before[name][-1], f"{name} not continued by the restart"
+    assert LOST_WARNING not in out.log
+    assert_invariant(out.trace, "restarted")
+    assert_same_run(out, ref, "restarted vs uninterrupted")
+
+
+def test_consecutive_runs(shear: Callable[..., Output]) -> None:
+    """5. ``run 1000`` equals ``run 500`` + ``run 500`` in the same instance.
+
+    The second ``run`` re-initialises the pair style and evaluates the
+    bridges once more at the same positions (setup); this must neither form,
+    rupture nor lose any.
+    """
+    ref = shear(Shear())
+    out = shear(Shear(), runs=(NSTEPS // 2, NSTEPS // 2))
+    assert LOST_WARNING not in out.log
+    assert_invariant(out.trace, "run + run")
+    assert_same_run(out, ref, "run 500 + run 500 vs run 1000")
+
+
+WRITE_DATA_CASES = [
+    pytest.param(
+        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1)), "", "Pair Coeffs", id="ii"
+    ),
+    pytest.param(
+        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1), ("1", "2", 250.0, 1.5, 0.02)),
+        "",
+        "PairIJ Coeffs",
+        id="ij-explicit",
+    ),
+    pytest.param(
+        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1)),
+        "pair ij",
+        "PairIJ Coeffs",
+        id="ij-keyword",
+    ),
+]
+
+
+@pytest.mark.parametrize(("coeffs", "option", "section"), WRITE_DATA_CASES)
+def test_write_data_keeps_coefficients(
+    make_lmp: Callable[..., Any],
+    tmp_path: Path,
+    coeffs: tuple[decks.Coeff, ...],
+    option: str,
+    section: str,
+) -> None:
+    """6. ``write_data`` stores the coefficients; a new instance needs no ``pair_coeff``.
+
+    Two types with different C, Fc, eps (mixed, or an explicit 1-2 entry).
+    The data file must contain the coefficient section; read into a new
+    instance that defines ``pair_style hertz/capillary`` but issues no
+    ``pair_coeff``, the C, Fc, eps matrices (``extract_pair``) must equal
+    the original ones, and so must the energies at step 0 and a 300-step
+    sheared run started from both (the rupture counts depend on eps).
+    """
+    p = Shear(coeffs=coeffs)
+    data = tmp_path / "system.data"
+    orig = make_lmp(log=str(tmp_path / "log0.lammps"))
+    orig.commands_list(
+        decks.shear_system(p)
+        + decks.interaction(coeffs)
+        + decks.shear_dynamics(p)
+        + decks.observe(tmp_path, "orig")
+        + ["run 0", f"write_data {data} {option}".strip(), "run 300"]
+        + decks.snapshot(tmp_path, "orig_end")
+    )
+    text = data.read_text()
+    assert re.search(rf"^{section}\b", text, re.MULTILINE), (
+        f"no '{section}' section in the data file"
+    )
+
+    copy = make_lmp(log=str(tmp_path / "log1.lammps"))
+    copy.commands_list(
+        decks.data_system(data)
+        + decks.shear_dynamics(p)
+        + decks.observe(tmp_path, "copy")
+        + ["run 300"]
+        + decks.snapshot(tmp_path, "copy_end")
+    )
+    for name in ("C", "Fc", "eps", "sc"):
+        assert copy.extract_pair(name) == orig.extract_pair(name), f"coefficient {name} differs"
+
+    def run_output(name: str) -> Output:
+        trace = decks.read_trace(tmp_path / f"{name}.trace")
+        end = decks.read_dump(tmp_path / f"{name}_end.dump")
+        return Output(trace, None, end, "", tmp_path)
+
+    a, b = run_output("copy"), run_output("orig")
+    assert b.trace["bridges"][0] > 0 and b.trace["ruptured"][-1] > 0
+    assert math.isclose(a.trace["epair"][0], b.trace["epair"][0], rel_tol=1e-12)
+    assert_invariant(a.trace, "from data file")
+    assert_same_run(a, b, "from data file vs original")
+
+
+@pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
+def test_newton_on_off(shear: Callable[..., Output], nprocs: int) -> None:
+    """7. ``newton on`` and ``newton off`` give the same run (the style uses its own list)."""
+    on = shear(Shear(newton=True, processors=ranks(nprocs)), nprocs)
+    off = shear(Shear(newton=False, processors=ranks(nprocs)), nprocs)
+    assert_meaningful(on)
+    assert LOST_WARNING not in off.log
+    assert_invariant(off.trace, "newton off")
+    assert_same_run(off, on, "newton off vs on")
+
+
+@pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
+def test_no_bridge_limit(tmp_path: Path, nprocs: int) -> None:
+    """8. One disk with 40 bridges: every bridge is counted, also after migration.
+
+    A disk of radius 3.5 with a ring of 40 disks of radius 0.25 touching it
+    (overlap 1e-3, at rest) drifts rigidly along +x at speed 2.5 for 1000
+    steps, from x = 10 to x = 20; on 2 ranks it crosses the subdomain
+    boundary at x = 15.  The small disks breathe around contact but never
+    separate, so c_ID[1] must equal the number of touching pairs, 40, at
+    every step; nothing ruptures.
+    """
+    nsmall = 40
+    stage = (
+        decks.cluster_system(nsmall, 3.5, 0.25, 1e-3, processors=ranks(nprocs))
+        + decks.interaction([("*", "*", 1000.0, 1.0, 0.05)])
+        + decks.cluster_dynamics(2.5, 0.004)
+        + decks.observe(tmp_path, "run")
+        + decks.snapshot(tmp_path, "start")
+        + ["run 1000"]
+        + decks.snapshot(tmp_path, "end")
+    )
+    decks.run([stage], tmp_path, nprocs)
+    out = load(tmp_path)
+    assert out.start is not None and out.end is not None
+    assert touching(out.start, tmp_path / "start.box") == nsmall
+    assert touching(out.end, tmp_path / "end.box") == nsmall
+    big = int(np.flatnonzero(out.end["id"] == 1)[0])
+    assert out.end["xu"][big] == pytest.approx(20.0, abs=0.1)
+    if nprocs == 2:
+        assert (out.start["proc"][big], out.end["proc"][big]) == (0, 1), "big disk did not migrate"
+    tr = out.trace
+    assert np.all(tr["bridges"] == nsmall), (
+        f"bridges range {tr['bridges'].min()}..{tr['bridges'].max()}"
+    )
+    assert tr["formed"][-1] == nsmall and tr["ruptured"][-1] == 0
+    assert LOST_WARNING not in out.log
+    assert_invariant(tr, "cluster")
+
+
+BAD_INPUTS = [
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * 100.0 1.0"],
+        r"pair_coeff for hertz/capillary takes 5 arguments 'I J C Fc eps', got 4",
+        id="coeff-too-few",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * 100.0 1.0 0.05 7"],
+        r"takes 5 arguments 'I J C Fc eps', got 6",
+        id="coeff-too-many",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * 0.0 1.0 0.05"],
+        r"hardness C = 0\.0 is out of range; it must be > 0",
+        id="C-zero",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * -5 1.0 0.05"],
+        r"hardness C = -5 is out of range; it must be > 0",
+        id="C-negative",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * 100.0 -1.0 0.05"],
+        r"bridge force Fc = -1\.0 is out of range; it must be >= 0",
+        id="Fc-negative",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff * * 100.0 1.0 -0.05"],
+        r"rupture energy eps = -0\.05 is out of range; it must be >= 0",
+        id="eps-negative",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary exponent 0"],
+        r"exponent n = 0 is out of range; it must be > 0",
+        id="exponent-zero",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary exponent -1.5"],
+        r"exponent n = -1\.5 is out of range; it must be > 0",
+        id="exponent-negative",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary exponent"],
+        r"keyword 'exponent' needs a value",
+        id="exponent-missing",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary stiffness 3"],
+        r"pair_style hertz/capillary: unknown argument 'stiffness'",
+        id="unknown-keyword",
+    ),
+    pytest.param(
+        ["pair_style hertz/capillary", "pair_coeff 1 1 100.0 1.0 0.05", "run 0"],
+        # LAMMPS checks this before the style's own check and names the pairs
+        r"(?s)All pair coeffs are not set.*\b2\s+2: is not set",
+        id="coeffs-not-set",
+    ),
+]
+
+
+@pytest.mark.parametrize(("commands", "message"), BAD_INPUTS)
+def test_bad_input_raises(make_lmp: Callable[..., Any], commands: list[str], message: str) -> None:
+    """9. Bad input stops with a LAMMPS error naming the argument and its range.
+
+    Run in this process: a crash instead of an error would kill pytest.
+    """
+    lmp = make_lmp()
+    lmp.commands_list(decks.bad_input_base())
+    with pytest.raises(Exception, match=message):
+        lmp.commands_list(commands)
+
+
+def test_bad_input_no_radius(make_lmp: Callable[..., Any]) -> None:
+    """9. ``atom_style atomic`` (no radius) is rejected when the run starts."""
+    lmp = make_lmp()
+    lmp.commands_list(decks.bad_input_base(atom_style="atomic"))
+    lmp.commands_list(decks.interaction([("*", "*", 100.0, 1.0, 0.05)]))
+    with pytest.raises(Exception, match=r"requires per-atom radius: use 'atom_style sphere'"):
+        lmp.command("run 0")
+
+
+def test_bad_input_box_too_small(make_lmp: Callable[..., Any]) -> None:
+    """9. A periodic box narrower than twice the cutoff (2 x 1.1) is rejected."""
+    lmp = make_lmp()
+    lmp.commands_list(decks.bad_input_base(box=2.0))
+    lmp.commands_list(decks.interaction([("*", "*", 100.0, 1.0, 0.1)]))
+    with pytest.raises(
+        Exception, match=r"periodic box width 2 along x is below twice the pair cutoff \(1\.1\)"
+    ):
+        lmp.command("run 0")
+
+
+# ------------------------------------------------ regression tests of bugs found
+
+
+@pytest.mark.parametrize("skin", [0.3, 0.001])
+def test_fast_separation_counts_rupture(tmp_path: Path, skin: float) -> None:
+    """A bridge stretched beyond s_c + skin within one step still counts as ruptured.
+
+    Two touching disks fly apart at relative speed 1 (0.01 per step, 10 x the
+    smaller skin).  The bridge formed at step 0 must be counted as ruptured,
+    with about eps dissipated, whether or not the pair is still in the
+    neighbor list when the rupture is noticed.
+    """
+    decks.run(
+        [
+            decks.pair_system(10.0, 0.0, skin, velocity=0.5)
+            + decks.observe(tmp_path, "run")
+            + ["run 20"]
+        ],
+        tmp_path,
+    )
+    out = load(tmp_path)
+    tr = out.trace
+    assert tr["formed"][-1] == 1 and tr["bridges"][-1] == 0
+    assert LOST_WARNING not in out.log, f"skin {skin}: the bridge vanished without rupture"
+    assert_invariant(tr, f"skin {skin}")
+    assert tr["ruptured"][-1] == 1
+    assert tr["dissipated"][-1] >= 0.05
+
+
+@pytest.mark.parametrize("skin", [0.05, 0.3])
+def test_second_image_within_neighbor_cutoff(tmp_path: Path, skin: float) -> None:
+    """A box between 2 x cutoff and 2 x (cutoff + skin) must not create phantom ruptures.
+
+    Two bridged disks (cutoff 1.05) in a 2.3 x 2.3 periodic box: the far
+    image of the partner is at 1.3, inside the neighbor cutoff for skin 0.3.
+    The style must either refuse the box or keep the books right (one
+    bridge, no rupture).
+    """
+    try:
+        decks.run(
+            [decks.pair_system(2.3, 0.0, skin) + decks.observe(tmp_path, "run") + ["run 10"]],
+            tmp_path,
+        )
+    except Exception as err:  # a clear refusal is a correct outcome
+        assert re.search(r"periodic box width .* below twice", str(err)), str(err)
+        return
+    tr = load(tmp_path).trace
+    assert_invariant(tr, f"skin {skin}")
+    assert tr["ruptured"][-1] == 0 and tr["bridges"][-1] == 1

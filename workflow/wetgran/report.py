@@ -1,0 +1,1083 @@
+"""Figures and a markdown report of a wetgran results file (paper, Figs. 2--5).
+
+:func:`make_report` reads the measurements (and, if present, the phase-diagram fit)
+of a results file written by :class:`wetgran.storage.ResultsFile` and writes into an
+output directory
+
+``fig2_<key>.png``
+    per measurement: the stress components minus their offsets against the shear rate
+    (paper, Fig. 2; ``Sxy`` red squares, ``Sxx`` black circles, ``Syy`` blue diamonds)
+    with the fitted offset models, and the granular temperature ``T_G`` (log--log);
+``fig_ladder_<key>.png``
+    per measurement: the raw components with the fitted models, continued (dashed)
+    below the slowest rate, and the offsets ``S0 +- err`` as horizontal lines -- how
+    the extrapolation to ``rate -> 0`` was done;
+``fig3_sigma_phi.png``
+    if at least two measurements share ``eps`` at different ``phi``: ``sigma_y(phi)``
+    per ``eps`` with the Eq. 6 fit, and ``sigma_y / eq6_scaling(phi)``;
+``fig4_sigma_eps.png``
+    if at least two measurements share ``phi`` at different ``eps``: ``sigma_y(eps)``
+    per ``phi`` (log--log) with the ``eps**(1/2)`` line, and ``sigma_y / eps**(1/2)``;
+``fig5_collapse.png``
+    if there are at least two measurements: ``sigma_y / (eps**(1/2) eq6_scaling(phi))``
+    with ``B`` (``/phase_diagram``, else :func:`wetgran.fitting.fit_eq7`) and the
+    paper's ``B = 9.1 +- 1.1``;
+``report.md``
+    the table of all measurements, the comparison with Eq. 7 for ``B = 9.1``, the
+    phase-diagram fit, the software versions of the runs and links to the figures.
+
+Units are those of the simulations: stresses in ``F_c/D``, rates in ``1/tau``, the
+granular temperature (``compute temp/deform``, ``k_B = 1``) in ``F_c D``.
+
+The figures are drawn with :class:`matplotlib.figure.Figure` and saved through the
+Agg canvas, without ``pyplot``: no global state is touched and no display is needed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike, NDArray
+
+from .fitting import MODELS, PHI_RCP, ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
+from .fitting import eq6_scaling as _eq6_scaling
+from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
+from .stress import COMPONENTS
+
+__all__ = [
+    "DPI",
+    "MODEL_ALIASES",
+    "PAPER_B",
+    "PAPER_B_ERR",
+    "PHASE_DIAGRAM",
+    "ComponentFit",
+    "Measurement",
+    "PhaseDiagram",
+    "Prefactor",
+    "ReportResult",
+    "RunInfo",
+    "eq7_prediction",
+    "format_pm",
+    "load_measurements",
+    "make_report",
+]
+
+FloatArray = NDArray[np.float64]
+
+PAPER_B: float = 9.1
+"""Prefactor of Eq. 7 reported in the paper."""
+PAPER_B_ERR: float = 1.1
+"""Its uncertainty."""
+DPI: int = 150
+"""Resolution of the PNG figures."""
+PHASE_DIAGRAM = "phase_diagram"
+"""Group of the phase-diagram fits written by a sweep."""
+MODEL_ALIASES: Mapping[str, str] = {"power": "power_law"}
+"""Model names accepted in ``fits/<component>/model`` besides the keys of ``MODELS``."""
+EXTRAPOLATION: float = 10**1.5
+"""Fitted curves are continued (dashed) down to ``rate_min / EXTRAPOLATION``."""
+
+RATE_LABEL = r"shear rate $\dot\gamma$ [$\tau^{-1}$]"
+STRESS_UNIT = r"[$F_c/D$]"
+TG_LABEL = r"granular temperature $T_G$ [$F_c\,D$]"
+SYMBOL = {"Sxx": r"$S_{xx}$", "Syy": r"$S_{yy}$", "Sxy": r"$S_{xy}$"}
+STYLE = {"Sxx": ("o", "black"), "Syy": ("D", "tab:blue"), "Sxy": ("s", "tab:red")}
+"""Marker and colour per component, as in the paper's Fig. 2."""
+GROUP_MARKERS = ("o", "s", "D", "^", "v", "<", ">", "p")
+GROUP_COLORS = ("black", "tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange",
+                "tab:brown", "tab:cyan")
+"""Marker and colour cycle of the series in Figs. 3--5 (black, red, blue as in the paper)."""
+
+
+# --------------------------------------------------------------------------------------
+# formatting
+# --------------------------------------------------------------------------------------
+
+
+def format_pm(value: float, error: float, digits: int = 2) -> str:
+    """Format ``value +- error`` with ``digits`` significant digits of the error.
+
+    The value is rounded to the decimal place of the error's last shown digit, e.g.
+    ``format_pm(9.1234, 1.1) == "9.1 ± 1.1"`` and ``format_pm(4.4803, 0.03) ==
+    "4.480 ± 0.030"``.  Magnitudes below ``1e-3`` or from ``1e5`` on use a common power
+    of ten, ``"(1.23 ± 0.12)e-05"``.
+
+    Parameters
+    ----------
+    value, error : float
+        The number and its standard error.
+    digits : int, optional
+        Significant digits of the error (default 2).
+
+    Returns
+    -------
+    str
+        ``"n/a"`` for a non-finite value; the value alone (4 significant digits) for a
+        non-finite or negative error; ``"<value> ± 0"`` for a zero error.
+    """
+    if not math.isfinite(value):
+        return "n/a"
+    if not math.isfinite(error) or error < 0:
+        return f"{value:.4g}"
+    if error == 0:
+        return f"{value:.4g} ± 0"
+    error_exponent = math.floor(math.log10(error))
+    exponent = math.floor(math.log10(max(abs(value), error)))
+    if exponent < -3 or exponent >= 5:
+        decimals = max(0, digits - 1 - (error_exponent - exponent))
+        scale = 10.0**exponent
+        return f"({value / scale:.{decimals}f} ± {error / scale:.{decimals}f})e{exponent:+03d}"
+    decimals = max(0, digits - 1 - error_exponent)
+    return f"{value:.{decimals}f} ± {error:.{decimals}f}"
+
+
+def _num(value: float, spec: str = ".4g") -> str:
+    return format(value, spec) if math.isfinite(value) else "n/a"
+
+
+def _cell(text: str) -> str:
+    """Escape a markdown table cell."""
+    return text.replace("|", r"\|").replace("\n", " ")
+
+
+def _set_label(symbol: str, values: Iterable[float]) -> str:
+    """``"L = 20"`` for one distinct value, ``"L ∈ {20, 40}"`` for several."""
+    distinct = sorted({float(v) for v in values})
+    if len(distinct) == 1:
+        return f"{symbol} = {distinct[0]:g}"
+    return f"{symbol} ∈ {{{', '.join(f'{v:g}' for v in distinct)}}}"
+
+
+def _slug(key: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", key).strip("_") or "measurement"
+
+
+# --------------------------------------------------------------------------------------
+# reading the results file
+# --------------------------------------------------------------------------------------
+
+
+def _json_list(value: Any) -> tuple[str, ...]:
+    """A list attribute: JSON text, comma-separated text, or a dataset of strings."""
+    if value is None:
+        return ()
+    if isinstance(value, np.ndarray | list | tuple):
+        return tuple(str(v) for v in np.asarray(value).ravel())
+    text = str(value).strip()
+    if not text:
+        return ()
+    try:
+        parsed = json.loads(text)
+    except json.JSONDecodeError:
+        return tuple(part.strip() for part in text.split(",") if part.strip())
+    if isinstance(parsed, list):
+        return tuple(str(v) for v in parsed)
+    return (str(parsed),)
+
+
+def _json_dict(value: Any, where: str, source: Path) -> dict[str, float]:
+    if value is None:
+        return {}
+    if isinstance(value, Mapping):  # written as a subgroup instead of JSON text
+        return {str(k): float(v) for k, v in value.items()}
+    try:
+        parsed = json.loads(str(value))
+    except json.JSONDecodeError as exc:
+        raise ResultsFileError(f"attribute {where!r} in results file '{source}' is not JSON "
+                               f"({exc}): rewrite the measurement") from exc
+    if not isinstance(parsed, dict):
+        raise ResultsFileError(f"attribute {where!r} in results file '{source}' is not a JSON "
+                               "object of parameter names to values: rewrite the measurement")
+    return {str(k): float(v) for k, v in parsed.items()}
+
+
+def _require(tree: Mapping[str, Any], name: str, where: str, source: Path) -> Any:
+    if name not in tree:
+        raise ResultsFileError(f"'{where}' in results file '{source}' lacks {name!r}: rerun "
+                               "'wetgran measure' or 'wetgran sweep' to rewrite it")
+    return tree[name]
+
+
+def _float(tree: Mapping[str, Any], name: str, default: float = math.nan) -> float:
+    value = tree.get(name)
+    return default if value is None else float(value)
+
+
+@dataclass(frozen=True)
+class ComponentFit:
+    """The stored offset fit of one stress component (``fits/<component>/``).
+
+    Attributes
+    ----------
+    component : str
+        ``"Sxx"``, ``"Syy"`` or ``"Sxy"``.
+    model : str
+        Model name as stored (a key of :data:`wetgran.fitting.MODELS` or of
+        :data:`MODEL_ALIASES`).
+    offset, offset_err : float
+        ``S0`` and its standard error.
+    params : Mapping[str, float]
+        Model parameters by the names of :data:`wetgran.fitting.MODELS`.
+    flags : tuple[str, ...]
+        Fit flags, e.g. ``"no_plateau"``.
+    """
+
+    component: str
+    model: str
+    offset: float
+    offset_err: float
+    params: Mapping[str, float]
+    flags: tuple[str, ...]
+
+    @property
+    def problem(self) -> str | None:
+        """Why the model curve cannot be evaluated, or None."""
+        name = MODEL_ALIASES.get(self.model, self.model)
+        if name not in MODELS:
+            return f"unknown model {self.model!r}; known: {', '.join(sorted(MODELS))}"
+        missing = [p for p in MODELS[name].param_names if p != "S0" and p not in self.params]
+        if missing:
+            return f"model {self.model!r} lacks the parameter(s) {', '.join(missing)}"
+        return None
+
+    def evaluate(self, rates: ArrayLike) -> FloatArray:
+        """The fitted model at ``rates`` (``S0`` defaults to :attr:`offset`).
+
+        Raises
+        ------
+        ValueError
+            If the model is unknown or a parameter is missing (see :attr:`problem`).
+        """
+        problem = self.problem
+        if problem is not None:
+            raise ValueError(f"cannot evaluate the {self.component} fit: {problem}")
+        model = MODELS[MODEL_ALIASES.get(self.model, self.model)]
+        values = {"S0": self.offset, **self.params}
+        args = [float(values[name]) for name in model.param_names]
+        return np.asarray(model.evaluate(np.asarray(rates, dtype=float), *args), dtype=float)
+
+    @classmethod
+    def from_tree(cls, component: str, tree: Mapping[str, Any], where: str,
+                  source: Path) -> ComponentFit:
+        """Build from a ``fits/<component>`` group as read by :func:`~wetgran.storage.read_tree`."""
+        params = _json_dict(tree.get("params"), f"{where}/params", source)
+        if not params:  # OffsetFit.to_dict() style: param_<name>, param_<name>_err
+            params = {k[6:]: float(v) for k, v in tree.items()
+                      if k.startswith("param_") and not k.endswith("_err")}
+        return cls(component=component,
+                   model=str(_require(tree, "model", where, source)),
+                   offset=float(_require(tree, "offset", where, source)),
+                   offset_err=_float(tree, "offset_err"),
+                   params=params,
+                   flags=_json_list(tree.get("flags")))
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """One aggregated measurement (``/measurements/<key>``).
+
+    Attributes
+    ----------
+    key : str
+        Group name, e.g. ``"phi0.8_eps0.01_L20"``.
+    phi, eps, length : float
+        Packing fraction, capillary bridge energy and box length.
+    n_seeds : int
+        Number of seeds averaged.
+    run_ids : tuple[str, ...]
+        Runs that entered the averages.
+    flags : tuple[str, ...]
+        Flags of the measurement.
+    sigma_y, sigma_y_err, sigma1, sigma1_err, sigma2, sigma2_err : float
+        Yield stress (Eq. 2) and principal stresses (Eq. 1) with standard errors.
+    rate : ndarray
+        Shear rates of the seed-averaged curves (ladder order).
+    values, errors : Mapping[str, ndarray]
+        Seed-averaged ``Sxx``, ``Syy``, ``Sxy`` and (if stored) ``T_G`` with errors.
+    fits : Mapping[str, ComponentFit]
+        Offset fits by component (those stored).
+    """
+
+    key: str
+    phi: float
+    eps: float
+    length: float
+    n_seeds: int
+    run_ids: tuple[str, ...]
+    flags: tuple[str, ...]
+    sigma_y: float
+    sigma_y_err: float
+    sigma1: float
+    sigma1_err: float
+    sigma2: float
+    sigma2_err: float
+    rate: FloatArray
+    values: Mapping[str, FloatArray]
+    errors: Mapping[str, FloatArray]
+    fits: Mapping[str, ComponentFit]
+
+    @property
+    def label(self) -> str:
+        """``"φ = 0.8, ε = 0.01, L = 20"``."""
+        return f"φ = {self.phi:g}, ε = {self.eps:g}, L = {self.length:g}"
+
+    @property
+    def all_flags(self) -> tuple[str, ...]:
+        """Measurement flags followed by ``"<component>: <flag>"`` of the fits."""
+        return self.flags + tuple(f"{c}: {flag}" for c, fit in self.fits.items()
+                                  for flag in fit.flags)
+
+    @property
+    def eq7_basis(self) -> float:
+        """``eps**(1/2) * eq6_scaling(phi)``; NaN outside ``0 < phi < 0.84``, ``eps > 0``."""
+        return _eq7_basis(self.phi, self.eps)
+
+    @property
+    def has_error(self) -> bool:
+        """Whether ``sigma_y_err`` is finite and positive (usable as a fit weight)."""
+        return math.isfinite(self.sigma_y_err) and self.sigma_y_err > 0
+
+    @classmethod
+    def from_tree(cls, key: str, tree: Mapping[str, Any], source: Path) -> Measurement:
+        """Build from a measurement group as read by :func:`~wetgran.storage.read_tree`."""
+        where = f"/{MEASUREMENTS}/{key}"
+        rate = np.asarray(_require(tree, "rate", where, source), dtype=float).ravel()
+        values: dict[str, FloatArray] = {}
+        errors: dict[str, FloatArray] = {}
+        for name in (*COMPONENTS, "T_G"):
+            if name not in tree and name == "T_G":
+                continue
+            values[name] = np.asarray(_require(tree, name, where, source), dtype=float).ravel()
+            errors[name] = np.asarray(tree.get(f"{name}_err", np.full(rate.size, np.nan)),
+                                      dtype=float).ravel()
+            if values[name].size != rate.size or errors[name].size != rate.size:
+                raise ResultsFileError(f"'{where}' in results file '{source}': {name} has "
+                                       f"{values[name].size} values and {errors[name].size} "
+                                       f"errors for {rate.size} rates; rewrite it")
+        fits_tree = tree.get("fits", {})
+        fits = {c: ComponentFit.from_tree(c, fits_tree[c], f"{where}/fits/{c}", source)
+                for c in COMPONENTS if isinstance(fits_tree.get(c), Mapping)}
+        run_ids = _json_list(tree.get("run_ids"))
+        return cls(
+            key=key,
+            phi=float(_require(tree, "phi", where, source)),
+            eps=float(_require(tree, "eps", where, source)),
+            length=float(_require(tree, "length", where, source)),
+            n_seeds=int(tree.get("n_seeds", len(run_ids))),
+            run_ids=run_ids,
+            flags=_json_list(tree.get("flags")),
+            sigma_y=float(_require(tree, "sigma_y", where, source)),
+            sigma_y_err=_float(tree, "sigma_y_err"),
+            sigma1=_float(tree, "sigma1"),
+            sigma1_err=_float(tree, "sigma1_err"),
+            sigma2=_float(tree, "sigma2"),
+            sigma2_err=_float(tree, "sigma2_err"),
+            rate=rate, values=values, errors=errors, fits=fits,
+        )
+
+
+@dataclass(frozen=True)
+class PhaseDiagram:
+    """The optional ``/phase_diagram`` group of a sweep.
+
+    Attributes
+    ----------
+    B, B_err, chi2 : float
+        Eq. 7 prefactor, its error and the chi-square of the fit (NaN if absent).
+    K : Mapping[float, tuple[float, float]]
+        Eq. 6 prefactor ``(K, K_err)`` by ``eps``.
+    """
+
+    B: float
+    B_err: float
+    chi2: float
+    K: Mapping[float, tuple[float, float]]
+
+    def K_for(self, eps: float) -> tuple[float, float] | None:
+        """``(K, K_err)`` of the Eq. 6 fit at ``eps`` (``math.isclose``), or None."""
+        for value, k in self.K.items():
+            if math.isclose(value, eps, rel_tol=1e-9, abs_tol=1e-15):
+                return k
+        return None
+
+    @classmethod
+    def from_tree(cls, tree: Mapping[str, Any]) -> PhaseDiagram:
+        """Build from the ``/phase_diagram`` group as read by :func:`~wetgran.storage.read_tree`."""
+        eq6 = tree.get("eq6", {})
+        k = {float(g["eps"]): (_float(g, "K"), _float(g, "K_err"))
+             for g in eq6.values() if isinstance(g, Mapping) and "eps" in g}
+        return cls(_float(tree, "eq7_B"), _float(tree, "eq7_B_err"), _float(tree, "eq7_chi2"), k)
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """Metadata of one stored run: id, software versions and completion time."""
+
+    run_id: str
+    versions: Mapping[str, str]
+    finished_utc: str
+
+
+def _read_optional(rf: ResultsFile, path: str) -> dict[str, Any] | None:
+    """The group at ``path``, or None if the (already validated) file has no such group."""
+    try:
+        return rf.read_group(path)
+    except ResultsFileError:
+        if not rf.exists():
+            raise
+        return None
+
+
+def _open(path: str | Path) -> ResultsFile:
+    """A validated results file (raises :class:`ResultsFileError` if missing or foreign)."""
+    rf = ResultsFile(path)
+    rf.finished_runs()  # also raises for a file that does not exist
+    return rf
+
+
+def _load(rf: ResultsFile) -> list[Measurement]:
+    tree = _read_optional(rf, MEASUREMENTS) or {}
+    groups = {k: v for k, v in tree.items() if isinstance(v, Mapping)}
+    if not groups:
+        raise ValueError(f"results file '{rf.path}' has no measurements: run 'wetgran "
+                         "measure' or 'wetgran sweep' first")
+    ms = [Measurement.from_tree(key, group, rf.path) for key, group in groups.items()]
+    return sorted(ms, key=lambda m: (m.phi, m.eps, m.length, m.key))
+
+
+def load_measurements(path: str | Path) -> list[Measurement]:
+    """Read all measurements of a results file, sorted by ``(phi, eps, L, key)``.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not a wetgran results file, or a measurement lacks
+        a required entry.
+    ValueError
+        If the file has no measurements.
+    """
+    return _load(_open(path))
+
+
+def _load_runs(rf: ResultsFile) -> list[RunInfo]:
+    """Versions of every stored run (reads each run in full: cost grows with the file)."""
+    infos = []
+    for run_id in sorted(rf.finished_runs()):
+        run = rf.read_run(run_id)
+        infos.append(RunInfo(run_id, {str(k): str(v) for k, v in run["versions"].items()},
+                             str(run["finished_utc"])))
+    return infos
+
+
+# --------------------------------------------------------------------------------------
+# scaling analysis (Eqs. 6 and 7)
+# --------------------------------------------------------------------------------------
+
+
+def _eq6(phi: float) -> float:
+    """``eq6_scaling(phi)``, NaN outside its domain ``0 < phi < phi_rcp``."""
+    try:
+        return float(_eq6_scaling(phi))
+    except ValueError:
+        return math.nan
+
+
+def _eq7_basis(phi: float, eps: float) -> float:
+    return math.sqrt(eps) * _eq6(phi) if eps > 0 else math.nan
+
+
+def eq7_prediction(phi: float, eps: float, B: float = PAPER_B,
+                   B_err: float = PAPER_B_ERR) -> tuple[float, float]:
+    """Yield stress predicted by Eq. 7, ``B eps**(1/2) (phi/(0.84 - phi))**(2/3) phi**2``.
+
+    Parameters
+    ----------
+    phi, eps : float
+        Packing fraction and capillary bridge energy.
+    B, B_err : float, optional
+        Prefactor and its error (default the paper's ``9.1 +- 1.1``).
+
+    Returns
+    -------
+    prediction, error : float
+        The error is that of ``B`` alone; both are NaN unless ``0 < phi < 0.84`` and
+        ``eps > 0``.
+    """
+    basis = _eq7_basis(phi, eps)
+    return B * basis, B_err * basis
+
+
+@dataclass(frozen=True)
+class Prefactor:
+    """A scaling prefactor with its error and where it comes from.
+
+    Attributes
+    ----------
+    value, error : float
+    source : str
+        ``"phase_diagram"`` (read from the file) or ``"fitted here"`` (wetgran.fitting).
+    chi2 : float
+        Chi-square of the fit (NaN if unknown).
+    dof : int
+        Degrees of freedom (-1 if unknown).
+    """
+
+    value: float
+    error: float
+    source: str
+    chi2: float = math.nan
+    dof: int = -1
+
+    def chi2_text(self) -> str:
+        if not math.isfinite(self.chi2):
+            return "n/a"
+        return f"{self.chi2:.3g}" + (f" / {self.dof}" if self.dof >= 0 else "")
+
+
+FROM_FILE = "phase_diagram"
+FITTED = "fitted here"
+
+
+def _fit_points(ms: Sequence[Measurement]) -> list[Measurement]:
+    """Measurements usable in the Eq. 6/7 fits: finite basis and a positive error."""
+    return [m for m in ms if math.isfinite(m.eq7_basis) and math.isfinite(m.sigma_y)
+            and m.has_error]
+
+
+def _prefactor(fit: ScalingFit, source: str = FITTED) -> Prefactor:
+    return Prefactor(fit.prefactor, fit.prefactor_err, source, fit.chi2, fit.dof)
+
+
+def _group(ms: Sequence[Measurement], attr: str) -> dict[float, list[Measurement]]:
+    groups: dict[float, list[Measurement]] = {}
+    for m in ms:
+        groups.setdefault(float(f"{getattr(m, attr):.10g}"), []).append(m)
+    return dict(sorted(groups.items()))
+
+
+@dataclass(frozen=True, eq=False)
+class _Scaling:
+    """The phase-diagram analysis shared by the figures and the markdown."""
+
+    by_eps: dict[float, list[Measurement]]  # eps groups with >= 2 distinct phi
+    by_phi: dict[float, list[Measurement]]  # phi groups with >= 2 distinct eps > 0
+    K: dict[float, Prefactor]  # Eq. 6 prefactor by eps
+    C: dict[float, Prefactor]  # sigma_y = C eps^(1/2) by phi
+    exponent: dict[float, Prefactor]  # sigma_y = C eps^a by phi (>= 3 eps)
+    B: Prefactor | None  # used in Fig. 5 (phase diagram, else fitted)
+    B_refit: Prefactor | None  # always fitted here
+
+
+def _scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> _Scaling:
+    by_eps = {e: g for e, g in _group(ms, "eps").items() if len({m.phi for m in g}) >= 2}
+    by_phi = {p: g for p, g in _group(ms, "phi").items()
+              if len({m.eps for m in g if m.eps > 0}) >= 2}
+    K: dict[float, Prefactor] = {}
+    for eps, group in _group(ms, "eps").items():
+        stored = pd.K_for(eps) if pd is not None else None
+        points = _fit_points(group)
+        if stored is not None:
+            K[eps] = Prefactor(*stored, FROM_FILE)
+        elif points and len({m.phi for m in group}) >= 2:
+            K[eps] = _prefactor(fit_eq6([m.phi for m in points], [m.sigma_y for m in points],
+                                        [m.sigma_y_err for m in points]))
+    C: dict[float, Prefactor] = {}
+    exponent: dict[float, Prefactor] = {}
+    for phi, group in by_phi.items():
+        points = _fit_points(group)
+        if not points:
+            continue
+        b = fit_eq7([m.phi for m in points], [m.eps for m in points],
+                    [m.sigma_y for m in points], [m.sigma_y_err for m in points])
+        f = _eq6(phi)
+        C[phi] = Prefactor(b.prefactor * f, b.prefactor_err * f, FITTED, b.chi2, b.dof)
+        if len({m.eps for m in points}) >= 3:
+            try:
+                a = fit_eps_exponent([m.eps for m in points], [m.sigma_y for m in points],
+                                     [m.sigma_y_err for m in points])
+            except (ValueError, RuntimeError):
+                continue
+            exponent[phi] = Prefactor(a.params["exponent"], a.param_errors["exponent"],
+                                      FITTED, a.chi2, a.dof)
+    points = _fit_points(ms)
+    refit = None
+    if points:
+        refit = _prefactor(fit_eq7([m.phi for m in points], [m.eps for m in points],
+                                   [m.sigma_y for m in points], [m.sigma_y_err for m in points]))
+    B = refit
+    if pd is not None and math.isfinite(pd.B):
+        B = Prefactor(pd.B, pd.B_err, FROM_FILE, pd.chi2)
+    return _Scaling(by_eps, by_phi, K, C, exponent, B, refit)
+
+
+# --------------------------------------------------------------------------------------
+# figures
+# --------------------------------------------------------------------------------------
+
+
+def _figure(ncols: int, width: float = 5.2, height: float = 4.3) -> tuple[Figure, list[Axes]]:
+    fig = Figure(figsize=(width * ncols, height), layout="constrained")
+    return fig, list(fig.subplots(1, ncols, squeeze=False)[0])
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _style(i: int) -> tuple[str, str]:
+    return GROUP_MARKERS[i % len(GROUP_MARKERS)], GROUP_COLORS[i % len(GROUP_COLORS)]
+
+
+def _draw_fit(ax: Axes, fit: ComponentFit, rate: FloatArray, color: str,
+              shift: float = 0.0, label: str | None = None) -> bool:
+    """Draw the fitted model minus ``shift``: solid over the data, dashed below them."""
+    if fit.problem is not None or rate.size == 0:
+        return False
+    lo, hi = float(np.min(rate)), float(np.max(rate))
+    inside = np.geomspace(lo, hi, 200)
+    below = np.geomspace(lo / EXTRAPOLATION, lo, 60)
+    ax.plot(inside, fit.evaluate(inside) - shift, "-", color=color, lw=1.3, label=label)
+    ax.plot(below, fit.evaluate(below) - shift, "--", color=color, lw=1.0)
+    return True
+
+
+def _errorbar(ax: Axes, x: ArrayLike, y: ArrayLike, yerr: ArrayLike | None, marker: str,
+              color: str, label: str | None = None, open_marker: bool = False) -> None:
+    ax.errorbar(x, y, yerr=yerr, fmt=marker, color=color, ms=5, capsize=2.5, lw=1.0,
+                mfc="white" if open_marker else color, label=label)
+
+
+def plot_fig2(m: Measurement, path: Path) -> Path:
+    """Offset-subtracted components against the rate and ``T_G`` (paper, Fig. 2)."""
+    fig, (ax, ax_t) = _figure(2)
+    for comp in COMPONENTS:
+        fit = m.fits.get(comp)
+        if fit is None:
+            continue
+        marker, color = STYLE[comp]
+        sym = SYMBOL[comp]
+        _errorbar(ax, m.rate, m.values[comp] - fit.offset, m.errors[comp], marker, color,
+                  label=f"{sym} − {sym}(0)")
+        _draw_fit(ax, fit, m.rate, color, shift=fit.offset)
+    ax.axhline(0.0, color="0.6", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_xlabel(RATE_LABEL)
+    ax.set_ylabel(rf"$S - S_0$ {STRESS_UNIT}")
+    ax.set_title("stress components minus offsets (lines: fits)", fontsize="medium")
+    if m.fits:
+        ax.legend(fontsize="small")
+    else:
+        ax.text(0.5, 0.5, "no offset fits stored", transform=ax.transAxes, ha="center")
+    tg, tg_err = m.values.get("T_G"), m.errors.get("T_G")
+    if tg is not None and tg_err is not None and np.any(tg > 0):
+        keep = tg > 0
+        _errorbar(ax_t, m.rate[keep], tg[keep], tg_err[keep], "o", "black")
+        ax_t.set_xscale("log")
+        ax_t.set_yscale("log")
+    else:
+        ax_t.text(0.5, 0.5, "no positive T_G stored", transform=ax_t.transAxes, ha="center")
+    ax_t.set_xlabel(RATE_LABEL)
+    ax_t.set_ylabel(TG_LABEL)
+    ax_t.set_title("granular temperature (Fig. 2 inset)", fontsize="medium")
+    fig.suptitle(f"Stress offsets and granular temperature: {m.label}")
+    return _save(fig, path)
+
+
+def plot_ladder(m: Measurement, path: Path) -> Path:
+    """Raw components with the fits and the offsets: how the extrapolation was done."""
+    fig, axes = _figure(3, width=4.6)
+    for ax, comp in zip(axes, COMPONENTS, strict=True):
+        marker, color = STYLE[comp]
+        _errorbar(ax, m.rate, m.values[comp], m.errors[comp], marker, color, label="data")
+        fit = m.fits.get(comp)
+        if fit is not None:
+            lo = float(np.min(m.rate))
+            ax.axvspan(lo / EXTRAPOLATION, lo, color="0.93", zorder=0)
+            drawn = _draw_fit(ax, fit, m.rate, color, label=f"fit: {fit.model}")
+            ax.axhline(fit.offset, color="0.3", ls="-.", lw=1.0,
+                       label=f"offset {format_pm(fit.offset, fit.offset_err)}")
+            if math.isfinite(fit.offset_err):
+                ax.axhspan(fit.offset - fit.offset_err, fit.offset + fit.offset_err,
+                           color="0.5", alpha=0.2, lw=0)
+            note = [] if drawn else [f"curve not drawn: {fit.problem}"]
+            note += list(fit.flags)
+            if note:
+                ax.text(0.03, 0.03, "\n".join(note), transform=ax.transAxes, fontsize="small",
+                        va="bottom", color="tab:red")
+        else:
+            ax.text(0.5, 0.5, "no fit stored", transform=ax.transAxes, ha="center")
+        ax.set_xscale("log")
+        ax.set_xlabel(RATE_LABEL)
+        ax.set_ylabel(f"{SYMBOL[comp]} {STRESS_UNIT}")
+        ax.legend(fontsize="small")
+    fig.suptitle(f"Extrapolation to vanishing shear rate (shaded: below the slowest rate): "
+                 f"{m.label}")
+    return _save(fig, path)
+
+
+def _flagged(m: Measurement) -> bool:
+    return bool(m.all_flags)
+
+
+def _scatter_groups(ax: Axes, groups: Mapping[float, Sequence[Measurement]], x: str,
+                    y: Any, yerr: Any, label: Any) -> None:
+    """One errorbar series per group; flagged measurements with open symbols."""
+    for i, (value, group) in enumerate(groups.items()):
+        marker, color = _style(i)
+        for flagged in (False, True):
+            sub = [m for m in group if _flagged(m) == flagged]
+            if sub:
+                _errorbar(ax, [getattr(m, x) for m in sub], [y(m) for m in sub],
+                          [yerr(m) for m in sub], marker, color,
+                          label=None if flagged else label(value), open_marker=flagged)
+
+
+def plot_sigma_phi(sc: _Scaling, path: Path) -> Path:
+    """``sigma_y(phi)`` per ``eps`` with the Eq. 6 fits (paper, Fig. 3 with inset)."""
+    fig, (ax, ax_r) = _figure(2)
+    ms = [m for g in sc.by_eps.values() for m in g]
+    _scatter_groups(ax, sc.by_eps, "phi", lambda m: m.sigma_y, lambda m: m.sigma_y_err,
+                    lambda e: f"ε = {e:g}")
+    finite = {e: [m for m in g if math.isfinite(_eq6(m.phi))] for e, g in sc.by_eps.items()}
+    _scatter_groups(ax_r, finite, "phi", lambda m: m.sigma_y / _eq6(m.phi),
+                    lambda m: m.sigma_y_err / _eq6(m.phi), lambda e: f"ε = {e:g}")
+    phis = [m.phi for m in ms if math.isfinite(_eq6(m.phi))]
+    if phis:
+        lo, hi = max(0.01, min(phis) - 0.03), max(phis) + 0.6 * (PHI_RCP - max(phis))
+        grid = np.linspace(lo, hi, 200)
+        for i, eps in enumerate(sc.by_eps):
+            k = sc.K.get(eps)
+            if k is None:
+                continue
+            _, color = _style(i)
+            ax.plot(grid, k.value * np.asarray(_eq6_scaling(grid)), "-", color=color, lw=1.2,
+                    label=f"Eq. 6, K = {format_pm(k.value, k.error)}")
+            ax_r.axhline(k.value, color=color, lw=1.0)
+            if math.isfinite(k.error):
+                ax_r.axhspan(k.value - k.error, k.value + k.error, color=color, alpha=0.12, lw=0)
+    ax.axvline(PHI_RCP, color="0.5", ls=":", lw=1.0, label=f"φ_rcp = {PHI_RCP:g}")
+    ax.set_xlabel("packing fraction φ")
+    ax.set_ylabel(rf"yield stress $\sigma_y$ {STRESS_UNIT}")
+    ax.legend(fontsize="small")
+    ax_r.set_xlabel("packing fraction φ")
+    ax_r.set_ylabel(r"$\sigma_y\,[(\phi_{rcp}-\phi)/\phi]^{2/3}/\phi^2$ " + STRESS_UNIT)
+    ax_r.set_title("Fig. 3 inset: constant if Eq. 6 holds", fontsize="medium")
+    fig.suptitle(f"Yield stress against packing fraction: {_set_label('φ', [m.phi for m in ms])}"
+                 f", {_set_label('ε', sc.by_eps)}, {_set_label('L', [m.length for m in ms])}")
+    return _save(fig, path)
+
+
+def plot_sigma_eps(sc: _Scaling, path: Path) -> Path:
+    """``sigma_y(eps)`` per ``phi`` with the ``eps**(1/2)`` lines (paper, Fig. 4 with inset)."""
+    fig, (ax, ax_r) = _figure(2)
+    groups = {p: [m for m in g if m.eps > 0 and m.sigma_y > 0] for p, g in sc.by_phi.items()}
+    ms = [m for g in groups.values() for m in g]
+
+    def label(phi: float) -> str:
+        a = sc.exponent.get(phi)
+        return f"φ = {phi:g}" + ("" if a is None else f" (a = {format_pm(a.value, a.error)})")
+
+    _scatter_groups(ax, groups, "eps", lambda m: m.sigma_y, lambda m: m.sigma_y_err, label)
+    _scatter_groups(ax_r, groups, "eps", lambda m: m.sigma_y / math.sqrt(m.eps),
+                    lambda m: m.sigma_y_err / math.sqrt(m.eps), lambda p: f"φ = {p:g}")
+    if ms:
+        eps = [m.eps for m in ms]
+        grid = np.geomspace(min(eps) / 2.0, max(eps) * 2.0, 100)
+        for i, phi in enumerate(groups):
+            c = sc.C.get(phi)
+            if c is None:
+                continue
+            _, color = _style(i)
+            ax.plot(grid, c.value * np.sqrt(grid), "-", color=color, lw=1.2,
+                    label=rf"{format_pm(c.value, c.error)} $\varepsilon^{{1/2}}$")
+            ax_r.axhline(c.value, color=color, lw=1.0)
+            if math.isfinite(c.error):
+                ax_r.axhspan(c.value - c.error, c.value + c.error, color=color, alpha=0.12, lw=0)
+    for a in (ax, ax_r):
+        a.set_xscale("log")
+        a.set_xlabel(r"capillary bridge energy $\varepsilon$ [$F_c\,D$]")
+    ax.set_yscale("log")
+    ax.set_ylabel(rf"yield stress $\sigma_y$ {STRESS_UNIT}")
+    ax.legend(fontsize="small")
+    ax_r.set_ylabel(r"$\sigma_y/\varepsilon^{1/2}$ [$F_c^{1/2}D^{-3/2}$]")
+    ax_r.set_title("Fig. 4 inset: constant if σ_y ∝ ε^{1/2}", fontsize="medium")
+    fig.suptitle(f"Yield stress against capillary energy: {_set_label('φ', groups)}, "
+                 f"{_set_label('ε', [m.eps for m in ms])}, "
+                 f"{_set_label('L', [m.length for m in ms])}")
+    return _save(fig, path)
+
+
+def plot_collapse(ms: Sequence[Measurement], sc: _Scaling, path: Path) -> Path:
+    """``sigma_y / (eps**(1/2) eq6_scaling(phi))`` of all measurements (paper, Fig. 5)."""
+    fig, (ax,) = _figure(1, width=6.4, height=4.6)
+    points = [m for m in ms if math.isfinite(m.eq7_basis)]
+    groups = _group(points, "eps")
+    _scatter_groups(ax, groups, "phi", lambda m: m.sigma_y / m.eq7_basis,
+                    lambda m: m.sigma_y_err / m.eq7_basis, lambda e: f"ε = {e:g}")
+    ax.axhspan(PAPER_B - PAPER_B_ERR, PAPER_B + PAPER_B_ERR, color="0.6", alpha=0.25, lw=0,
+               label=f"paper: B = {format_pm(PAPER_B, PAPER_B_ERR)}")
+    ax.axhline(PAPER_B, color="0.4", lw=1.0)
+    if sc.B is not None:
+        ax.axhline(sc.B.value, color="tab:green", lw=1.5,
+                   label=f"B = {format_pm(sc.B.value, sc.B.error)} ({sc.B.source})")
+        if math.isfinite(sc.B.error):
+            ax.axhspan(sc.B.value - sc.B.error, sc.B.value + sc.B.error, color="tab:green",
+                       alpha=0.15, lw=0)
+    ax.set_xlabel("packing fraction φ")
+    ax.set_ylabel(r"$\sigma_y / [\varepsilon^{1/2} (\phi/(\phi_{rcp}-\phi))^{2/3} \phi^2]$")
+    ax.legend(fontsize="small")
+    fig.suptitle(f"Collapse onto Eq. 7: {_set_label('φ', [m.phi for m in points])}, "
+                 f"{_set_label('ε', [m.eps for m in points])}, "
+                 f"{_set_label('L', [m.length for m in points])}", fontsize="medium")
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# markdown
+# --------------------------------------------------------------------------------------
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def _measurement_rows(ms: Sequence[Measurement]) -> list[list[str]]:
+    rows = []
+    for m in ms:
+        offsets = [format_pm(m.fits[c].offset, m.fits[c].offset_err) if c in m.fits else "—"
+                   for c in COMPONENTS]
+        models = " / ".join(m.fits[c].model if c in m.fits else "—" for c in COMPONENTS)
+        rows.append([m.key, f"{m.phi:g}", f"{m.eps:g}", f"{m.length:g}", str(m.n_seeds),
+                     format_pm(m.sigma_y, m.sigma_y_err), format_pm(m.sigma1, m.sigma1_err),
+                     format_pm(m.sigma2, m.sigma2_err), *offsets, models,
+                     ", ".join(m.all_flags) or "—"])
+    return rows
+
+
+def _eq7_rows(ms: Sequence[Measurement]) -> list[list[str]]:
+    rows = []
+    for m in ms:
+        pred, pred_err = eq7_prediction(m.phi, m.eps)
+        delta = m.sigma_y - pred
+        z_meas = delta / m.sigma_y_err if m.has_error else math.nan
+        z_total = delta / math.hypot(m.sigma_y_err if m.has_error else 0.0, pred_err)
+        b_meas = m.sigma_y / m.eq7_basis
+        b_err = m.sigma_y_err / m.eq7_basis
+        rows.append([m.key, f"{m.phi:g}", f"{m.eps:g}", f"{m.length:g}",
+                     format_pm(m.sigma_y, m.sigma_y_err), format_pm(pred, pred_err),
+                     _num(m.sigma_y / pred, ".3f"), _num(z_meas, "+.2f"),
+                     _num(z_total, "+.2f"), format_pm(b_meas, b_err)])
+    return rows
+
+
+def _prefactor_text(p: Prefactor | None) -> str:
+    if p is None:
+        return "n/a (no measurement with 0 < φ < 0.84, ε > 0 and a positive σ_y error)"
+    return f"{format_pm(p.value, p.error)} ({p.source}; χ²/dof = {p.chi2_text()})"
+
+
+def _versions_section(runs: Sequence[RunInfo], ms: Sequence[Measurement]) -> list[str]:
+    if not runs:
+        return ["No runs are stored in the file."]
+    sets: list[tuple[Mapping[str, str], list[str]]] = []
+    for run in runs:
+        for versions, ids in sets:
+            if versions == run.versions:
+                ids.append(run.run_id)
+                break
+        else:
+            sets.append((run.versions, [run.run_id]))
+    names: list[str] = []
+    for versions, _ in sets:
+        names += [k for k in versions if k not in names]
+    header = ["software", *(f"set {i + 1} ({len(ids)} runs)" for i, (_, ids) in enumerate(sets))]
+    lines = [f"{len(runs)} runs in the file, {len(sets)} distinct set(s) of versions.", ""]
+    if len(sets) > 1:
+        lines += ["**The runs were produced with different software versions.**", ""]
+    lines += _table(header, ([n, *(v.get(n, "—") for v, _ in sets)] for n in names))
+    lines.append("")
+    by_run = {r.run_id: r for r in runs}
+    for i, (_, ids) in enumerate(sets):
+        keys = sorted({m.key for m in ms if set(m.run_ids) & set(ids)})
+        shown = ", ".join(f"`{r}`" for r in ids[:10]) + (f" and {len(ids) - 10} more"
+                                                         if len(ids) > 10 else "")
+        times = sorted(by_run[r].finished_utc for r in ids)
+        lines.append(f"- set {i + 1}: runs {shown}; finished {times[0]} to {times[-1]}; "
+                     f"measurements: {', '.join(keys) or '—'}")
+    return lines
+
+
+def _notes(ms: Sequence[Measurement], runs: Sequence[RunInfo]) -> list[str]:
+    notes = []
+    stored = {r.run_id for r in runs}
+    for m in ms:
+        for comp in COMPONENTS:
+            fit = m.fits.get(comp)
+            if fit is None:
+                notes.append(f"{m.key}: no fit stored for {comp}; its offset is unknown and "
+                             "it is missing from Fig. 2.")
+            elif fit.problem is not None:
+                notes.append(f"{m.key}: {comp} fit curve not drawn ({fit.problem}).")
+        if not math.isfinite(m.eq7_basis):
+            notes.append(f"{m.key}: outside the domain of Eqs. 6/7 (needs 0 < φ < "
+                         f"{PHI_RCP:g} and ε > 0); left out of the scaling fits and Fig. 5.")
+        elif not m.has_error:
+            notes.append(f"{m.key}: σ_y has no positive error; left out of the scaling fits.")
+        missing = [r for r in m.run_ids if r not in stored]
+        if missing:
+            notes.append(f"{m.key}: {len(missing)} of its {len(m.run_ids)} runs are not in the "
+                         f"file ({', '.join(missing[:5])}{', …' if len(missing) > 5 else ''}).")
+    if any(_flagged(m) for m in ms):
+        notes.append("Flagged measurements are drawn with open symbols in Figs. 3–5 and are "
+                     "included in the fits made here.")
+    return notes
+
+
+def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
+              sc: _Scaling, runs: Sequence[RunInfo], figures: Sequence[Path],
+              outdir: Path) -> str:
+    lines = [f"# wetgran report: {source.name}", "",
+             f"Source: `{source}` — {len(ms)} measurement(s), {len(runs)} run(s). "
+             "Stresses in F_c/D, shear rates in τ⁻¹.", "",
+             "## Measurements", ""]
+    lines += _table(["key", "φ", "ε", "L", "seeds", "σ_y", "σ₁", "σ₂", "S_xx(0)", "S_yy(0)",
+                     "S_xy(0)", "model (xx / yy / xy)", "flags"], _measurement_rows(ms))
+    lines += ["", "σ_y: von Mises yield stress (Eq. 2) of the offsets; σ₁ ≥ σ₂: principal "
+              "stresses (Eq. 1); S(0): offsets extrapolated to γ̇ → 0 with the model given.",
+              "", "## Comparison with Eq. 7", "",
+              f"Eq. 7: σ_y ≃ B ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ² with φ_rcp = {PHI_RCP:g} and the "
+              f"paper's B = {format_pm(PAPER_B, PAPER_B_ERR)}. Δ = σ_y − prediction; "
+              "Δ/err(σ_y) uses the measurement's standard error alone, Δ/err(total) = "
+              "Δ/√(err(σ_y)² + err(prediction)²) also the paper's uncertainty of B; "
+              "B_meas = σ_y/(ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ²).", ""]
+    lines += _table(["key", "φ", "ε", "L", "σ_y", "Eq. 7 (B = 9.1 ± 1.1)", "σ_y / Eq. 7",
+                     "Δ/err(σ_y)", "Δ/err(total)", "B_meas"], _eq7_rows(ms))
+    lines += [""]
+    b = sc.B
+    lines.append(f"- B used in Fig. 5: {_prefactor_text(b)}")
+    if b is not None:
+        z = (b.value - PAPER_B) / math.hypot(b.error if math.isfinite(b.error) else 0.0,
+                                             PAPER_B_ERR)
+        lines.append(f"- deviation from the paper: (B − {PAPER_B:g})/√(err(B)² + "
+                     f"{PAPER_B_ERR:g}²) = {_num(z, '+.2f')}")
+    if pd is not None and sc.B_refit is not None:
+        lines.append(f"- B refitted here from the measurements: {_prefactor_text(sc.B_refit)}")
+    lines += ["", "## Phase diagram", ""]
+    if pd is None:
+        lines.append("No `/phase_diagram` group in the file (written by 'wetgran sweep'); the "
+                     "prefactors below are fitted here with wetgran.fitting.")
+    else:
+        lines.append(f"From `/phase_diagram`: Eq. 7 B = {format_pm(pd.B, pd.B_err)}, "
+                     f"χ² = {_num(pd.chi2, '.3g')}.")
+    lines.append("")
+    if sc.K:
+        lines += ["Eq. 6, σ_y = K (φ/(φ_rcp − φ))^(2/3) φ² at fixed ε:", ""]
+        lines += _table(["ε", "K", "K / √ε", "source", "χ²/dof"],
+                        ([f"{e:g}", format_pm(k.value, k.error),
+                          format_pm(k.value / math.sqrt(e), k.error / math.sqrt(e))
+                          if e > 0 else "n/a", k.source, k.chi2_text()]
+                         for e, k in sc.K.items()))
+        lines.append("")
+    if sc.C:
+        lines += ["σ_y = C ε^(1/2) at fixed φ (and the free exponent a of σ_y = C ε^a, paper: "
+                  "a = 1/2, with at least 3 values of ε):", ""]
+        rows = []
+        for phi, c in sc.C.items():
+            a = sc.exponent.get(phi)
+            rows.append([f"{phi:g}", format_pm(c.value, c.error), c.chi2_text(),
+                         "—" if a is None else format_pm(a.value, a.error),
+                         "—" if a is None else _num((a.value - 0.5) / a.error, "+.2f")])
+        lines += _table(["φ", "C", "χ²/dof", "a", "(a − 1/2)/err"], rows)
+        lines.append("")
+    lines += ["## Software versions", ""]
+    lines += _versions_section(runs, ms)
+    lines += ["", "## Figures", ""]
+    lines += [f"- [{f.name}]({f.relative_to(outdir).as_posix()})" for f in figures]
+    notes = _notes(ms, runs)
+    if notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------
+# entry point
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """Files written by :func:`make_report`.
+
+    Attributes
+    ----------
+    figures : list[Path]
+        PNG figures in the order they were made.
+    markdown : Path
+        The ``report.md``.
+    """
+
+    figures: list[Path]
+    markdown: Path
+
+
+def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
+    """Write the figures (paper, Figs. 2--5) and ``report.md`` of a results file.
+
+    Parameters
+    ----------
+    path
+        Results file written by :class:`wetgran.storage.ResultsFile`.
+    outdir
+        Output directory (created if missing; existing figures are overwritten).
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not a wetgran results file, or a measurement lacks a
+        required entry.
+    ValueError
+        If the file has no measurements.
+    """
+    rf = _open(path)
+    ms = _load(rf)
+    pd_tree = _read_optional(rf, PHASE_DIAGRAM)
+    pd = PhaseDiagram.from_tree(pd_tree) if pd_tree is not None else None
+    runs = _load_runs(rf)
+    sc = _scaling(ms, pd)
+
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    slugs: set[str] = set()
+    for m in ms:
+        slug = _slug(m.key)
+        while slug in slugs:
+            slug += "_"
+        slugs.add(slug)
+        figures.append(plot_fig2(m, out / f"fig2_{slug}.png"))
+        figures.append(plot_ladder(m, out / f"fig_ladder_{slug}.png"))
+    if sc.by_eps:
+        figures.append(plot_sigma_phi(sc, out / "fig3_sigma_phi.png"))
+    if sc.by_phi:
+        figures.append(plot_sigma_eps(sc, out / "fig4_sigma_eps.png"))
+    if len(ms) >= 2:
+        figures.append(plot_collapse(ms, sc, out / "fig5_collapse.png"))
+    markdown = out / "report.md"
+    markdown.write_text(_markdown(rf.path, ms, pd, sc, runs, figures, out), encoding="utf-8")
+    return ReportResult(figures, markdown)
