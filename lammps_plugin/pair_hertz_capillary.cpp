@@ -248,9 +248,10 @@ void PairHertzCapillary::setup()
 }
 
 /* ----------------------------------------------------------------------
-   an atom must never see two images of the same partner, or bridges keyed
-   by atom ID would be confused: periodic widths must exceed twice the
-   cutoff (for a tilted box, at the largest tilt fix deform flips at)
+   an atom must never have two images of the same partner in its neighbor
+   list, or bridges keyed by atom ID would be confused: periodic widths must
+   exceed twice the neighbor cutoff (pair cutoff + skin); for a tilted box,
+   at the largest tilt fix deform flips at
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::check_box()
@@ -267,15 +268,17 @@ void PairHertzCapillary::check_box()
       wy = ly * lz / std::sqrt(lz * lz + yz * yz);
     }
   }
-  const double need = 2.0 * cutforce;
+  const double cutneigh = std::max(neighbor->cutneighmax, cutforce);
+  const double need = 2.0 * cutneigh;
   const char *dims = "xyz";
   const double widths[3] = {wx, wy, wz};
   for (int d = 0; d < domain->dimension; d++) {
-    if (domain->periodicity[d] && widths[d] < need)
+    if (domain->periodicity[d] && widths[d] <= need)
       error->all(FLERR,
                  "Pair style hertz/capillary: periodic box width {:.6g} along {} is below twice "
-                 "the pair cutoff ({:.6g}); enlarge the box to at least {:.6g}",
-                 widths[d], dims[d], cutforce, need);
+                 "the neighbor cutoff (pair cutoff {:.6g} + skin = {:.6g}); enlarge the box "
+                 "to more than {:.6g} or reduce the skin",
+                 widths[d], dims[d], cutforce, cutneigh, need);
   }
 }
 
@@ -319,6 +322,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
   std::vector<BridgeRecord> &records = store->records;
   if ((int) next.size() < nlocal) next.resize(nlocal);
   seen.assign(nlocal, 0);
+  broken.clear();
   for (int i = 0; i < nlocal; i++) next[i].clear();
 
   const int inum = list->inum;
@@ -368,9 +372,11 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
           const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
           reci.ruptured += 0.5;
           reci.dissipated += ediss;
+          broken.emplace_back(i, tag[j]);
           if (jlocal) {
             records[j].ruptured += 0.5;
             records[j].dissipated += ediss;
+            broken.emplace_back(j, tag[i]);
           }
         }
       }
@@ -407,12 +413,13 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
     }
   }
 
-  // commit the new bridge state; a bridge that was never met has lost its
-  // partner from the neighbor list (deleted atom or a too lazy rebuild)
+  // commit the new bridge state; a bridge that was not met in the loop has
+  // a partner beyond the neighbor cutoff (it moved further than the skin in
+  // one step): resolve it from the partner's closest image
   std::size_t maxpartners = 0;
   bigint lost = 0;
   for (int i = 0; i < nlocal; i++) {
-    lost += (bigint) records[i].partners.size() - seen[i];
+    if ((std::size_t) seen[i] < records[i].partners.size()) lost += resolve_unseen(i);
     records[i].partners.swap(next[i]);
     maxpartners = std::max(maxpartners, records[i].partners.size());
   }
@@ -426,6 +433,44 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
                    "'neigh_modify every/check' settings)",
                    lost);
   }
+}
+
+/* ----------------------------------------------------------------------
+   bridges of owned atom i that the pair loop did not meet: the partner is
+   beyond the neighbor cutoff, hence beyond s_c, so the bridge ruptured in
+   this step (the partner's owner books the other half).  Returns the number
+   of bridges whose partner is not known on this rank (deleted atoms).
+------------------------------------------------------------------------- */
+
+bigint PairHertzCapillary::resolve_unseen(int i)
+{
+  BridgeRecord &rec = store->records[i];
+  const auto &now = next[i];
+  double **x = atom->x;
+  bigint lost = 0;
+  for (const tagint t : rec.partners) {
+    if (std::find(now.begin(), now.end(), t) != now.end()) continue;
+    if (std::find(broken.begin(), broken.end(), std::make_pair(i, t)) != broken.end()) continue;
+    int j = atom->map(t);
+    if (j < 0) {
+      lost++;
+      continue;
+    }
+    j = domain->closest_image(i, j);
+    const double delx = x[i][0] - x[j][0];
+    const double dely = x[i][1] - x[j][1];
+    const double delz = x[i][2] - x[j][2];
+    const double r = std::sqrt(delx * delx + dely * dely + delz * delz);
+    const double s = r - (atom->radius[i] + atom->radius[j]);
+    const int itype = atom->type[i], jtype = atom->type[j];
+    if (s > scrit[itype][jtype]) {
+      rec.ruptured += 0.5;
+      rec.dissipated += 0.5 * Wetgran::bridge_energy(fcap[itype][jtype], s);
+    } else {
+      lost++;    // within s_c yet not in the list: cannot happen with a valid list
+    }
+  }
+  return lost;
 }
 
 /* ----------------------------------------------------------------------

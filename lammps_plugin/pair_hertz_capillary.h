@@ -13,6 +13,7 @@
 
 #include "hertz_capillary_law.h"
 
+#include <utility>
 #include <vector>
 
 namespace LAMMPS_NS {
@@ -58,12 +59,14 @@ class PairHertzCapillary : public Pair {
   class FixBridgeStore *store;
   std::vector<std::vector<tagint>> next;    // bridges after this evaluation
   std::vector<int> seen;                    // old bridges met in this evaluation
+  std::vector<std::pair<int, tagint>> broken;    // (owned atom, partner) ruptured now
   bool lost_warned;
 
   void allocate();
   void compute_maxrad();
   void check_box();
   void tally_pvector();
+  bigint resolve_unseen(int);
   template <Wetgran::Exponent E, int EVFLAG> void eval();
 };
 

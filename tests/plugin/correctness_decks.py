@@ -468,11 +468,10 @@ def bad_input_base(atom_style: str = "sphere", box: float = 10.0) -> Stage:
         "create_box 2 box",
         f"create_atoms 1 single {0.25 * box!r} {0.5 * box!r} 0.0",
         f"create_atoms 2 single {0.75 * box!r} {0.5 * box!r} 0.0",
-        "mass * 1.0",
     ]
     if atom_style == "sphere":
-        cmds.append("set group all diameter 1.0")
-    return cmds
+        return [*cmds, "set group all diameter 1.0"]
+    return [*cmds, "mass * 1.0"]
 
 
 # ----------------------------------------------------------------------- runner

@@ -21,6 +21,7 @@ from lammps import (
     LMP_TYPE_VECTOR,
 )
 from numpy.typing import ArrayLike, NDArray
+
 from reference import Box
 
 Coeffs = Mapping[tuple[int, int], tuple[float, float, float]]

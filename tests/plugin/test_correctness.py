@@ -32,11 +32,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import correctness_decks as decks
 import numpy as np
 import pytest
-from correctness_decks import Shear
 from numpy.typing import NDArray
+
+import correctness_decks as decks
+from correctness_decks import Shear
 
 NSTEPS = 1000
 """Length of the reference shear run (10 time units at dt = 0.01, strain 1)."""
@@ -292,21 +293,41 @@ def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
     assert_same_run(out, ref, "flip yes vs flip no", skip=("xy",))
 
 
-@pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
-def test_restart_mid_run(shear: Callable[..., Output], tmp_path: Path, nprocs: int) -> None:
+QUIESCENT = Shear(erate=0.0, temperature=0.2)
+"""The cohesive system without shear (fixed box), hot enough for ~800 formations
+and ~650 ruptures in 1000 steps."""
+
+RESTART_CASES = [
+    pytest.param(Shear(), 1, id="sheared-1rank"),
+    pytest.param(Shear(processors=ranks(2)), 2, marks=pytest.mark.mpi, id="sheared-2ranks"),
+    pytest.param(QUIESCENT, 1, id="quiescent-1rank"),
+]
+
+
+@pytest.mark.parametrize(("p", "nprocs"), RESTART_CASES)
+def test_restart_mid_run(
+    shear: Callable[..., Output], tmp_path: Path, p: Shear, nprocs: int
+) -> None:
     """4. ``write_restart`` / ``read_restart`` mid-run with bridges alive.
 
-    Run A: 1000 steps.  Run B: 500 steps, ``write_restart``; a new LAMMPS
-    instance (plugin loaded) reads it, re-issues neighbor settings, fixes and
-    computes (pair style and coefficients come from the file) and runs 500
-    more.  At the restart there must be stretched bridges (more bridges than
-    touching pairs), which only the stored bridge state can restore.  Counts
-    (also the cumulative ones right after reading) are compared exactly,
-    positions to 1e-8.
+    Run B: 500 steps, ``write_restart``; a new LAMMPS instance (plugin
+    loaded) reads it, re-issues neighbor settings, fixes and computes (pair
+    style and coefficients come from the file) and runs 500 more steps.  At
+    the restart there must be stretched bridges (more bridges than touching
+    pairs), which only the stored bridge state can restore; right after
+    reading, the cumulative counters must continue where they were.
+
+    Reference run A: without shear, one ``run 1000``.  With shear, ``run 500``
+    + ``run 500`` in one instance: every new run (restarted or not)
+    re-evaluates the forces at its setup with the box that ``fix deform`` set
+    at the *end* of the previous step, whereas the uninterrupted run used the
+    box of the step before; that LAMMPS-inherent lag (the same with e.g.
+    ``pair_style soft``) makes any split sheared run deviate from the
+    uninterrupted one, restart or not.  Counts are compared exactly,
+    positions to 1e-8, continuous quantities to 1e-8 relative.
     """
-    p = Shear(processors=ranks(nprocs))
-    ref = shear(p, nprocs)
     half = NSTEPS // 2
+    ref = shear(p, nprocs, runs=(half, half) if p.erate else (NSTEPS,))
     restart = tmp_path / "mid.restart"
     first = (
         decks.shear_deck(p)
@@ -331,25 +352,47 @@ def test_restart_mid_run(shear: Callable[..., Output], tmp_path: Path, nprocs: i
     stretched = before["bridges"][-1] - touching(mid, tmp_path / "mid.box")
     assert stretched >= 5, f"only {stretched} stretched bridges at the restart"
     assert after["step"][0] == half
-    for name in (*COUNTS, "dissipated"):
+    for name in COUNTS:
         assert after[name][0] == before[name][-1], f"{name} not continued by the restart"
+    # per-atom halves are summed in another order after reading: round-off
+    assert math.isclose(after["dissipated"][0], before["dissipated"][-1], rel_tol=1e-12)
     assert LOST_WARNING not in out.log
     assert_invariant(out.trace, "restarted")
-    assert_same_run(out, ref, "restarted vs uninterrupted")
+    assert_same_run(out, ref, "restarted vs not restarted")
 
 
-def test_consecutive_runs(shear: Callable[..., Output]) -> None:
-    """5. ``run 1000`` equals ``run 500`` + ``run 500`` in the same instance.
+CONSECUTIVE_CASES = [
+    pytest.param(QUIESCENT, (NSTEPS // 2, NSTEPS // 2), (NSTEPS,), id="quiescent-N+N-vs-2N"),
+    pytest.param(
+        Shear(),
+        (NSTEPS // 2, 0, NSTEPS // 2),
+        (NSTEPS // 2, NSTEPS // 2),
+        id="sheared-N+0+N-vs-N+N",
+    ),
+]
 
-    The second ``run`` re-initialises the pair style and evaluates the
-    bridges once more at the same positions (setup); this must neither form,
-    rupture nor lose any.
+
+@pytest.mark.parametrize(("p", "runs", "ref_runs"), CONSECUTIVE_CASES)
+def test_consecutive_runs(
+    shear: Callable[..., Output], p: Shear, runs: tuple[int, ...], ref_runs: tuple[int, ...]
+) -> None:
+    """5. Consecutive ``run`` commands continue the bridges exactly.
+
+    Every ``run`` re-initialises the pair style and evaluates the bridges once
+    more at the same positions (setup); this must neither form, rupture nor
+    lose any.  Without shear, ``run 500`` + ``run 500`` must equal
+    ``run 1000``.  With shear the setup of a new run sees the box that
+    ``fix deform`` updated after the last force evaluation (see
+    :func:`test_restart_mid_run`), so there the split run is compared with
+    the same split plus an extra ``run 0`` (a second setup at the same
+    positions and box), which must change nothing.
     """
-    ref = shear(Shear())
-    out = shear(Shear(), runs=(NSTEPS // 2, NSTEPS // 2))
+    ref = shear(p, runs=ref_runs)
+    out = shear(p, runs=runs)
+    assert_meaningful(ref)
     assert LOST_WARNING not in out.log
-    assert_invariant(out.trace, "run + run")
-    assert_same_run(out, ref, "run 500 + run 500 vs run 1000")
+    assert_invariant(out.trace, f"runs {runs}")
+    assert_same_run(out, ref, f"runs {runs} vs {ref_runs}")
 
 
 WRITE_DATA_CASES = [
@@ -559,12 +602,12 @@ def test_bad_input_no_radius(make_lmp: Callable[..., Any]) -> None:
 
 
 def test_bad_input_box_too_small(make_lmp: Callable[..., Any]) -> None:
-    """9. A periodic box narrower than twice the cutoff (2 x 1.1) is rejected."""
+    """9. A periodic box narrower than twice the cutoff (2 x 1.1) is rejected, naming both."""
     lmp = make_lmp()
     lmp.commands_list(decks.bad_input_base(box=2.0))
     lmp.commands_list(decks.interaction([("*", "*", 100.0, 1.0, 0.1)]))
     with pytest.raises(
-        Exception, match=r"periodic box width 2 along x is below twice the pair cutoff \(1\.1\)"
+        Exception, match=r"periodic box width 2 along x is below twice the .*cutoff.*\b1\.1\b"
     ):
         lmp.command("run 0")
 

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from lammps_helpers import (
     Coeffs,
     atom_array,

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from lammps_helpers import (
     atom_array,
     global_scalar,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 
 

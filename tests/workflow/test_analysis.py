@@ -10,6 +10,7 @@ from dataclasses import FrozenInstanceError
 import numpy as np
 import pytest
 from scipy.signal import lfilter
+
 from wetgran.analysis import (
     MIN_SAMPLES,
     StationaryAverages,

@@ -9,9 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from wetgran.cli import main
-
 from tiny_setup import TINY_CLI
+from wetgran.cli import main
 
 
 def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+
 from wetgran.fitting import (
     FLAG_FEW_POINTS,
     FLAG_NO_PLATEAU,

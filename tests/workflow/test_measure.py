@@ -14,11 +14,10 @@ import h5py
 import numpy as np
 import pytest
 
+from tiny_setup import TINY_CLI
 from wetgran.measure import StatePoint, measure, sweep
 from wetgran.storage import ResultsFile
 from wetgran.stress import von_mises_from_components
-
-from tiny_setup import TINY_CLI
 
 
 def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None:

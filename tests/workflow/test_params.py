@@ -11,6 +11,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+
 import wetgran
 from wetgran.params import (
     PRESETS,

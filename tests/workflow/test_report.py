@@ -11,6 +11,7 @@ import h5py
 import matplotlib.image
 import numpy as np
 import pytest
+
 from wetgran.fitting import MODELS, fit_eq7
 from wetgran.params import ModelParams, RunParams, SystemParams, preset
 from wetgran.report import ReportResult, format_pm, make_report
@@ -138,10 +139,10 @@ def test_report_table_and_eq7_comparison(report: tuple[ReportResult, Path]) -> N
             in text
         pred, pred_err = eq7(phi, eps, 9.1), eq7(phi, eps, 1.1)
         decimals = 1 - math.floor(math.log10(pred_err))
-        assert f"{pred:.{decimals}f} ± {pred_err:.{decimals}f}" in text
-        row = next(line for line in text.splitlines()
-                   if line.startswith(f"| {key_of(phi, eps)} |") and "B_meas" not in line
-                   and f"{pred:.{decimals}f}" in line)
+        rows = [line for line in text.splitlines() if line.startswith(f"| {key_of(phi, eps)} |")]
+        assert len(rows) == 2  # measurement table, then Eq. 7 table
+        row = rows[1]
+        assert f"| {pred:.{decimals}f} ± {pred_err:.{decimals}f} |" in row
         assert f"| {sigma / pred:.3f} |" in row
         assert f"| {(sigma - pred) / err:+.2f} |" in row
         assert f"| {(sigma - pred) / math.hypot(err, pred_err):+.2f} |" in row
@@ -156,7 +157,7 @@ def test_report_phase_diagram_versions_and_links(report: tuple[ReportResult, Pat
     assert "B used in Fig. 5: 9.43 ± 0.21 (phase_diagram" in text
     z = (9.43 - 9.1) / math.hypot(0.21, 1.1)
     assert f"= {z:+.2f}" in text
-    assert "| 0.01 | 0.947 ± 0.004 |" in text  # K of eps = 0.01 from the file
+    assert "| 0.01 | 0.9470 ± 0.0040 |" in text  # K of eps = 0.01 from the file
     assert "different software versions" in text
     assert "| wetgran | 0.1.0 | 0.1.1 |" in text
     assert "| lammps | 2025.7.22.4.0 | 2025.7.22.4.0 |" in text
@@ -164,7 +165,15 @@ def test_report_phase_diagram_versions_and_links(report: tuple[ReportResult, Pat
         assert f"[{figure.name}]({figure.name})" in text
 
 
-def test_report_without_phase_diagram_fits_b(tmp_path: Path) -> None:
+def stub_plot(m: Any, path: Path) -> Path:
+    """Stand-in for a per-measurement figure already checked in the module-scoped report."""
+    path.write_bytes(PNG_SIGNATURE)
+    return path
+
+
+def test_report_without_phase_diagram_fits_b(tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(report_module, "plot_fig2", stub_plot)  # keep the test fast
     cases = CASES[:2]  # same eps, different phi: Figs. 3 and 5 but not Fig. 4
     build(tmp_path / "m.h5", cases, phase_diagram=False, syy_model="spline")
     result = make_report(tmp_path / "m.h5", tmp_path / "out")
@@ -172,7 +181,8 @@ def test_report_without_phase_diagram_fits_b(tmp_path: Path) -> None:
     assert "fig3_sigma_phi.png" in names and "fig5_collapse.png" in names
     assert "fig4_sigma_eps.png" not in names
     for figure in result.figures:
-        assert_png(figure)
+        if not figure.name.startswith("fig2_"):
+            assert_png(figure)  # fig_ladder_* draws the unknown model's note
     text = result.markdown.read_text(encoding="utf-8")
     fit = fit_eq7([c[0] for c in cases], [c[1] for c in cases],
                   [eq7(c[0], c[1], B_TRUE) for c in cases], [c[2] for c in cases])
@@ -182,11 +192,16 @@ def test_report_without_phase_diagram_fits_b(tmp_path: Path) -> None:
     assert "Syy fit curve not drawn (unknown model 'spline'" in text
 
 
-def test_single_measurement_makes_only_per_measurement_figures(tmp_path: Path) -> None:
+def test_single_measurement_makes_only_per_measurement_figures(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(report_module, "plot_fig2", stub_plot)
+    monkeypatch.setattr(report_module, "plot_ladder", stub_plot)
     build(tmp_path / "one.h5", CASES[1:2], phase_diagram=False)
     result = make_report(tmp_path / "one.h5", tmp_path / "out")
     assert sorted(f.name for f in result.figures) == [
         "fig2_phi0.8_eps0.01_L20.png", "fig_ladder_phi0.8_eps0.01_L20.png"]
+    assert "[fig2_phi0.8_eps0.01_L20.png](fig2_phi0.8_eps0.01_L20.png)" in \
+        result.markdown.read_text(encoding="utf-8")
 
 
 @pytest.mark.parametrize(

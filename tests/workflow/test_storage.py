@@ -18,6 +18,7 @@ from typing import Any
 import h5py
 import numpy as np
 import pytest
+
 import wetgran
 import wetgran.storage as storage
 from wetgran.params import LadderParams, RunParams, stable_id

@@ -7,6 +7,7 @@ from dataclasses import FrozenInstanceError
 
 import numpy as np
 import pytest
+
 from wetgran.stress import (
     YieldStress,
     principal_stresses,

@@ -107,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="figures and a Markdown report of a results file")
     p.add_argument("file", type=Path, help="results file (HDF5)")
-    p.add_argument("--outdir", type=Path, default=None, help="output directory (default: FILE_report)")
+    p.add_argument("--outdir", type=Path, default=None,
+                   help="output directory (default: FILE_report)")
 
     p = sub.add_parser("deck", help="print the LAMMPS input deck of a run",
                        description="Build the packing, write it to --data, and print a deck that "

@@ -73,7 +73,8 @@ def plugin_path() -> Path:
     """
     env = os.environ.get("WETGRAN_PLUGIN")
     candidates = [Path(env)] if env else []
-    candidates += [_PACKAGE_DIR / "_plugin" / PLUGIN_NAME, _PACKAGE_DIR.parents[1] / "build" / PLUGIN_NAME]
+    candidates += [_PACKAGE_DIR / "_plugin" / PLUGIN_NAME,
+                   _PACKAGE_DIR.parents[1] / "build" / PLUGIN_NAME]
     for cand in candidates:
         if cand.is_file():
             return cand.resolve()

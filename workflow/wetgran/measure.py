@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
@@ -179,10 +180,9 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0) -> dict[str, 
     params = RunParams.from_dict(params_dict)
     dump_every = 0
     if dump_frames > 0:
-        shortest = min(params.ladder.steps_at(r, params.integration.dt) for r in params.ladder.rates)
+        dt = params.integration.dt
+        shortest = min(params.ladder.steps_at(r, dt) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
-    import tempfile
-
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
         run = run_ladder(params, Path(tmp), dump_every=dump_every)
         summary = LadderAnalysis(run).run()
@@ -314,14 +314,18 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
         mean, err = curves[comp]
         fit = fitting.fit_offset(rates, mean, err)
         fits[comp] = fit
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            value, boot_err = fitting.bootstrap_offsets(
-                rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
-                models=[fit.model])
+        flags += [f"{comp}:{f}" for f in fit.flags]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                value, boot_err = fitting.bootstrap_offsets(
+                    rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
+                    models=[fit.model])
+        except RuntimeError:  # most replicas could not be fitted
+            value, boot_err = fit.offset, float("nan")
+            flags.append(f"{comp}:bootstrap_failed")
         offsets[comp] = (float(value), float(boot_err) if math.isfinite(boot_err)
                          else float(fit.offset_err))
-        flags += [f"{comp}:{f}" for f in fit.flags]
     ys = yield_stress(offsets)
 
     if point.phi < 0.54:

@@ -394,16 +394,20 @@ def build_packing(
         disk is below ``ke_tol``.
     """
     _validate(phi, length, seed, size_ratio, mean_diameter, density, C, exponent, eps, Fc)
-    phi, length, density = float(phi), float(length), float(density)
+    args = (float(phi), float(length), int(seed), float(size_ratio), float(mean_diameter),
+            float(density), float(C), float(exponent), dict(deck_vars or {}))
     if workdir is None:
         with tempfile.TemporaryDirectory(prefix="wetgran-packing-") as tmp:
-            return build_packing(phi, length, seed, size_ratio=size_ratio,
-                                 mean_diameter=mean_diameter, density=density, C=C,
-                                 exponent=exponent, eps=eps, Fc=Fc, workdir=tmp,
-                                 deck_vars=deck_vars)
+            return _build(*args, Path(tmp))
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
+    return _build(*args, workdir)
 
+
+def _build(phi: float, length: float, seed: int, size_ratio: float, mean_diameter: float,
+           density: float, C: float, exponent: float, deck_vars: dict[str, Any],
+           workdir: Path) -> Packing:
+    """Random placement and compression in ``workdir`` (arguments already checked)."""
     r_small, r_large = radii(size_ratio, mean_diameter)
     n = n_particles(phi, length, size_ratio, mean_diameter)
     types = np.repeat(np.array([1, 2], dtype=np.int64), n // 2)
@@ -420,8 +424,7 @@ def build_packing(
     out_file = workdir / "compress.data"
     variables: dict[str, Any] = {
         "datafile": str(loose_file), "outfile": str(out_file), "length": length,
-        "density": density, "C": float(C), "exponent": float(exponent),
-        **(deck_vars or {}),
+        "density": density, "C": C, "exponent": exponent, **deck_vars,
     }
     lmp = launch(log=str(workdir / "compress.log"))
     try:
@@ -442,17 +445,17 @@ def build_packing(
             and np.array_equal(got_t, types) and np.allclose(got_r, radius, rtol=1e-12)):
         raise RuntimeError(f"compress.lmp returned box {side}, tilt {xy}, or types/radii that "
                            f"differ from those written; see {workdir / 'compress.log'}")
-    if not np.allclose(got_m, math.pi * density * radius**2, rtol=1e-12, atol=0.0):
-        raise RuntimeError("LAMMPS set disk masses that differ from pi rho R^2 (max relative "
-                           f"error {np.max(np.abs(got_m / (math.pi * density * radius**2) - 1)):.3g}"
-                           "); check the density convention of read_data/set in this LAMMPS")
+    mass_error = float(np.max(np.abs(got_m / (math.pi * density * radius**2) - 1.0)))
+    if mass_error > 1e-12:
+        raise RuntimeError(f"LAMMPS set disk masses that differ from pi rho R^2 (max relative "
+                           f"error {mass_error:.3g}); check the density convention of "
+                           "read_data and set in this LAMMPS version")
     if ke_disk >= ke_tol:
         warnings.warn(f"the packing at phi = {phi!r} is not relaxed: kinetic energy per disk "
                       f"{ke_disk:.3g} >= ke_tol {ke_tol:.3g} after relax_max steps; raise "
-                      "deck_vars['relax_max']", UserWarning, stacklevel=2)
-    x -= np.array([boxlo[0], boxlo[1]])
-    x = np.mod(x, length)
+                      "deck_vars['relax_max']", UserWarning, stacklevel=3)
+    x = np.mod(x - np.array(boxlo[:2]), length)
     x[x >= length] = 0.0
     return Packing(positions=x, radii=radius, types=types, length=length,
                    phi_realised=realised_phi(n, length, size_ratio, mean_diameter),
-                   seed=int(seed), n=n, density=density)
+                   seed=seed, n=n, density=density)
