@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -243,7 +244,7 @@ def shear_deck(p: Shear) -> Stage:
 
 
 def observe(workdir: Path, name: str) -> Stage:
-    """``compute cp all pair hertz/capillary`` and a per-step trace file.
+    """``compute cp all pair hertz/capillary``, helpers, and a per-step trace file.
 
     Parameters
     ----------
@@ -263,6 +264,29 @@ def observe(workdir: Path, name: str) -> Stage:
         "compute tflow all temp/deform",
         "compute pvir all pressure NULL virial",
         "variable xy equal xy",
+        *trace(workdir, name),
+    ]
+
+
+def trace(workdir: Path, name: str) -> Stage:
+    """(Re)define the trace fix of :func:`observe`, writing ``workdir/<name>.trace``.
+
+    A newly defined trace also records the setup of the next run (a fix that
+    continues from an earlier run does not).
+
+    Parameters
+    ----------
+    workdir
+        Directory of the output files.
+    name
+        Trace file stem.
+
+    Returns
+    -------
+    Stage
+        The commands (``unfix`` of a previous trace, if any, is up to the caller).
+    """
+    return [
         "fix trace all ave/time 1 1 1 c_cp c_cp[1] c_cp[2] c_cp[3] c_cp[4] v_xy c_tflow "
         "c_pvir[1] c_pvir[2] c_pvir[4] "
         f'file {workdir / name}.trace format " %.17g"',
@@ -517,7 +541,8 @@ def run(stages: Sequence[Sequence[str]], workdir: Path, nprocs: int = 1) -> None
     Raises
     ------
     RuntimeError
-        If the ``mpiexec`` run fails; the message has its output.
+        If the ``mpiexec`` run fails; the message has its output.  The
+        ``mpiexec`` next to the running Python (the venv's) is preferred.
     subprocess.TimeoutExpired
         If it takes longer than :data:`MPI_TIMEOUT`.
     """
@@ -527,8 +552,9 @@ def run(stages: Sequence[Sequence[str]], workdir: Path, nprocs: int = 1) -> None
         return
     spec = workdir / "spec.json"
     spec.write_text(json.dumps({"stages": [list(s) for s in stages], "workdir": str(workdir)}))
-    bindir = Path(sys.executable).parent
-    cmd = [str(bindir / "mpiexec"), "-n", str(nprocs), sys.executable, __file__, str(spec)]
+    mpiexec = Path(sys.executable).parent / "mpiexec"
+    launcher = str(mpiexec) if mpiexec.exists() else shutil.which("mpiexec") or "mpiexec"
+    cmd = [launcher, "-n", str(nprocs), sys.executable, __file__, str(spec)]
     proc = subprocess.run(
         cmd, capture_output=True, text=True, timeout=MPI_TIMEOUT, env=dict(os.environ), check=False
     )

@@ -211,6 +211,11 @@ def touching(atoms: Atoms, box_file: Path) -> int:
     return int(np.count_nonzero(decks.separations(atoms, decks.read_box(box_file)) <= 0.0))
 
 
+def neighbor_builds(log: str) -> int:
+    """Number of neighbor list builds reported in a LAMMPS log (summed over runs)."""
+    return sum(int(n) for n in re.findall(r"^Neighbor list builds = (\d+)", log, re.MULTILINE))
+
+
 def flip_steps(trace: Trace) -> NDArray[np.int64]:
     """Trace indices of the steps at which ``fix deform`` flipped the tilt (xy dropped)."""
     return np.flatnonzero(np.diff(trace["xy"]) < 0.0) + 1
@@ -223,10 +228,11 @@ def flip_steps(trace: Trace) -> NDArray[np.int64]:
 def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], skin: float) -> None:
     """1. Same bridges, events and positions at any skin, down to skin << s_c.
 
-    The sheared, cohesive bidisperse system (168 disks, 160-330 bridges, ~400
-    formations and ~200 ruptures in 1000 steps, s_c = 0.05) is run with
+    The sheared, cohesive bidisperse system (168 disks, 124-328 bridges, 375
+    formations and 174 ruptures in 1000 steps, s_c = 0.05) is run with
     ``neigh_modify every 1 delay 0 check yes`` and skins 0.5, 0.05 and
-    0.001; at 0.001 the lists are rebuilt almost every step.  The bridge
+    0.001 (89, ~600 and 1000 list builds); at 0.001 the lists must have been
+    rebuilt at (nearly) every step, and pairs leave the list within one step.  The bridge
     state is keyed by atom IDs, so it must not depend on the rebuilds: the
     per-step bridge, formed and ruptured counts must equal those of skin
     0.5 exactly, positions to round-off, and no bridge may vanish without
@@ -235,6 +241,9 @@ def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], sk
     ref = shear(Shear(skin=0.5))
     assert_meaningful(ref)
     out = shear(Shear(skin=skin))
+    if skin < 0.01:
+        builds = neighbor_builds(out.log)
+        assert builds >= 0.9 * NSTEPS, f"skin {skin}: only {builds} neighbor list builds"
     assert LOST_WARNING not in out.log, f"skin {skin}: bridges vanished without rupture"
     assert_invariant(out.trace, f"skin {skin}")
     assert_same_run(out, ref, f"skin {skin} vs 0.5")
@@ -247,6 +256,7 @@ def test_migration_one_vs_two_ranks(shear: Callable[..., Output]) -> None:
     Under shear the disks stream along x across the boundary between the
     two subdomains; at least 5 of them must have changed their owning rank
     over the run (dump keyword ``proc``), taking their bridges with them.
+    Atoms are created one by one, so their IDs do not depend on the ranks.
     """
     ref = shear(Shear())
     out = shear(Shear(processors=ranks(2)), nprocs=2)
@@ -268,6 +278,8 @@ def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
     count equals formed minus ruptured in that step, that bridges keep
     forming and rupturing between flips, and that the whole run equals the
     same run with ``flip no`` (identical physics, no flips) to round-off.
+    The bridges present at step 0 are counted as formed at step 0, so the
+    invariant bridges == formed - ruptured holds from the first step on.
     """
     p = Shear(erate=0.5, nx=6, ny=12)
     out = shear(p, runs=(300,))
@@ -314,51 +326,65 @@ def test_restart_mid_run(
     loaded) reads it, re-issues neighbor settings, fixes and computes (pair
     style and coefficients come from the file) and runs 500 more steps.  At
     the restart there must be stretched bridges (more bridges than touching
-    pairs), which only the stored bridge state can restore; right after
-    reading, the cumulative counters must continue where they were.
+    pairs), which only the stored bridge state can restore.
 
-    Reference run A: without shear, one ``run 1000``.  With shear, ``run 500``
-    + ``run 500`` in one instance: every new run (restarted or not)
-    re-evaluates the forces at its setup with the box that ``fix deform`` set
-    at the *end* of the previous step, whereas the uninterrupted run used the
-    box of the step before; that LAMMPS-inherent lag (the same with e.g.
-    ``pair_style soft``) makes any split sheared run deviate from the
-    uninterrupted one, restart or not.  Counts are compared exactly,
-    positions to 1e-8, continuous quantities to 1e-8 relative.
+    Reference A: the same two runs in one instance, with a new trace fix for
+    the second one, so that both traces include the setup of the second run
+    (where the cumulative counters must continue).  Without shear, B must
+    also equal one uninterrupted ``run 1000``.  With shear it cannot: every
+    new run (restarted or not) re-evaluates the forces at its setup with the
+    box that ``fix deform`` set at the *end* of the previous step, whereas
+    the uninterrupted run used the box of the step before; this
+    LAMMPS-inherent lag (the same with ``pair_style soft``) lets any split
+    sheared run deviate from the uninterrupted one.  Counts are compared
+    exactly, positions to 1e-8, continuous quantities to 1e-8 relative.
     """
     half = NSTEPS // 2
-    ref = shear(p, nprocs, runs=(half, half) if p.erate else (NSTEPS,))
-    restart = tmp_path / "mid.restart"
+    ref_dir, run_dir = tmp_path / "ref", tmp_path / "restart"
+    restart = run_dir / "mid.restart"
     first = (
         decks.shear_deck(p)
-        + decks.observe(tmp_path, "first")
+        + decks.observe(run_dir, "first")
         + [f"run {half}"]
-        + decks.snapshot(tmp_path, "mid")
+        + decks.snapshot(run_dir, "mid")
         + [f"write_restart {restart}"]
     )
     second = (
         [f"processors {p.processors}", f"read_restart {restart}"]
         + decks.shear_dynamics(p)
-        + decks.observe(tmp_path, "second")
+        + decks.observe(run_dir, "second")
         + [f"run {half}"]
-        + decks.snapshot(tmp_path, "end")
+        + decks.snapshot(run_dir, "end")
     )
-    decks.run([first, second], tmp_path, nprocs)
-    out = load(tmp_path, traces=("first", "second"))
-    before = decks.read_trace(tmp_path / "first.trace")
-    after = decks.read_trace(tmp_path / "second.trace")
+    decks.run([first, second], run_dir, nprocs)
+    reference = (
+        decks.shear_deck(p)
+        + decks.observe(ref_dir, "first")
+        + [f"run {half}", "unfix trace"]
+        + decks.trace(ref_dir, "second")
+        + [f"run {half}"]
+        + decks.snapshot(ref_dir, "end")
+    )
+    decks.run([reference], ref_dir, nprocs)
+    out = load(run_dir, traces=("first", "second"))
+    ref = load(ref_dir, traces=("first", "second"))
 
-    mid = decks.read_dump(tmp_path / "mid.dump")
-    stretched = before["bridges"][-1] - touching(mid, tmp_path / "mid.box")
+    before = decks.read_trace(run_dir / "first.trace")
+    mid = decks.read_dump(run_dir / "mid.dump")
+    stretched = before["bridges"][-1] - touching(mid, run_dir / "mid.box")
     assert stretched >= 5, f"only {stretched} stretched bridges at the restart"
-    assert after["step"][0] == half
+    after = decks.read_trace(run_dir / "second.trace")
+    ref_after = decks.read_trace(ref_dir / "second.trace")
+    assert after["step"][0] == ref_after["step"][0] == half
     for name in COUNTS:
-        assert after[name][0] == before[name][-1], f"{name} not continued by the restart"
+        assert after[name][0] == ref_after[name][0], f"{name} not continued by the restart"
     # per-atom halves are summed in another order after reading: round-off
-    assert math.isclose(after["dissipated"][0], before["dissipated"][-1], rel_tol=1e-12)
+    assert math.isclose(after["dissipated"][0], ref_after["dissipated"][0], rel_tol=1e-12)
     assert LOST_WARNING not in out.log
     assert_invariant(out.trace, "restarted")
-    assert_same_run(out, ref, "restarted vs not restarted")
+    assert_same_run(out, ref, "restarted vs run + run")
+    if p.erate == 0.0:
+        assert_same_run(out, shear(p, nprocs), "restarted vs uninterrupted")
 
 
 CONSECUTIVE_CASES = [
@@ -395,22 +421,17 @@ def test_consecutive_runs(
     assert_same_run(out, ref, f"runs {runs} vs {ref_runs}")
 
 
+MIXED = (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1))
+"""Two types with different C, Fc, eps; the 1-2 entries come from mixing."""
+
+EXPLICIT = (*MIXED, ("1", "2", 250.0, 1.5, 0.02))
+"""As :data:`MIXED` plus an explicit 1-2 entry (not the geometric mean)."""
+
 WRITE_DATA_CASES = [
-    pytest.param(
-        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1)), "", "Pair Coeffs", id="ii"
-    ),
-    pytest.param(
-        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1), ("1", "2", 250.0, 1.5, 0.02)),
-        "",
-        "PairIJ Coeffs",
-        id="ij-explicit",
-    ),
-    pytest.param(
-        (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 2.0, 0.1)),
-        "pair ij",
-        "PairIJ Coeffs",
-        id="ij-keyword",
-    ),
+    pytest.param(MIXED, "", "Pair Coeffs", id="mixed-default"),
+    pytest.param(MIXED, "pair ij", "PairIJ Coeffs", id="mixed-pair-ij"),
+    # the default 'pair ii' cannot hold an explicit 1-2 entry (LAMMPS warns)
+    pytest.param(EXPLICIT, "pair ij", "PairIJ Coeffs", id="explicit-pair-ij"),
 ]
 
 
@@ -424,11 +445,12 @@ def test_write_data_keeps_coefficients(
 ) -> None:
     """6. ``write_data`` stores the coefficients; a new instance needs no ``pair_coeff``.
 
-    Two types with different C, Fc, eps (mixed, or an explicit 1-2 entry).
+    Two types with different C, Fc, eps (mixed, or an explicit 1-2 entry),
+    written before the first run (``write_data`` initialises the system).
     The data file must contain the coefficient section; read into a new
     instance that defines ``pair_style hertz/capillary`` but issues no
-    ``pair_coeff``, the C, Fc, eps matrices (``extract_pair``) must equal
-    the original ones, and so must the energies at step 0 and a 300-step
+    ``pair_coeff``, the C, Fc, eps, s_c matrices (``extract_pair``) must equal
+    the original ones, and so must the pair energy at step 0 and a 300-step
     sheared run started from both (the rupture counts depend on eps).
     """
     p = Shear(coeffs=coeffs)
@@ -439,7 +461,7 @@ def test_write_data_keeps_coefficients(
         + decks.interaction(coeffs)
         + decks.shear_dynamics(p)
         + decks.observe(tmp_path, "orig")
-        + ["run 0", f"write_data {data} {option}".strip(), "run 300"]
+        + [f"write_data {data} {option}".strip(), "run 300"]
         + decks.snapshot(tmp_path, "orig_end")
     )
     text = data.read_text()
@@ -486,9 +508,10 @@ def test_no_bridge_limit(tmp_path: Path, nprocs: int) -> None:
     """8. One disk with 40 bridges: every bridge is counted, also after migration.
 
     A disk of radius 3.5 with a ring of 40 disks of radius 0.25 touching it
-    (overlap 1e-3, at rest) drifts rigidly along +x at speed 2.5 for 1000
-    steps, from x = 10 to x = 20; on 2 ranks it crosses the subdomain
-    boundary at x = 15.  The small disks breathe around contact but never
+    (overlap 1e-3, at rest; radius 3.5 rather than 3 leaves gaps of 0.09
+    between the small disks, so they never touch each other) drifts rigidly
+    along +x at speed 2.5 for 1000 steps, from x = 10 to x = 20; on 2 ranks
+    it crosses the subdomain boundary at x = 15.  The small disks breathe around contact but never
     separate, so c_ID[1] must equal the number of touching pairs, 40, at
     every step; nothing ruptures.
     """

@@ -12,6 +12,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+import wetgran.report as report_module
 from wetgran.fitting import MODELS, fit_eq7
 from wetgran.params import ModelParams, RunParams, SystemParams, preset
 from wetgran.report import ReportResult, format_pm, make_report

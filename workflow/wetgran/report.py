@@ -38,7 +38,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -538,9 +538,12 @@ class Prefactor:
     dof: int = -1
 
     def chi2_text(self) -> str:
+        """``"χ²/dof = 1.23 / 4"``, ``"χ² = 1.23"`` (dof unknown) or ``"χ² n/a"``."""
         if not math.isfinite(self.chi2):
-            return "n/a"
-        return f"{self.chi2:.3g}" + (f" / {self.dof}" if self.dof >= 0 else "")
+            return "χ² n/a"
+        if self.dof < 0:
+            return f"χ² = {self.chi2:.2f}"
+        return f"χ²/dof = {self.chi2:.2f} / {self.dof}"
 
 
 FROM_FILE = "phase_diagram"
@@ -709,13 +712,12 @@ def plot_ladder(m: Measurement, path: Path) -> Path:
             if math.isfinite(fit.offset_err):
                 ax.axhspan(fit.offset - fit.offset_err, fit.offset + fit.offset_err,
                            color="0.5", alpha=0.2, lw=0)
-            note = [] if drawn else [f"curve not drawn: {fit.problem}"]
-            note += list(fit.flags)
-            if note:
-                ax.text(0.03, 0.03, "\n".join(note), transform=ax.transAxes, fontsize="small",
-                        va="bottom", color="tab:red")
+            note = list(fit.flags) + ([] if drawn else ["curve not drawn: unknown model"])
+            ax.set_title(f"{SYMBOL[comp]}: {fit.model}" + (f" — {', '.join(note)}" if note
+                                                              else ""),
+                         fontsize="medium", color="tab:red" if note else "black")
         else:
-            ax.text(0.5, 0.5, "no fit stored", transform=ax.transAxes, ha="center")
+            ax.set_title(f"{SYMBOL[comp]}: no fit stored", fontsize="medium", color="tab:red")
         ax.set_xscale("log")
         ax.set_xlabel(RATE_LABEL)
         ax.set_ylabel(f"{SYMBOL[comp]} {STRESS_UNIT}")
@@ -730,16 +732,24 @@ def _flagged(m: Measurement) -> bool:
 
 
 def _scatter_groups(ax: Axes, groups: Mapping[float, Sequence[Measurement]], x: str,
-                    y: Any, yerr: Any, label: Any) -> None:
-    """One errorbar series per group; flagged measurements with open symbols."""
+                    y: Callable[[Measurement], float], yerr: Callable[[Measurement], float],
+                    label: Callable[[float], str], dodge: float = 0.0) -> None:
+    """One errorbar series per group; flagged measurements with open symbols.
+
+    Group ``i`` of ``n`` is shifted by ``dodge * (i - (n - 1) / 2)`` along x.
+    """
     for i, (value, group) in enumerate(groups.items()):
         marker, color = _style(i)
+        shift = dodge * (i - (len(groups) - 1) / 2)
         for flagged in (False, True):
             sub = [m for m in group if _flagged(m) == flagged]
             if sub:
-                _errorbar(ax, [getattr(m, x) for m in sub], [y(m) for m in sub],
+                _errorbar(ax, [getattr(m, x) + shift for m in sub], [y(m) for m in sub],
                           [yerr(m) for m in sub], marker, color,
-                          label=None if flagged else label(value), open_marker=flagged)
+                          label=label(value) if not flagged or len(sub) == len(group) else None,
+                          open_marker=flagged)
+    if any(_flagged(m) for g in groups.values() for m in g):
+        ax.plot([], [], "o", color="0.3", mfc="white", ls="none", label="open: flagged")
 
 
 def plot_sigma_phi(sc: _Scaling, path: Path) -> Path:
@@ -810,7 +820,8 @@ def plot_sigma_eps(sc: _Scaling, path: Path) -> Path:
     ax.set_ylabel(rf"yield stress $\sigma_y$ {STRESS_UNIT}")
     ax.legend(fontsize="small")
     ax_r.set_ylabel(r"$\sigma_y/\varepsilon^{1/2}$ [$F_c^{1/2}D^{-3/2}$]")
-    ax_r.set_title("Fig. 4 inset: constant if σ_y ∝ ε^{1/2}", fontsize="medium")
+    ax_r.set_title(r"Fig. 4 inset: constant if $\sigma_y \propto \varepsilon^{1/2}$",
+                   fontsize="medium")
     fig.suptitle(f"Yield stress against capillary energy: {_set_label('φ', groups)}, "
                  f"{_set_label('ε', [m.eps for m in ms])}, "
                  f"{_set_label('L', [m.length for m in ms])}")
@@ -822,8 +833,10 @@ def plot_collapse(ms: Sequence[Measurement], sc: _Scaling, path: Path) -> Path:
     fig, (ax,) = _figure(1, width=6.4, height=4.6)
     points = [m for m in ms if math.isfinite(m.eq7_basis)]
     groups = _group(points, "eps")
+    phis = [m.phi for m in points]
+    dodge = 0.01 * (max(phis) - min(phis) or 0.1) if len(groups) > 1 else 0.0
     _scatter_groups(ax, groups, "phi", lambda m: m.sigma_y / m.eq7_basis,
-                    lambda m: m.sigma_y_err / m.eq7_basis, lambda e: f"ε = {e:g}")
+                    lambda m: m.sigma_y_err / m.eq7_basis, lambda e: f"ε = {e:g}", dodge)
     ax.axhspan(PAPER_B - PAPER_B_ERR, PAPER_B + PAPER_B_ERR, color="0.6", alpha=0.25, lw=0,
                label=f"paper: B = {format_pm(PAPER_B, PAPER_B_ERR)}")
     ax.axhline(PAPER_B, color="0.4", lw=1.0)
@@ -833,8 +846,10 @@ def plot_collapse(ms: Sequence[Measurement], sc: _Scaling, path: Path) -> Path:
         if math.isfinite(sc.B.error):
             ax.axhspan(sc.B.value - sc.B.error, sc.B.value + sc.B.error, color="tab:green",
                        alpha=0.15, lw=0)
-    ax.set_xlabel("packing fraction φ")
-    ax.set_ylabel(r"$\sigma_y / [\varepsilon^{1/2} (\phi/(\phi_{rcp}-\phi))^{2/3} \phi^2]$")
+    ax.set_xlabel("packing fraction φ" + (f" (ε series shifted by {dodge:.2g} for visibility)"
+                                          if dodge else ""))
+    ax.set_ylabel(r"$\sigma_y / [\varepsilon^{1/2} (\phi/(\phi_{rcp}-\phi))^{2/3} \phi^2]$"
+                  r" [$F_c^{1/2}D^{-3/2}$]")
     ax.legend(fontsize="small")
     fig.suptitle(f"Collapse onto Eq. 7: {_set_label('φ', [m.phi for m in points])}, "
                  f"{_set_label('ε', [m.eps for m in points])}, "
@@ -885,7 +900,7 @@ def _eq7_rows(ms: Sequence[Measurement]) -> list[list[str]]:
 def _prefactor_text(p: Prefactor | None) -> str:
     if p is None:
         return "n/a (no measurement with 0 < φ < 0.84, ε > 0 and a positive σ_y error)"
-    return f"{format_pm(p.value, p.error)} ({p.source}; χ²/dof = {p.chi2_text()})"
+    return f"{format_pm(p.value, p.error)} ({p.source}; {p.chi2_text()})"
 
 
 def _versions_section(runs: Sequence[RunInfo], ms: Sequence[Measurement]) -> list[str]:
@@ -914,7 +929,8 @@ def _versions_section(runs: Sequence[RunInfo], ms: Sequence[Measurement]) -> lis
         shown = ", ".join(f"`{r}`" for r in ids[:10]) + (f" and {len(ids) - 10} more"
                                                          if len(ids) > 10 else "")
         times = sorted(by_run[r].finished_utc for r in ids)
-        lines.append(f"- set {i + 1}: runs {shown}; finished {times[0]} to {times[-1]}; "
+        span = times[0] if times[0] == times[-1] else f"{times[0]} to {times[-1]}"
+        lines.append(f"- set {i + 1}: runs {shown}; finished {span}; "
                      f"measurements: {', '.join(keys) or '—'}")
     return lines
 
@@ -980,11 +996,11 @@ def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
                      "prefactors below are fitted here with wetgran.fitting.")
     else:
         lines.append(f"From `/phase_diagram`: Eq. 7 B = {format_pm(pd.B, pd.B_err)}, "
-                     f"χ² = {_num(pd.chi2, '.3g')}.")
+                     f"χ² = {_num(pd.chi2, '.2f')}.")
     lines.append("")
     if sc.K:
         lines += ["Eq. 6, σ_y = K (φ/(φ_rcp − φ))^(2/3) φ² at fixed ε:", ""]
-        lines += _table(["ε", "K", "K / √ε", "source", "χ²/dof"],
+        lines += _table(["ε", "K", "K / √ε", "source", "fit"],
                         ([f"{e:g}", format_pm(k.value, k.error),
                           format_pm(k.value / math.sqrt(e), k.error / math.sqrt(e))
                           if e > 0 else "n/a", k.source, k.chi2_text()]
@@ -999,7 +1015,7 @@ def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
             rows.append([f"{phi:g}", format_pm(c.value, c.error), c.chi2_text(),
                          "—" if a is None else format_pm(a.value, a.error),
                          "—" if a is None else _num((a.value - 0.5) / a.error, "+.2f")])
-        lines += _table(["φ", "C", "χ²/dof", "a", "(a − 1/2)/err"], rows)
+        lines += _table(["φ", "C", "fit", "a", "(a − 1/2)/err"], rows)
         lines.append("")
     lines += ["## Software versions", ""]
     lines += _versions_section(runs, ms)

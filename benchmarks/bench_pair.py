@@ -1,0 +1,444 @@
+"""Throughput of ``pair_style hertz/capillary`` against LAMMPS's granular Hertz styles.
+
+All styles run side by side, one after another, on the same sheared 2D
+bidisperse packing at phi = 0.8 (:func:`wetgran.packing.build_packing`, then
+pre-sheared with bridges so that contacts and bridges exist), with the same
+integrator, time step, neighbour settings (``neighbor 0.3 bin``,
+``neigh_modify every 1 delay 0 check yes``), ``comm_modify vel yes`` and Lees-Edwards
+shear (``fix deform 1 all deform 1 xy erate 0.01 remap v flip yes``):
+
+``hertz/capillary``
+    the wetgran plugin with bridges: exponent 1.5, C = 1000, Fc = 1, eps = 0.01;
+``hertz/capillary dry``
+    the same without bridges (eps = 0): the same force law as the two below;
+``gran/hertz/history``
+    frictionless and undamped: kn = 1000, kt = 0, gamma_n = gamma_t = 0, xmu = 0;
+``granular``
+    ``pair_coeff * * hertz 1000 0 tangential linear_nohistory 0 0``.
+
+With ``kn = C`` the three dry styles compute the same force,
+``kn sqrt(R_i R_j / (R_i + R_j)) delta^1.5``: their trajectories agree (checked
+below from the final kinetic energy).  Every measurement is a fresh ``lmp``
+process (the wheel's executable, which loads the plugin itself) under
+``mpiexec``, that reads the pre-sheared state, runs ``warmup`` steps and then
+``steps`` timed steps; the time is LAMMPS's own ``Loop time`` of the timed run,
+and the throughput is ``atoms * steps / Loop time`` (atom-steps per second).
+LAMMPS also reports the CPU share of the run (``% CPU use``): the CPU-time
+throughput ``atoms * steps / (Loop time * CPU share)`` is printed as well, as
+a check for a machine shared with other work.  Repeats are interleaved over
+the styles and the median is reported.  Finally the 2-rank MPI speed-up of
+``hertz/capillary`` at the largest size.
+
+Run from the project root (about 4-5 minutes; ``--quick``: under a minute)::
+
+    .venv/bin/python benchmarks/bench_pair.py [--quick] [--repeats 3]
+
+No assertions: it prints a table and writes ``benchmarks/results.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from wetgran.engine import lammps_version, plugin_path
+from wetgran.packing import build_packing
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+REFERENCE = "gran/hertz/history"
+
+PHI = 0.8
+SEED = 1
+DT = 0.002
+SKIN = 0.3
+RATE = 0.01
+PRESHEAR_RATE = 0.1
+
+STYLES: dict[str, list[str]] = {
+    "hertz/capillary": ["pair_style hertz/capillary exponent 1.5",
+                        "pair_coeff * * 1000.0 1.0 0.01"],
+    "hertz/capillary dry": ["pair_style hertz/capillary exponent 1.5",
+                            "pair_coeff * * 1000.0 0.0 0.0"],
+    "gran/hertz/history": ["pair_style gran/hertz/history 1000.0 0.0 0.0 0.0 0.0 0",
+                           "pair_coeff * *"],
+    "granular": ["pair_style granular",
+                 "pair_coeff * * hertz 1000.0 0.0 tangential linear_nohistory 0.0 0.0"],
+}
+"""Pair style commands of every benchmarked style."""
+
+
+@dataclass(frozen=True)
+class Size:
+    """One system size and its run lengths.
+
+    Attributes
+    ----------
+    length : float
+        Box side (N ~ length^2 at phi = 0.8).
+    warmup : int
+        Untimed steps before the timed run.
+    steps : int
+        Timed steps.
+    preshear_strain : float
+        Strain of the pre-shear with bridges at rate ``PRESHEAR_RATE``.
+    """
+
+    length: float
+    warmup: int
+    steps: int
+    preshear_strain: float
+
+
+FULL = (Size(20.0, 2000, 20000, 0.5), Size(160.0, 200, 1000, 0.2))
+QUICK = (Size(20.0, 500, 5000, 0.2), Size(40.0, 200, 1500, 0.2))
+
+
+@dataclass
+class Measurement:
+    """One timed run, parsed from the LAMMPS log.
+
+    Attributes
+    ----------
+    atoms, steps, procs : int
+        As in LAMMPS's ``Loop time of T on P procs for S steps with N atoms``.
+    loop_time : float
+        Wall-clock seconds of the timed run.
+    cpu_share : float
+        LAMMPS's ``% CPU use`` / 100 of the timed run.
+    sections : dict of str to float
+        Average seconds per rank in Pair, Neigh, Comm, Output, Modify, Other.
+    neighbor_builds : int
+        Neighbour list builds during the timed run.
+    ke_final : float
+        Kinetic energy at the end (same trajectory check).
+    contacts_per_atom, bridges_per_atom : float
+        Mean contacts (``compute contact/atom``) and, for hertz/capillary,
+        bridges per particle at the end.
+    """
+
+    atoms: int
+    steps: int
+    procs: int
+    loop_time: float
+    cpu_share: float
+    sections: dict[str, float] = field(default_factory=dict)
+    neighbor_builds: int = 0
+    ke_final: float = float("nan")
+    contacts_per_atom: float = float("nan")
+    bridges_per_atom: float = float("nan")
+
+    @property
+    def throughput(self) -> float:
+        """Atom-steps per second of wall-clock time."""
+        return self.atoms * self.steps / self.loop_time
+
+    @property
+    def cpu_throughput(self) -> float:
+        """Atom-steps per second of CPU time (per rank, summed over ranks)."""
+        return self.atoms * self.steps / (self.loop_time * self.cpu_share * self.procs)
+
+
+# ------------------------------------------------------------------ decks
+
+
+def header(datafile: Path) -> list[str]:
+    """Common set-up: 2D spheres read from ``datafile`` (relative to the work directory)."""
+    return [
+        "units lj", "dimension 2", "atom_style sphere", "boundary p p p",
+        "comm_modify vel yes", f"read_data {datafile.name}",
+    ]
+
+
+def dynamics() -> list[str]:
+    """Integrator and Lees-Edwards shear, identical for every style."""
+    return [
+        f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes",
+        f"timestep {DT}", "fix integrate all nve",
+        f"fix 1 all deform 1 xy erate {RATE} remap v flip yes",
+        "fix plane all enforce2d", "thermo_modify norm no",
+    ]
+
+
+def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
+    """Shear the relaxed packing with bridges so that contacts and bridges exist."""
+    steps = round(size.preshear_strain / (PRESHEAR_RATE * DT))
+    lines = header(datafile) + STYLES["hertz/capillary"] + [
+        f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes", f"timestep {DT}",
+        # streaming profile of the shear flow, then Lees-Edwards shear
+        f"velocity all ramp vx 0.0 $({PRESHEAR_RATE}*ly) y $(ylo) $(yhi) sum yes units box",
+        "fix integrate all nve", f"fix 1 all deform 1 xy erate {PRESHEAR_RATE} remap v flip yes",
+        "fix plane all enforce2d",
+        "thermo_modify norm no", f"thermo {steps}", f"run {steps}",
+        # back to the benchmark rate: rescale the streaming profile
+        f"velocity all ramp vx 0.0 $({RATE - PRESHEAR_RATE}*ly) y $(ylo) $(yhi) sum yes "
+        "units box",
+        f"write_data {outfile.name} nocoeff",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def bench_deck(datafile: Path, style: str, size: Size) -> str:
+    """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``."""
+    lines = header(datafile) + STYLES[style] + dynamics() + [
+        "thermo_style custom step atoms ke", f"thermo {size.steps}",
+        f"run {size.warmup}", f"run {size.steps}",
+        "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",
+        "variable z equal c_cnsum/atoms",
+    ]
+    if style.startswith("hertz/capillary"):
+        lines += ["compute bridges all pair hertz/capillary",
+                  "variable zb equal 2.0*c_bridges[1]/atoms",
+                  "thermo_style custom step atoms ke v_z v_zb"]
+    else:
+        lines += ["thermo_style custom step atoms ke v_z"]
+    lines += ["run 0 post no"]
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ running
+
+
+LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms", re.M)
+CPU = re.compile(r"^(\S+)% CPU use with", re.M)
+SECTION = re.compile(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|([^\n]*)$", re.M)
+BUILDS = re.compile(r"^Neighbor list builds = (\d+)", re.M)
+
+
+def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1) -> str:
+    """Run ``deck`` with ``mpiexec -n procs lmp`` in ``workdir``; return the log text."""
+    deck_file = workdir / f"{name}.lmp"
+    log_file = workdir / f"{name}.log"
+    deck_file.write_text(deck)
+    cmd = [str(BIN / "mpiexec"), "-n", str(procs), str(BIN / "lmp"), "-in", str(deck_file),
+           "-log", str(log_file), "-screen", "none"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,
+                          timeout=1800)
+    if proc.returncode != 0:
+        tail = log_file.read_text()[-2000:] if log_file.exists() else proc.stderr[-2000:]
+        raise RuntimeError(f"LAMMPS failed ({' '.join(cmd)}):\n{tail}")
+    return log_file.read_text()
+
+
+def parse(log: str, style: str) -> Measurement:
+    """The timed run (the second ``Loop time`` block) of a benchmark log."""
+    loops = list(LOOP.finditer(log))
+    if len(loops) < 3:
+        raise RuntimeError(f"{style}: expected 3 runs in the log, found {len(loops)}")
+    timed, after = loops[1], loops[2]
+    block = log[timed.start():after.start()]
+    sections = {}
+    for match in SECTION.finditer(block):
+        cells = [c.strip() for c in match.group(2).split("|")]
+        sections[match.group(1)] = float(cells[1])  # avg time over ranks
+    cpu = CPU.search(block)
+    builds = BUILDS.search(block)
+    row = _last_thermo_row(log[timed.end():after.start()])
+    m = Measurement(
+        atoms=int(timed.group(4)), steps=int(timed.group(3)), procs=int(timed.group(2)),
+        loop_time=float(timed.group(1)), cpu_share=float(cpu.group(1)) / 100 if cpu else 1.0,
+        sections=sections, neighbor_builds=int(builds.group(1)) if builds else 0,
+    )
+    if row:
+        m.ke_final = row[2]
+        if len(row) > 3:
+            m.contacts_per_atom = row[3]
+        if len(row) > 4:
+            m.bridges_per_atom = row[4]
+    return m
+
+
+def _last_thermo_row(text: str) -> list[float] | None:
+    """Numeric columns of the last thermo line (``step atoms ke ...``) in ``text``."""
+    rows = [ln.split() for ln in text.splitlines()
+            if re.match(r"^\s*\d+\s+\d+\s+[-+0-9.eE]+", ln)]
+    if not rows:
+        return None
+    try:
+        return [float(v) for v in rows[-1]]
+    except ValueError:
+        return None
+
+
+def machine() -> dict[str, Any]:
+    """nproc, CPU model, load, versions."""
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    flags = ""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+        flags = next((ln for ln in text.splitlines() if ln.startswith("flags")), "")
+    except OSError:
+        pass
+    simd = [f for f in ("sse4_2", "avx", "avx2", "avx512f", "fma") if f" {f}" in flags]
+    return {
+        "nproc": os.cpu_count(), "cpu_model": model, "simd": simd,
+        "platform": platform.platform(), "python": platform.python_version(),
+        "lammps": lammps_version(), "plugin": str(plugin_path()),
+        "loadavg_start": list(os.getloadavg()),
+    }
+
+
+# ------------------------------------------------------------------ main
+
+
+def bench_size(size: Size, repeats: int, workdir: Path) -> dict[str, list[Measurement]]:
+    """Pre-shear a packing of ``size`` and time every style ``repeats`` times."""
+    t0 = time.perf_counter()
+    packing = build_packing(PHI, size.length, SEED)
+    relaxed = packing.write_data(workdir / f"relaxed_L{size.length:g}.data")
+    sheared = workdir / f"sheared_L{size.length:g}.data"
+    procs = min(2, os.cpu_count() or 1)
+    run_lammps(preshear_deck(relaxed, sheared, size), workdir, f"preshear_L{size.length:g}",
+               procs=procs)
+    print(f"# L = {size.length:g}: N = {packing.n}, packing + pre-shear (strain "
+          f"{size.preshear_strain:g} at rate {PRESHEAR_RATE:g}) in "
+          f"{time.perf_counter() - t0:.1f} s", flush=True)
+    results: dict[str, list[Measurement]] = {style: [] for style in STYLES}
+    for rep in range(repeats):
+        for style in STYLES:
+            name = f"L{size.length:g}_{style.replace('/', '_').replace(' ', '_')}_{rep}"
+            log = run_lammps(bench_deck(sheared, style, size), workdir, name)
+            results[style].append(parse(log, style))
+    return results
+
+
+def bench_mpi(size: Size, repeats: int, workdir: Path) -> dict[int, list[Measurement]]:
+    """hertz/capillary on 1 and 2 ranks at ``size`` (pre-sheared state reused)."""
+    sheared = workdir / f"sheared_L{size.length:g}.data"
+    out: dict[int, list[Measurement]] = {1: [], 2: []}
+    for rep in range(repeats):
+        for procs in (1, 2):
+            log = run_lammps(bench_deck(sheared, "hertz/capillary", size), workdir,
+                             f"mpi{procs}_L{size.length:g}_{rep}", procs=procs)
+            out[procs].append(parse(log, "hertz/capillary"))
+    return out
+
+
+def median(values: list[float]) -> float:
+    """Median of a non-empty list."""
+    return float(statistics.median(values))
+
+
+def summarise(ms: list[Measurement]) -> dict[str, Any]:
+    """Medians of one style at one size."""
+    return {
+        "atoms": ms[0].atoms, "steps": ms[0].steps, "procs": ms[0].procs,
+        "throughput": median([m.throughput for m in ms]),
+        "cpu_throughput": median([m.cpu_throughput for m in ms]),
+        "loop_time": median([m.loop_time for m in ms]),
+        "cpu_share": median([m.cpu_share for m in ms]),
+        "sections": {k: median([m.sections.get(k, 0.0) for m in ms])
+                     for k in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")},
+        "neighbor_builds": ms[0].neighbor_builds,
+        "ke_final": ms[0].ke_final,
+        "contacts_per_atom": ms[0].contacts_per_atom,
+        "bridges_per_atom": ms[0].bridges_per_atom,
+        "runs": [asdict(m) | {"throughput": m.throughput, "cpu_throughput": m.cpu_throughput}
+                 for m in ms],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, print the table, write the JSON file."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="smaller systems and shorter runs (under a minute)")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats per measurement")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json",
+                        help="JSON output (default benchmarks/results.json)")
+    parser.add_argument("--keep", type=Path, default=None,
+                        help="keep decks and logs in this directory")
+    args = parser.parse_args(argv)
+    sizes = QUICK if args.quick else FULL
+    start = time.perf_counter()
+    info = machine()
+    command = " ".join([Path(sys.executable).name, *sys.argv]) if argv is None else ""
+    print(f"# {info['cpu_model']}, nproc {info['nproc']}, LAMMPS {info['lammps']}, "
+          f"load average {info['loadavg_start'][0]:.2f}", flush=True)
+    if info["loadavg_start"][0] > 0.5:
+        print("# WARNING: the machine is busy (load average > 0.5): timings are noisy",
+              flush=True)
+
+    tmp_ctx = tempfile.TemporaryDirectory(prefix="wetgran-bench-")
+    workdir = Path(tmp_ctx.name)
+    try:
+        table: dict[str, dict[str, Any]] = {}
+        for size in sizes:
+            res = bench_size(size, args.repeats, workdir)
+            table[f"L={size.length:g}"] = {style: summarise(ms) for style, ms in res.items()}
+        big = sizes[-1]
+        mpi = bench_mpi(big, args.repeats, workdir)
+        mpi_summary = {str(p): summarise(ms) for p, ms in mpi.items()}
+        if args.keep:
+            shutil.copytree(workdir, args.keep, dirs_exist_ok=True)
+    finally:
+        tmp_ctx.cleanup()
+
+    # ---------------------------------------------------------------- table
+    print()
+    print(f"{'size':<8} {'N':>6} {'style':<21} {'Matom-step/s':>13} {'ratio':>6} "
+          f"{'CPU Matom-step/s':>17} {'ratio':>6} {'Pair %':>6} {'Neigh %':>7} "
+          f"{'z':>5} {'z_b':>5}")
+    for size_key, styles in table.items():
+        ref = styles[REFERENCE]
+        for style, s in styles.items():
+            s["ratio"] = s["throughput"] / ref["throughput"]
+            s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
+            total = s["loop_time"]
+            print(f"{size_key:<8} {s['atoms']:>6} {style:<21} {s['throughput'] / 1e6:>13.3f} "
+                  f"{s['ratio']:>6.2f} {s['cpu_throughput'] / 1e6:>17.3f} "
+                  f"{s['cpu_ratio']:>6.2f} {100 * s['sections']['Pair'] / total:>6.1f} "
+                  f"{100 * s['sections']['Neigh'] / total:>7.1f} "
+                  f"{s['contacts_per_atom']:>5.2f} {s['bridges_per_atom']:>5.2f}")
+        dry = [styles[k]["ke_final"] for k in ("hertz/capillary dry", REFERENCE, "granular")]
+        spread = (max(dry) - min(dry)) / abs(dry[1])
+        styles["_dry_final_ke_spread"] = spread  # type: ignore[assignment]
+        print(f"{size_key:<8} final KE of the 3 dry styles (same force law): "
+              f"{', '.join(f'{v:.10g}' for v in dry)} (relative spread {spread:.1e})")
+    one, two = mpi_summary["1"], mpi_summary["2"]
+    speedup = two["throughput"] / one["throughput"]
+    print(f"\nMPI: hertz/capillary at N = {one['atoms']}: 1 rank "
+          f"{one['throughput'] / 1e6:.3f}, 2 ranks {two['throughput'] / 1e6:.3f} "
+          f"Matom-step/s: speed-up {speedup:.2f} (CPU share {one['cpu_share']:.2f} / "
+          f"{two['cpu_share']:.2f})")
+    info["loadavg_end"] = list(os.getloadavg())
+    elapsed = time.perf_counter() - start
+    print(f"# total {elapsed:.0f} s; load average at end {info['loadavg_end'][0]:.2f}")
+
+    result = {
+        "machine": info, "command": command or "bench_pair.main()", "quick": args.quick,
+        "repeats": args.repeats, "elapsed_s": elapsed,
+        "settings": {"phi": PHI, "seed": SEED, "dt": DT, "skin": SKIN, "rate": RATE,
+                     "preshear_rate": PRESHEAR_RATE, "sizes": [asdict(s) for s in sizes],
+                     "styles": STYLES, "reference": REFERENCE},
+        "results": table,
+        "mpi": {"size": asdict(big), "ranks": mpi_summary, "speedup_2_ranks": speedup},
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
+    print(f"# wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
