@@ -4,7 +4,10 @@ All styles run side by side, one after another, on the same sheared 2D
 bidisperse packing at phi = 0.8 (:func:`wetgran.packing.build_packing`, then
 pre-sheared with bridges so that contacts and bridges exist), with the same
 integrator, time step, neighbour settings (``neighbor 0.3 bin``,
-``neigh_modify every 1 delay 0 check yes``), ``comm_modify vel yes`` and Lees-Edwards
+``neigh_modify every 1 delay 0 check yes``), ``newton off`` (the plugin builds a
+newton-off list whatever the setting, and ``inputs/shear_setup.lmp`` uses it; the
+granular styles are as fast with it as with ``newton on``), ``comm_modify vel yes``
+(required by the granular styles) and Lees-Edwards
 shear (``fix deform 1 all deform 1 xy erate 0.01 remap v flip yes``):
 
 ``hertz/capillary``
@@ -158,7 +161,7 @@ def header(datafile: Path) -> list[str]:
     """Common set-up: 2D spheres read from ``datafile`` (relative to the work directory)."""
     return [
         "units lj", "dimension 2", "atom_style sphere", "boundary p p p",
-        "comm_modify vel yes", f"read_data {datafile.name}",
+        "newton off", "comm_modify vel yes", f"read_data {datafile.name}",
     ]
 
 

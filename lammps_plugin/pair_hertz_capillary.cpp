@@ -35,6 +35,7 @@ PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
   single_enable = 1;
   restartinfo = 1;
   finitecutflag = 1;
+  writedata = 1;
 
   // ghost pairs are tallied with weight 1/2 by ev_tally(), never via f.r
   no_virial_fdotr_compute = 1;

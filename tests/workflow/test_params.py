@@ -80,7 +80,7 @@ CHANGES = {
     "model": {"C": 2000.0, "exponent": 1.0, "Fc": 2.0, "eps": 0.05, "size_ratio": 1.2,
               "mean_diameter": 1.1, "density": 2.0, "dimension": None},
     "system": {"phi": 0.7, "length": 30.0, "seed": 2},
-    "integration": {"integrator": None, "dt": 1e-3, "skin": 0.2},
+    "integration": {"integrator": None, "dt": 5e-4, "skin": 0.2},
     "ladder": {"rates": (0.2, 0.03, 0.01), "strain_per_rate": (2.0, 2.0, 3.0),
                "sample_every": 25, "transient_strain": 0.25},
 }
@@ -180,7 +180,7 @@ def test_sections_are_frozen() -> None:
     (IntegrationParams, {"integrator": "gear5"},
      r"integrator = 'gear5' is not one of 'verlet'.*--integrator verlet"),
     (IntegrationParams, {"integrator": 5}, r"integrator = 5 is not a string"),
-    (IntegrationParams, {"dt": 0.0}, r"dt = 0\.0 is outside \(0, inf\).*--dt 0\.002"),
+    (IntegrationParams, {"dt": 0.0}, r"dt = 0\.0 is outside \(0, inf\).*--dt 0\.001"),
     (IntegrationParams, {"skin": -0.1}, r"skin = -0\.1 is outside \(0, inf\)"),
     (LadderParams, {"rates": ()}, r"rates = \(\) is empty: .*--rates 0\.1 0\.03 0\.01"),
     (LadderParams, {"rates": 0.1}, r"rates = 0\.1 is not a sequence of numbers"),
@@ -219,7 +219,7 @@ def test_samples_must_remain_after_transient() -> None:
     ladder = LadderParams(rates=(0.1,), strain_per_rate=1.0, sample_every=10_000,
                           transient_strain=0.5)
     with pytest.raises(ValueError, match=r"sample_every = 10000 leaves no sample after the "
-                       r"transient at rate 0\.1 .*--sample-every 250$"):
+                       r"transient at rate 0\.1 .*--sample-every 500$"):
         make_run(ladder=ladder)
 
 
@@ -306,7 +306,7 @@ def test_ladder_helpers_errors() -> None:
 
 
 @pytest.mark.parametrize(("name", "count", "fast", "slow"), [
-    ("quick", 5, 0.1, 0.005), ("standard", 8, 0.1, 0.001), ("paper", 10, 0.2, 0.0005)])
+    ("quick", 5, 0.05, 0.005), ("standard", 8, 0.05, 0.001), ("paper", 10, 0.05, 0.0005)])
 def test_presets_are_valid_geometric_ladders(name: str, count: int, fast: float,
                                              slow: float) -> None:
     ladder = preset(name)

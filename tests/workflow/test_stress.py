@@ -201,3 +201,13 @@ def test_seed_average_single_seed_uses_block_errors() -> None:
 def test_seed_average_rejects_bad_input(values: list, errors: list | None, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         seed_average(values, errors)
+
+
+def test_seed_average_floor_takes_the_larger_error() -> None:
+    values = np.array([[1.0, 5.0], [1.1, 9.0], [0.9, 1.0]])
+    errors = np.array([[0.5, 0.01], [0.5, 0.01], [0.5, 0.01]])
+    _, scatter = seed_average(values, errors)
+    _, floored = seed_average(values, errors, floor=True)
+    block = 0.5 * np.sqrt(3) / 3
+    assert floored[0] == pytest.approx(block) and scatter[0] < block
+    assert floored[1] == pytest.approx(scatter[1]) and scatter[1] > 0.01

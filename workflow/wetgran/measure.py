@@ -304,7 +304,7 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
                     for name in CURVES}
     curves = {}
     for name in CURVES:
-        mean, err = seed_average(per_seed[name], per_seed_err[name])
+        mean, err = seed_average(per_seed[name], per_seed_err[name], floor=True)
         curves[name] = (np.atleast_1d(mean), np.atleast_1d(err))
 
     flags: list[str] = []

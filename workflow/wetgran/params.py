@@ -760,14 +760,19 @@ def _geometric(fast: float, slow: float, n: int) -> tuple[float, ...]:
 
 
 PRESETS: dict[str, Callable[[], LadderParams]] = {
-    "quick": partial(LadderParams, rates=_geometric(0.1, 0.005, 5), strain_per_rate=2.0,
+    "quick": partial(LadderParams, rates=_geometric(0.05, 0.005, 5), strain_per_rate=2.0,
                      sample_every=100, transient_strain=0.5),
-    "standard": partial(LadderParams, rates=_geometric(0.1, 0.001, 8), strain_per_rate=5.0,
+    "standard": partial(LadderParams, rates=_geometric(0.05, 0.001, 8), strain_per_rate=5.0,
                         sample_every=200, transient_strain=1.0),
-    "paper": partial(LadderParams, rates=_geometric(0.2, 0.0005, 10), strain_per_rate=20.0,
+    "paper": partial(LadderParams, rates=_geometric(0.05, 0.0005, 10), strain_per_rate=20.0,
                      sample_every=500, transient_strain=2.0),
 }
-"""Named rate ladders (factories; the numbers are provisional)."""
+"""Named rate ladders (factories).
+
+All start at 0.05/tau: at 0.1/tau the dense wet packing is fluidised (the
+granular temperature jumps six-fold and the stresses grow like rate^3.5
+between 0.05 and 0.1), a different regime that no approach-to-offset model
+describes.  ``quick`` runs in about 5 minutes for 4 seeds at L = 20 on 2 cores."""
 
 
 def preset(name: str) -> LadderParams:

@@ -249,7 +249,7 @@ def yield_stress(
 
 
 def seed_average(
-    values: ArrayLike, errors: ArrayLike | None = None
+    values: ArrayLike, errors: ArrayLike | None = None, *, floor: bool = False
 ) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
     """Mean over independent seeds (initial conditions) with its standard error.
 
@@ -265,6 +265,11 @@ def seed_average(
     errors : array_like, optional
         Per-seed standard errors, broadcastable to ``values``.  Required if
         ``n_seeds == 1``.
+    floor : bool, optional
+        With ``n >= 2`` seeds and ``errors`` given, never report less than the
+        combined block error: the scatter of a few seeds is itself very
+        uncertain (with 4 seeds its relative error is about 40 %), so the
+        larger of the two estimates is the honest one.  Default ``False``.
 
     Returns
     -------
@@ -292,10 +297,13 @@ def seed_average(
         if not np.all(np.isfinite(e)) or np.any(e < 0):
             raise ValueError("errors must be finite and non-negative")
     mean = v.mean(axis=0)
+    if n == 1 and e is None:
+        raise ValueError("errors is required when values holds a single seed")
+    block = np.sqrt(np.sum(e**2, axis=0)) / n if e is not None else None
     if n >= 2:
         err = v.std(axis=0, ddof=1) / np.sqrt(n)
-    elif e is None:
-        raise ValueError("errors is required when values holds a single seed")
+        if floor and block is not None:
+            err = np.maximum(err, block)
     else:
-        err = np.sqrt(np.sum(e**2, axis=0)) / n
+        err = block
     return _scalar_or_array(np.asarray(mean)), _scalar_or_array(np.asarray(err))
