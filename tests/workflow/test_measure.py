@@ -114,3 +114,24 @@ def test_sweep_fits_phase_diagram(tmp_path: Path, tiny: dict[str, object]) -> No
     assert diagram.eq7.prefactor > 0
     with h5py.File(tmp_path / "s.h5", "r") as f:
         assert f["phase_diagram"].attrs["eq7_B"] == pytest.approx(diagram.eq7.prefactor)
+
+
+def test_runs_on_a_dask_cluster(tmp_path: Path, tiny: dict[str, object]) -> None:
+    import distributed  # part of the test extras
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        m = measure(StatePoint(0.8, 0.01, 6.0), tmp_path / "d.h5", seeds=(1, 2),
+                    dask_scheduler=cluster.scheduler_address, **tiny)
+    assert ResultsFile(tmp_path / "d.h5").finished_runs() == set(m.run_ids)
+    assert m.yield_stress.sigma_y > 0
+
+
+def test_unreachable_dask_scheduler(tmp_path: Path, tiny: dict[str, object],
+                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    import wetgran.measure as wm
+
+    monkeypatch.setattr(wm, "DASK_CONNECT_TIMEOUT", 2.0)
+    with pytest.raises(RuntimeError, match="cannot reach the Dask scheduler"):
+        measure(StatePoint(0.8, 0.01, 6.0), tmp_path / "d.h5", seeds=(1, 2),
+                dask_scheduler="tcp://127.0.0.1:9", **tiny)

@@ -19,8 +19,9 @@ import json
 import math
 import tempfile
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,9 @@ __all__ = [
 
 CURVES = (*COMPONENTS, "T_G", "z_bridge")
 """Seed-averaged quantities stored with a measurement."""
+
+DASK_CONNECT_TIMEOUT = 30.0
+"""Seconds to wait for a Dask scheduler before giving up."""
 
 
 @dataclass(frozen=True)
@@ -226,17 +230,30 @@ def _profiles(run: Any) -> dict[str, Any]:
 # ------------------------------------------------------------- orchestration
 
 
-def _make_executor(jobs: int, dask_scheduler: str | None) -> Executor | None:
+@contextmanager
+def _executor(jobs: int, dask_scheduler: str | None, n_tasks: int) -> Iterator[Executor | None]:
+    """A pool for the runs: Dask client, local processes, or ``None`` (in-process)."""
     if dask_scheduler:
         try:
             from distributed import Client
-        except ImportError as exc:
+        except ImportError:
             raise RuntimeError("--dask-scheduler needs dask.distributed: "
-                               "pip install 'wetgran[dask]'") from exc
-        return Client(dask_scheduler).get_executor()
-    if jobs > 1:
-        return ProcessPoolExecutor(max_workers=jobs)
-    return None
+                               "pip install 'wetgran[dask]'") from None
+        try:
+            client = Client(dask_scheduler, timeout=DASK_CONNECT_TIMEOUT)
+        except OSError as exc:
+            raise RuntimeError(f"cannot reach the Dask scheduler at {dask_scheduler!r}: "
+                               f"{exc}") from None
+        try:
+            with client.get_executor(pure=False) as executor:
+                yield executor
+        finally:
+            client.close()
+    elif jobs > 1 and n_tasks > 1:
+        with ProcessPoolExecutor(max_workers=min(jobs, n_tasks)) as executor:
+            yield executor
+    else:
+        yield None
 
 
 def run_all(
@@ -271,17 +288,16 @@ def run_all(
         if progress:
             progress(finished, total)
 
-    executor = _make_executor(jobs, dask_scheduler) if len(todo) > 1 else None
-    if executor is None:
-        for p in todo.values():
-            store(execute_run(p.to_dict(), dump_frames))
-        return computed
-    with executor:
-        futures: list[Future[dict[str, Any]]] = [
-            executor.submit(execute_run, p.to_dict(), dump_frames) for p in todo.values()
-        ]
-        for fut in as_completed(futures):
-            store(fut.result())
+    with _executor(jobs, dask_scheduler, len(todo)) as executor:
+        if executor is None:
+            for p in todo.values():
+                store(execute_run(p.to_dict(), dump_frames))
+        else:
+            futures: list[Future[dict[str, Any]]] = [
+                executor.submit(execute_run, p.to_dict(), dump_frames) for p in todo.values()
+            ]
+            for fut in as_completed(futures):
+                store(fut.result())
     return computed
 
 
