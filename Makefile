@@ -40,7 +40,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check workflow tests benchmarks
 
 demo: build
-	$(BIN)/wetgran measure --phi 0.80 --eps 0.01 --length 20 --preset quick --jobs 2 \
+	$(BIN)/wetgran measure --phi 0.80 --eps 0.01 --length 20 --preset quick --seeds 4 --jobs 2 \
 		--out demo/demo.h5 --figures demo
 
 bench: build

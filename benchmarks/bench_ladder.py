@@ -2,10 +2,14 @@
 
 The ladder runs the rates from fast to slow, each continuing from the state
 reached at the previous one; the alternative starts every rate afresh from
-the packing.  Both protocols run the same strain at each rate, and the
-stationary window is detected in the same way (MSER on the stress
-components, after no prescribed transient), so what differs is how much of
-each run is transient.  The cost is the wall time per stationary sample.
+the packing.  Both protocols run the same strain at each rate.  The
+transient is measured on S_xy, the slowest component to settle, as the strain
+at which its running mean (windows of 0.02 strain) first enters the band
+|S - S_stat| < max(0.2 |S_stat|, 2 SE) around the stationary value S_stat
+of the second half of the run.  (The MSER rule of wetgran.analysis is blind
+to these transients: their amplitude is within the stress noise, which is why
+the presets also discard a prescribed strain.)  The cost of a protocol is the
+wall time per unit of stationary strain, the strain left after the transient.
 
     .venv/bin/python benchmarks/bench_ladder.py [--length 14] [--seeds 2]
 
@@ -22,23 +26,36 @@ from pathlib import Path
 
 import numpy as np
 
-from wetgran.ladder import LadderAnalysis
 from wetgran.params import LadderParams, RunParams, SystemParams
 from wetgran.run import run_ladder
 
+WINDOW_STRAIN = 0.02
 
-def _measure(params: RunParams) -> tuple[list[float], list[int], list[int], float]:
-    """Transient strain, stationary samples and total samples per rate, and wall time."""
+
+def transient_strain(sxy: np.ndarray, strain_per_sample: float) -> float:
+    """Strain until the running mean of S_xy first enters the stationary band."""
+    w = max(1, int(round(WINDOW_STRAIN / strain_per_sample)))
+    n = sxy.size // w
+    means = sxy[: n * w].reshape(n, w).mean(axis=1)
+    stat = means[n // 2:]
+    s_stat, se = stat.mean(), stat.std(ddof=1)
+    band = max(0.2 * abs(s_stat), 2 * se)
+    inside = np.flatnonzero(np.abs(means - s_stat) < band)
+    return float(inside[0] * w * strain_per_sample) if inside.size else float("nan")
+
+
+def _measure(params: RunParams) -> tuple[list[float], list[float], float]:
+    """Transient strain and stationary strain per rate, and the wall time."""
     start = time.perf_counter()
     run = run_ladder(params)
     wall = time.perf_counter() - start
-    summary = LadderAnalysis(run).run()
-    strain_per_sample = [r * params.ladder.sample_interval(params.integration.dt)
-                         for r in summary.rate]
-    trans = [float(s * k) for s, k in zip(strain_per_sample, summary.start_index, strict=True)]
-    total = [rs.data["Sxx"].size for rs in run.series]
-    stationary = [n - int(k) for n, k in zip(total, summary.start_index, strict=True)]
-    return trans, stationary, total, wall
+    trans, stationary = [], []
+    for rs in run.series:
+        per_sample = rs.rate * params.ladder.sample_interval(params.integration.dt)
+        t = transient_strain(rs.data["Sxy"], per_sample)
+        trans.append(t)
+        stationary.append(rs.data["Sxy"].size * per_sample - t)
+    return trans, stationary, wall
 
 
 def main() -> None:
@@ -57,22 +74,21 @@ def main() -> None:
         base = RunParams(system=SystemParams(phi=args.phi, length=args.length, seed=seed),
                          ladder=ladder)
         base = replace(base, model=replace(base.model, eps=args.eps))
-        lt, ls, ln, lw = _measure(base)
+        lt, ls, lw = _measure(base)
         ind = [_measure(replace(base, ladder=replace(ladder, rates=(r,),
                                                      strain_per_rate=(args.strain,))))
                for r in ladder.rates]
         rows.append({
             "seed": seed,
-            "ladder": {"transient_strain": lt, "stationary": ls, "samples": ln, "wall": lw},
+            "ladder": {"transient_strain": lt, "stationary_strain": ls, "wall": lw},
             "independent": {"transient_strain": [i[0][0] for i in ind],
-                            "stationary": [i[1][0] for i in ind],
-                            "samples": [i[2][0] for i in ind],
-                            "wall": float(sum(i[3] for i in ind))},
+                            "stationary_strain": [i[1][0] for i in ind],
+                            "wall": float(sum(i[2] for i in ind))},
         })
 
     def cost(proto: str) -> float:
         wall = sum(r[proto]["wall"] for r in rows)
-        stat = sum(sum(r[proto]["stationary"]) for r in rows)
+        stat = sum(sum(r[proto]["stationary_strain"]) for r in rows)
         return wall / stat
 
     print(f"phi={args.phi} eps={args.eps} L={args.length} seeds={args.seeds} "
@@ -83,8 +99,8 @@ def main() -> None:
         it = np.mean([r["independent"]["transient_strain"][k] for r in rows])
         print(f"{rate:8.3g} {lt:17.3f} {it:22.3f}")
     cl, ci = cost("ladder"), cost("independent")
-    print(f"wall time per stationary sample: ladder {cl * 1e3:.3f} ms, independent "
-          f"{ci * 1e3:.3f} ms, ratio independent/ladder = {ci / cl:.2f}")
+    print(f"wall time per unit stationary strain: ladder {cl:.2f} s, independent "
+          f"{ci:.2f} s, ratio independent/ladder = {ci / cl:.2f}")
     out = Path(__file__).with_name("ladder_results.json")
     out.write_text(json.dumps({"args": vars(args), "runs": rows, "cost_ladder": cl,
                                "cost_independent": ci, "ratio": ci / cl}, indent=1))

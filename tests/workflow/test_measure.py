@@ -64,9 +64,9 @@ def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
     calls: list[str] = []
     real = wm.execute_run
 
-    def counting(params_dict: dict, dump_frames: int = 0) -> dict:
+    def counting(params_dict: dict, *args: object) -> dict:
         calls.append(params_dict["system"]["seed"])
-        return real(params_dict, dump_frames)
+        return real(params_dict, *args)
 
     monkeypatch.setattr(wm, "execute_run", counting)
     second = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1, 2), **tiny)
@@ -135,3 +135,52 @@ def test_unreachable_dask_scheduler(tmp_path: Path, tiny: dict[str, object],
     with pytest.raises(RuntimeError, match="cannot reach the Dask scheduler"):
         measure(StatePoint(0.8, 0.01, 6.0), tmp_path / "d.h5", seeds=(1, 2),
                 dask_scheduler="tcp://127.0.0.1:9", **tiny)
+
+
+def _store_synthetic_runs(out: Path, sxy: np.ndarray, rates: np.ndarray) -> list:
+    """Runs whose Sxx, Syy approach offsets but whose Sxy follows ``sxy``."""
+    from wetgran.params import LadderParams, RunParams, SystemParams
+
+    ladder = LadderParams(rates=tuple(rates), strain_per_rate=1.0, sample_every=10,
+                          transient_strain=0.1)
+    rf = ResultsFile(out)
+    runs = []
+    rng = np.random.default_rng(5)
+    for seed in (1, 2, 3):
+        p = RunParams(system=SystemParams(phi=0.8, length=20.0, seed=seed), ladder=ladder)
+        err = np.full(rates.size, 1e-3)
+        summary = {"rate": rates, "rupture_rate": rates, "start_index": np.zeros(rates.size)}
+        curves = {"Sxx": 0.1 + 2 * rates, "Syy": 0.09 + 2 * rates, "Sxy": sxy,
+                  "T_G": rates, "z_bridge": np.full(rates.size, 3.0)}
+        for name, values in curves.items():
+            summary[name] = values + rng.normal(0, 1e-3, rates.size)
+            summary[f"{name}_err"] = err
+        rf.add_run(p.run_id, p.to_dict(), {"summary": summary, "n_atoms": 400,
+                                            "phi_realised": 0.8})
+        runs.append(p)
+    return runs
+
+
+def test_no_plateau_reports_no_yield_stress(tmp_path: Path) -> None:
+    from wetgran.measure import aggregate
+
+    rates = np.geomspace(0.05, 0.0005, 8)
+    runs = _store_synthetic_runs(tmp_path / "s.h5", -0.05 * np.log(rates / 0.1), rates)
+    m = aggregate(StatePoint(0.8, 0.01, 20.0), runs, ResultsFile(tmp_path / "s.h5"), n_boot=50)
+    assert "Sxy:no_plateau" in m.flags
+    assert np.isnan(m.yield_stress.sigma_y)
+    out = m.to_json()
+    assert out["sigma_y"] is None and out["offsets"]["Sxy"]["value"] is None
+    assert out["offsets"]["Sxx"]["value"] == pytest.approx(0.1, abs=0.01)
+    json.dumps(out, allow_nan=False)  # strict JSON
+
+
+def test_plateau_gives_yield_stress(tmp_path: Path) -> None:
+    from wetgran.measure import aggregate
+
+    rates = np.geomspace(0.05, 0.0005, 8)
+    runs = _store_synthetic_runs(tmp_path / "s.h5", -0.04 - 3 * rates, rates)
+    m = aggregate(StatePoint(0.8, 0.01, 20.0), runs, ResultsFile(tmp_path / "s.h5"), n_boot=50)
+    assert not any("no_plateau" in f for f in m.flags)
+    expected = von_mises_from_components(0.1, 0.09, -0.04)
+    assert m.yield_stress.sigma_y == pytest.approx(expected, abs=4 * m.yield_stress.sigma_y_err)

@@ -306,7 +306,7 @@ def test_ladder_helpers_errors() -> None:
 
 
 @pytest.mark.parametrize(("name", "count", "fast", "slow"), [
-    ("quick", 5, 0.05, 0.005), ("standard", 8, 0.05, 0.001), ("paper", 10, 0.05, 0.0005)])
+    ("quick", 6, 0.05, 0.004), ("standard", 8, 0.05, 0.001), ("paper", 10, 0.05, 0.0005)])
 def test_presets_are_valid_geometric_ladders(name: str, count: int, fast: float,
                                              slow: float) -> None:
     ladder = preset(name)

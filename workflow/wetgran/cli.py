@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tomllib
 from collections.abc import Sequence
@@ -186,7 +187,7 @@ def _progress(quiet: bool) -> Any:
         return None
     from tqdm import tqdm
 
-    bar = tqdm(total=0, unit="run", desc="runs", file=sys.stderr, leave=False)
+    bar = tqdm(total=0, unit="rate", desc="ladder rates", file=sys.stderr, leave=False)
 
     def update(done: int, total: int) -> None:
         bar.total = total
@@ -229,7 +230,7 @@ def _cmd_measure(args: argparse.Namespace) -> int:
     diagram, out = _measure_like(opts, [opts["phi"]], [opts["eps"]], "wetgran-measure.h5")
     m = diagram.measurements[0]
     if opts.get("json"):
-        print(json.dumps(m.to_json()))
+        print(json.dumps(m.to_json(), allow_nan=False))
     else:
         ys = m.yield_stress
         print(f"phi = {m.point.phi:g}, eps = {m.point.eps:g}, L = {m.point.length:g}, "
@@ -238,7 +239,11 @@ def _cmd_measure(args: argparse.Namespace) -> int:
             print(f"  offset {comp} = {v:.5g} +- {e:.2g}  ({m.fits[comp].model})")
         print(f"  sigma1 = {ys.sigma1:.5g} +- {ys.sigma1_err:.2g}, "
               f"sigma2 = {ys.sigma2:.5g} +- {ys.sigma2_err:.2g}")
-        print(f"sigma_y = {ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  (F_c/D)")
+        if math.isfinite(ys.sigma_y):
+            print(f"sigma_y = {ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  (F_c/D)")
+        else:
+            print("sigma_y not measured: a stress component shows no plateau at the lowest "
+                  "rates (extend the ladder to lower rates; see flags)")
         if m.flags:
             print(f"flags: {', '.join(m.flags)}")
         print(f"results: {out}")
@@ -255,7 +260,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(json.dumps({"measurements": [m.to_json() for m in diagram.measurements],
                           "eq7_B": diagram.eq7.prefactor if diagram.eq7 else None,
                           "eq7_B_err": diagram.eq7.param_errors["prefactor"]
-                          if diagram.eq7 else None}))
+                          if diagram.eq7 else None}, allow_nan=False))
     else:
         for m in diagram.measurements:
             ys = m.yield_stress

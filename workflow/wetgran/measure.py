@@ -20,7 +20,7 @@ import math
 import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -33,7 +33,7 @@ from .ladder import LadderAnalysis
 from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
 from .run import run_ladder
 from .storage import ResultsFile
-from .stress import COMPONENTS, seed_average, yield_stress
+from .stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .versions import versions
 
 __all__ = [
@@ -107,9 +107,13 @@ class Measurement:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON object printed by ``wetgran measure --json``."""
+        """The JSON object printed by ``wetgran measure --json``.
+
+        Values that could not be measured (NaN: a component without a plateau)
+        are ``null``.
+        """
         ys = self.yield_stress
-        return {
+        return _json_safe({
             "phi": self.point.phi,
             "eps": self.point.eps,
             "length": self.point.length,
@@ -124,7 +128,7 @@ class Measurement:
             "run_ids": list(self.run_ids),
             "flags": list(self.flags),
             **self.extra,
-        }
+        })
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/measurements/<key>`` in the results file."""
@@ -145,6 +149,17 @@ class Measurement:
             for c, f in self.fits.items()
         }
         return tree
+
+
+def _json_safe(obj: Any) -> Any:
+    """Replace NaN and infinities by ``None`` (strict JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
 
 
 @dataclass(frozen=True)
@@ -170,7 +185,8 @@ class PhaseDiagram:
 # ------------------------------------------------------------------ run level
 
 
-def execute_run(params_dict: dict[str, Any], dump_frames: int = 0) -> dict[str, Any]:
+def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
+                on_rate: Callable[[int, int, float], None] | None = None) -> dict[str, Any]:
     """Run one ladder and reduce it; the unit of work sent to a worker.
 
     Takes and returns plain data so that it can cross process boundaries.
@@ -188,7 +204,7 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0) -> dict[str, 
         shortest = min(params.ladder.steps_at(r, dt) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
-        run = run_ladder(params, Path(tmp), dump_every=dump_every)
+        run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate)
         summary = LadderAnalysis(run).run()
         profiles = _profiles(run) if dump_every else {}
     series = {
@@ -274,30 +290,37 @@ def run_all(
     """
     done = results.finished_runs() if results.exists() else set()
     todo = {p.run_id: p for p in params if p.run_id not in done}
-    total, finished = len(params), len(params) - len(todo)
+    # progress counts rates: a run in this process reports each rate it finishes
+    total = sum(len(p.ladder.rates) for p in params)
+    finished = total - sum(len(p.ladder.rates) for p in todo.values())
     if progress:
         progress(finished, total)
     vers = versions()
     computed: list[str] = []
 
-    def store(out: dict[str, Any]) -> None:
+    def store(out: dict[str, Any], units: int) -> None:
         nonlocal finished
         results.add_run(out["run_id"], out["params"], out["data"], vers)
         computed.append(out["run_id"])
-        finished += 1
+        finished += units
         if progress:
             progress(finished, total)
 
     with _executor(jobs, dask_scheduler, len(todo)) as executor:
         if executor is None:
             for p in todo.values():
-                store(execute_run(p.to_dict(), dump_frames))
+                base = finished
+
+                def on_rate(k: int, n: int, rate: float, base: int = base) -> None:
+                    if progress:
+                        progress(base + k - 1, total)  # the last rate counts when stored
+
+                store(execute_run(p.to_dict(), dump_frames, on_rate), len(p.ladder.rates))
         else:
-            futures: list[Future[dict[str, Any]]] = [
-                executor.submit(execute_run, p.to_dict(), dump_frames) for p in todo.values()
-            ]
+            futures = {executor.submit(execute_run, p.to_dict(), dump_frames): p
+                       for p in todo.values()}
             for fut in as_completed(futures):
-                store(fut.result())
+                store(fut.result(), len(futures[fut].ladder.rates))
     return computed
 
 
@@ -343,6 +366,16 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
         offsets[comp] = (float(value), float(boot_err) if math.isfinite(boot_err)
                          else float(fit.offset_err))
     ys = yield_stress(offsets)
+    no_plateau = [c for c in COMPONENTS if "no_plateau" in fits[c].flags]
+    extra_ys: dict[str, Any] = {}
+    if no_plateau:
+        # without a plateau there is no offset to extrapolate to: report none
+        extra_ys = {"extrapolated_sigma_y": ys.sigma_y,
+                    "extrapolated_offsets": {c: offsets[c][0] for c in COMPONENTS}}
+        nan = float("nan")
+        for c in no_plateau:
+            offsets[c] = (nan, nan)
+        ys = YieldStress(nan, nan, nan, nan, nan, nan)
 
     if point.phi < 0.54:
         flags.append("low_phi")
@@ -350,6 +383,7 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
     if any(banded):
         flags.append("shear_banding")
     extra: dict[str, Any] = {
+        **extra_ys,
         "phi_realised": float(stored[0]["phi_realised"]),
         "n_atoms": int(stored[0]["n_atoms"]),
         "T_G": [float(v) for v in curves["T_G"][0]],

@@ -760,7 +760,7 @@ def _geometric(fast: float, slow: float, n: int) -> tuple[float, ...]:
 
 
 PRESETS: dict[str, Callable[[], LadderParams]] = {
-    "quick": partial(LadderParams, rates=_geometric(0.05, 0.005, 5), strain_per_rate=2.0,
+    "quick": partial(LadderParams, rates=_geometric(0.05, 0.004, 6), strain_per_rate=2.0,
                      sample_every=100, transient_strain=0.5),
     "standard": partial(LadderParams, rates=_geometric(0.05, 0.001, 8), strain_per_rate=5.0,
                         sample_every=200, transient_strain=1.0),
@@ -772,7 +772,7 @@ PRESETS: dict[str, Callable[[], LadderParams]] = {
 All start at 0.05/tau: at 0.1/tau the dense wet packing is fluidised (the
 granular temperature jumps six-fold and the stresses grow like rate^3.5
 between 0.05 and 0.1), a different regime that no approach-to-offset model
-describes.  ``quick`` runs in about 5 minutes for 4 seeds at L = 20 on 2 cores."""
+describes.  ``quick`` takes about 3 minutes per seed at L = 20 (N = 396) on one core."""
 
 
 def preset(name: str) -> LadderParams:
