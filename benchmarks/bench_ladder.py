@@ -1,15 +1,15 @@
 """Cost of the shear-rate ladder against independent runs per rate.
 
 The ladder runs the rates from fast to slow, each continuing from the state
-reached at the previous one; the alternative starts every rate afresh from
-the packing.  Both protocols run the same strain at each rate.  The
-transient is measured on S_xy, the slowest component to settle, as the strain
-at which its running mean (windows of 0.02 strain) first enters the band
-|S - S_stat| < max(0.2 |S_stat|, 2 SE) around the stationary value S_stat
-of the second half of the run.  (The MSER rule of wetgran.analysis is blind
-to these transients: their amplitude is within the stress noise, which is why
-the presets also discard a prescribed strain.)  The cost of a protocol is the
-wall time per unit of stationary strain, the strain left after the transient.
+reached at the previous one; the alternative starts every rate afresh from a
+new packing.  Both protocols run the same strain at each rate.  For each rate
+and protocol the benchmark reports the seed-averaged S_xy over successive
+strain windows after the start, against its stationary value (the second
+half of the run), so the length of the transient -- the strain that must be
+discarded -- can be read off; and the wall time of each protocol, packing
+included.  (The MSER rule of wetgran.analysis is blind to these transients,
+whose amplitude is within the stress noise of one run; this is why the
+presets discard a prescribed strain.)
 
     .venv/bin/python benchmarks/bench_ladder.py [--length 14] [--seeds 2]
 
@@ -29,33 +29,25 @@ import numpy as np
 from wetgran.params import LadderParams, RunParams, SystemParams
 from wetgran.run import run_ladder
 
-WINDOW_STRAIN = 0.02
+WINDOWS = ((0.0, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.5))
+"""Strain windows after the start of a rate in which S_xy is averaged."""
 
 
-def transient_strain(sxy: np.ndarray, strain_per_sample: float) -> float:
-    """Strain until the running mean of S_xy first enters the stationary band."""
-    w = max(1, int(round(WINDOW_STRAIN / strain_per_sample)))
-    n = sxy.size // w
-    means = sxy[: n * w].reshape(n, w).mean(axis=1)
-    stat = means[n // 2:]
-    s_stat, se = stat.mean(), stat.std(ddof=1)
-    band = max(0.2 * abs(s_stat), 2 * se)
-    inside = np.flatnonzero(np.abs(means - s_stat) < band)
-    return float(inside[0] * w * strain_per_sample) if inside.size else float("nan")
+def _profile(sxy: np.ndarray, strain_per_sample: float) -> list[float]:
+    """Mean S_xy in each of WINDOWS, then the stationary mean (second half)."""
+    strain = (np.arange(sxy.size) + 1) * strain_per_sample
+    out = [float(sxy[(strain > a) & (strain <= b)].mean()) for a, b in WINDOWS]
+    return [*out, float(sxy[sxy.size // 2:].mean())]
 
 
-def _measure(params: RunParams) -> tuple[list[float], list[float], float]:
-    """Transient strain and stationary strain per rate, and the wall time."""
+def _measure(params: RunParams) -> tuple[list[list[float]], float]:
+    """Windowed S_xy per rate and the wall time (packing included)."""
     start = time.perf_counter()
     run = run_ladder(params)
     wall = time.perf_counter() - start
-    trans, stationary = [], []
-    for rs in run.series:
-        per_sample = rs.rate * params.ladder.sample_interval(params.integration.dt)
-        t = transient_strain(rs.data["Sxy"], per_sample)
-        trans.append(t)
-        stationary.append(rs.data["Sxy"].size * per_sample - t)
-    return trans, stationary, wall
+    profiles = [_profile(rs.data["Sxy"], rs.rate * params.ladder.sample_interval(
+        params.integration.dt)) for rs in run.series]
+    return profiles, wall
 
 
 def main() -> None:
@@ -74,36 +66,31 @@ def main() -> None:
         base = RunParams(system=SystemParams(phi=args.phi, length=args.length, seed=seed),
                          ladder=ladder)
         base = replace(base, model=replace(base.model, eps=args.eps))
-        lt, ls, lw = _measure(base)
+        lp, lw = _measure(base)
         ind = [_measure(replace(base, ladder=replace(ladder, rates=(r,),
                                                      strain_per_rate=(args.strain,))))
                for r in ladder.rates]
-        rows.append({
-            "seed": seed,
-            "ladder": {"transient_strain": lt, "stationary_strain": ls, "wall": lw},
-            "independent": {"transient_strain": [i[0][0] for i in ind],
-                            "stationary_strain": [i[1][0] for i in ind],
-                            "wall": float(sum(i[2] for i in ind))},
-        })
-
-    def cost(proto: str) -> float:
-        wall = sum(r[proto]["wall"] for r in rows)
-        stat = sum(sum(r[proto]["stationary_strain"]) for r in rows)
-        return wall / stat
+        rows.append({"seed": seed, "ladder": {"profiles": lp, "wall": lw},
+                     "independent": {"profiles": [i[0][0] for i in ind],
+                                     "wall": float(sum(i[1] for i in ind))}})
 
     print(f"phi={args.phi} eps={args.eps} L={args.length} seeds={args.seeds} "
           f"strain/rate={args.strain}")
-    print(f"{'rate':>8} {'ladder transient':>17} {'independent transient':>22}")
+    head = " ".join(f"{f'{a:g}-{b:g}':>9}" for a, b in WINDOWS)
+    print(f"S_xy / S_xy(stationary) in strain windows after the start of each rate\n"
+          f"{'rate':>7} {'protocol':>12} {head} {'stat S_xy':>10}")
     for k, rate in enumerate(ladder.rates):
-        lt = np.mean([r["ladder"]["transient_strain"][k] for r in rows])
-        it = np.mean([r["independent"]["transient_strain"][k] for r in rows])
-        print(f"{rate:8.3g} {lt:17.3f} {it:22.3f}")
-    cl, ci = cost("ladder"), cost("independent")
-    print(f"wall time per unit stationary strain: ladder {cl:.2f} s, independent "
-          f"{ci:.2f} s, ratio independent/ladder = {ci / cl:.2f}")
+        for proto in ("ladder", "independent"):
+            prof = np.mean([r[proto]["profiles"][k] for r in rows], axis=0)
+            ratios = " ".join(f"{v / prof[-1]:9.2f}" for v in prof[:-1])
+            print(f"{rate:7.3g} {proto:>12} {ratios} {prof[-1]:10.4f}")
+    wl = sum(r["ladder"]["wall"] for r in rows)
+    wi = sum(r["independent"]["wall"] for r in rows)
+    print(f"wall time for the same strain: ladder {wl:.1f} s, independent {wi:.1f} s "
+          f"(ratio {wi / wl:.2f})")
     out = Path(__file__).with_name("ladder_results.json")
-    out.write_text(json.dumps({"args": vars(args), "runs": rows, "cost_ladder": cl,
-                               "cost_independent": ci, "ratio": ci / cl}, indent=1))
+    out.write_text(json.dumps({"args": vars(args), "windows": WINDOWS, "runs": rows,
+                               "wall_ladder": wl, "wall_independent": wi}, indent=1))
     print(f"written {out}")
 
 

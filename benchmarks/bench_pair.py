@@ -304,8 +304,8 @@ def machine() -> dict[str, Any]:
 # ------------------------------------------------------------------ main
 
 
-def bench_size(size: Size, repeats: int, workdir: Path) -> dict[str, list[Measurement]]:
-    """Pre-shear a packing of ``size`` and time every style ``repeats`` times."""
+def prepare(size: Size, workdir: Path) -> tuple[Path, int]:
+    """Build the packing of ``size`` and pre-shear it; return the data file and N."""
     t0 = time.perf_counter()
     packing = build_packing(PHI, size.length, SEED)
     relaxed = packing.write_data(workdir / f"relaxed_L{size.length:g}.data")
@@ -316,24 +316,45 @@ def bench_size(size: Size, repeats: int, workdir: Path) -> dict[str, list[Measur
     print(f"# L = {size.length:g}: N = {packing.n}, packing + pre-shear (strain "
           f"{size.preshear_strain:g} at rate {PRESHEAR_RATE:g}) in "
           f"{time.perf_counter() - t0:.1f} s", flush=True)
+    return sheared, packing.n
+
+
+def measure(deck: str, workdir: Path, name: str, procs: int, style: str,
+            min_cpu_share: float, retries: int) -> list[Measurement]:
+    """Run one measurement; run it again (up to ``retries`` times) while the share
+    of the CPU LAMMPS got is below ``min_cpu_share`` (other work on the machine).
+
+    Returns every run made, the last one last.
+    """
+    runs = []
+    for attempt in range(retries + 1):
+        runs.append(parse(run_lammps(deck, workdir, f"{name}_a{attempt}", procs), style))
+        if runs[-1].cpu_share >= min_cpu_share:
+            break
+    return runs
+
+
+def bench_styles(size: Size, sheared: Path, repeats: int, workdir: Path, min_cpu_share: float,
+                 retries: int) -> dict[str, list[Measurement]]:
+    """Time every style ``repeats`` times (interleaved) on the pre-sheared state."""
     results: dict[str, list[Measurement]] = {style: [] for style in STYLES}
     for rep in range(repeats):
         for style in STYLES:
             name = f"L{size.length:g}_{style.replace('/', '_').replace(' ', '_')}_{rep}"
-            log = run_lammps(bench_deck(sheared, style, size), workdir, name)
-            results[style].append(parse(log, style))
+            results[style] += measure(bench_deck(sheared, style, size), workdir, name, 1,
+                                      style, min_cpu_share, retries)
     return results
 
 
-def bench_mpi(size: Size, repeats: int, workdir: Path) -> dict[int, list[Measurement]]:
-    """hertz/capillary on 1 and 2 ranks at ``size`` (pre-sheared state reused)."""
-    sheared = workdir / f"sheared_L{size.length:g}.data"
+def bench_mpi(size: Size, sheared: Path, repeats: int, workdir: Path, min_cpu_share: float,
+              retries: int) -> dict[int, list[Measurement]]:
+    """hertz/capillary on 1 and 2 ranks (interleaved) on the pre-sheared state."""
     out: dict[int, list[Measurement]] = {1: [], 2: []}
     for rep in range(repeats):
         for procs in (1, 2):
-            log = run_lammps(bench_deck(sheared, "hertz/capillary", size), workdir,
-                             f"mpi{procs}_L{size.length:g}_{rep}", procs=procs)
-            out[procs].append(parse(log, "hertz/capillary"))
+            out[procs] += measure(bench_deck(sheared, "hertz/capillary", size), workdir,
+                                  f"mpi{procs}_L{size.length:g}_{rep}", procs,
+                                  "hertz/capillary", min_cpu_share, retries)
     return out
 
 
@@ -342,15 +363,22 @@ def median(values: list[float]) -> float:
     return float(statistics.median(values))
 
 
-def summarise(ms: list[Measurement]) -> dict[str, Any]:
-    """Medians of one style at one size."""
+def summarise(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
+    """Medians of one style at one size.
+
+    Only the runs that got at least ``min_cpu_share`` of the CPU enter the medians
+    when there are any (``contended`` is then false); otherwise all runs do.
+    """
+    good = [m for m in ms if m.cpu_share >= min_cpu_share]
+    use = good or ms
     return {
         "atoms": ms[0].atoms, "steps": ms[0].steps, "procs": ms[0].procs,
-        "throughput": median([m.throughput for m in ms]),
-        "cpu_throughput": median([m.cpu_throughput for m in ms]),
-        "loop_time": median([m.loop_time for m in ms]),
-        "cpu_share": median([m.cpu_share for m in ms]),
-        "sections": {k: median([m.sections.get(k, 0.0) for m in ms])
+        "throughput": median([m.throughput for m in use]),
+        "cpu_throughput": median([m.cpu_throughput for m in use]),
+        "loop_time": median([m.loop_time for m in use]),
+        "cpu_share": median([m.cpu_share for m in use]),
+        "runs_used": len(use), "contended": not good,
+        "sections": {k: median([m.sections.get(k, 0.0) for m in use])
                      for k in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")},
         "neighbor_builds": ms[0].neighbor_builds,
         "ke_final": ms[0].ke_final,
@@ -361,12 +389,58 @@ def summarise(ms: list[Measurement]) -> dict[str, Any]:
     }
 
 
+def print_styles(table: dict[str, dict[str, Any]]) -> None:
+    """The side-by-side table (adds the ratios against the reference to ``table``)."""
+    print()
+    print(f"{'size':<8} {'N':>6} {'style':<20} {'Matom-step/s':>12} {'ratio':>6} "
+          f"{'CPU Matom-step/s':>16} {'ratio':>6} {'CPU':>5} {'Pair%':>6} {'Neigh%':>6} "
+          f"{'z':>5} {'z_b':>5}")
+    for size_key, styles in table.items():
+        ref = styles[REFERENCE]
+        for style, s in styles.items():
+            if style.startswith("_"):
+                continue
+            s["ratio"] = s["throughput"] / ref["throughput"]
+            s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
+            total = s["loop_time"]
+            print(f"{size_key:<8} {s['atoms']:>6} {style:<20} {s['throughput'] / 1e6:>12.3f} "
+                  f"{s['ratio']:>6.2f} {s['cpu_throughput'] / 1e6:>16.3f} "
+                  f"{s['cpu_ratio']:>6.2f} {s['cpu_share']:>5.2f} "
+                  f"{100 * s['sections']['Pair'] / total:>6.1f} "
+                  f"{100 * s['sections']['Neigh'] / total:>6.1f} "
+                  f"{s['contacts_per_atom']:>5.2f} {s['bridges_per_atom']:>5.2f}"
+                  f"{'  (contended)' if s.get('contended') else ''}")
+        dry = [styles[k]["ke_final"] for k in ("hertz/capillary dry", REFERENCE, "granular")]
+        spread = (max(dry) - min(dry)) / abs(dry[1])
+        styles["_dry_final_ke_spread"] = spread
+        print(f"{size_key:<8} final KE of the 3 dry styles (same force law): "
+              f"{', '.join(f'{v:.10g}' for v in dry)} (relative spread {spread:.1e})")
+
+
+def print_mpi(mpi: dict[str, Any]) -> None:
+    """The MPI speed-up line."""
+    one, two = mpi["ranks"]["1"], mpi["ranks"]["2"]
+    print(f"\nMPI: hertz/capillary at N = {one['atoms']}: 1 rank "
+          f"{one['throughput'] / 1e6:.3f}, 2 ranks {two['throughput'] / 1e6:.3f} "
+          f"Matom-step/s: speed-up {mpi['speedup_2_ranks']:.2f} (CPU share "
+          f"{one['cpu_share']:.2f} / {two['cpu_share']:.2f})"
+          f"{'  (contended)' if one.get('contended') or two.get('contended') else ''}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark, print the table, write the JSON file."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true",
                         help="smaller systems and shorter runs (under a minute)")
     parser.add_argument("--repeats", type=int, default=3, help="repeats per measurement")
+    parser.add_argument("--part", choices=("all", "styles", "mpi"), default="all",
+                        help="measure only the style table or only the MPI speed-up; the "
+                             "result is merged into an existing --out file")
+    parser.add_argument("--min-cpu-share", type=float, default=0.9,
+                        help="a run that got less of the CPU (machine busy) is repeated "
+                             "(default 0.9)")
+    parser.add_argument("--retries", type=int, default=1,
+                        help="repeats of a run with too small a CPU share (default 1)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json",
                         help="JSON output (default benchmarks/results.json)")
     parser.add_argument("--keep", type=Path, default=None,
@@ -375,68 +449,59 @@ def main(argv: list[str] | None = None) -> int:
     sizes = QUICK if args.quick else FULL
     start = time.perf_counter()
     info = machine()
-    command = " ".join([Path(sys.executable).name, *sys.argv]) if argv is None else ""
+    command = " ".join(["python", *sys.argv]) if argv is None else "bench_pair.main()"
     print(f"# {info['cpu_model']}, nproc {info['nproc']}, LAMMPS {info['lammps']}, "
           f"load average {info['loadavg_start'][0]:.2f}", flush=True)
     if info["loadavg_start"][0] > 0.5:
         print("# WARNING: the machine is busy (load average > 0.5): timings are noisy",
               flush=True)
 
+    result: dict[str, Any] = {}
+    if args.part != "all" and args.out.exists():
+        result = json.loads(args.out.read_text())
     tmp_ctx = tempfile.TemporaryDirectory(prefix="wetgran-bench-")
     workdir = Path(tmp_ctx.name)
     try:
-        table: dict[str, dict[str, Any]] = {}
-        for size in sizes:
-            res = bench_size(size, args.repeats, workdir)
-            table[f"L={size.length:g}"] = {style: summarise(ms) for style, ms in res.items()}
-        big = sizes[-1]
-        mpi = bench_mpi(big, args.repeats, workdir)
-        mpi_summary = {str(p): summarise(ms) for p, ms in mpi.items()}
+        sheared = {}
+        for size in sizes if args.part != "mpi" else sizes[-1:]:
+            sheared[size] = prepare(size, workdir)[0]
+        if args.part in ("all", "styles"):
+            table = {}
+            for size in sizes:
+                res = bench_styles(size, sheared[size], args.repeats, workdir,
+                                   args.min_cpu_share, args.retries)
+                table[f"L={size.length:g}"] = {style: summarise(ms, args.min_cpu_share)
+                                               for style, ms in res.items()}
+            result["results"] = table
+            result["styles_machine"] = info
+        if args.part in ("all", "mpi"):
+            big = sizes[-1]
+            mpi = bench_mpi(big, sheared[big], args.repeats, workdir, args.min_cpu_share,
+                            args.retries)
+            ranks = {str(p): summarise(ms, args.min_cpu_share) for p, ms in mpi.items()}
+            result["mpi"] = {"size": asdict(big), "ranks": ranks,
+                             "speedup_2_ranks": ranks["2"]["throughput"]
+                             / ranks["1"]["throughput"], "machine": info}
         if args.keep:
             shutil.copytree(workdir, args.keep, dirs_exist_ok=True)
     finally:
         tmp_ctx.cleanup()
 
-    # ---------------------------------------------------------------- table
-    print()
-    print(f"{'size':<8} {'N':>6} {'style':<21} {'Matom-step/s':>13} {'ratio':>6} "
-          f"{'CPU Matom-step/s':>17} {'ratio':>6} {'Pair %':>6} {'Neigh %':>7} "
-          f"{'z':>5} {'z_b':>5}")
-    for size_key, styles in table.items():
-        ref = styles[REFERENCE]
-        for style, s in styles.items():
-            s["ratio"] = s["throughput"] / ref["throughput"]
-            s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
-            total = s["loop_time"]
-            print(f"{size_key:<8} {s['atoms']:>6} {style:<21} {s['throughput'] / 1e6:>13.3f} "
-                  f"{s['ratio']:>6.2f} {s['cpu_throughput'] / 1e6:>17.3f} "
-                  f"{s['cpu_ratio']:>6.2f} {100 * s['sections']['Pair'] / total:>6.1f} "
-                  f"{100 * s['sections']['Neigh'] / total:>7.1f} "
-                  f"{s['contacts_per_atom']:>5.2f} {s['bridges_per_atom']:>5.2f}")
-        dry = [styles[k]["ke_final"] for k in ("hertz/capillary dry", REFERENCE, "granular")]
-        spread = (max(dry) - min(dry)) / abs(dry[1])
-        styles["_dry_final_ke_spread"] = spread  # type: ignore[assignment]
-        print(f"{size_key:<8} final KE of the 3 dry styles (same force law): "
-              f"{', '.join(f'{v:.10g}' for v in dry)} (relative spread {spread:.1e})")
-    one, two = mpi_summary["1"], mpi_summary["2"]
-    speedup = two["throughput"] / one["throughput"]
-    print(f"\nMPI: hertz/capillary at N = {one['atoms']}: 1 rank "
-          f"{one['throughput'] / 1e6:.3f}, 2 ranks {two['throughput'] / 1e6:.3f} "
-          f"Matom-step/s: speed-up {speedup:.2f} (CPU share {one['cpu_share']:.2f} / "
-          f"{two['cpu_share']:.2f})")
+    if "results" in result:
+        print_styles(result["results"])
+    if "mpi" in result:
+        print_mpi(result["mpi"])
     info["loadavg_end"] = list(os.getloadavg())
     elapsed = time.perf_counter() - start
     print(f"# total {elapsed:.0f} s; load average at end {info['loadavg_end'][0]:.2f}")
-
-    result = {
-        "machine": info, "command": command or "bench_pair.main()", "quick": args.quick,
+    result.update({
+        "machine": info, "command": command, "part": args.part, "quick": args.quick,
         "repeats": args.repeats, "elapsed_s": elapsed,
         "settings": {"phi": PHI, "seed": SEED, "dt": DT, "skin": SKIN, "rate": RATE,
                      "preshear_rate": PRESHEAR_RATE, "sizes": [asdict(s) for s in sizes],
-                     "styles": STYLES, "reference": REFERENCE},
-        "results": table,
-        "mpi": {"size": asdict(big), "ranks": mpi_summary, "speedup_2_ranks": speedup},
-    }
+                     "styles": STYLES, "reference": REFERENCE,
+                     "min_cpu_share": args.min_cpu_share, "retries": args.retries},
+    })
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
     print(f"# wrote {args.out}")

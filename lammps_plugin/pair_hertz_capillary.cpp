@@ -452,12 +452,11 @@ bigint PairHertzCapillary::resolve_unseen(int i)
   for (const tagint t : rec.partners) {
     if (std::find(now.begin(), now.end(), t) != now.end()) continue;
     if (std::find(broken.begin(), broken.end(), std::make_pair(i, t)) != broken.end()) continue;
-    int j = atom->map(t);
+    const int j = closest_partner(i, t);
     if (j < 0) {
       lost++;
       continue;
     }
-    j = domain->closest_image(i, j);
     const double delx = x[i][0] - x[j][0];
     const double dely = x[i][1] - x[j][1];
     const double delz = x[i][2] - x[j][2];
@@ -472,6 +471,35 @@ bigint PairHertzCapillary::resolve_unseen(int i)
     }
   }
   return lost;
+}
+
+/* ----------------------------------------------------------------------
+   index of the image of atom ID t closest to owned atom i, or -1 if this
+   rank does not hold it; without an atom map, a linear search (this path
+   runs only when a partner left the neighbor list within one step)
+------------------------------------------------------------------------- */
+
+int PairHertzCapillary::closest_partner(int i, tagint t)
+{
+  if (atom->map_style != Atom::MAP_NONE) {
+    const int j = atom->map(t);
+    return (j < 0) ? -1 : domain->closest_image(i, j);
+  }
+  double **x = atom->x;
+  const tagint *tag = atom->tag;
+  const int nall = atom->nlocal + atom->nghost;
+  int best = -1;
+  double bestsq = 0.0;
+  for (int j = 0; j < nall; j++) {
+    if (tag[j] != t) continue;
+    const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
+    const double rsq = dx * dx + dy * dy + dz * dz;
+    if (best < 0 || rsq < bestsq) {
+      best = j;
+      bestsq = rsq;
+    }
+  }
+  return best;
 }
 
 /* ----------------------------------------------------------------------

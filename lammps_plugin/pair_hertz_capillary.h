@@ -67,6 +67,7 @@ class PairHertzCapillary : public Pair {
   void check_box();
   void tally_pvector();
   bigint resolve_unseen(int);
+  int closest_partner(int, tagint);
   template <Wetgran::Exponent E, int EVFLAG> void eval();
 };
 

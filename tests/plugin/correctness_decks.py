@@ -423,7 +423,8 @@ def cluster_dynamics(drift: float, timestep: float) -> Stage:
     ]
 
 
-def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0) -> Stage:
+def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
+                atom_map: bool = True) -> Stage:
     """Two unit-diameter disks at surface separation ``gap`` in a square periodic box.
 
     Parameters
@@ -436,6 +437,9 @@ def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0) -> S
         Neighbor skin.
     velocity
         The disks move apart along x with relative speed ``2 * velocity``.
+    atom_map
+        Define an atom map (``atom_modify map array``); without one the style
+        finds a partner that left the neighbor list by a search.
 
     Returns
     -------
@@ -447,7 +451,7 @@ def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0) -> S
         "units lj",
         "dimension 2",
         "atom_style sphere",
-        "atom_modify map array",
+        *(["atom_modify map array"] if atom_map else []),
         "boundary p p p",
         f"region box block 0 {box!r} 0 {box!r} -0.5 0.5",
         "create_box 1 box",

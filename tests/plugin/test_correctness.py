@@ -638,8 +638,9 @@ def test_bad_input_box_too_small(make_lmp: Callable[..., Any]) -> None:
 # ------------------------------------------------ regression tests of bugs found
 
 
+@pytest.mark.parametrize("atom_map", [True, False], ids=["map", "nomap"])
 @pytest.mark.parametrize("skin", [0.3, 0.001])
-def test_fast_separation_counts_rupture(tmp_path: Path, skin: float) -> None:
+def test_fast_separation_counts_rupture(tmp_path: Path, skin: float, atom_map: bool) -> None:
     """A bridge stretched beyond s_c + skin within one step still counts as ruptured.
 
     Two touching disks fly apart at relative speed 1 (0.01 per step, 10 x the
@@ -649,7 +650,7 @@ def test_fast_separation_counts_rupture(tmp_path: Path, skin: float) -> None:
     """
     decks.run(
         [
-            decks.pair_system(10.0, 0.0, skin, velocity=0.5)
+            decks.pair_system(10.0, 0.0, skin, velocity=0.5, atom_map=atom_map)
             + decks.observe(tmp_path, "run")
             + ["run 20"]
         ],
