@@ -319,17 +319,22 @@ def prepare(size: Size, workdir: Path) -> tuple[Path, int]:
     return sheared, packing.n
 
 
+RETRY_DEADLINE = [float("inf")]
+"""``time.perf_counter()`` after which contended runs are no longer repeated."""
+
+
 def measure(deck: str, workdir: Path, name: str, procs: int, style: str,
             min_cpu_share: float, retries: int) -> list[Measurement]:
-    """Run one measurement; run it again (up to ``retries`` times) while the share
-    of the CPU LAMMPS got is below ``min_cpu_share`` (other work on the machine).
+    """Run one measurement; run it again (up to ``retries`` times, and only before
+    :data:`RETRY_DEADLINE`) while the share of the CPU that LAMMPS got is below
+    ``min_cpu_share`` (other work on the machine, or time stolen by the hypervisor).
 
     Returns every run made, the last one last.
     """
     runs = []
     for attempt in range(retries + 1):
         runs.append(parse(run_lammps(deck, workdir, f"{name}_a{attempt}", procs), style))
-        if runs[-1].cpu_share >= min_cpu_share:
+        if runs[-1].cpu_share >= min_cpu_share or time.perf_counter() > RETRY_DEADLINE[0]:
             break
     return runs
 
@@ -441,6 +446,9 @@ def main(argv: list[str] | None = None) -> int:
                              "(default 0.9)")
     parser.add_argument("--retries", type=int, default=1,
                         help="repeats of a run with too small a CPU share (default 1)")
+    parser.add_argument("--retry-budget", type=float, default=150.0,
+                        help="seconds after the start after which no run is repeated "
+                             "(default 150, keeps the benchmark near 5 minutes)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json",
                         help="JSON output (default benchmarks/results.json)")
     parser.add_argument("--keep", type=Path, default=None,
@@ -448,6 +456,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else FULL
     start = time.perf_counter()
+    RETRY_DEADLINE[0] = start + args.retry_budget
     info = machine()
     command = " ".join(["python", *sys.argv]) if argv is None else "bench_pair.main()"
     print(f"# {info['cpu_model']}, nproc {info['nproc']}, LAMMPS {info['lammps']}, "
@@ -500,7 +509,8 @@ def main(argv: list[str] | None = None) -> int:
         "settings": {"phi": PHI, "seed": SEED, "dt": DT, "skin": SKIN, "rate": RATE,
                      "preshear_rate": PRESHEAR_RATE, "sizes": [asdict(s) for s in sizes],
                      "styles": STYLES, "reference": REFERENCE,
-                     "min_cpu_share": args.min_cpu_share, "retries": args.retries},
+                     "min_cpu_share": args.min_cpu_share, "retries": args.retries,
+                     "retry_budget_s": args.retry_budget},
     })
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")

@@ -70,9 +70,9 @@ void FixBridgeStore::set_arrays(int i)
 
 /* ---------------------------------------------------------------------- */
 
-void FixBridgeStore::update_maxexchange(int maxpartners)
+void FixBridgeStore::ensure_maxexchange(int maxpartners)
 {
-  maxexchange = NHEADER + maxpartners;
+  maxexchange = std::max(maxexchange, NHEADER + maxpartners);
 }
 
 /* ----------------------------------------------------------------------

@@ -47,7 +47,7 @@ class FixBridgeStore : public Fix {
   double memory_usage() override;
 
   // largest partner list of an owned atom: sizes Comm's exchange buffer
-  void update_maxexchange(int maxpartners);
+  void ensure_maxexchange(int maxpartners);
 
   std::vector<BridgeRecord> records;    // indexed by local atom index
 

@@ -28,25 +28,26 @@ inline Exponent classify_exponent(double n)
   return Exponent::GENERAL;
 }
 
+// reduced radius R_i R_j / (R_i + R_j) of Eq. (3b)
+inline double reduced_radius(double radi, double radj)
+{
+  return radi * radj / (radi + radj);
+}
+
 // Eq. (3b): C_ij = C sqrt(R_i R_j / (R_i + R_j))
-inline double hardness_ij(double C, double radi, double radj)
+inline double hardness_ij(double C, double reff)
 {
-  return C * std::sqrt(radi * radj / (radi + radj));
+  return C * std::sqrt(reff);
 }
 
-// delta^n for delta >= 0
-template <Exponent E> inline double power_n(double delta, double n)
+// Eqs. (3a), (3b): repulsive force C_ij delta^n for an overlap delta > 0,
+// with one square root for n = 1/2 and n = 3/2
+template <Exponent E> inline double repulsion_force(double C, double reff, double delta, double n)
 {
-  if constexpr (E == Exponent::HALF) return std::sqrt(delta);
-  else if constexpr (E == Exponent::ONE) return delta;
-  else if constexpr (E == Exponent::THREEHALF) return delta * std::sqrt(delta);
-  else return std::pow(delta, n);
-}
-
-// Eq. (3a): repulsive force C_ij delta^n for an overlap delta > 0
-template <Exponent E> inline double repulsion_force(double cij, double delta, double n)
-{
-  return cij * power_n<E>(delta, n);
+  if constexpr (E == Exponent::HALF) return C * std::sqrt(reff * delta);
+  else if constexpr (E == Exponent::ONE) return hardness_ij(C, reff) * delta;
+  else if constexpr (E == Exponent::THREEHALF) return C * delta * std::sqrt(reff * delta);
+  else return hardness_ij(C, reff) * std::pow(delta, n);
 }
 
 // potential of Eq. (3a): C_ij delta^(n+1) / (n+1), given F = C_ij delta^n

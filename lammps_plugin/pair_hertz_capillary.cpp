@@ -320,11 +320,12 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
   const int nlocal = atom->nlocal;
   const double n = exponent;
 
+  // bridges are updated in place; tally[i] follows the number of bridges
+  // atom i should hold (old ones met in the loop, plus formed, minus
+  // ruptured): a shortfall means a partner was not met
   std::vector<BridgeRecord> &records = store->records;
-  if ((int) next.size() < nlocal) next.resize(nlocal);
-  seen.assign(nlocal, 0);
-  broken.clear();
-  for (int i = 0; i < nlocal; i++) next[i].clear();
+  tally.assign(nlocal, 0);
+  std::size_t maxpartners = 0;
 
   const int inum = list->inum;
   const int *ilist = list->ilist;
@@ -337,7 +338,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
     const double radi = radius[i];
     const int itype = type[i];
     BridgeRecord &reci = records[i];
-    const auto &old = reci.partners;
+    auto &parti = reci.partners;
     const int *jlist = firstneigh[i];
     const int jnum = numneigh[i];
 
@@ -348,50 +349,63 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double delz = ztmp - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       const int jtype = type[j];
-      const bool jlocal = j < nlocal;
 
       // bridge state before this evaluation
-      bool bridged = false;
-      if (!old.empty()) bridged = std::find(old.begin(), old.end(), tag[j]) != old.end();
-      if (!bridged && rsq >= cutsq[itype][jtype]) continue;
+      auto found = std::find(parti.begin(), parti.end(), tag[j]);
+      bool bridged = found != parti.end();
+      const double radsum = radi + radius[j];
+      // no bridge and no contact (s > 0): no force, and no bridge can form
+      if (!bridged && rsq > radsum * radsum) continue;
+
+      const bool jlocal = j < nlocal;
       if (bridged) {
-        seen[i]++;
-        if (jlocal) seen[j]++;
+        tally[i]++;
+        if (jlocal) tally[j]++;
       }
 
       const double r = std::sqrt(rsq);
-      const double s = r - (radi + radius[j]);
+      const double s = r - radsum;
       const double fc = fcap[itype][jtype];
 
       // hysteretic bridge update, before forces
       const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
-      if (event != BridgeEvent::NONE) {
-        if (event == BridgeEvent::FORMED) {
-          reci.formed += 0.5;
-          if (jlocal) records[j].formed += 0.5;
-        } else {
-          const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
-          reci.ruptured += 0.5;
-          reci.dissipated += ediss;
-          broken.emplace_back(i, tag[j]);
-          if (jlocal) {
-            records[j].ruptured += 0.5;
-            records[j].dissipated += ediss;
-            broken.emplace_back(j, tag[i]);
-          }
+      if (event == BridgeEvent::FORMED) {
+        parti.push_back(tag[j]);
+        reci.formed += 0.5;
+        tally[i]++;
+        maxpartners = std::max(maxpartners, parti.size());
+        if (jlocal) {
+          records[j].partners.push_back(tag[i]);
+          records[j].formed += 0.5;
+          tally[j]++;
+          maxpartners = std::max(maxpartners, records[j].partners.size());
         }
-      }
-      if (bridged) {
-        next[i].push_back(tag[j]);
-        if (jlocal) next[j].push_back(tag[i]);
+      } else if (event == BridgeEvent::RUPTURED) {
+        const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
+        *found = parti.back();
+        parti.pop_back();
+        reci.ruptured += 0.5;
+        reci.dissipated += ediss;
+        tally[i]--;
+        if (jlocal) {
+          auto &partj = records[j].partners;
+          auto back = std::find(partj.begin(), partj.end(), tag[i]);
+          if (back != partj.end()) {
+            *back = partj.back();
+            partj.pop_back();
+          }
+          records[j].ruptured += 0.5;
+          records[j].dissipated += ediss;
+          tally[j]--;
+        }
       }
 
       // forces: Eq. (3a) repulsion on overlap, constant bridge attraction
       double fscalar = 0.0, evdwl = 0.0;
       if (s < 0.0) {
         const double delta = -s;
-        const double cij = Wetgran::hardness_ij(hardness[itype][jtype], radi, radius[j]);
-        const double frep = Wetgran::repulsion_force<E>(cij, delta, n);
+        const double frep = Wetgran::repulsion_force<E>(
+            hardness[itype][jtype], Wetgran::reduced_radius(radi, radius[j]), delta, n);
         fscalar += frep;
         if (EVFLAG) evdwl += Wetgran::repulsion_energy(frep, delta, n);
       }
@@ -414,44 +428,39 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
     }
   }
 
-  // commit the new bridge state; a bridge that was not met in the loop has
-  // a partner beyond the neighbor cutoff (it moved further than the skin in
-  // one step): resolve it from the partner's closest image
-  std::size_t maxpartners = 0;
+  // a bridge that was not met in the loop has a partner beyond the neighbor
+  // cutoff (it moved further than the skin in one step): resolve it from
+  // the partner's closest image
   bigint lost = 0;
-  for (int i = 0; i < nlocal; i++) {
-    if ((std::size_t) seen[i] < records[i].partners.size()) lost += resolve_unseen(i);
-    records[i].partners.swap(next[i]);
-    maxpartners = std::max(maxpartners, records[i].partners.size());
-  }
-  store->update_maxexchange((int) maxpartners);
+  for (int i = 0; i < nlocal; i++)
+    if ((int) records[i].partners.size() != tally[i]) lost += resolve_unseen(i);
+  store->ensure_maxexchange((int) maxpartners);
 
   if (lost > 0 && !lost_warned) {
     lost_warned = true;
     error->warning(FLERR,
                    "Pair style hertz/capillary: {} capillary bridge end(s) disappeared without "
-                   "rupture: a partner atom was deleted or left the neighbor list (check "
-                   "'neigh_modify every/check' settings)",
+                   "rupture: a partner atom was deleted or is no longer known on this rank",
                    lost);
   }
 }
 
 /* ----------------------------------------------------------------------
-   bridges of owned atom i that the pair loop did not meet: the partner is
+   owned atom i holds a bridge the pair loop did not meet: its partner is
    beyond the neighbor cutoff, hence beyond s_c, so the bridge ruptured in
-   this step (the partner's owner books the other half).  Returns the number
-   of bridges whose partner is not known on this rank (deleted atoms).
+   this step (the partner's owner books the other half).  Every partner is
+   checked at its closest image; bridges met in the loop are kept.  Returns
+   the number of bridges whose partner is not known on this rank.
 ------------------------------------------------------------------------- */
 
 bigint PairHertzCapillary::resolve_unseen(int i)
 {
   BridgeRecord &rec = store->records[i];
-  const auto &now = next[i];
   double **x = atom->x;
   bigint lost = 0;
-  for (const tagint t : rec.partners) {
-    if (std::find(now.begin(), now.end(), t) != now.end()) continue;
-    if (std::find(broken.begin(), broken.end(), std::make_pair(i, t)) != broken.end()) continue;
+  const std::vector<tagint> partners = rec.partners;
+  rec.partners.clear();
+  for (const tagint t : partners) {
     const int j = closest_partner(i, t);
     if (j < 0) {
       lost++;
@@ -464,10 +473,11 @@ bigint PairHertzCapillary::resolve_unseen(int i)
     const double s = r - (atom->radius[i] + atom->radius[j]);
     const int itype = atom->type[i], jtype = atom->type[j];
     if (s > scrit[itype][jtype]) {
+      // only a partner the loop did not meet can be found beyond s_c here
       rec.ruptured += 0.5;
       rec.dissipated += 0.5 * Wetgran::bridge_energy(fcap[itype][jtype], s);
     } else {
-      lost++;    // within s_c yet not in the list: cannot happen with a valid list
+      rec.partners.push_back(t);
     }
   }
   return lost;
@@ -550,8 +560,8 @@ double PairHertzCapillary::single(int i, int j, int itype, int jtype, double rsq
   double fscalar = 0.0, eng = 0.0;
   if (s < 0.0) {
     const double delta = -s;
-    const double cij = Wetgran::hardness_ij(hardness[itype][jtype], radius[i], radius[j]);
-    const double frep = Wetgran::repulsion_force<Exponent::GENERAL>(cij, delta, exponent);
+    const double frep = Wetgran::repulsion_force<Exponent::GENERAL>(
+        hardness[itype][jtype], Wetgran::reduced_radius(radius[i], radius[j]), delta, exponent);
     fscalar += frep;
     eng += Wetgran::repulsion_energy(frep, delta, exponent);
   }
@@ -656,8 +666,6 @@ void *PairHertzCapillary::extract(const char *str, int &dim)
 double PairHertzCapillary::memory_usage()
 {
   double bytes = Pair::memory_usage();
-  bytes += (double) next.capacity() * sizeof(std::vector<tagint>);
-  for (const auto &v : next) bytes += (double) v.capacity() * sizeof(tagint);
-  bytes += (double) seen.capacity() * sizeof(int);
+  bytes += (double) tally.capacity() * sizeof(int);
   return bytes;
 }

@@ -57,9 +57,7 @@ class PairHertzCapillary : public Pair {
   std::vector<double> maxrad;    // largest radius per atom type
 
   class FixBridgeStore *store;
-  std::vector<std::vector<tagint>> next;    // bridges after this evaluation
-  std::vector<int> seen;                    // old bridges met in this evaluation
-  std::vector<std::pair<int, tagint>> broken;    // (owned atom, partner) ruptured now
+  std::vector<int> tally;    // bridges each owned atom should hold after the loop
   bool lost_warned;
 
   void allocate();
