@@ -148,7 +148,7 @@ def test_report_table_and_eq7_comparison(report: tuple[ReportResult, Path]) -> N
         assert f"| {(sigma - pred) / err:+.2f} |" in row
         assert f"| {(sigma - pred) / math.hypot(err, pred_err):+.2f} |" in row
     assert "exponential / power / linear" in text
-    assert "Syy: no_plateau" in text
+    assert "Syy:no_plateau" in text
 
 
 def test_report_phase_diagram_versions_and_links(report: tuple[ReportResult, Path]) -> None:

@@ -332,9 +332,9 @@ class Measurement:
 
     @property
     def all_flags(self) -> tuple[str, ...]:
-        """Measurement flags followed by ``"<component>: <flag>"`` of the fits."""
-        return self.flags + tuple(f"{c}: {flag}" for c, fit in self.fits.items()
-                                  for flag in fit.flags)
+        """Measurement flags, then fit flags ``"<component>:<flag>"`` not already among them."""
+        extra = tuple(f"{c}:{flag}" for c, fit in self.fits.items() for flag in fit.flags)
+        return self.flags + tuple(f for f in extra if f not in self.flags)
 
     @property
     def eq7_basis(self) -> float:
