@@ -16,6 +16,12 @@ is made in two steps:
 Units are those of the paper: the mean diameter ``D = R_s + R_l``, the mass
 per area ``rho`` (``m_i = pi rho R_i^2``) and the capillary force ``F_c``.
 The same seed gives the same packing, to the last bit, on one MPI rank.
+Close to random close packing (``phi`` above about 0.83 at L = 20) the
+compression may jam, and the relaxation then ends at ``relax_max`` steps with
+a :class:`UserWarning`.
+
+:func:`~wetgran.params.radii` and :func:`~wetgran.params.n_particles` are
+defined in :mod:`wetgran.params` and re-exported here.
 
 Masses in 2D
 ------------
@@ -30,7 +36,7 @@ LAMMPS 22 Jul 2025: ``read_data`` of diameter 1, density 1 gives
 >>> from wetgran.packing import build_packing
 >>> packing = build_packing(0.8, 20.0, seed=1)        # doctest: +SKIP
 >>> packing.n, round(packing.phi_realised, 4)         # doctest: +SKIP
-(412, 0.8002)
+(396, 0.7991)
 >>> packing.write_data("packing.data")                # doctest: +SKIP
 """
 
