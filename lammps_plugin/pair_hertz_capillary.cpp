@@ -30,7 +30,8 @@ static constexpr const char *STORE_ID = "HERTZ_CAPILLARY_BRIDGES";
 
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
     Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
-    ecap(nullptr), scrit(nullptr), cut(nullptr), store(nullptr), lost_warned(false)
+    ecap(nullptr), scrit(nullptr), cut(nullptr), store(nullptr), flags_build(-1),
+    lost_warned(false)
 {
   single_enable = 1;
   restartinfo = 1;
@@ -193,6 +194,7 @@ void PairHertzCapillary::init_style()
 
   compute_maxrad();
   lost_warned = false;
+  flags_build = -1;
 }
 
 /* ----------------------------------------------------------------------
@@ -320,11 +322,11 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
   const int nlocal = atom->nlocal;
   const double n = exponent;
 
-  // bridges are updated in place; tally[i] follows the number of bridges
-  // atom i should hold (old ones met in the loop, plus formed, minus
-  // ruptured): a shortfall means a partner was not met
+  // the bridge store is keyed by atom ID; between neighbor-list builds the
+  // state is cached as one flag per list slot
+  if (neighbor->ncalls != flags_build) map_bridges_to_list();
+
   std::vector<BridgeRecord> &records = store->records;
-  tally.assign(nlocal, 0);
   std::size_t maxpartners = 0;
 
   const int inum = list->inum;
@@ -337,10 +339,9 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const double radi = radius[i];
     const int itype = type[i];
-    BridgeRecord &reci = records[i];
-    auto &parti = reci.partners;
     const int *jlist = firstneigh[i];
     const int jnum = numneigh[i];
+    char *flag = flags.data() + slot[i];
 
     for (int jj = 0; jj < jnum; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
@@ -348,21 +349,15 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double dely = ytmp - x[j][1];
       const double delz = ztmp - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
-      const int jtype = type[j];
+      const double radsum = radi + radius[j];
 
       // bridge state before this evaluation
-      auto found = std::find(parti.begin(), parti.end(), tag[j]);
-      bool bridged = found != parti.end();
-      const double radsum = radi + radius[j];
+      bool bridged = flag[jj];
       // no bridge and no contact (s > 0): no force, and no bridge can form
       if (!bridged && rsq > radsum * radsum) continue;
 
+      const int jtype = type[j];
       const bool jlocal = j < nlocal;
-      if (bridged) {
-        tally[i]++;
-        if (jlocal) tally[j]++;
-      }
-
       const double r = std::sqrt(rsq);
       const double s = r - radsum;
       const double fc = fcap[itype][jtype];
@@ -370,34 +365,14 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       // hysteretic bridge update, before forces
       const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
       if (event == BridgeEvent::FORMED) {
-        parti.push_back(tag[j]);
-        reci.formed += 0.5;
-        tally[i]++;
-        maxpartners = std::max(maxpartners, parti.size());
-        if (jlocal) {
-          records[j].partners.push_back(tag[i]);
-          records[j].formed += 0.5;
-          tally[j]++;
-          maxpartners = std::max(maxpartners, records[j].partners.size());
-        }
+        flag[jj] = 1;
+        add_bridge(records[i], tag[j], 0.5, maxpartners);
+        if (jlocal) add_bridge(records[j], tag[i], 0.5, maxpartners);
       } else if (event == BridgeEvent::RUPTURED) {
+        flag[jj] = 0;
         const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
-        *found = parti.back();
-        parti.pop_back();
-        reci.ruptured += 0.5;
-        reci.dissipated += ediss;
-        tally[i]--;
-        if (jlocal) {
-          auto &partj = records[j].partners;
-          auto back = std::find(partj.begin(), partj.end(), tag[i]);
-          if (back != partj.end()) {
-            *back = partj.back();
-            partj.pop_back();
-          }
-          records[j].ruptured += 0.5;
-          records[j].dissipated += ediss;
-          tally[j]--;
-        }
+        remove_bridge(records[i], tag[j], ediss);
+        if (jlocal) remove_bridge(records[j], tag[i], ediss);
       }
 
       // forces: Eq. (3a) repulsion on overlap, constant bridge attraction
@@ -427,14 +402,79 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       if (EVFLAG) ev_tally(i, j, nlocal, 0, evdwl, 0.0, fpair, delx, dely, delz);
     }
   }
+  if (maxpartners) store->ensure_maxexchange((int) maxpartners);
+}
 
-  // a bridge that was not met in the loop has a partner beyond the neighbor
-  // cutoff (it moved further than the skin in one step): resolve it from
-  // the partner's closest image
+/* ----------------------------------------------------------------------
+   bridge bookkeeping of one owned atom; each atom of a pair books half of
+   every event, so sums over atoms count each event once
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::add_bridge(BridgeRecord &rec, tagint partner, double half,
+                                    std::size_t &maxpartners)
+{
+  rec.partners.push_back(partner);
+  rec.formed += half;
+  maxpartners = std::max(maxpartners, rec.partners.size());
+}
+
+void PairHertzCapillary::remove_bridge(BridgeRecord &rec, tagint partner, double ediss)
+{
+  auto &p = rec.partners;
+  auto it = std::find(p.begin(), p.end(), partner);
+  if (it != p.end()) {
+    *it = p.back();
+    p.pop_back();
+  }
+  rec.ruptured += 0.5;
+  rec.dissipated += ediss;
+}
+
+/* ----------------------------------------------------------------------
+   after a neighbor-list build: one flag per list slot from the ID-keyed
+   store.  A bridge whose pair is not in the new list has a partner beyond
+   the neighbor cutoff, hence beyond s_c: it ruptured in this step.
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::map_bridges_to_list()
+{
+  const tagint *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+  std::vector<BridgeRecord> &records = store->records;
+
+  slot.assign(atom->nmax, 0);
+  std::vector<int> found(nlocal, 0);
+  bigint total = 0;
+  for (int ii = 0; ii < inum; ii++) total += numneigh[ilist[ii]];
+  flags.assign(total, 0);
+
+  bigint pos = 0;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    slot[i] = pos;
+    const auto &p = records[i].partners;
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    if (!p.empty()) {
+      for (int jj = 0; jj < jnum; jj++) {
+        const int j = jlist[jj] & NEIGHMASK;
+        if (std::find(p.begin(), p.end(), tag[j]) == p.end()) continue;
+        flags[pos + jj] = 1;
+        found[i]++;
+        if (j < nlocal) found[j]++;
+      }
+    }
+    pos += jnum;
+  }
+
   bigint lost = 0;
   for (int i = 0; i < nlocal; i++)
-    if ((int) records[i].partners.size() != tally[i]) lost += resolve_unseen(i);
-  store->ensure_maxexchange((int) maxpartners);
+    if ((std::size_t) found[i] < records[i].partners.size()) lost += resolve_unseen(i);
+  flags_build = neighbor->ncalls;
 
   if (lost > 0 && !lost_warned) {
     lost_warned = true;
@@ -446,11 +486,11 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
 }
 
 /* ----------------------------------------------------------------------
-   owned atom i holds a bridge the pair loop did not meet: its partner is
-   beyond the neighbor cutoff, hence beyond s_c, so the bridge ruptured in
-   this step (the partner's owner books the other half).  Every partner is
-   checked at its closest image; bridges met in the loop are kept.  Returns
-   the number of bridges whose partner is not known on this rank.
+   owned atom i holds a bridge whose pair is not in the neighbor list: the
+   partner (at its closest image) is beyond the neighbor cutoff, hence
+   beyond s_c, so the bridge ruptured in this step (the partner's owner
+   books the other half).  Returns the number of bridges whose partner is
+   not known on this rank.
 ------------------------------------------------------------------------- */
 
 bigint PairHertzCapillary::resolve_unseen(int i)
@@ -469,15 +509,15 @@ bigint PairHertzCapillary::resolve_unseen(int i)
     const double delx = x[i][0] - x[j][0];
     const double dely = x[i][1] - x[j][1];
     const double delz = x[i][2] - x[j][2];
-    const double r = std::sqrt(delx * delx + dely * dely + delz * delz);
-    const double s = r - (atom->radius[i] + atom->radius[j]);
+    const double rsq = delx * delx + dely * dely + delz * delz;
     const int itype = atom->type[i], jtype = atom->type[j];
-    if (s > scrit[itype][jtype]) {
-      // only a partner the loop did not meet can be found beyond s_c here
+    if (rsq > neighbor->cutneighsq[itype][jtype]) {
+      // not in the list, so beyond s_c: ruptured
+      const double s = std::sqrt(rsq) - (atom->radius[i] + atom->radius[j]);
       rec.ruptured += 0.5;
       rec.dissipated += 0.5 * Wetgran::bridge_energy(fcap[itype][jtype], s);
     } else {
-      rec.partners.push_back(t);
+      rec.partners.push_back(t);    // in the list: the pair loop updates it
     }
   }
   return lost;
@@ -666,6 +706,7 @@ void *PairHertzCapillary::extract(const char *str, int &dim)
 double PairHertzCapillary::memory_usage()
 {
   double bytes = Pair::memory_usage();
-  bytes += (double) tally.capacity() * sizeof(int);
+  bytes += (double) flags.capacity() * sizeof(char);
+  bytes += (double) slot.capacity() * sizeof(bigint);
   return bytes;
 }

@@ -57,14 +57,19 @@ class PairHertzCapillary : public Pair {
   std::vector<double> maxrad;    // largest radius per atom type
 
   class FixBridgeStore *store;
-  std::vector<int> tally;    // bridges each owned atom should hold after the loop
+  std::vector<char> flags;    // bridge flag per neighbor-list slot
+  std::vector<bigint> slot;   // first slot of each owned atom in flags
+  bigint flags_build;         // neighbor->ncalls when flags were mapped
   bool lost_warned;
 
   void allocate();
   void compute_maxrad();
   void check_box();
   void tally_pvector();
+  void map_bridges_to_list();
   bigint resolve_unseen(int);
+  static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
+  static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);
   template <Wetgran::Exponent E, int EVFLAG> void eval();
 };
