@@ -169,7 +169,7 @@ def test_sections_are_frozen() -> None:
     (SystemParams, {"seed": True}, r"seed = True is not an integer"),
     (ModelParams, {"eps": -0.01},
      r"eps = -0\.01 is outside \[0, inf\): the capillary bridge energy must be non-negative"),
-    (ModelParams, {"C": 0.0}, r"C = 0\.0 is outside \(0, inf\): the hardness .*--C 1000"),
+    (ModelParams, {"C": 0.0}, r"C = 0\.0 is outside \(0, inf\): the hardness .*--C 300"),
     (ModelParams, {"exponent": -0.5}, r"exponent = -0\.5 is outside \(0, inf\)"),
     (ModelParams, {"Fc": -1.0}, r"Fc = -1\.0 is outside \[0, inf\)"),
     (ModelParams, {"Fc": 0.0}, r"Fc = 0\.0 is zero while eps = 0\.01 > 0.*--Fc 1\.0"),

@@ -339,7 +339,7 @@ def build_packing(
     size_ratio: float = 1.4,
     mean_diameter: float = 1.0,
     density: float = 1.0,
-    C: float = 1000.0,
+    C: float = 300.0,
     exponent: float = 0.5,
     eps: float = 0.0,
     Fc: float = 1.0,

@@ -443,7 +443,7 @@ class ModelParams(_Section):
 
     SECTION: ClassVar[str] = "model"
 
-    C: float = _param(1000.0, lo=0.0, example="1000",
+    C: float = _param(300.0, lo=0.0, example="300",
                       why="the hardness C of the soft-core repulsion (Eq. 3b) must be positive")
     exponent: float = _param(0.5, lo=0.0, example="0.5",
                              why="the exponent of the soft-core repulsion (1/2 in Eq. 3a) "
