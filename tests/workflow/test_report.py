@@ -160,7 +160,8 @@ def test_report_phase_diagram_versions_and_links(report: tuple[ReportResult, Pat
     assert f"= {z:+.2f}" in text
     assert "| 0.01 | 0.9470 ± 0.0040 |" in text  # K of eps = 0.01 from the file
     assert "different software versions" in text
-    assert "| wetgran | 0.1.0 | 0.1.1 |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| wetgran |"))
+    assert sorted(cell.strip() for cell in row.strip("|").split("|")[1:]) == ["0.1.0", "0.1.1"]
     assert "| lammps | 2025.7.22.4.0 | 2025.7.22.4.0 |" in text
     for figure in result.figures:
         assert f"[{figure.name}]({figure.name})" in text

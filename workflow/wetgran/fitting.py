@@ -637,7 +637,11 @@ def bootstrap_offsets(
     * ``n_seeds == 1``: parametric bootstrap -- the curve plus Gaussian noise with the
       per-rate block ``errors``.
 
-    Replicas whose fit fails are discarded (with a ``RuntimeWarning``).
+    Replicas whose fit fails are discarded (with a ``RuntimeWarning``).  The error is
+    half the width of the central 68.27 % interval of the replica offsets, which
+    equals the standard deviation for a Gaussian spread but, unlike it, is not
+    dominated by the few replicas in which a three-parameter model degenerates
+    (for the power law, ``b -> 0`` trades ``S0`` against ``A``).
 
     Parameters
     ----------
@@ -703,7 +707,8 @@ def bootstrap_offsets(
         raise RuntimeError(f"bootstrap failed: only {len(boot)} of {n_boot} replicas converged")
     if n_failed:
         warnings.warn(f"{n_failed} of {n_boot} bootstrap fits failed", RuntimeWarning, stacklevel=2)
-    return offset, float(np.std(boot, ddof=1))
+    lo, hi = np.percentile(boot, [15.865525393145708, 84.13447460685429])
+    return offset, float(0.5 * (hi - lo))
 
 
 # --------------------------------------------------------------------------------------

@@ -363,8 +363,10 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
         except RuntimeError:  # most replicas could not be fitted
             value, boot_err = fit.offset, float("nan")
             flags.append(f"{comp}:bootstrap_failed")
-        offsets[comp] = (float(value), float(boot_err) if math.isfinite(boot_err)
-                         else float(fit.offset_err))
+        # the bootstrap over a few seeds is coarse: never report less than the
+        # fit's own error of the offset
+        err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
+        offsets[comp] = (float(value), float(err))
     ys = yield_stress(offsets)
     no_plateau = [c for c in COMPONENTS if "no_plateau" in fits[c].flags]
     extra_ys: dict[str, Any] = {}
