@@ -229,3 +229,12 @@ def test_stationary_averages_invalid_input(
 ) -> None:
     with pytest.raises(ValueError, match=match):
         StationaryAverages(series, dt, **kwargs)
+
+
+def test_drift_z_detects_a_drifting_window() -> None:
+    from wetgran.ladder import DRIFT_LIMIT, drift_z
+
+    rng = np.random.default_rng(11)
+    noise = rng.normal(0.0, 1.0, 4000)
+    assert drift_z(noise) < DRIFT_LIMIT
+    assert drift_z(noise + np.linspace(0.0, 2.0, 4000)) > DRIFT_LIMIT

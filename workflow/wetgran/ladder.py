@@ -16,13 +16,30 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import StationaryAverages
+from .analysis import StationaryAverages, block_average
 from .run import LadderRun
 
-__all__ = ["AVERAGED", "LadderAnalysis", "LadderSummary"]
+__all__ = ["AVERAGED", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary", "drift_z"]
 
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
+
+DRIFT_LIMIT = 4.0
+"""Largest |difference of the two half-window means| / its error before a rate's
+stationary window is flagged as drifting (``not_stationary``)."""
+
+
+def drift_z(x: np.ndarray) -> float:
+    """Difference of the means of the two halves of ``x`` in units of its error.
+
+    Each half is block-averaged, so the error accounts for correlation; a value
+    well above 1 means the window still drifts (a transient not discarded, or a
+    slow relaxation such as ageing).
+    """
+    half = x.size // 2
+    a, b = block_average(x[:half], min_blocks=8), block_average(x[half:], min_blocks=8)
+    err = float(np.hypot(a.error, b.error))
+    return abs(a.mean - b.mean) / err if err > 0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -40,6 +57,8 @@ class LadderSummary:
         Ruptures per particle per unit time in the stationary window.
     start_index : ndarray of int
         First sample of the stationary window at each rate.
+    drift : ndarray
+        :func:`drift_z` of S_xy in the stationary window at each rate.
     """
 
     rate: np.ndarray
@@ -48,12 +67,13 @@ class LadderSummary:
     tau_int: dict[str, np.ndarray]
     rupture_rate: np.ndarray
     start_index: np.ndarray
+    drift: np.ndarray
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_tree(self) -> dict[str, Any]:
         """Flat ``name -> array`` mapping for the results file (``summary/`` group)."""
         tree: dict[str, Any] = {"rate": self.rate, "rupture_rate": self.rupture_rate,
-                                "start_index": self.start_index}
+                                "start_index": self.start_index, "drift": self.drift}
         for name in self.mean:
             tree[name] = self.mean[name]
             tree[f"{name}_err"] = self.error[name]
@@ -88,7 +108,7 @@ class LadderAnalysis:
         means: dict[str, list[float]] = {k: [] for k in AVERAGED}
         errors: dict[str, list[float]] = {k: [] for k in AVERAGED}
         taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
-        ruptures, starts = [], []
+        ruptures, starts, drifts = [], [], []
         for rs in self._run.series:
             skip = ladder.transient_samples(rs.rate, dt)
             d = {k: v[skip:] for k, v in rs.data.items()}
@@ -104,6 +124,7 @@ class LadderAnalysis:
             span = (ruptured.size - 1) * sample_dt
             ruptures.append((ruptured[-1] - ruptured[0]) / (n_atoms * span) if span > 0 else 0.0)
             starts.append(skip + start)
+            drifts.append(drift_z(series["Sxy"][start:]))
         self.results = LadderSummary(
             rate=np.array([rs.rate for rs in self._run.series]),
             mean={k: np.array(v) for k, v in means.items()},
@@ -111,5 +132,6 @@ class LadderAnalysis:
             tau_int={k: np.array(v) for k, v in taus.items()},
             rupture_rate=np.array(ruptures),
             start_index=np.array(starts, dtype=int),
+            drift=np.array(drifts),
         )
         return self.results

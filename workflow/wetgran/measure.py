@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .ladder import LadderAnalysis
+from .ladder import DRIFT_LIMIT, LadderAnalysis
 from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
 from .run import run_ladder
 from .storage import ResultsFile
@@ -381,6 +381,12 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
 
     if point.phi < 0.54:
         flags.append("low_phi")
+    for s in stored:
+        drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))
+        for k in np.flatnonzero(drift > DRIFT_LIMIT):
+            flag = f"not_stationary@{rates[k]:g}"
+            if flag not in flags:
+                flags.append(flag)
     banded = [bool(p["banded"]) for s in stored for p in s.get("profile", {}).values()]
     if any(banded):
         flags.append("shear_banding")
