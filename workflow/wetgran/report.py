@@ -51,7 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from .fitting import MODELS, PHI_RCP, ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
 from .fitting import eq6_scaling as _eq6_scaling
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
-from .stress import COMPONENTS
+from .stress import COMPONENTS, YieldStress
 
 __all__ = [
     "DPI",
@@ -297,7 +297,7 @@ class Measurement:
         Runs that entered the averages.
     flags : tuple[str, ...]
         Flags of the measurement.
-    sigma_y, sigma_y_err, sigma1, sigma1_err, sigma2, sigma2_err : float
+    stress : wetgran.stress.YieldStress
         Yield stress (Eq. 2) and principal stresses (Eq. 1) with standard errors.
     rate : ndarray
         Shear rates of the seed-averaged curves (ladder order).
@@ -314,16 +314,21 @@ class Measurement:
     n_seeds: int
     run_ids: tuple[str, ...]
     flags: tuple[str, ...]
-    sigma_y: float
-    sigma_y_err: float
-    sigma1: float
-    sigma1_err: float
-    sigma2: float
-    sigma2_err: float
+    stress: YieldStress
     rate: FloatArray
     values: Mapping[str, FloatArray]
     errors: Mapping[str, FloatArray]
     fits: Mapping[str, ComponentFit]
+
+    @property
+    def sigma_y(self) -> float:
+        """Yield stress, ``stress.sigma_y``."""
+        return self.stress.sigma_y
+
+    @property
+    def sigma_y_err(self) -> float:
+        """Its standard error, ``stress.sigma_y_err``."""
+        return self.stress.sigma_y_err
 
     @property
     def label(self) -> str:
@@ -375,12 +380,11 @@ class Measurement:
             n_seeds=int(tree.get("n_seeds", len(run_ids))),
             run_ids=run_ids,
             flags=_json_list(tree.get("flags")),
-            sigma_y=float(_require(tree, "sigma_y", where, source)),
-            sigma_y_err=_float(tree, "sigma_y_err"),
-            sigma1=_float(tree, "sigma1"),
-            sigma1_err=_float(tree, "sigma1_err"),
-            sigma2=_float(tree, "sigma2"),
-            sigma2_err=_float(tree, "sigma2_err"),
+            stress=YieldStress(
+                sigma_y=float(_require(tree, "sigma_y", where, source)),
+                sigma_y_err=_float(tree, "sigma_y_err"),
+                sigma1=_float(tree, "sigma1"), sigma1_err=_float(tree, "sigma1_err"),
+                sigma2=_float(tree, "sigma2"), sigma2_err=_float(tree, "sigma2_err")),
             rate=rate, values=values, errors=errors, fits=fits,
         )
 
@@ -875,8 +879,9 @@ def _measurement_rows(ms: Sequence[Measurement]) -> list[list[str]]:
                    for c in COMPONENTS]
         models = " / ".join(m.fits[c].model if c in m.fits else "—" for c in COMPONENTS)
         rows.append([m.key, f"{m.phi:g}", f"{m.eps:g}", f"{m.length:g}", str(m.n_seeds),
-                     format_pm(m.sigma_y, m.sigma_y_err), format_pm(m.sigma1, m.sigma1_err),
-                     format_pm(m.sigma2, m.sigma2_err), *offsets, models,
+                     format_pm(m.sigma_y, m.sigma_y_err),
+                     format_pm(m.stress.sigma1, m.stress.sigma1_err),
+                     format_pm(m.stress.sigma2, m.stress.sigma2_err), *offsets, models,
                      ", ".join(m.all_flags) or "—"])
     return rows
 
