@@ -53,7 +53,8 @@ message(STATUS "MPI headers: ${MPI_INCLUDE_DIR}")
 add_library(wetgranplugin MODULE
   lammps_plugin/hertz_capillary_plugin.cpp
   lammps_plugin/pair_hertz_capillary.cpp
-  lammps_plugin/fix_bridge_store.cpp)
+  lammps_plugin/fix_bridge_store.cpp
+  lammps_plugin/fix_flip_remap.cpp)
 target_include_directories(wetgranplugin PRIVATE lammps_plugin "${LAMMPS_INCLUDE_DIR}" "${MPI_INCLUDE_DIR}")
 target_compile_definitions(wetgranplugin PRIVATE
   LAMMPS_SMALLBIG LMP_PLUGIN

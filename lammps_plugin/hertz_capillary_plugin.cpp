@@ -6,6 +6,7 @@
 #include "lammpsplugin_abi.h"
 
 #include "fix_bridge_store.h"
+#include "fix_flip_remap.h"
 #include "pair_hertz_capillary.h"
 
 #ifndef WETGRAN_LAMMPS_VERSION
@@ -28,6 +29,11 @@ static Fix *store_creator(LAMMPS *lmp, int argc, char **argv)
   return new FixBridgeStore(lmp, argc, argv);
 }
 
+static Fix *flip_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new FixFlipRemap(lmp, argc, argv);
+}
+
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 {
   auto register_plugin = (lammpsplugin_regfunc) regfunc;
@@ -46,5 +52,10 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = FixBridgeStore::STYLE;
   plugin.info = "wetgran capillary bridge store (internal) v" WETGRAN_VERSION;
   plugin.creator.v2 = (lammpsplugin_factory2 *) &store_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.name = FixFlipRemap::STYLE;
+  plugin.info = "wetgran exact remap v at fix deform box flips v" WETGRAN_VERSION;
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &flip_creator;
   (*register_plugin)(&plugin, lmp);
 }

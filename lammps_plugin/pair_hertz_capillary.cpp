@@ -5,6 +5,7 @@
 #include "pair_hertz_capillary.h"
 
 #include "fix_bridge_store.h"
+#include "fix_flip_remap.h"
 
 #include "atom.h"
 #include "comm.h"
@@ -25,13 +26,14 @@ using Wetgran::BridgeEvent;
 using Wetgran::Exponent;
 
 static constexpr const char *STORE_ID = "HERTZ_CAPILLARY_BRIDGES";
+static constexpr const char *FLIP_ID = "HERTZ_CAPILLARY_FLIP_REMAP";
 
 /* ---------------------------------------------------------------------- */
 
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
     Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
-    ecap(nullptr), scrit(nullptr), cut(nullptr), store(nullptr), flags_build(-1),
-    lost_warned(false)
+    ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), store(nullptr),
+    flags_build(-1), lost_warned(false)
 {
   single_enable = 1;
   restartinfo = 1;
@@ -61,6 +63,7 @@ PairHertzCapillary::~PairHertzCapillary()
     memory->destroy(cut);
   }
   if (store && modify->get_fix_by_id(STORE_ID)) modify->delete_fix(STORE_ID);
+  if (modify->get_fix_by_id(FLIP_ID)) modify->delete_fix(FLIP_ID);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -81,12 +84,13 @@ void PairHertzCapillary::allocate()
 }
 
 /* ----------------------------------------------------------------------
-   pair_style hertz/capillary [exponent n]
+   pair_style hertz/capillary [exponent n] [flip_remap yes|no]
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::settings(int narg, char **arg)
 {
   exponent = 1.5;
+  flip_remap = true;
   int iarg = 0;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "exponent") == 0) {
@@ -101,10 +105,17 @@ void PairHertzCapillary::settings(int narg, char **arg)
                    "> 0 (1.5 = Hertz, 0.5 = Eq. 3a of the paper)",
                    arg[iarg + 1]);
       iarg += 2;
+    } else if (strcmp(arg[iarg], "flip_remap") == 0) {
+      if (iarg + 2 > narg)
+        error->all(FLERR,
+                   "pair_style hertz/capillary: keyword 'flip_remap' needs a value, yes or no "
+                   "(default yes)");
+      flip_remap = utils::logical(FLERR, arg[iarg + 1], false, lmp) == 1;
+      iarg += 2;
     } else
       error->all(FLERR,
                  "pair_style hertz/capillary: unknown argument '{}'; usage: "
-                 "pair_style hertz/capillary [exponent n] with n > 0",
+                 "pair_style hertz/capillary [exponent n] [flip_remap yes|no] with n > 0",
                  arg[iarg]);
   }
   kind = Wetgran::classify_exponent(exponent);
@@ -184,6 +195,15 @@ void PairHertzCapillary::init_style()
           modify->add_fix(fmt::format("{} all {}", STORE_ID, FixBridgeStore::STYLE)));
     if (!store) error->all(FLERR, "Pair style hertz/capillary could not create its bridge store");
   }
+
+  // exact Lees-Edwards velocity remap at the box flips of fix deform (see
+  // fix_flip_remap.h), unless the user defined fix flip/remap already or
+  // switched the correction off
+  const bool have_flip = !modify->get_fix_by_style(std::string("^") + FixFlipRemap::STYLE).empty();
+  if (flip_remap && !have_flip)
+    modify->add_fix(fmt::format("{} all {}", FLIP_ID, FixFlipRemap::STYLE));
+  else if (!flip_remap && modify->get_fix_by_id(FLIP_ID))
+    modify->delete_fix(FLIP_ID);
 
   for (int i = 1; i <= atom->ntypes; i++)
     if (!setflag[i][i])

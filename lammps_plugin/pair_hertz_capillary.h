@@ -53,6 +53,7 @@ class PairHertzCapillary : public Pair {
   double **ecap;        // rupture energy eps
   double **scrit;       // rupture distance s_c = eps/Fc (0: no bridges)
   double **cut;         // R_i,max + R_j,max + s_c
+  bool flip_remap;      // create fix flip/remap (exact remap v at box flips)
 
   std::vector<double> maxrad;    // largest radius per atom type
 

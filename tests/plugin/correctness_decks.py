@@ -111,6 +111,9 @@ class Shear:
         Initial temperature (``velocity create``, geometric loop: rank independent).
     seed
         Seed of the random type assignment.
+    flip_remap
+        ``flip_remap yes`` (True, the default) or ``no`` of the pair style:
+        the exact ``remap v`` at box flips, or plain LAMMPS.
     """
 
     skin: float = 0.3
@@ -125,6 +128,7 @@ class Shear:
     exponent: float = 1.5
     temperature: float = 0.01
     seed: int = 12345
+    flip_remap: bool = True
 
 
 def shear_lattice(p: Shear) -> tuple[float, float, list[tuple[float, float, int]]]:
@@ -188,7 +192,10 @@ def shear_system(p: Shear) -> Stage:
     ]
 
 
-def interaction(coeffs: Sequence[Coeff], exponent: float = 1.5, with_coeffs: bool = True) -> Stage:
+def interaction(
+    coeffs: Sequence[Coeff], exponent: float = 1.5, with_coeffs: bool = True,
+    flip_remap: bool = True,
+) -> Stage:
     """``pair_style hertz/capillary`` and its ``pair_coeff`` lines.
 
     Parameters
@@ -199,13 +206,16 @@ def interaction(coeffs: Sequence[Coeff], exponent: float = 1.5, with_coeffs: boo
         Exponent n.
     with_coeffs
         False gives the pair style alone (coefficients from a data file).
+    flip_remap
+        False switches the style's exact ``remap v`` at box flips off.
 
     Returns
     -------
     Stage
         The commands.
     """
-    cmds = [f"pair_style hertz/capillary exponent {exponent!r}"]
+    cmds = [f"pair_style hertz/capillary exponent {exponent!r}"
+            + ("" if flip_remap else " flip_remap no")]
     if with_coeffs:
         cmds += [f"pair_coeff {i} {j} {c!r} {fc!r} {e!r}" for i, j, c, fc, e in coeffs]
     return cmds
@@ -240,7 +250,11 @@ def shear_dynamics(p: Shear) -> Stage:
 
 def shear_deck(p: Shear) -> Stage:
     """The complete, ready-to-run sheared system (without observers)."""
-    return shear_system(p) + interaction(p.coeffs, p.exponent) + shear_dynamics(p)
+    return (
+        shear_system(p)
+        + interaction(p.coeffs, p.exponent, flip_remap=p.flip_remap)
+        + shear_dynamics(p)
+    )
 
 
 def observe(workdir: Path, name: str) -> Stage:
