@@ -27,8 +27,14 @@ __all__ = ["SERIES_COLUMNS", "deck_dir", "deck_path", "render_standalone", "set_
 
 SERIES_COLUMNS = (
     "step", "strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured", "formed", "dissipated",
+    "pe", "ke",
 )
-"""Columns of the sample files written by ``shear_rate.lmp`` (fix ave/time)."""
+"""Columns of the sample files written by ``shear_rate.lmp`` (fix ave/time).
+
+``dissipated`` is the cumulative rupture energy of the whole box (``c_bridges[4]``),
+``pe`` the potential energy (repulsion and bridges) and ``ke`` the kinetic energy
+relative to the shear profile, both of the whole box, not per particle.
+"""
 
 
 def deck_dir() -> Path:

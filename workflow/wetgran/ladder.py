@@ -5,7 +5,8 @@
 at each rate it drops the prescribed transient strain, lets
 :class:`~wetgran.analysis.StationaryAverages` find the rest of the transient
 and block-average the stresses, the granular temperature and the bridge
-coordination, and measures the rupture rate.  The result is a
+coordination, measures the rupture rate and the energy balance
+(:mod:`wetgran.balance`) over the same window.  The result is a
 :class:`LadderSummary` of plain arrays, one value per rate.
 """
 
@@ -17,9 +18,16 @@ from typing import Any
 import numpy as np
 
 from .analysis import StationaryAverages, block_average
+from .balance import EnergyBalance, energy_balance
 from .run import LadderRun
 
-__all__ = ["AVERAGED", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary", "drift_z"]
+__all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary", "drift_z"]
+
+BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
+                "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
+                "duration": "energy_duration"}
+"""Fields of :class:`~wetgran.balance.EnergyBalance` and their arrays in the ``summary/``
+group; ``energy_missing`` holds the missing terms (comma-separated, empty if none)."""
 
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
@@ -59,6 +67,8 @@ class LadderSummary:
         First sample of the stationary window at each rate.
     drift : ndarray
         :func:`drift_z` of S_xy in the stationary window at each rate.
+    balance : tuple of EnergyBalance
+        Energy balance over the stationary window at each rate.
     """
 
     rate: np.ndarray
@@ -68,6 +78,7 @@ class LadderSummary:
     rupture_rate: np.ndarray
     start_index: np.ndarray
     drift: np.ndarray
+    balance: tuple[EnergyBalance, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_tree(self) -> dict[str, Any]:
@@ -78,6 +89,11 @@ class LadderSummary:
             tree[name] = self.mean[name]
             tree[f"{name}_err"] = self.error[name]
             tree[f"{name}_tau"] = self.tau_int[name]
+        if self.balance:
+            for name, key in BALANCE_KEYS.items():
+                tree[key] = np.array([getattr(b, name) for b in self.balance])
+            missing = sorted({m for b in self.balance for m in b.missing})
+            tree["energy_missing"] = ",".join(missing)
         return tree
 
 
@@ -104,11 +120,12 @@ class LadderAnalysis:
         p = self._run.params
         ladder, dt = p.ladder, p.integration.dt
         n_atoms = self._run.n_atoms
+        area = p.system.length**2  # the box is L x L; the tilt keeps the area
         sample_dt = ladder.sample_interval(dt)
         means: dict[str, list[float]] = {k: [] for k in AVERAGED}
         errors: dict[str, list[float]] = {k: [] for k in AVERAGED}
         taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
-        ruptures, starts, drifts = [], [], []
+        ruptures, starts, drifts, balances = [], [], [], []
         for rs in self._run.series:
             skip = ladder.transient_samples(rs.rate, dt)
             d = {k: v[skip:] for k, v in rs.data.items()}
@@ -125,6 +142,8 @@ class LadderAnalysis:
             ruptures.append((ruptured[-1] - ruptured[0]) / (n_atoms * span) if span > 0 else 0.0)
             starts.append(skip + start)
             drifts.append(drift_z(series["Sxy"][start:]))
+            balances.append(energy_balance({k: v[start:] for k, v in d.items()}, rate=rs.rate,
+                                           area=area, sample_dt=sample_dt, eps=p.model.eps))
         self.results = LadderSummary(
             rate=np.array([rs.rate for rs in self._run.series]),
             mean={k: np.array(v) for k, v in means.items()},
@@ -133,5 +152,6 @@ class LadderAnalysis:
             rupture_rate=np.array(ruptures),
             start_index=np.array(starts, dtype=int),
             drift=np.array(drifts),
+            balance=tuple(balances),
         )
         return self.results

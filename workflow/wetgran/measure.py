@@ -5,7 +5,8 @@ box length) into a yield stress: one ladder run per seed, each stored
 atomically in the results file the moment it finishes, then the seed
 average of every stress component at every rate, the offsets at vanishing
 shear rate (:mod:`wetgran.fitting`), the principal stresses (Eq. 1) and the
-von Mises yield stress (Eq. 2, :mod:`wetgran.stress`).  :func:`sweep` does
+von Mises yield stress (Eq. 2, :mod:`wetgran.stress`), and the energy balance
+of every rate (:mod:`wetgran.balance`).  :func:`sweep` does
 this for a grid of state points, runs all of their seeds in one pool of
 workers, and fits Eqs. 6 and 7 to the result.
 
@@ -29,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .ladder import DRIFT_LIMIT, LadderAnalysis
+from .balance import RateBalance, combine_seeds, energy_balance, imbalance_flag
+from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis
 from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
 from .run import run_ladder
 from .storage import ResultsFile
@@ -92,7 +94,10 @@ class Measurement:
     yield_stress : stress.YieldStress
     flags : tuple of str
         Warnings: ``"<component>:no_plateau"`` and other fit flags,
-        ``"shear_banding"``, ``"low_phi"``.
+        ``"shear_banding"``, ``"low_phi"``, ``"not_stationary@<rate>"``,
+        ``"energy_imbalance@<rate>"``.
+    energy_balance : tuple of balance.RateBalance
+        Shear work over rupture dissipation at each rate, per seed and combined.
     """
 
     point: StatePoint
@@ -104,6 +109,7 @@ class Measurement:
     offsets: dict[str, tuple[float, float]]
     yield_stress: Any
     flags: tuple[str, ...]
+    energy_balance: tuple[RateBalance, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -127,6 +133,7 @@ class Measurement:
             "seeds": list(self.seeds),
             "run_ids": list(self.run_ids),
             "flags": list(self.flags),
+            "energy_balance": [b.to_json() for b in self.energy_balance],
             **self.extra,
         })
 
@@ -142,6 +149,14 @@ class Measurement:
         for name, (mean, err) in self.curves.items():
             tree[name] = mean
             tree[f"{name}_err"] = err
+        if self.energy_balance:
+            eb = self.energy_balance
+            tree["energy_balance"] = {
+                "rate": [b.rate for b in eb], "ratio": [b.ratio for b in eb],
+                "error": [b.error for b in eb], "n_seeds": len(self.seeds),
+                "per_seed": np.array([b.per_seed for b in eb]).T,
+                "per_seed_err": np.array([b.per_seed_err for b in eb]).T,
+                "missing": ",".join(eb[0].missing)}
         tree["fits"] = {
             c: {"model": f.model, "offset": self.offsets[c][0], "offset_err": self.offsets[c][1],
                 "fit_offset_err": f.offset_err, "params": json.dumps(dict(f.params)),
@@ -211,7 +226,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         f"{k:02d}": {"rate": rs.rate, "steps": rs.steps,
                      "start_index": int(summary.start_index[k]),
                      **{name: rs.data[name] for name in
-                        ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured")}}
+                        ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured",
+                         "dissipated", "pe", "ke")}}
         for k, rs in enumerate(run.series)
     }
     data = {"n_atoms": run.n_atoms, "wall_time": run.wall_time,
@@ -333,6 +349,34 @@ def _run_params(point: StatePoint, seed: int, ladder: LadderParams, model: Model
                          integration=integration, ladder=ladder)
 
 
+def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np.ndarray,
+                                                                   tuple[str, ...]]:
+    """Per-rate energy ratios and errors of a stored run, and the missing terms.
+
+    Read from the run's summary; a run stored before the energy balance existed
+    gets it from its stored series over the same windows, with the terms those
+    series allow (see :func:`wetgran.balance.energy_balance`).
+    """
+    summary = data["summary"]
+    if BALANCE_KEYS["ratio"] in summary:
+        missing = str(summary.get("energy_missing", ""))
+        return (np.asarray(summary[BALANCE_KEYS["ratio"]], dtype=float),
+                np.asarray(summary[BALANCE_KEYS["error"]], dtype=float),
+                tuple(m for m in missing.split(",") if m))
+    sample_dt = params.ladder.sample_interval(params.integration.dt)
+    ratios, errors, missing_terms = [], [], set()
+    for key in sorted(data["series"]):
+        group = data["series"][key]
+        start = int(group["start_index"])
+        window = {k: v[start:] for k, v in group.items() if isinstance(v, np.ndarray)}
+        b = energy_balance(window, rate=float(group["rate"]), area=params.system.length**2,
+                           sample_dt=sample_dt, eps=params.model.eps)
+        ratios.append(b.ratio)
+        errors.append(b.error)
+        missing_terms.update(b.missing)
+    return np.array(ratios), np.array(errors), tuple(sorted(missing_terms))
+
+
 def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile, *,
               n_boot: int = 200, rng_seed: int = 12345) -> Measurement:
     """Seed averages, offsets and the yield stress of the stored runs of one point."""
@@ -387,6 +431,10 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
             flag = f"not_stationary@{rates[k]:g}"
             if flag not in flags:
                 flags.append(flag)
+    balances = [run_balance(s, p) for s, p in zip(stored, runs, strict=True)]
+    energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
+                           [b[2] for b in balances])
+    flags += [imbalance_flag(b.rate) for b in energy if b.flagged]
     banded = [bool(p["banded"]) for s in stored for p in s.get("profile", {}).values()]
     if any(banded):
         flags.append("shear_banding")
@@ -402,7 +450,7 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
     return Measurement(point=point, run_ids=tuple(p.run_id for p in runs),
                        seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
                        fits=fits, offsets=offsets, yield_stress=ys, flags=tuple(flags),
-                       extra=extra)
+                       energy_balance=energy, extra=extra)
 
 
 def sweep(
