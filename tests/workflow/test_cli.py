@@ -63,6 +63,35 @@ def test_unknown_config_key(tmp_path: Path) -> None:
     assert len(res.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize(("name", "text", "message"), [
+    ("sweep.yaml", "phi: [0.8]\n",
+     r"--config '.*sweep\.yaml' has the extension '\.yaml', which is not an accepted format; "
+     r"accepted: TOML \(\.toml\) or JSON \(\.json\)"),
+    ("sweep", "phi = [0.8]\n", r"has the extension '', which is not an accepted format"),
+    ("sweep.toml", "phi = [0.8\n", r"config file '.*sweep\.toml' is not valid TOML: "),
+    ("sweep.json", "{phi: 0.8}", r"config file '.*sweep\.json' is not valid JSON: "),
+    ("sweep.json", "[0.8]", r"must hold a table of options, not list"),
+])
+def test_bad_config_file(tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str,
+                         text: str, message: str) -> None:
+    import re
+
+    cfg = tmp_path / name
+    cfg.write_text(text)
+    assert main(["sweep", "--config", str(cfg), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert re.search(message, err), err
+
+
+def test_config_extension_is_case_insensitive(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "sweep.TOML"
+    cfg.write_text("phi = [0.9]\neps = [0.01]\n")  # parsed as TOML: phi is then rejected
+    assert main(["sweep", "--config", str(cfg), "--quiet"]) == 2
+    assert "phi = 0.9 is outside (0, 0.84)" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("content", [b"", b"not an hdf5 file at all"])
 def test_corrupt_results_file(tmp_path: Path, content: bytes) -> None:
     bad = tmp_path / "bad.h5"
@@ -83,7 +112,13 @@ def test_measure_json(tmp_path: Path) -> None:
     assert all("error" in v for v in data["offsets"].values())
     assert set(data["principal"]) >= {"sigma1", "sigma2"}
     assert data["rates"] == [0.1, 0.05, 0.02]
+    # one energy-balance entry per rate
+    assert [e["rate"] for e in data["energy_balance"]] == data["rates"]
+    for entry in data["energy_balance"]:
+        assert {"rate", "ratio", "error", "n_seeds"} <= set(entry)
+        assert entry["n_seeds"] == 1 and 0.5 < entry["ratio"] < 1.5 and entry["error"] > 0
     assert out.exists()
+    assert not out.with_name(out.name + ".lock").exists()  # no lock file left behind
 
 
 def test_deck_runs_with_lmp(tmp_path: Path) -> None:

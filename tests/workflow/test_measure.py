@@ -184,3 +184,66 @@ def test_plateau_gives_yield_stress(tmp_path: Path) -> None:
     assert not any("no_plateau" in f for f in m.flags)
     expected = von_mises_from_components(0.1, 0.09, -0.04)
     assert m.yield_stress.sigma_y == pytest.approx(expected, abs=4 * m.yield_stress.sigma_y_err)
+
+
+def test_energy_balance_through_lammps(tmp_path: Path, tiny: dict[str, object]) -> None:
+    """Shear work = rupture dissipation + Delta(KE + PE), run by run, through LAMMPS.
+
+    The balance is exact but for the integrator: at dt = 0.001 it misses by about
+    1 % (it falls with dt: 0.9926, 0.9975 at dt = 0.001, 0.00025, L = 10, rate
+    0.02), well inside the 5 % the flag allows.  At rate 0.05 the tiny run covers a
+    strain of 0.4 (8 tau), many rupture times, after the 0.1 rate before it.
+    """
+    from wetgran.balance import BALANCE_TOLERANCE
+    from wetgran.measure import aggregate
+    from wetgran.params import RunParams
+
+    out = tmp_path / "m.h5"
+    point = StatePoint(0.8, 0.01, 6.0)
+    m = measure(point, out, seeds=(1, 2), **tiny)
+    at = {b.rate: b for b in m.energy_balance}
+    assert sorted(at) == [0.02, 0.05, 0.1]
+    b = at[0.05]
+    assert b.n_seeds == 2 and b.missing == ()
+    for ratio, err in zip(b.per_seed, b.per_seed_err, strict=True):
+        assert 0 < err < 0.02
+        assert abs(ratio - 1.0) < 0.03
+    assert abs(b.ratio - 1.0) < BALANCE_TOLERANCE
+    assert not any(f.startswith("energy_imbalance") for f in m.flags)
+
+    # per run in the summary, combined in the measurement group and in the JSON
+    rf = ResultsFile(out)
+    run = rf.read_run(m.run_ids[0])["data"]
+    assert run["summary"]["energy_ratio"][1] == pytest.approx(b.per_seed[0])
+    assert run["summary"]["energy_missing"] == ""
+    assert {"dissipated", "pe", "ke"} <= set(run["series"]["01"])
+    group = rf.read_group(f"measurements/{point.key}")["energy_balance"]
+    assert np.allclose(group["ratio"], [x.ratio for x in m.energy_balance])
+    assert group["per_seed"].shape == (2, 3) and group["n_seeds"] == 2
+    entry = json.loads(json.dumps(m.to_json()))["energy_balance"][1]
+    assert entry["rate"] == 0.05 and entry["ratio"] == pytest.approx(b.ratio)
+    assert entry["n_seeds"] == 2
+
+    # a file stored before the balance existed: no energy arrays in the summary,
+    # no dissipated, pe and ke series.  The balance is recomputed from eps times the
+    # rupture count, without Delta U, and says so.
+    old = tmp_path / "old.h5"
+    with h5py.File(out, "r") as src, h5py.File(old, "w") as dst:
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+        src.copy("runs", dst)
+        for rid in m.run_ids:
+            g = dst[f"runs/{rid}"]
+            for key in [k for k in g["summary"] if k.startswith("energy_")]:
+                del g["summary"][key]
+            del g["summary"].attrs["energy_missing"]
+            for series in g["series"].values():
+                for key in ("dissipated", "pe", "ke"):
+                    del series[key]
+    params = [RunParams.from_dict(ResultsFile(old).read_run(r)["params"]) for r in m.run_ids]
+    legacy = aggregate(point, params, ResultsFile(old), n_boot=50)
+    lb = {x.rate: x for x in legacy.energy_balance}[0.05]
+    assert lb.missing == ("delta_u", "dissipated")
+    assert np.all(np.isfinite(lb.per_seed_err)) and lb.error > 0
+    # without Delta U the ratio is noisier, but consistent with the complete one
+    assert abs(lb.ratio - b.ratio) < 3 * lb.error

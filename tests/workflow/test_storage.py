@@ -342,6 +342,61 @@ def test_lock_is_held_while_writing(rf: ResultsFile, monkeypatch: pytest.MonkeyP
     assert seen == [True, True]
 
 
+@pytest.mark.parametrize("write", ["run", "group"])
+def test_lock_file_is_removed_after_a_write(rf: ResultsFile, write: str) -> None:
+    if write == "run":
+        add(rf, {"x": 1}, i=1)
+    else:
+        rf.add_group("measurements/m", {"x": 1})
+    assert rf.exists()
+    assert not rf.lock_path.exists()
+    assert sorted(p.name for p in rf.path.parent.iterdir()) == [rf.path.name]
+
+
+def test_lock_file_is_removed_after_a_failed_write(rf: ResultsFile) -> None:
+    with pytest.raises(TypeError, match="cannot store NoneType"):
+        add(rf, {"x": None}, i=1)
+    assert not rf.lock_path.exists()
+
+
+def test_writers_never_overlap_while_lock_files_come_and_go(
+        rf: ResultsFile, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Writers waiting on a lock file that its holder removes lock the next one.
+
+    ``flock`` locks belong to open file descriptions, so threads with their own
+    descriptors exclude each other like processes do.
+    """
+    import threading
+
+    active, overlaps = [0], [0]
+    guard = threading.Lock()
+    original = storage.write_tree
+
+    def slow_write(group: h5py.Group, data: Any) -> None:
+        with guard:
+            active[0] += 1
+            overlaps[0] += active[0] > 1
+        time.sleep(0.005)
+        original(group, data)
+        with guard:
+            active[0] -= 1
+
+    monkeypatch.setattr(storage, "write_tree", slow_write)
+
+    def writer(w: int) -> None:
+        for i in range(8):
+            add(rf, {"x": i}, w=w, i=i)
+
+    threads = [threading.Thread(target=writer, args=(w,)) for w in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert overlaps[0] == 0
+    assert len(rf.finished_runs()) == 32
+    assert not rf.lock_path.exists()
+
+
 KILL_CHILD = textwrap.dedent("""
     import os, shutil, signal, sys
     import numpy as np

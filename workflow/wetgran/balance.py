@@ -60,6 +60,9 @@ from .stress import seed_average
 __all__ = [
     "BALANCE_SIGMAS",
     "BALANCE_TOLERANCE",
+    "NO_DELTA_U",
+    "NO_DISSIPATED",
+    "NO_SERIES",
     "EnergyBalance",
     "RateBalance",
     "combine_seeds",
@@ -77,6 +80,8 @@ NO_DELTA_U = "delta_u"
 """Entry of :attr:`EnergyBalance.missing`: no ``pe``/``ke`` columns, ``Delta U`` left out."""
 NO_DISSIPATED = "dissipated"
 """Entry of :attr:`EnergyBalance.missing`: no ``dissipated`` column, ``D = eps * ruptures``."""
+NO_SERIES = "series"
+"""Entry of :attr:`RateBalance.missing`: a run stored without its series, no balance."""
 
 
 @dataclass(frozen=True)

@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "Rerunning the same command skips finished runs.")
     _run_options(p, lists=True)
     p.add_argument("--config", type=Path, default=None,
-                   help="TOML or JSON file with the same options (command line wins)")
+                   help="TOML (.toml) or JSON (.json) file with the same options "
+                   "(command line wins)")
 
     p = sub.add_parser("report", help="figures and a Markdown report of a results file")
     p.add_argument("file", type=Path, help="results file (HDF5)")
@@ -130,16 +131,27 @@ CONFIG_KEYS = {
 }
 
 
+CONFIG_FORMATS = {".toml": "TOML", ".json": "JSON"}
+"""Accepted config file extensions and their formats."""
+
+
 def _load_config(path: Path) -> dict[str, Any]:
+    fmt = CONFIG_FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        accepted = " or ".join(f"{name} ({ext})" for ext, name in CONFIG_FORMATS.items())
+        raise CLIError(f"--config '{path}' has the extension '{path.suffix}', which is not an "
+                       f"accepted format; accepted: {accepted}: rename or convert the file")
     try:
         text = path.read_text()
     except OSError as exc:
         raise CLIError(f"cannot read config file '{path}': {exc.strerror}") from None
     try:
-        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+        data = json.loads(text) if fmt == "JSON" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise CLIError(f"config file '{path}' is not valid {path.suffix.lstrip('.') or 'TOML'}: "
-                       f"{exc}") from None
+        raise CLIError(f"config file '{path}' is not valid {fmt}: {exc}") from None
+    if not isinstance(data, dict):
+        raise CLIError(f"config file '{path}' must hold a table of options, not "
+                       f"{type(data).__name__}")
     unknown = sorted(set(data) - CONFIG_KEYS)
     if unknown:
         raise CLIError(f"unknown config key(s) {', '.join(unknown)} in '{path}'; allowed: "

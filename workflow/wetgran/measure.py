@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .balance import RateBalance, combine_seeds, energy_balance, imbalance_flag
+from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
 from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis
 from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
 from .run import run_ladder
@@ -355,7 +355,8 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
 
     Read from the run's summary; a run stored before the energy balance existed
     gets it from its stored series over the same windows, with the terms those
-    series allow (see :func:`wetgran.balance.energy_balance`).
+    series allow (see :func:`wetgran.balance.energy_balance`); a run without
+    stored series gets NaN.
     """
     summary = data["summary"]
     if BALANCE_KEYS["ratio"] in summary:
@@ -363,6 +364,9 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
         return (np.asarray(summary[BALANCE_KEYS["ratio"]], dtype=float),
                 np.asarray(summary[BALANCE_KEYS["error"]], dtype=float),
                 tuple(m for m in missing.split(",") if m))
+    if "series" not in data:  # nothing to compute it from
+        nan = np.full(len(params.ladder.rates), np.nan)
+        return nan, nan.copy(), (NO_SERIES,)
     sample_dt = params.ladder.sample_interval(params.integration.dt)
     ratios, errors, missing_terms = [], [], set()
     for key in sorted(data["series"]):

@@ -21,11 +21,13 @@ numpy arrays and numpy scalars as Python scalars.
 Atomicity
 ---------
 Every write (:meth:`ResultsFile.add_run`, :meth:`ResultsFile.add_group`) takes an
-exclusive ``fcntl.flock`` on ``<path>.lock``, copies the file to a temporary
+exclusive ``fcntl.flock`` on ``<path>.lock`` (removed again when the write is done),
+copies the file to a temporary
 ``<path>.tmpXXXXXXXX`` in the same directory, writes into the copy, closes and
 fsyncs it, ``os.replace``-s it over the original and fsyncs the directory.  A
 process killed at any moment (``kill -9``) therefore leaves either the old or the
-new complete file, plus at most one stale temporary, which the next write removes.
+new complete file, plus at most one stale temporary and the lock file, which the
+next write removes.
 Readers need no lock: they see the old or the new file.  Every write copies the
 whole file, so its cost grows with the file size.  ``flock`` may not work across
 machines on network file systems.
@@ -247,7 +249,7 @@ class ResultsFile:
 
     @property
     def lock_path(self) -> Path:
-        """The lock file ``<path>.lock`` (kept after use)."""
+        """The lock file ``<path>.lock`` (exists only while a write is in progress)."""
         return self.path.with_name(self.path.name + ".lock")
 
     def exists(self) -> bool:
@@ -327,11 +329,31 @@ class ResultsFile:
 
     @contextlib.contextmanager
     def _lock(self) -> Iterator[None]:
-        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+        """Hold the exclusive lock; the lock file is removed when the write is done.
+
+        A writer that waited on a lock file which its holder then removed holds a
+        lock on an unlinked file: it notices that the path no longer names the file
+        it locked and tries again, so two writers never hold "the" lock at once.
+        """
+        while True:
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+                try:
+                    current = os.stat(self.lock_path).st_ino
+                except FileNotFoundError:
+                    current = None
+            except BaseException:
+                os.close(fd)
+                raise
+            if current == os.fstat(fd).st_ino:
+                break
+            os.close(fd)  # the lock file was removed meanwhile: lock the new one
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
             yield
         finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.lock_path)  # still holding the lock: no one else does
             os.close(fd)  # releases the lock
 
     def _remove_stale_temporaries(self) -> None:
