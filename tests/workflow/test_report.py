@@ -58,6 +58,19 @@ def add_runs(rf: ResultsFile, phi: float, eps: float, seeds: tuple[int, ...],
     return ids
 
 
+ENERGY_CASE = (0.8, 0.01)
+"""The measurement that has an energy balance stored; the others have none (older files)."""
+
+
+def energy_group() -> dict[str, Any]:
+    """Per-seed energy ratios of two seeds; the slowest rate is off by 10 %."""
+    per_seed = np.vstack([np.full(RATES.size, 0.99), np.full(RATES.size, 1.01)])
+    per_seed[:, -1] = [0.90, 0.91]
+    return {"rate": RATES, "ratio": per_seed.mean(axis=0), "error": np.full(RATES.size, 0.01),
+            "n_seeds": 2, "per_seed": per_seed, "per_seed_err": np.full((2, RATES.size), 0.004),
+            "missing": ""}
+
+
 def measurement(phi: float, eps: float, sigma_err: float, run_ids: list[str],
                 syy_model: str = "power") -> dict[str, Any]:
     """A measurement group whose curves follow the fitting models exactly (plus noise)."""
@@ -82,6 +95,8 @@ def measurement(phi: float, eps: float, sigma_err: float, run_ids: list[str],
     group["T_G"] = 0.5 * RATES**1.5
     group["T_G_err"] = 0.05 * group["T_G"]
     s1, s2 = principal_stresses(*s0)
+    if (phi, eps) == ENERGY_CASE:
+        group["energy_balance"] = energy_group()
     group.update({"phi": phi, "eps": eps, "length": 20.0, "n_seeds": len(run_ids),
                   "run_ids": json.dumps(run_ids), "flags": json.dumps([]),
                   "sigma_y": sigma_y, "sigma_y_err": sigma_err, "sigma1": s1,
@@ -122,12 +137,29 @@ def test_figures_exist_and_are_valid_pngs(report: tuple[ReportResult, Path]) -> 
     result, out = report
     keys = [key_of(phi, eps) for phi, eps, _ in CASES]
     expected = {f"fig2_{k}.png" for k in keys} | {f"fig_ladder_{k}.png" for k in keys} \
-        | {"fig3_sigma_phi.png", "fig4_sigma_eps.png", "fig5_collapse.png"}
+        | {"fig3_sigma_phi.png", "fig4_sigma_eps.png", "fig5_collapse.png"} \
+        | {f"fig_energy_{key_of(*ENERGY_CASE)}.png"}
     assert {f.name for f in result.figures} == expected
     assert all(f.parent == out for f in result.figures)
     for figure in result.figures:
         assert_png(figure)
     assert result.markdown == out / "report.md"
+
+
+def test_report_energy_balance(report: tuple[ReportResult, Path]) -> None:
+    result, out = report
+    text = result.markdown.read_text(encoding="utf-8")
+    section = text.split("## Energy balance")[1].split("## Phase diagram")[0]
+    key = key_of(*ENERGY_CASE)
+    rows = [line for line in section.splitlines() if line.startswith(f"| {key} |")]
+    assert len(rows) == RATES.size
+    # combined: mean of the seeds, error the seed scatter std/sqrt(2) (above the
+    # combined blocking error 0.004/sqrt(2))
+    assert f"| {RATES[0]:g} | 1.000 ± 0.010 | 2 | 0.990, 1.010 | — | — |" in rows[0]
+    assert "| 0.9050 ± 0.0050 | 2 |" in rows[-1] and "energy_imbalance" in rows[-1]
+    others = [key_of(phi, eps) for phi, eps, _ in CASES if (phi, eps) != ENERGY_CASE]
+    assert f"No energy balance stored for {', '.join(others)}" in section
+    assert f"fig_energy_{key}.png" in text
 
 
 def test_report_table_and_eq7_comparison(report: tuple[ReportResult, Path]) -> None:
@@ -140,7 +172,8 @@ def test_report_table_and_eq7_comparison(report: tuple[ReportResult, Path]) -> N
             in text
         pred, pred_err = eq7(phi, eps, 9.1), eq7(phi, eps, 1.1)
         decimals = 1 - math.floor(math.log10(pred_err))
-        rows = [line for line in text.splitlines() if line.startswith(f"| {key_of(phi, eps)} |")]
+        rows = [line for line in text.split("## Energy balance")[0].splitlines()
+                if line.startswith(f"| {key_of(phi, eps)} |")]
         assert len(rows) == 2  # measurement table, then Eq. 7 table
         row = rows[1]
         assert f"| {pred:.{decimals}f} ± {pred_err:.{decimals}f} |" in row
@@ -198,10 +231,12 @@ def test_single_measurement_makes_only_per_measurement_figures(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(report_module, "plot_fig2", stub_plot)
     monkeypatch.setattr(report_module, "plot_ladder", stub_plot)
+    monkeypatch.setattr(report_module, "plot_energy_balance", stub_plot)
     build(tmp_path / "one.h5", CASES[1:2], phase_diagram=False)
     result = make_report(tmp_path / "one.h5", tmp_path / "out")
     assert sorted(f.name for f in result.figures) == [
-        "fig2_phi0.8_eps0.01_L20.png", "fig_ladder_phi0.8_eps0.01_L20.png"]
+        "fig2_phi0.8_eps0.01_L20.png", "fig_energy_phi0.8_eps0.01_L20.png",
+        "fig_ladder_phi0.8_eps0.01_L20.png"]
     assert "[fig2_phi0.8_eps0.01_L20.png](fig2_phi0.8_eps0.01_L20.png)" in \
         result.markdown.read_text(encoding="utf-8")
 

@@ -1,4 +1,4 @@
-"""Energy balance of a sheared run: injected work against rupture dissipation.
+r"""Energy balance of a sheared run: injected work against rupture dissipation.
 
 Collisions are elastic; the only dissipation is the energy ``eps`` lost at every
 rupture of a capillary bridge (paper, text after Eq. 5).  Over a window of the
@@ -20,12 +20,19 @@ Error
 -----
 ``W`` is the trapezoidal integral of the sampled power, ``D`` and ``Delta U`` are
 differences of the cumulative dissipation and of the energies between the window's
-ends.  The error of ``R`` is the delta-method error of a ratio of means: the
-per-interval imbalance ``z_k = p_k - R (d_k + u_k)`` (power, dissipation and energy
-change of interval ``k``, each per unit time) has mean zero, and its blocking error
-(:func:`wetgran.analysis.block_average`, which accounts for the correlation of the
-series and for that between work and dissipation) times the window length over
-``D + Delta U`` is the standard error of ``R``.
+ends.  The error of ``R`` is the delta-method error of a ratio,
+``err(W - R (D + Delta U)) / (D + Delta U)``, with
+
+.. math:: W - R(D + \Delta U) = (W - R D - \Delta U) - (R - 1)\,\Delta U .
+
+The first part is the sum over the sample intervals of ``p_k - R d_k - u_k``
+(power, dissipation rate and rate of change of the energy in interval ``k``, times
+the interval); by energy conservation it holds only the quadrature and integration
+errors and the fluctuation of the dissipation, and its error is the blocking error
+(:func:`wetgran.analysis.block_average`, which accounts for the correlations) times
+the window length.  The second part is the fluctuation of the energy at the two
+ends, ``|R - 1| sqrt(2 var(U))``.  Without the energy columns ``u_k = 0`` and the
+blocking error also carries the change of the unmeasured energy: an upper bound.
 
 Flag
 ----
@@ -194,9 +201,14 @@ def energy_balance(data: Mapping[str, ArrayLike], *, rate: float, area: float,
         nan = float("nan")
         return EnergyBalance(nan, nan, work, dissipated, delta_u, duration, tuple(missing))
     ratio = work / out
-    z = p - ratio * (d + u)
-    # a window too short for blocking has a ratio but no error
-    error = block_average(z).error * duration / abs(out) if z.size >= MIN_SAMPLES else math.nan
+    if p.size < MIN_SAMPLES:  # too short for blocking: a ratio without an error
+        error = math.nan
+    else:
+        # W - R (D + dU) = (W - R D - dU) - (R - 1) dU: the first part by blocking,
+        # the second from the fluctuation of U at the two ends of the window
+        blocked = block_average(p - ratio * d - u).error * duration
+        ends = abs(ratio - 1.0) * math.sqrt(2.0 * float(np.var(energy)))
+        error = math.hypot(blocked, ends) / abs(out)
     return EnergyBalance(ratio, float(error), work, dissipated, delta_u, duration,
                          tuple(missing))
 

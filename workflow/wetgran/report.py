@@ -12,6 +12,10 @@ output directory
     per measurement: the raw components with the fitted models, continued (dashed)
     below the slowest rate, and the offsets ``S0 +- err`` as horizontal lines -- how
     the extrapolation to ``rate -> 0`` was done;
+``fig_energy_<key>.png``
+    per measurement with a stored energy balance: shear work over rupture dissipation
+    plus the change of kinetic and potential energy against the rate, per seed and
+    combined (:mod:`wetgran.balance`);
 ``fig3_sigma_phi.png``
     if at least two measurements share ``eps`` at different ``phi``: ``sigma_y(phi)``
     per ``eps`` with the Eq. 6 fit, and ``sigma_y / eq6_scaling(phi)``;
@@ -24,7 +28,8 @@ output directory
     paper's ``B = 9.1 +- 1.1``;
 ``report.md``
     the table of all measurements, the comparison with Eq. 7 for ``B = 9.1``, the
-    phase-diagram fit, the software versions of the runs and links to the figures.
+    energy balance, the phase-diagram fit, the software versions of the runs and
+    links to the figures.
 
 Units are those of the simulations: stresses in ``F_c/D``, rates in ``1/tau``, the
 granular temperature (``compute temp/deform``, ``k_B = 1``) in ``F_c D``.
@@ -48,6 +53,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
+from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE, RateBalance, combine_seeds
 from .fitting import MODELS, PHI_RCP, ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
 from .fitting import eq6_scaling as _eq6_scaling
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
@@ -69,6 +75,7 @@ __all__ = [
     "format_pm",
     "load_measurements",
     "make_report",
+    "plot_energy_balance",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -305,6 +312,8 @@ class Measurement:
         Seed-averaged ``Sxx``, ``Syy``, ``Sxy`` and (if stored) ``T_G`` with errors.
     fits : Mapping[str, ComponentFit]
         Offset fits by component (those stored).
+    energy_balance : tuple[wetgran.balance.RateBalance, ...]
+        Energy balance per rate (empty if not stored: older files).
     """
 
     key: str
@@ -319,6 +328,7 @@ class Measurement:
     values: Mapping[str, FloatArray]
     errors: Mapping[str, FloatArray]
     fits: Mapping[str, ComponentFit]
+    energy_balance: tuple[RateBalance, ...] = ()
 
     @property
     def sigma_y(self) -> float:
@@ -372,6 +382,7 @@ class Measurement:
         fits = {c: ComponentFit.from_tree(c, fits_tree[c], f"{where}/fits/{c}", source)
                 for c in COMPONENTS if isinstance(fits_tree.get(c), Mapping)}
         run_ids = _json_list(tree.get("run_ids"))
+        energy = _energy_balance(tree.get("energy_balance"), f"{where}/energy_balance", source)
         return cls(
             key=key,
             phi=float(_require(tree, "phi", where, source)),
@@ -385,8 +396,23 @@ class Measurement:
                 sigma_y_err=_float(tree, "sigma_y_err"),
                 sigma1=_float(tree, "sigma1"), sigma1_err=_float(tree, "sigma1_err"),
                 sigma2=_float(tree, "sigma2"), sigma2_err=_float(tree, "sigma2_err")),
-            rate=rate, values=values, errors=errors, fits=fits,
+            rate=rate, values=values, errors=errors, fits=fits, energy_balance=energy,
         )
+
+
+def _energy_balance(tree: Any, where: str, source: Path) -> tuple[RateBalance, ...]:
+    """The ``energy_balance`` group of a measurement, or ``()`` if it has none."""
+    if not isinstance(tree, Mapping):
+        return ()
+    rate = np.asarray(_require(tree, "rate", where, source), dtype=float).ravel()
+    per_seed = np.atleast_2d(np.asarray(_require(tree, "per_seed", where, source), dtype=float))
+    per_seed_err = np.atleast_2d(np.asarray(_require(tree, "per_seed_err", where, source),
+                                            dtype=float))
+    if per_seed.shape[1:] != rate.shape or per_seed_err.shape != per_seed.shape:
+        raise ResultsFileError(f"'{where}' in results file '{source}': per-seed ratios of "
+                               f"shape {per_seed.shape} for {rate.size} rates; rewrite it")
+    missing = [m for m in str(tree.get("missing", "")).split(",") if m]
+    return combine_seeds(rate, per_seed, per_seed_err, [missing])
 
 
 @dataclass(frozen=True)
@@ -731,6 +757,39 @@ def plot_ladder(m: Measurement, path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_energy_balance(m: Measurement, path: Path) -> Path:
+    """Shear work over dissipation plus Delta U against the rate, per seed and combined."""
+    fig, (ax,) = _figure(1, width=6.0, height=4.3)
+    eb = m.energy_balance
+    rate = np.array([b.rate for b in eb])
+    per_seed = np.array([b.per_seed for b in eb]).T
+    per_seed_err = np.array([b.per_seed_err for b in eb]).T
+    n = per_seed.shape[0]
+    ax.axhspan(1 - BALANCE_TOLERANCE, 1 + BALANCE_TOLERANCE, color="0.6", alpha=0.2, lw=0,
+               label=f"1 ± {BALANCE_TOLERANCE:g}")
+    ax.axhline(1.0, color="0.4", lw=1.0)
+    for i in range(n):
+        shift = 1.0 + 0.04 * (i - (n - 1) / 2)  # spread the seeds along log(rate)
+        _errorbar(ax, rate * shift, per_seed[i], per_seed_err[i], "o", "0.55",
+                  label="per seed" if i == 0 else None, open_marker=True)
+    ratio = np.array([b.ratio for b in eb])
+    error = np.array([b.error for b in eb])
+    flagged = np.array([b.flagged for b in eb], dtype=bool)
+    for sel, color, label in ((~flagged, "black", f"combined ({n} seeds)"),
+                              (flagged, "tab:red", "flagged energy_imbalance")):
+        if np.any(sel):
+            _errorbar(ax, rate[sel], ratio[sel], error[sel], "s", color, label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel(RATE_LABEL)
+    ax.set_ylabel(r"$-\dot\gamma A \int S_{xy}\,dt \,/\, (D + \Delta U)$")
+    missing = eb[0].missing if eb else ()
+    note = f" (missing: {', '.join(missing)})" if missing else ""
+    ax.set_title("shear work / (rupture dissipation + ΔU)" + note, fontsize="medium")
+    ax.legend(fontsize="small")
+    fig.suptitle(f"Energy balance: {m.label}")
+    return _save(fig, path)
+
+
 def _flagged(m: Measurement) -> bool:
     return bool(m.all_flags)
 
@@ -902,6 +961,31 @@ def _eq7_rows(ms: Sequence[Measurement]) -> list[list[str]]:
     return rows
 
 
+def _energy_lines(ms: Sequence[Measurement]) -> list[str]:
+    lines = ["R = shear work / (rupture dissipation + ΔU) over the stationary window of each "
+             "rate, with ΔU the change of the kinetic (relative to the shear profile) and "
+             "potential energy: 1 without a free parameter if the stress is per area and the "
+             "only dissipation is ε per rupture. Error: seed scatter, never below the "
+             f"combined blocking errors. Flagged `energy_imbalance@<rate>` when |R − 1| > "
+             f"{BALANCE_TOLERANCE:g} + {BALANCE_SIGMAS:g}·error.", ""]
+    rows = []
+    for m in ms:
+        for b in m.energy_balance:
+            seeds = ", ".join(_num(v, ".3f") for v in b.per_seed)
+            rows.append([m.key, f"{b.rate:g}", format_pm(b.ratio, b.error), str(b.n_seeds),
+                         seeds, "energy_imbalance" if b.flagged else "—",
+                         ", ".join(b.missing) or "—"])
+    if rows:
+        lines += _table(["key", "rate", "R", "seeds", "R per seed", "flag", "missing terms"],
+                        rows)
+    without = [m.key for m in ms if not m.energy_balance]
+    if without:
+        lines += ["", f"No energy balance stored for {', '.join(without)} (written before it "
+                  "existed): rerun the same 'wetgran measure' or 'wetgran sweep' command to "
+                  "add it from the stored runs."]
+    return lines
+
+
 def _prefactor_text(p: Prefactor | None) -> str:
     if p is None:
         return "n/a (no measurement with 0 < φ < 0.84, ε > 0 and a positive σ_y error)"
@@ -995,6 +1079,8 @@ def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
                      f"{PAPER_B_ERR:g}²) = {_num(z, '+.2f')}")
     if pd is not None and sc.B_refit is not None:
         lines.append(f"- B refitted here from the measurements: {_prefactor_text(sc.B_refit)}")
+    lines += ["", "## Energy balance", ""]
+    lines += _energy_lines(ms)
     lines += ["", "## Phase diagram", ""]
     if pd is None:
         lines.append("No `/phase_diagram` group in the file (written by 'wetgran sweep'); the "
@@ -1093,6 +1179,8 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         slugs.add(slug)
         figures.append(plot_fig2(m, out / f"fig2_{slug}.png"))
         figures.append(plot_ladder(m, out / f"fig_ladder_{slug}.png"))
+        if m.energy_balance:
+            figures.append(plot_energy_balance(m, out / f"fig_energy_{slug}.png"))
     if sc.by_eps:
         figures.append(plot_sigma_phi(sc, out / "fig3_sigma_phi.png"))
     if sc.by_phi:
