@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 from numpy.typing import ArrayLike, NDArray
 
 from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE, RateBalance, combine_seeds
@@ -780,6 +781,8 @@ def plot_energy_balance(m: Measurement, path: Path) -> Path:
         if np.any(sel):
             _errorbar(ax, rate[sel], ratio[sel], error[sel], "s", color, label=label)
     ax.set_xscale("log")
+    ax.xaxis.set_minor_formatter(NullFormatter())  # label the rates of the ladder only
+    ax.set_xticks(rate, [f"{r:g}" for r in rate])
     ax.set_xlabel(RATE_LABEL)
     ax.set_ylabel(r"$-\dot\gamma A \int S_{xy}\,dt \,/\, (D + \Delta U)$")
     missing = eb[0].missing if eb else ()

@@ -1,0 +1,57 @@
+"""Energy balance against the time step and the sample spacing.
+
+One small ladder (phi = 0.8, eps = 0.01, L = 10 by default; rates 0.05, 0.02,
+0.005, strain 1 per rate) is run at several time steps with samples every
+0.01 tau, and at dt = 0.001 with samples every step.  The ratio of shear work
+to rupture dissipation plus Delta U (wetgran.balance) is 1 up to the errors of
+the integrator and of the quadrature of the sampled stress: the first falls
+with dt, the second with the sample spacing.
+
+    .venv/bin/python benchmarks/bench_energy_balance.py [--length 10] [--seed 1]
+
+Prints a table and writes benchmarks/energy_balance_results.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from wetgran.ladder import LadderAnalysis
+from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
+from wetgran.run import run_ladder
+
+RATES = (0.05, 0.02, 0.005)
+CASES = ((1e-3, 10), (1e-3, 1), (5e-4, 20), (2.5e-4, 40))
+"""(dt, sample_every): samples every 0.01 tau, and every step at dt = 0.001."""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--length", type=float, default=10.0)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    rows = []
+    print(f"L = {args.length:g}, seed {args.seed}; R = W / (D + dU) +- error at each rate")
+    print("dt        sample_dt  " + "  ".join(f"rate {r:<13g}" for r in RATES))
+    for dt, every in CASES:
+        params = RunParams(model=ModelParams(eps=0.01),
+                           system=SystemParams(phi=0.8, length=args.length, seed=args.seed),
+                           integration=IntegrationParams(dt=dt),
+                           ladder=LadderParams(rates=RATES, strain_per_rate=1.0,
+                                               sample_every=every, transient_strain=0.2))
+        summary = LadderAnalysis(run_ladder(params)).run()
+        cells = [f"{b.ratio:.4f} +- {b.error:.4f}" for b in summary.balance]
+        print(f"{dt:<9g} {dt * every:<10g} " + "  ".join(f"{c:<18}" for c in cells))
+        rows.append({"dt": dt, "sample_every": every, "rates": list(RATES),
+                     "ratio": [b.ratio for b in summary.balance],
+                     "error": [b.error for b in summary.balance]})
+    out = Path(__file__).with_name("energy_balance_results.json")
+    out.write_text(json.dumps({"length": args.length, "seed": args.seed, "runs": rows},
+                              indent=1) + "\n")
+    print(f"written {out}")
+
+
+if __name__ == "__main__":
+    main()
