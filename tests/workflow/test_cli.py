@@ -119,6 +119,11 @@ def test_measure_json(tmp_path: Path) -> None:
         assert entry["n_seeds"] == 1 and 0.5 < entry["ratio"] < 1.5 and entry["error"] > 0
     assert out.exists()
     assert not out.with_name(out.name + ".lock").exists()  # no lock file left behind
+    # the text output of the same measurement (resumed: nothing reruns) names the balance
+    text = _run("measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), *TINY_CLI)
+    assert text.returncode == 0, text.stderr
+    line = next(x for x in text.stdout.splitlines() if x.startswith("energy balance"))
+    assert line.count(" at ") == 3 and line.endswith("at 0.02")
 
 
 def test_deck_runs_with_lmp(tmp_path: Path) -> None:

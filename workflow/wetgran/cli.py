@@ -256,6 +256,9 @@ def _cmd_measure(args: argparse.Namespace) -> int:
         else:
             print("sigma_y not measured: a stress component shows no plateau at the lowest "
                   "rates (extend the ladder to lower rates; see flags)")
+        if m.energy_balance:
+            print("energy balance, shear work / (dissipation + dU): " + ", ".join(
+                f"{b.ratio:.3f} +- {b.error:.2g} at {b.rate:g}" for b in m.energy_balance))
         if m.flags:
             print(f"flags: {', '.join(m.flags)}")
         print(f"results: {out}")
