@@ -1,11 +1,16 @@
 # wetgran: LAMMPS plugin with pair style hertz/capillary
 #
-# Builds wetgranplugin.so against the headers and library of the LAMMPS
-# PyPI wheel in the active Python environment.  The wheel's own
-# LAMMPSConfig.cmake computes a wrong prefix, so we ask Python instead.
+# Built by the Python build backend (scikit-build-core): `pip install .`,
+# `pip install -e .`, `python -m build` and `make` all come through here.  The
+# plugin is compiled against the headers and library of the `lammps` wheel
+# that pyproject.toml pins exactly (the plugin ABI follows the LAMMPS
+# version) and installed as wetgran/_plugin/wetgranplugin.so inside the
+# Python package.  The wheel's own LAMMPSConfig.cmake computes a wrong
+# prefix, so cmake/lammps_wheel.py asks the package metadata instead.
 #
-#   cmake -S . -B build -DPython3_EXECUTABLE=.venv/bin/python
-#   cmake --build build
+# Without pip, against the lammps wheel of an environment:
+#   cmake -S . -B build/plain -DPython3_EXECUTABLE=.venv/bin/python
+#   cmake --build build/plain && cmake --install build/plain --prefix workflow
 cmake_minimum_required(VERSION 3.16)
 project(wetgran VERSION 0.1.0 LANGUAGES CXX)
 
@@ -16,38 +21,49 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
+# One line, no CMake re-wrapping (an indented message is printed as it is).
+function(wetgran_fail text)
+  message(FATAL_ERROR " wetgran: ${text}")
+endfunction()
+
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 
-# where the wheel keeps liblammps.so, its headers, and the MPICH headers
-execute_process(
-  COMMAND ${Python3_EXECUTABLE} -c
-  "import importlib.util, os, sys; s = importlib.util.find_spec('lammps'); d = os.path.dirname(s.origin); print(d); print(sys.prefix)"
-  OUTPUT_VARIABLE _wg_out RESULT_VARIABLE _wg_rc OUTPUT_STRIP_TRAILING_WHITESPACE)
-if(NOT _wg_rc EQUAL 0)
-  message(FATAL_ERROR "The 'lammps' Python package is not importable by ${Python3_EXECUTABLE}: "
-                      "install it with 'pip install \"lammps[mpi]\"' or run 'make build'")
+# the exact lammps pin of pyproject.toml ([build-system] and [project] alike)
+file(READ "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml" _wg_pyproject)
+string(REGEX MATCHALL "\"lammps\\[mpi\\][^\"]*\"" _wg_pins "${_wg_pyproject}")
+string(REPLACE "\"" "" _wg_pins "${_wg_pins}")
+list(REMOVE_DUPLICATES _wg_pins)
+list(LENGTH _wg_pins _wg_npins)
+if(NOT _wg_npins EQUAL 1 OR NOT _wg_pins MATCHES "==")
+  wetgran_fail("pyproject.toml must pin lammps exactly, the same in [build-system] requires and [project] dependencies (\"lammps[mpi]==X\"); found: ${_wg_pins}")
 endif()
-string(REPLACE "\n" ";" _wg_out "${_wg_out}")
-list(GET _wg_out 0 LAMMPS_PYDIR)
-list(GET _wg_out 1 PYTHON_PREFIX)
+string(REGEX REPLACE ".*==[ ]*([^ ]+)[ ]*$" "\\1" WETGRAN_LAMMPS_PIN "${_wg_pins}")
 
-# LAMMPS version string as LAMMPS prints it ("22 Jul 2025"), from the wheel version
+# the lammps wheel of the build's Python: version, its package dir, mpi.h of mpich
+# (plain variables, not cache entries: a new build environment is looked up anew)
 execute_process(
-  COMMAND ${Python3_EXECUTABLE} -c
-  "import importlib.metadata as m, datetime; v = m.version('lammps').split('.'); print(datetime.date(int(v[0]), int(v[1]), int(v[2])).strftime('%-d %b %Y'))"
-  OUTPUT_VARIABLE LAMMPS_VERSION_STRING OUTPUT_STRIP_TRAILING_WHITESPACE)
+  COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/lammps_wheel.py"
+  OUTPUT_VARIABLE _wg_wheel RESULT_VARIABLE _wg_rc OUTPUT_STRIP_TRAILING_WHITESPACE)
+if(NOT _wg_rc EQUAL 0)
+  wetgran_fail("no lammps wheel found by ${Python3_EXECUTABLE}, but the plugin must be built against lammps ${WETGRAN_LAMMPS_PIN} (pinned in pyproject.toml): build with 'pip install .' (it fetches the pinned wheel), or install 'lammps[mpi]==${WETGRAN_LAMMPS_PIN}' first for --no-build-isolation")
+endif()
+list(GET _wg_wheel 0 LAMMPS_WHEEL_VERSION)
+list(GET _wg_wheel 1 LAMMPS_VERSION_STRING)
+list(GET _wg_wheel 2 LAMMPS_PYDIR)
+list(GET _wg_wheel 3 MPI_INCLUDE_DIR)
+if(NOT LAMMPS_WHEEL_VERSION STREQUAL WETGRAN_LAMMPS_PIN)
+  wetgran_fail("the lammps wheel found by ${Python3_EXECUTABLE} is ${LAMMPS_WHEEL_VERSION}, but the plugin must be built against lammps ${WETGRAN_LAMMPS_PIN} (pinned in pyproject.toml; the plugin ABI follows the LAMMPS version): install 'lammps[mpi]==${WETGRAN_LAMMPS_PIN}' or build with 'pip install .'")
+endif()
 
 set(LAMMPS_INCLUDE_DIR "${LAMMPS_PYDIR}/include/lammps")
-find_library(LAMMPS_LIBRARY NAMES lammps PATHS "${LAMMPS_PYDIR}" NO_DEFAULT_PATH REQUIRED)
-find_path(MPI_INCLUDE_DIR mpi.h PATHS "${PYTHON_PREFIX}/include" NO_DEFAULT_PATH)
-if(NOT EXISTS "${LAMMPS_INCLUDE_DIR}/pair.h")
-  message(FATAL_ERROR "No LAMMPS headers in ${LAMMPS_INCLUDE_DIR}")
+set(LAMMPS_LIBRARY "${LAMMPS_PYDIR}/liblammps.so")
+if(NOT EXISTS "${LAMMPS_INCLUDE_DIR}/pair.h" OR NOT EXISTS "${LAMMPS_LIBRARY}")
+  wetgran_fail("the lammps wheel in ${LAMMPS_PYDIR} has no headers (include/lammps/pair.h) or no liblammps.so: reinstall 'lammps[mpi]==${WETGRAN_LAMMPS_PIN}'")
 endif()
 if(NOT MPI_INCLUDE_DIR)
-  message(FATAL_ERROR "No mpi.h in ${PYTHON_PREFIX}/include: install the 'mpich' wheel "
-                      "('pip install \"lammps[mpi]\"')")
+  wetgran_fail("no mpi.h of the 'mpich' wheel found by ${Python3_EXECUTABLE}: install 'lammps[mpi]==${WETGRAN_LAMMPS_PIN}' (with the mpi extra)")
 endif()
-message(STATUS "LAMMPS ${LAMMPS_VERSION_STRING}: ${LAMMPS_LIBRARY}")
+message(STATUS "LAMMPS ${LAMMPS_VERSION_STRING} (wheel ${LAMMPS_WHEEL_VERSION}): ${LAMMPS_LIBRARY}")
 message(STATUS "MPI headers: ${MPI_INCLUDE_DIR}")
 
 add_library(wetgranplugin MODULE
@@ -68,11 +84,7 @@ if(APPLE)
   target_link_options(wetgranplugin PRIVATE -undefined dynamic_lookup)
 endif()
 
-# install next to the Python package so wetgran.plugin_path() and the
-# lammps.plugins entry point find it
-set(WETGRAN_PLUGIN_DEST "${CMAKE_CURRENT_SOURCE_DIR}/workflow/wetgran/_plugin" CACHE PATH
-    "directory that receives wetgranplugin.so")
-add_custom_command(TARGET wetgranplugin POST_BUILD
-  COMMAND ${CMAKE_COMMAND} -E make_directory "${WETGRAN_PLUGIN_DEST}"
-  COMMAND ${CMAKE_COMMAND} -E copy "$<TARGET_FILE:wetgranplugin>" "${WETGRAN_PLUGIN_DEST}/"
-  COMMENT "Copying wetgranplugin.so to ${WETGRAN_PLUGIN_DEST}")
+# into the Python package: wetgran/_plugin/wetgranplugin.so in the wheel (the
+# install prefix of scikit-build-core is the wheel's site-packages), where
+# wetgran.plugin_path() and the lammps.plugins entry point look for it
+install(TARGETS wetgranplugin LIBRARY DESTINATION wetgran/_plugin)

@@ -1,50 +1,61 @@
 # wetgran: one entry point for set-up, build, tests and the demo.
-#   make test    create .venv, install, build the plugin, run the tests
+#   make test    create .venv, pip-install wetgran (plugin included), run the tests
 #   make demo    the same set-up, then one yield-stress measurement
 # Override the environment with VENV=/path/to/venv, the Python with PYTHON=.
+#
+# The install is the one of `pip install .` (scikit-build-core runs
+# CMakeLists.txt and puts the plugin into the package), made editable and
+# without build isolation: the build requirements of pyproject.toml are
+# installed into the venv first, and build/ is kept, so a change of the C++
+# sources is rebuilt incrementally by the next `make` (through the stamp below).
 
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 PY := $(BIN)/python
-BUILD ?= build
 PYTEST_ARGS ?=
 STAMP := $(VENV)/.wetgran-installed
+PLUGIN_SOURCES := CMakeLists.txt cmake/lammps_wheel.py $(wildcard lammps_plugin/*.cpp lammps_plugin/*.h)
+BUILD_REQUIRES = $(shell $(PY) -c 'import shlex, tomllib; \
+	print(shlex.join(tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))')
 
-.PHONY: all venv install build test test-all lint demo bench clean
+.PHONY: all venv install build test test-all lint demo bench wheel clean
 
-all: build
+all: install
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet -e ".[test]" cmake
+$(STAMP): pyproject.toml $(PLUGIN_SOURCES) | $(PY)
+	$(PY) -m pip install --quiet $(BUILD_REQUIRES) cmake ninja
+	$(PY) -m pip install --quiet --no-build-isolation --editable ".[test]"
 	touch $(STAMP)
 
 venv: $(PY)
 install: $(STAMP)
-
 build: $(STAMP)
-	$(BIN)/cmake -S . -B $(BUILD) -DPython3_EXECUTABLE=$(abspath $(PY)) >/dev/null
-	$(BIN)/cmake --build $(BUILD) -j 2
 
-test: build
+test: install
 	$(BIN)/pytest $(PYTEST_ARGS)
 
-test-all: build
+test-all: install
 	$(BIN)/pytest -m "" $(PYTEST_ARGS)
 
-lint: $(STAMP)
-	$(BIN)/ruff check workflow tests benchmarks
+lint: install
+	$(BIN)/ruff check workflow tests benchmarks cmake
 
-demo: build
+demo: install
 	$(BIN)/wetgran measure --phi 0.80 --eps 0.01 --length 20 --preset quick --seeds 4 --jobs 2 \
 		--out demo/demo.h5 --figures demo
 
-bench: build
+bench: install
 	$(PY) benchmarks/bench_pair.py
 
+# sdist and wheel in dist/ (isolated build against the pinned lammps wheel)
+wheel: $(PY)
+	$(PY) -m pip install --quiet build
+	$(PY) -m build --outdir dist .
+
 clean:
-	rm -rf $(BUILD) workflow/wetgran/_plugin
+	rm -rf build dist workflow/wetgran/_plugin

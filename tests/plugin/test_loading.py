@@ -43,7 +43,8 @@ def test_missing_plugin_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_pa
 
     monkeypatch.setenv("WETGRAN_PLUGIN", str(tmp_path / "nowhere.so"))
     monkeypatch.setattr(engine, "_PACKAGE_DIR", tmp_path / "pkg" / "wetgran")
-    with pytest.raises(PluginNotFoundError, match="make build"):
+    monkeypatch.setattr(engine, "_installed_plugin", lambda: None)
+    with pytest.raises(PluginNotFoundError, match=r"nowhere\.so.*'pip install \.'"):
         engine.plugin_path()
 
 

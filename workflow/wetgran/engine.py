@@ -59,12 +59,30 @@ def plugin_dir() -> str:
     return str(plugin_path().parent)
 
 
+def _installed_plugin() -> Path | None:
+    """The plugin as recorded in the installed ``wetgran`` distribution, if any.
+
+    An editable install keeps the Python sources in the checkout but the
+    compiled plugin in site-packages; the distribution's file list knows where.
+    """
+    try:
+        files = importlib.metadata.files("wetgran") or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for entry in files:
+        if entry.name == PLUGIN_NAME:
+            return Path(str(entry.locate()))
+    return None
+
+
 def plugin_path() -> Path:
     """Absolute path of the built plugin.
 
     Looked up in this order: the ``WETGRAN_PLUGIN`` environment variable, the
-    package's ``_plugin`` directory (where ``make build`` installs it), and
-    the ``build`` directory of a source checkout.
+    package's ``_plugin`` directory (where ``pip install .`` puts it, and
+    where ``cmake --install BUILD --prefix workflow`` puts it in a source
+    tree), and the files of the installed ``wetgran`` distribution (an
+    editable install, ``pip install -e .``).
 
     Raises
     ------
@@ -73,14 +91,17 @@ def plugin_path() -> Path:
     """
     env = os.environ.get("WETGRAN_PLUGIN")
     candidates = [Path(env)] if env else []
-    candidates += [_PACKAGE_DIR / "_plugin" / PLUGIN_NAME,
-                   _PACKAGE_DIR.parents[1] / "build" / PLUGIN_NAME]
+    candidates.append(_PACKAGE_DIR / "_plugin" / PLUGIN_NAME)
+    installed = _installed_plugin()
+    if installed is not None:
+        candidates.append(installed)
     for cand in candidates:
         if cand.is_file():
             return cand.resolve()
     raise PluginNotFoundError(
         f"{PLUGIN_NAME} not found (looked in {', '.join(str(c) for c in candidates)}): "
-        "build it with 'make build' or set WETGRAN_PLUGIN to its path"
+        "install wetgran with its plugin ('pip install .' or 'make install' in the "
+        "source tree) or set WETGRAN_PLUGIN to the plugin's path"
     )
 
 
