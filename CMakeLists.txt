@@ -88,3 +88,6 @@ endif()
 # install prefix of scikit-build-core is the wheel's site-packages), where
 # wetgran.plugin_path() and the lammps.plugins entry point look for it
 install(TARGETS wetgranplugin LIBRARY DESTINATION wetgran/_plugin)
+# the input decks go with the package too (wetgran.decks.deck_dir() looks in
+# wetgran/inputs when there is no source tree)
+install(DIRECTORY inputs/ DESTINATION wetgran/inputs FILES_MATCHING PATTERN "*.lmp")

@@ -6,13 +6,15 @@
 # The install is the one of `pip install .` (scikit-build-core runs
 # CMakeLists.txt and puts the plugin into the package), made editable and
 # without build isolation: the build requirements of pyproject.toml are
-# installed into the venv first, and build/ is kept, so a change of the C++
-# sources is rebuilt incrementally by the next `make` (through the stamp below).
+# installed into the venv first, and the CMake build directory $(BUILD) is
+# kept, so a change of the C++ sources is rebuilt incrementally by the next
+# `make` (through the stamp below).  Give each VENV its own BUILD.
 
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 PY := $(BIN)/python
+BUILD ?= build
 PYTEST_ARGS ?=
 STAMP := $(VENV)/.wetgran-installed
 PLUGIN_SOURCES := CMakeLists.txt cmake/lammps_wheel.py $(wildcard lammps_plugin/*.cpp lammps_plugin/*.h)
@@ -29,7 +31,8 @@ $(PY):
 
 $(STAMP): pyproject.toml $(PLUGIN_SOURCES) | $(PY)
 	$(PY) -m pip install --quiet $(BUILD_REQUIRES) cmake ninja
-	$(PY) -m pip install --quiet --no-build-isolation --editable ".[test]"
+	$(PY) -m pip install --quiet --no-build-isolation \
+		--config-settings=build-dir=$(BUILD) --editable ".[test]"
 	touch $(STAMP)
 
 venv: $(PY)
@@ -58,4 +61,4 @@ wheel: $(PY)
 	$(PY) -m build --outdir dist .
 
 clean:
-	rm -rf build dist workflow/wetgran/_plugin
+	rm -rf $(BUILD) dist workflow/wetgran/_plugin

@@ -14,6 +14,7 @@ import ctypes
 import importlib.metadata
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,10 @@ _mpi_handle: ctypes.CDLL | None = None
 
 class PluginNotFoundError(FileNotFoundError):
     """The compiled plugin ``wetgranplugin.so`` could not be located."""
+
+
+class StalePluginWarning(UserWarning):
+    """The plugin is older than the C++ sources of the checkout wetgran runs from."""
 
 
 def _mpi_library() -> Path | None:
@@ -75,6 +80,25 @@ def _installed_plugin() -> Path | None:
     return None
 
 
+def stale_sources(plugin: Path) -> list[Path]:
+    """Plugin sources of the checkout that changed after ``plugin`` was built.
+
+    Empty when wetgran does not run from a source checkout (an installed wheel).
+
+    Parameters
+    ----------
+    plugin
+        A built ``wetgranplugin.so``.
+    """
+    root = _PACKAGE_DIR.parents[1]
+    sources = root / "lammps_plugin"
+    if not (root / "CMakeLists.txt").is_file() or not sources.is_dir():
+        return []
+    built = plugin.stat().st_mtime
+    return [p for p in (root / "CMakeLists.txt", *sorted(sources.iterdir()))
+            if p.stat().st_mtime > built]
+
+
 def plugin_path() -> Path:
     """Absolute path of the built plugin.
 
@@ -82,7 +106,9 @@ def plugin_path() -> Path:
     package's ``_plugin`` directory (where ``pip install .`` puts it, and
     where ``cmake --install BUILD --prefix workflow`` puts it in a source
     tree), and the files of the installed ``wetgran`` distribution (an
-    editable install, ``pip install -e .``).
+    editable install, ``pip install -e .``).  A plugin found in the package or
+    the distribution that is older than the checkout's C++ sources is used,
+    with a :class:`StalePluginWarning` that says how to rebuild it.
 
     Raises
     ------
@@ -97,6 +123,12 @@ def plugin_path() -> Path:
         candidates.append(installed)
     for cand in candidates:
         if cand.is_file():
+            stale = [] if env else stale_sources(cand)
+            if stale:
+                warnings.warn(
+                    f"{cand} is older than {', '.join(p.name for p in stale)}: rebuild the "
+                    "plugin with 'make install' (or rerun 'pip install -e .')",
+                    StalePluginWarning, stacklevel=2)
             return cand.resolve()
     raise PluginNotFoundError(
         f"{PLUGIN_NAME} not found (looked in {', '.join(str(c) for c in candidates)}): "
