@@ -12,7 +12,8 @@
 #   cmake -S . -B build/plain -DPython3_EXECUTABLE=.venv/bin/python
 #   cmake --build build/plain && cmake --install build/plain --prefix workflow
 cmake_minimum_required(VERSION 3.16)
-project(wetgran VERSION 0.1.0 LANGUAGES CXX)
+# C++ is enabled after the checks of the lammps wheel, so that they fail fast
+project(wetgran VERSION 0.1.0 LANGUAGES NONE)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -65,6 +66,8 @@ if(NOT MPI_INCLUDE_DIR)
 endif()
 message(STATUS "LAMMPS ${LAMMPS_VERSION_STRING} (wheel ${LAMMPS_WHEEL_VERSION}): ${LAMMPS_LIBRARY}")
 message(STATUS "MPI headers: ${MPI_INCLUDE_DIR}")
+
+enable_language(CXX)
 
 add_library(wetgranplugin MODULE
   lammps_plugin/hertz_capillary_plugin.cpp
