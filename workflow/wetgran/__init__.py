@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import importlib.metadata
 
-from .engine import PluginNotFoundError, launch, plugin_path
+from .engine import PluginNotFoundError, StalePluginWarning, launch, plugin_path
 
 try:
     __version__ = importlib.metadata.version("wetgran")
 except importlib.metadata.PackageNotFoundError:  # running from a source tree
     __version__ = "0+unknown"
 
-__all__ = ["PluginNotFoundError", "__version__", "launch", "plugin_path"]
+__all__ = ["PluginNotFoundError", "StalePluginWarning", "__version__", "launch", "plugin_path"]
