@@ -14,6 +14,7 @@ import ctypes
 import importlib.metadata
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,10 @@ _mpi_handle: ctypes.CDLL | None = None
 
 class PluginNotFoundError(FileNotFoundError):
     """The compiled plugin ``wetgranplugin.so`` could not be located."""
+
+
+class StalePluginWarning(UserWarning):
+    """The plugin is older than the C++ sources of the checkout wetgran runs from."""
 
 
 def _mpi_library() -> Path | None:
@@ -59,12 +64,51 @@ def plugin_dir() -> str:
     return str(plugin_path().parent)
 
 
+def _installed_plugin() -> Path | None:
+    """The plugin as recorded in the installed ``wetgran`` distribution, if any.
+
+    An editable install keeps the Python sources in the checkout but the
+    compiled plugin in site-packages; the distribution's file list knows where.
+    """
+    try:
+        files = importlib.metadata.files("wetgran") or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for entry in files:
+        if entry.name == PLUGIN_NAME:
+            return Path(str(entry.locate()))
+    return None
+
+
+def stale_sources(plugin: Path) -> list[Path]:
+    """Plugin sources of the checkout that changed after ``plugin`` was built.
+
+    Empty when wetgran does not run from a source checkout (an installed wheel).
+
+    Parameters
+    ----------
+    plugin
+        A built ``wetgranplugin.so``.
+    """
+    root = _PACKAGE_DIR.parents[1]
+    sources = root / "lammps_plugin"
+    if not (root / "CMakeLists.txt").is_file() or not sources.is_dir():
+        return []
+    built = plugin.stat().st_mtime
+    return [p for p in (root / "CMakeLists.txt", *sorted(sources.iterdir()))
+            if p.stat().st_mtime > built]
+
+
 def plugin_path() -> Path:
     """Absolute path of the built plugin.
 
     Looked up in this order: the ``WETGRAN_PLUGIN`` environment variable, the
-    package's ``_plugin`` directory (where ``make build`` installs it), and
-    the ``build`` directory of a source checkout.
+    package's ``_plugin`` directory (where ``pip install .`` puts it, and
+    where ``cmake --install BUILD --prefix workflow`` puts it in a source
+    tree), and the files of the installed ``wetgran`` distribution (an
+    editable install, ``pip install -e .``).  A plugin found in the package or
+    the distribution that is older than the checkout's C++ sources is used,
+    with a :class:`StalePluginWarning` that says how to rebuild it.
 
     Raises
     ------
@@ -73,14 +117,23 @@ def plugin_path() -> Path:
     """
     env = os.environ.get("WETGRAN_PLUGIN")
     candidates = [Path(env)] if env else []
-    candidates += [_PACKAGE_DIR / "_plugin" / PLUGIN_NAME,
-                   _PACKAGE_DIR.parents[1] / "build" / PLUGIN_NAME]
+    candidates.append(_PACKAGE_DIR / "_plugin" / PLUGIN_NAME)
+    installed = _installed_plugin()
+    if installed is not None:
+        candidates.append(installed)
     for cand in candidates:
         if cand.is_file():
+            stale = [] if env else stale_sources(cand)
+            if stale:
+                warnings.warn(
+                    f"{cand} is older than {', '.join(p.name for p in stale)}: rebuild the "
+                    "plugin with 'make install' (or rerun 'pip install -e .')",
+                    StalePluginWarning, stacklevel=2)
             return cand.resolve()
     raise PluginNotFoundError(
         f"{PLUGIN_NAME} not found (looked in {', '.join(str(c) for c in candidates)}): "
-        "build it with 'make build' or set WETGRAN_PLUGIN to its path"
+        "install wetgran with its plugin ('pip install .' or 'make install' in the "
+        "source tree) or set WETGRAN_PLUGIN to the plugin's path"
     )
 
 
