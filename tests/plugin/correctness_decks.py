@@ -23,6 +23,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -519,7 +520,9 @@ def bad_input_base(atom_style: str = "sphere", box: float = 10.0) -> Stage:
 # ----------------------------------------------------------------------- runner
 
 
-def execute(stages: Sequence[Sequence[str]], workdir: Path) -> None:
+def execute(
+    stages: Sequence[Sequence[str]], workdir: Path, finalize: bool = False
+) -> int:
     """Run ``stages`` in this process, each in a fresh LAMMPS instance.
 
     Parameters
@@ -528,6 +531,14 @@ def execute(stages: Sequence[Sequence[str]], workdir: Path) -> None:
         Command lists; stage ``k`` logs to ``workdir/log<k>.lammps``.
     workdir
         Directory of the log files.
+    finalize
+        Call ``MPI_Finalize`` after the last stage (only in a process of its
+        own, under ``mpiexec``: MPI cannot be used again afterwards).
+
+    Returns
+    -------
+    int
+        The MPI rank of this process.
 
     Raises
     ------
@@ -536,16 +547,28 @@ def execute(stages: Sequence[Sequence[str]], workdir: Path) -> None:
     """
     import wetgran  # noqa: PLC0415  (deferred: loads MPI and LAMMPS)
 
+    rank = 0
     for k, stage in enumerate(stages):
         lmp = wetgran.launch(log=str(workdir / f"log{k}.lammps"))
         try:
+            rank = int(lmp.extract_setting("world_rank"))
             lmp.commands_list(list(stage))
         finally:
             lmp.close()
+        if finalize and k == len(stages) - 1:
+            lmp.finalize()  # after close(): only the MPI (and plugin) shutdown
+    return rank
 
 
 def run(stages: Sequence[Sequence[str]], workdir: Path, nprocs: int = 1) -> None:
     """Run ``stages`` on ``nprocs`` MPI ranks (1: in this process).
+
+    Under ``mpiexec`` every rank finalises MPI and then leaves a marker
+    ``done.<rank>``; a run counts as complete only if all markers exist.
+    Without ``MPI_Finalize``, MPICH's ``mpiexec`` ends the job as soon as the
+    first rank exits and SIGKILLs the others, which on a loaded machine may
+    still be closing their output files: usually silently (exit code 0,
+    truncated files), sometimes as "KILLED BY SIGNAL: 9".
 
     Parameters
     ----------
@@ -559,10 +582,12 @@ def run(stages: Sequence[Sequence[str]], workdir: Path, nprocs: int = 1) -> None
     Raises
     ------
     RuntimeError
-        If the ``mpiexec`` run fails; the message has its output.  The
-        ``mpiexec`` next to the running Python (the venv's) is preferred.
-    subprocess.TimeoutExpired
-        If it takes longer than :data:`MPI_TIMEOUT`.
+        If the ``mpiexec`` run fails or a rank did not finish; the message
+        has its output.  The ``mpiexec`` next to the running Python (the
+        venv's) is preferred.
+    TimeoutError
+        If it takes longer than :data:`MPI_TIMEOUT`; the whole process group
+        of ``mpiexec`` (launcher and ranks) is killed first.
     """
     workdir.mkdir(parents=True, exist_ok=True)
     if nprocs == 1:
@@ -570,16 +595,32 @@ def run(stages: Sequence[Sequence[str]], workdir: Path, nprocs: int = 1) -> None
         return
     spec = workdir / "spec.json"
     spec.write_text(json.dumps({"stages": [list(s) for s in stages], "workdir": str(workdir)}))
+    markers = [workdir / f"done.{rank}" for rank in range(nprocs)]
+    for marker in markers:
+        marker.unlink(missing_ok=True)
     mpiexec = Path(sys.executable).parent / "mpiexec"
     launcher = str(mpiexec) if mpiexec.exists() else shutil.which("mpiexec") or "mpiexec"
     cmd = [launcher, "-n", str(nprocs), sys.executable, __file__, str(spec)]
-    proc = subprocess.run(
-        cmd, capture_output=True, text=True, timeout=MPI_TIMEOUT, env=dict(os.environ), check=False
-    )
-    if proc.returncode != 0:
+    # a session of its own, so that a timeout can end the ranks too, not only mpiexec
+    with subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=dict(os.environ), start_new_session=True,
+    ) as proc:
+        try:
+            stdout, stderr = proc.communicate(timeout=MPI_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            stdout, stderr = proc.communicate()
+            raise TimeoutError(
+                f"{' '.join(cmd)} took more than MPI_TIMEOUT = {MPI_TIMEOUT} s and was killed\n"
+                f"stdout:\n{stdout[-4000:]}\nstderr:\n{stderr[-4000:]}"
+            ) from None
+    missing = [m.name for m in markers if not m.exists()]
+    if proc.returncode != 0 or missing:
         raise RuntimeError(
-            f"{' '.join(cmd)} failed with code {proc.returncode}\n"
-            f"stdout:\n{proc.stdout[-4000:]}\nstderr:\n{proc.stderr[-4000:]}"
+            f"{' '.join(cmd)} failed with code {proc.returncode}"
+            + (f", no marker {', '.join(missing)} (a rank did not finish)" if missing else "")
+            + f"\nstdout:\n{stdout[-4000:]}\nstderr:\n{stderr[-4000:]}"
         )
 
 
@@ -685,9 +726,15 @@ def separations(atoms: dict[str, NDArray[np.float64]], box: Box2D) -> NDArray[np
 
 
 def main(argv: Sequence[str]) -> int:
-    """Execute the stages of the JSON spec ``argv[0]`` (used under ``mpiexec``)."""
+    """Execute the stages of the JSON spec ``argv[0]`` (used under ``mpiexec``).
+
+    MPI is finalised before the rank leaves its marker ``done.<rank>`` and
+    exits (see :func:`run`).
+    """
     spec = json.loads(Path(argv[0]).read_text())
-    execute(spec["stages"], Path(spec["workdir"]))
+    workdir = Path(spec["workdir"])
+    rank = execute(spec["stages"], workdir, finalize=True)
+    (workdir / f"done.{rank}").write_text("finished\n")
     return 0
 
 
