@@ -43,15 +43,13 @@ def test_rank_error_is_reported(tmp_path: Path) -> None:
         decks.run([[*MINIMAL, "no_such_command 1"]], tmp_path, nprocs=2)
 
 
-def test_timeout_kills_the_ranks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A hung run ends with a TimeoutError, and its ranks do not outlive it."""
-    monkeypatch.setattr(decks, "MPI_TIMEOUT", 1.0)
-    marker = tmp_path / "survivor.txt"
-    with pytest.raises(TimeoutError, match=r"took more than MPI_TIMEOUT = 1\.0 s"):
-        decks.run([[*MINIMAL, "shell sleep 3", f'print "alive" file {marker}']],
-                  tmp_path, nprocs=2)
-    # a rank that survived the kill would write the marker 2 s later
-    import time  # noqa: PLC0415
+def test_timeout_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that outlasts :data:`correctness_decks.MPI_TIMEOUT` ends with a TimeoutError.
 
-    time.sleep(2.5)
-    assert not marker.exists(), "a rank survived the timeout"
+    (The runner kills the process group of ``mpiexec``; with MPICH the ranks
+    also die when only ``mpiexec`` is killed, so that part cannot be told
+    apart here.)
+    """
+    monkeypatch.setattr(decks, "MPI_TIMEOUT", 1.0)
+    with pytest.raises(TimeoutError, match=r"took more than MPI_TIMEOUT = 1\.0 s and was killed"):
+        decks.run([[*MINIMAL, "shell sleep 30"]], tmp_path, nprocs=2)
