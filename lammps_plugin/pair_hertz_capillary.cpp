@@ -454,6 +454,7 @@ void PairHertzCapillary::remove_bridge(BridgeRecord &rec, tagint partner, double
    after a neighbor-list build: one flag per list slot from the ID-keyed
    store.  A bridge whose pair is not in the new list has a partner beyond
    the neighbor cutoff, hence beyond s_c: it ruptured in this step.
+   Collective: every rank builds its lists at the same step.
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::map_bridges_to_list()
@@ -491,39 +492,43 @@ void PairHertzCapillary::map_bridges_to_list()
     pos += jnum;
   }
 
-  bigint lost = 0;
+  std::vector<double> unknown;
   for (int i = 0; i < nlocal; i++)
-    if ((std::size_t) found[i] < records[i].partners.size()) lost += resolve_unseen(i);
+    if ((std::size_t) found[i] < records[i].partners.size()) resolve_unseen(i, unknown);
+  const bigint lost = rupture_unknown(unknown);
   flags_build = neighbor->ncalls;
 
   if (lost > 0 && !lost_warned) {
     lost_warned = true;
-    error->warning(FLERR,
-                   "Pair style hertz/capillary: {} capillary bridge end(s) disappeared without "
-                   "rupture: a partner atom was deleted or is no longer known on this rank",
-                   lost);
+    if (comm->me == 0)
+      error->warning(FLERR,
+                     "Pair style hertz/capillary: {} capillary bridge end(s) lost their partner "
+                     "atom (deleted): booked as ruptures without dissipated energy",
+                     lost);
   }
 }
 
 /* ----------------------------------------------------------------------
    owned atom i holds a bridge whose pair is not in the neighbor list: the
    partner (at its closest image) is beyond the neighbor cutoff, hence
-   beyond s_c, so the bridge ruptured in this step (the partner's owner
-   books the other half).  Returns the number of bridges whose partner is
-   not known on this rank.
+   beyond s_c, so the bridge ruptured in this step; atom i books its half
+   (the partner's owner books the other).  A partner not known on this rank
+   is farther than the ghost cutoff: appended to unknown as a query for
+   rupture_unknown().
 ------------------------------------------------------------------------- */
 
-bigint PairHertzCapillary::resolve_unseen(int i)
+void PairHertzCapillary::resolve_unseen(int i, std::vector<double> &unknown)
 {
   BridgeRecord &rec = store->records[i];
   double **x = atom->x;
-  bigint lost = 0;
   const std::vector<tagint> partners = rec.partners;
   rec.partners.clear();
   for (const tagint t : partners) {
     const int j = closest_partner(i, t);
     if (j < 0) {
-      lost++;
+      unknown.insert(unknown.end(), {(double) i, ubuf(atom->tag[i]).d, ubuf(t).d,
+                                     (double) atom->type[i], x[i][0], x[i][1], x[i][2],
+                                     atom->radius[i]});
       continue;
     }
     const double delx = x[i][0] - x[j][0];
@@ -540,7 +545,99 @@ bigint PairHertzCapillary::resolve_unseen(int i)
       rec.partners.push_back(t);    // in the list: the pair loop updates it
     }
   }
-  return lost;
+}
+
+/* ----------------------------------------------------------------------
+   bridges whose partner is unknown on the rank of the owned atom: the
+   partner's owner returns the separation s of the minimum image, and the
+   owned atom books its half of the rupture with Fc s (the bridge energy
+   that disappears, as for a rupture in the pair loop).  Collective; one
+   reduction per build when no partner is unknown, none on one rank.
+   Returns the number of bridge ends whose partner exists nowhere.
+------------------------------------------------------------------------- */
+
+bigint PairHertzCapillary::rupture_unknown(const std::vector<double> &unknown)
+{
+  // query: local index, ID, partner ID, type, x, y, z, radius
+  constexpr int QSIZE = 8;
+  int nsend = (int) unknown.size();
+  std::vector<double> all;
+  int first = 0;
+  if (comm->nprocs == 1) {
+    if (nsend == 0) return 0;
+    all = unknown;
+  } else {
+    const int nprocs = comm->nprocs;
+    std::vector<int> counts(nprocs), displs(nprocs, 0);
+    MPI_Allgather(&nsend, 1, MPI_INT, counts.data(), 1, MPI_INT, world);
+    for (int p = 1; p < nprocs; p++) displs[p] = displs[p - 1] + counts[p - 1];
+    const int ntotal = displs[nprocs - 1] + counts[nprocs - 1];
+    if (ntotal == 0) return 0;
+    all.resize(ntotal);
+    MPI_Allgatherv(unknown.data(), nsend, MPI_DOUBLE, all.data(), counts.data(),
+                   displs.data(), MPI_DOUBLE, world);
+    first = displs[comm->me];
+  }
+
+  // answers: s and the partner's type, from the rank that owns the partner
+  const int nq = (int) all.size() / QSIZE;
+  std::vector<double> mine(2 * nq, -1.0), answer(2 * nq, -1.0);
+  double **x = atom->x;
+  const int nlocal = atom->nlocal;
+  for (int q = 0; q < nq; q++) {
+    const double *qu = &all[QSIZE * q];
+    const tagint t = (tagint) ubuf(qu[2]).i;
+    int j = -1;
+    if (atom->map_style != Atom::MAP_NONE) {
+      j = atom->map(t);
+      if (j >= nlocal || (j >= 0 && atom->tag[j] != t)) j = -1;
+    } else {
+      for (int k = 0; k < nlocal && j < 0; k++)
+        if (atom->tag[k] == t) j = k;
+    }
+    if (j < 0) continue;
+    double del[3] = {qu[4] - x[j][0], qu[5] - x[j][1], qu[6] - x[j][2]};
+    domain->minimum_image(FLERR, del[0], del[1], del[2]);
+    const double r = std::sqrt(del[0] * del[0] + del[1] * del[1] + del[2] * del[2]);
+    mine[2 * q] = r - (qu[7] + atom->radius[j]);
+    mine[2 * q + 1] = atom->type[j];
+  }
+  if (comm->nprocs == 1)
+    answer = mine;
+  else
+    MPI_Allreduce(mine.data(), answer.data(), 2 * nq, MPI_DOUBLE, MPI_MAX, world);
+
+  // a partner unknown within s_c cannot be: the ghost cutoff exceeds the pair cutoff
+  for (int q = 0; q < nq; q++) {
+    const double *qu = &all[QSIZE * q];
+    const int jtype = (int) answer[2 * q + 1];
+    if (jtype < 1) continue;
+    const double sc = scrit[(int) qu[3]][jtype];
+    if (answer[2 * q] <= sc)
+      error->all(FLERR,
+                 "Pair style hertz/capillary: atom {} is bridged to atom {} at separation "
+                 "{:.6g} <= s_c = {:.6g}, but atom {} is not known on the rank of atom {} "
+                 "(ghost cutoff {:.6g}); raise it with 'comm_modify cutoff'",
+                 (tagint) ubuf(qu[1]).i, (tagint) ubuf(qu[2]).i, answer[2 * q], sc,
+                 (tagint) ubuf(qu[2]).i, (tagint) ubuf(qu[1]).i,
+                 std::max(comm->cutghostuser, neighbor->cutneighmax));
+  }
+
+  // book this rank's halves
+  bigint lost = 0;
+  for (int q = first / QSIZE; q < (first + nsend) / QSIZE; q++) {
+    const double *qu = &all[QSIZE * q];
+    BridgeRecord &rec = store->records[(int) qu[0]];
+    const int jtype = (int) answer[2 * q + 1];
+    rec.ruptured += 0.5;
+    if (jtype < 1)
+      lost++;    // the partner exists nowhere: deleted
+    else
+      rec.dissipated += 0.5 * Wetgran::bridge_energy(fcap[(int) qu[3]][jtype], answer[2 * q]);
+  }
+  bigint lostall = lost;
+  if (comm->nprocs > 1) MPI_Allreduce(&lost, &lostall, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return lostall;
 }
 
 /* ----------------------------------------------------------------------
@@ -552,8 +649,9 @@ bigint PairHertzCapillary::resolve_unseen(int i)
 int PairHertzCapillary::closest_partner(int i, tagint t)
 {
   if (atom->map_style != Atom::MAP_NONE) {
+    // the map may keep the index of a deleted atom, now another atom's
     const int j = atom->map(t);
-    return (j < 0) ? -1 : domain->closest_image(i, j);
+    return (j < 0 || atom->tag[j] != t) ? -1 : domain->closest_image(i, j);
   }
   double **x = atom->x;
   const tagint *tag = atom->tag;

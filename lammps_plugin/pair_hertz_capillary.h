@@ -68,7 +68,8 @@ class PairHertzCapillary : public Pair {
   void check_box();
   void tally_pvector();
   void map_bridges_to_list();
-  bigint resolve_unseen(int);
+  void resolve_unseen(int, std::vector<double> &);
+  bigint rupture_unknown(const std::vector<double> &);
   static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
   static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);

@@ -439,7 +439,8 @@ def cluster_dynamics(drift: float, timestep: float) -> Stage:
 
 
 def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
-                atom_map: bool = True) -> Stage:
+                atom_map: bool = True, axis: str = "x", at: float = 0.5,
+                processors: str = "* * 1") -> Stage:
     """Two unit-diameter disks at surface separation ``gap`` in a square periodic box.
 
     Parameters
@@ -451,32 +452,41 @@ def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
     skin
         Neighbor skin.
     velocity
-        The disks move apart along x with relative speed ``2 * velocity``.
+        The disks move apart along ``axis`` with relative speed ``2 * velocity``.
     atom_map
         Define an atom map (``atom_modify map array``); without one the style
         finds a partner that left the neighbor list by a search.
+    axis
+        ``"x"`` or ``"y"``: the line of centres.
+    at
+        Coordinate of disk 1 along ``axis`` (disk 2 is at ``at + 1 + gap``);
+        the other coordinate is ``box / 2``.
+    processors
+        Argument of ``processors``.
 
     Returns
     -------
-    Stage
+    str
         A ready-to-run deck with the pair style and ``Fc = 1``, ``eps = 0.05``.
     """
-    x2 = 0.5 + 1.0 + gap
+    along = (at, at + 1.0 + gap)
+    pos = [(a, 0.5 * box) if axis == "x" else (0.5 * box, a) for a in along]
+    v = "vx" if axis == "x" else "vy"
     return [
         "units lj",
         "dimension 2",
         "atom_style sphere",
         *(["atom_modify map array"] if atom_map else []),
         "boundary p p p",
+        f"processors {processors}",
         f"region box block 0 {box!r} 0 {box!r} -0.5 0.5",
         "create_box 1 box",
-        f"create_atoms 1 single 0.5 {0.5 * box!r} 0.0",
-        f"create_atoms 1 single {x2!r} {0.5 * box!r} 0.0",
+        *(f"create_atoms 1 single {x!r} {y!r} 0.0" for x, y in pos),
         "set group all diameter 1.0",
         "set group all density 1.0",
         "velocity all set 0.0 0.0 0.0",
-        f"set atom 1 vx {-velocity!r}",
-        f"set atom 2 vx {velocity!r}",
+        f"set atom 1 {v} {-velocity!r}",
+        f"set atom 2 {v} {velocity!r}",
         *interaction([("*", "*", 100.0, 1.0, 0.05)]),
         f"neighbor {skin!r} bin",
         "neigh_modify every 1 delay 0 check yes",

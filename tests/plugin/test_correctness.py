@@ -54,8 +54,9 @@ COUNTS = ("bridges", "ruptured", "formed")
 CONTINUOUS = ("epair", "dissipated", "xy", "temp", "pxx", "pyy", "pxy")
 """Trace columns that must agree to round-off."""
 
-LOST_WARNING = "disappeared without rupture"
-"""Part of the plugin's warning about bridges that vanished without a rupture."""
+LOST_WARNING = "lost their partner atom"
+"""Part of the plugin's warning about bridges whose partner atom no longer exists
+(:func:`test_deleted_partner_is_reported` shows that it is printed to the log)."""
 
 TWO_RANKS = pytest.param(2, marks=pytest.mark.mpi, id="2ranks")
 ONE_RANK = pytest.param(1, id="1rank")
@@ -249,24 +250,44 @@ def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], sk
     assert_same_run(out, ref, f"skin {skin} vs 0.5")
 
 
-@pytest.mark.mpi
-def test_migration_one_vs_two_ranks(shear: Callable[..., Output]) -> None:
-    """2. One rank and two ranks (``processors 2 1 1``) give the same run.
+FLIPPING = Shear(erate=0.5, nx=6, ny=12)
+"""Tall, narrow box (lx/ly = 0.29, 144 disks) that flips every 58 steps at erate 0.5."""
 
-    Under shear the disks stream along x across the boundary between the
-    two subdomains; at least 5 of them must have changed their owning rank
-    over the run (dump keyword ``proc``), taking their bridges with them.
+MIGRATION_CASES = [
+    pytest.param(Shear(), "2 1 1", (NSTEPS,), id="x-split"),
+    pytest.param(Shear(temperature=0.2), "1 2 1", (NSTEPS,), id="y-split"),
+    pytest.param(replace(FLIPPING, temperature=0.2), "1 2 1", (600,), id="y-split-flips"),
+]
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize(("p", "grid", "runs"), MIGRATION_CASES)
+def test_migration_one_vs_two_ranks(
+    shear: Callable[..., Output], p: Shear, grid: str, runs: tuple[int, ...]
+) -> None:
+    """2. One rank and two ranks give the same run, split along x or along y.
+
+    ``processors 2 1 1`` splits along the flow: the disks stream across the
+    boundary between the subdomains.  ``processors 1 2 1`` splits along the
+    shear gradient: disks cross it by their thermal motion (hence the higher
+    temperature) and through the Lees-Edwards boundary, and ghosts across it
+    come from the sheared periodic image; with the flipping box also across
+    the flips (at least 3).  At least 5 disks must have changed their owning
+    rank over the run (dump keyword ``proc``), taking their bridges with them.
     Atoms are created one by one, so their IDs do not depend on the ranks.
     """
-    ref = shear(Shear())
-    out = shear(Shear(processors=ranks(2)), nprocs=2)
+    ref = shear(p, runs=runs)
+    out = shear(replace(p, processors=grid), nprocs=2, runs=runs)
     assert out.start is not None and out.end is not None
     assert set(out.start["proc"]) == {0, 1}
     migrated = int(np.count_nonzero(out.start["proc"] != out.end["proc"]))
     assert migrated >= 5, f"only {migrated} atoms changed rank; the test needs migration"
+    if p.erate == FLIPPING.erate:
+        assert flip_steps(out.trace).size >= 3
+    assert out.trace["ruptured"][-1] - out.trace["ruptured"][0] >= 20
     assert LOST_WARNING not in out.log
     assert_invariant(out.trace, "2 ranks")
-    assert_same_run(out, ref, "2 ranks vs 1 rank")
+    assert_same_run(out, ref, f"2 ranks ({grid}) vs 1 rank")
 
 
 def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
@@ -281,7 +302,7 @@ def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
     The bridges present at step 0 are counted as formed at step 0, so the
     invariant bridges == formed - ruptured holds from the first step on.
     """
-    p = Shear(erate=0.5, nx=6, ny=12)
+    p = FLIPPING
     out = shear(p, runs=(300,))
     ref = shear(replace(p, flip=False), runs=(300,))
     tr = out.trace
@@ -685,3 +706,113 @@ def test_second_image_within_neighbor_cutoff(tmp_path: Path, skin: float) -> Non
     tr = load(tmp_path).trace
     assert_invariant(tr, f"skin {skin}")
     assert tr["ruptured"][-1] == 0 and tr["bridges"][-1] == 1
+
+
+# ------------------------------------- bridges whose partner is unknown on a rank
+
+GHOST_CUTOFF = 1.05 + 0.3
+"""Ghost cutoff of :func:`correctness_decks.pair_system`: pair cutoff 1 + s_c plus skin 0.3."""
+
+SEPARATION_CASES = [
+    pytest.param("x", 50.0, False, id="x-partner-ghost"),
+    pytest.param("x", 90.0, True, id="x-partner-unknown"),
+    pytest.param("y", 50.0, False, id="y-partner-ghost"),
+    pytest.param("y", 90.0, True, id="y-partner-unknown"),
+]
+
+
+def separation_run(workdir: Path, axis: str, speed: float, nprocs: int) -> Output:
+    """Two bridged disks touching across x (or y) = 10 fly apart at ``2 * speed``.
+
+    On 2 ranks (``processors 2 1 1`` or ``1 2 1``) the subdomain boundary at
+    10 lies between them.  A snapshot after the first step, when the bridge
+    ruptures, is written to ``step1.dump``.
+    """
+    grid = {1: "* * 1", 2: "2 1 1" if axis == "x" else "1 2 1"}[nprocs]
+    deck = decks.pair_system(20.0, 0.0, 0.3, velocity=speed, axis=axis, at=9.5,
+                             processors=grid)
+    decks.run([deck + decks.observe(workdir, "run") + ["run 1"] + decks.snapshot(workdir, "step1")
+               + ["run 2"]], workdir, nprocs)
+    return load(workdir)
+
+
+def assert_exact_rupture(out: Output, ref: Output) -> None:
+    """One bridge formed at step 0 and ruptured at step 1, with Fc s dissipated as in ``ref``."""
+    tr = out.trace
+    assert_invariant(tr, "separation")
+    np.testing.assert_array_equal(tr["formed"], 1.0)
+    np.testing.assert_array_equal(tr["ruptured"], [0.0, 1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(tr["bridges"], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(tr["dissipated"], ref.trace["dissipated"], rtol=1e-12, atol=0)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize(("axis", "speed", "unknown"), SEPARATION_CASES)
+def test_partner_unknown_on_rank_ruptures_exactly(
+    tmp_path: Path, axis: str, speed: float, unknown: bool
+) -> None:
+    """A bridge across a rank boundary torn apart within one step is one exact rupture.
+
+    Two touching disks on the two sides of the subdomain boundary at 10
+    (split along x or along y) separate by 0.01 x 2 x speed in one step.  At
+    speed 50 each partner is still a ghost on the other rank (beyond the
+    neighbor cutoff, inside the ghost cutoff 1.35); at speed 90 each is
+    beyond the ghost cutoff, unknown on the other rank: its owner must
+    return the separation.  Either way the run must equal the 1-rank run:
+    one rupture at step 1, Fc s dissipated (s = 2 x 0.9 less the bridge's
+    pull), no bridge left, no warning.
+    """
+    ref = separation_run(tmp_path / "one", axis, speed, 1)
+    out = separation_run(tmp_path / "two", axis, speed, 2)
+    step1 = decks.read_dump(tmp_path / "two" / "step1.dump")
+    coord = step1["x" if axis == "x" else "y"]
+    assert list(step1["proc"]) == [0, 1], "the disks must be on different ranks"
+    beyond = bool(np.all(np.abs(coord - 10.0) > GHOST_CUTOFF))
+    assert beyond == unknown, f"partners at {coord}: the case is not reached"
+    s = 2.0 * 0.01 * speed
+    assert ref.trace["dissipated"][1] == pytest.approx(s, abs=1e-3)
+    assert LOST_WARNING not in out.log
+    assert_exact_rupture(ref, ref)
+    assert_exact_rupture(out, ref)
+
+
+def test_exact_rupture_check_detects_a_lost_bridge(tmp_path: Path) -> None:
+    """Positive control: a bridge end dropped without rupture fails the checks above.
+
+    The real 1-rank run, edited into what the style did before it booked
+    unknown partners (each rank dropped its end: no rupture, no energy),
+    must fail :func:`assert_exact_rupture`; so must a rupture booked with
+    eps instead of Fc s.
+    """
+    ref = separation_run(tmp_path, "x", 90.0, 1)
+    dropped = {**ref.trace, "ruptured": np.zeros(4), "dissipated": np.zeros(4)}
+    with pytest.raises(AssertionError, match=r"c_ID\[1\] != c_ID\[3\] - c_ID\[2\]"):
+        assert_exact_rupture(replace(ref, trace=dropped), ref)
+    eps_only = {**ref.trace, "dissipated": np.array([0.0, 0.05, 0.05, 0.05])}
+    with pytest.raises(AssertionError, match=r"Not equal to tolerance"):
+        assert_exact_rupture(replace(ref, trace=eps_only), ref)
+
+
+@pytest.mark.parametrize("atom_map", [True, False], ids=["map", "nomap"])
+def test_deleted_partner_is_reported(tmp_path: Path, atom_map: bool) -> None:
+    """Positive control of the ``LOST_WARNING`` checks: a deleted partner prints it.
+
+    Two bridged disks; disk 2 is deleted between two runs.  The log must
+    carry the warning (so the ``LOST_WARNING not in out.log`` checks look for
+    the text the style prints), disk 1 books its half as a rupture without
+    energy, and the deleted disk takes its half of the formation with it:
+    bridges 0, formed 0.5, ruptured 0.5, dissipated 0.  (With an atom map,
+    the map kept the deleted ID pointing at an image of disk 1, which was
+    once booked as a phantom rupture at s = 9.)
+    """
+    deck = decks.pair_system(10.0, 0.0, 0.3, atom_map=atom_map)
+    decks.run([deck + ["run 5", "group gone id 2", "delete_atoms group gone compress no"]
+               + decks.observe(tmp_path, "run") + ["run 5"]], tmp_path)
+    out = load(tmp_path)
+    assert LOST_WARNING in out.log
+    assert re.search(r"1 capillary bridge end\(s\) lost their partner atom \(deleted\)", out.log)
+    tr = out.trace
+    np.testing.assert_array_equal(tr["bridges"], 0.0)
+    np.testing.assert_array_equal(tr["formed"], 0.5)
+    np.testing.assert_array_equal(tr["ruptured"], 0.5)
+    np.testing.assert_array_equal(tr["dissipated"], 0.0)
