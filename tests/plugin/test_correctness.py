@@ -9,10 +9,12 @@ Tolerances.  Two runs that do the same physics in a different order
 (neighbor lists of another skin, other MPI decompositions, a restart, ...)
 differ by floating-point round-off, which the chaotic dynamics amplifies;
 over the runs used here (<= 1000 steps) the observed differences are below
-1e-10.  Hence:
+1e-9 (positions 4e-10 and velocities 9e-10 between 1 and 2 ranks split
+along y at temperature 0.2, at most 1e-10 otherwise).  Hence:
 
 * bridge counts (now, formed, ruptured) and step numbers must be equal exactly,
 * unwrapped positions must agree to :data:`POS_ATOL` = 1e-8 (disk diameter 1),
+* velocities relative to the shear flow to :data:`VEL_ATOL` = 1e-8,
 * other trace quantities (pair energy, dissipated energy, virial, flow
   temperature, tilt) must agree to :data:`REL_TOL` = 1e-8 relative to the
   largest magnitude of that quantity in the run.
@@ -44,6 +46,9 @@ NSTEPS = 1000
 
 POS_ATOL = 1e-8
 """Absolute tolerance of unwrapped positions between equivalent runs."""
+
+VEL_ATOL = 1e-8
+"""Absolute tolerance of velocities relative to the shear flow (thermal speed ~0.1-0.5)."""
 
 REL_TOL = 1e-8
 """Tolerance of continuous trace quantities, relative to their largest magnitude."""
@@ -82,6 +87,9 @@ class Output:
         Text of all LAMMPS logs of the run.
     workdir
         Directory of the run.
+    erate
+        Shear rate of ``fix deform`` (0 without shear): sets the streaming
+        velocity that :func:`peculiar_velocities` subtracts.
     """
 
     trace: Trace
@@ -89,9 +97,10 @@ class Output:
     end: Atoms | None
     log: str
     workdir: Path
+    erate: float = 0.0
 
 
-def load(workdir: Path, traces: Sequence[str] = ("run",)) -> Output:
+def load(workdir: Path, traces: Sequence[str] = ("run",), erate: float = 0.0) -> Output:
     """Read the trace files ``traces``, ``start.dump``, ``end.dump`` and logs of a run."""
 
     def dump(name: str) -> Atoms | None:
@@ -100,7 +109,7 @@ def load(workdir: Path, traces: Sequence[str] = ("run",)) -> Output:
 
     logs = "".join(p.read_text() for p in sorted(workdir.glob("log*.lammps")))
     trace = decks.read_trace(*(workdir / f"{t}.trace" for t in traces))
-    return Output(trace, dump("start"), dump("end"), logs, workdir)
+    return Output(trace, dump("start"), dump("end"), logs, workdir, erate)
 
 
 def shear_stage(p: Shear, workdir: Path, runs: Sequence[int]) -> decks.Stage:
@@ -132,7 +141,7 @@ def shear(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Output]:
         if key not in cache:
             workdir = tmp_path_factory.mktemp("shear")
             decks.run([shear_stage(p, workdir, runs)], workdir, nprocs)
-            cache[key] = load(workdir)
+            cache[key] = load(workdir, erate=p.erate)
         return cache[key]
 
     return get
@@ -197,6 +206,25 @@ def assert_same_run(actual: Output, expected: Output, what: str, skip: Sequence[
         np.testing.assert_allclose(
             actual.end[name], expected.end[name], rtol=0, atol=POS_ATOL, err_msg=f"{what}: {name}"
         )
+    assert actual.erate == expected.erate, f"{what}: different shear rates"
+    np.testing.assert_allclose(
+        peculiar_velocities(actual), peculiar_velocities(expected), rtol=0, atol=VEL_ATOL,
+        err_msg=f"{what}: velocities relative to the shear flow",
+    )
+
+
+def peculiar_velocities(out: Output) -> NDArray[np.float64]:
+    """Velocities at the end relative to the streaming profile, shape (N, 2).
+
+    ``remap v`` changes vx by the box's tilt rate erate * ly whenever an atom
+    is wrapped across y, which happens only at neighbor-list builds, i.e. at
+    different steps in runs with different skins.  vx - erate y, with the
+    wrapped y, is the same whether or not an atom has been wrapped yet (up to
+    the constant erate ylo, the same in the runs compared).
+    """
+    assert out.end is not None
+    vx = out.end["vx"] - out.erate * out.end["y"]
+    return np.column_stack([vx, out.end["vy"]])
 
 
 def assert_meaningful(out: Output) -> None:
@@ -225,7 +253,7 @@ def flip_steps(trace: Trace) -> NDArray[np.int64]:
 # ------------------------------------------------------------------------ tests
 
 
-@pytest.mark.parametrize("skin", [0.5, 0.05, 0.001])
+@pytest.mark.parametrize("skin", [0.05, 0.001])
 def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], skin: float) -> None:
     """1. Same bridges, events and positions at any skin, down to skin << s_c.
 
@@ -236,11 +264,12 @@ def test_bridges_exact_across_neighbor_rebuilds(shear: Callable[..., Output], sk
     rebuilt at (nearly) every step, and pairs leave the list within one step.  The bridge
     state is keyed by atom IDs, so it must not depend on the rebuilds: the
     per-step bridge, formed and ruptured counts must equal those of skin
-    0.5 exactly, positions to round-off, and no bridge may vanish without
-    rupture (the plugin's warning).
+    0.5 exactly, positions and velocities to round-off, and no bridge may
+    vanish without rupture (the plugin's warning).
     """
     ref = shear(Shear(skin=0.5))
     assert_meaningful(ref)
+    assert_invariant(ref.trace, "skin 0.5")
     out = shear(Shear(skin=skin))
     if skin < 0.01:
         builds = neighbor_builds(out.log)
@@ -326,6 +355,34 @@ def test_bridges_survive_box_flips(shear: Callable[..., Output]) -> None:
     assert_same_run(out, ref, "flip yes vs flip no", skip=("xy",))
 
 
+def test_same_run_check_is_sensitive(shear: Callable[..., Output]) -> None:
+    """Positive control of :func:`assert_same_run`: it fails on each kind of difference.
+
+    The reference run against copies of itself with one atom's velocity off
+    by 1e-6, one position off by 1e-6, one more rupture from step 500 on, or
+    the pair energy off by 1e-6 relative.
+    """
+    ref = shear(Shear())
+    assert ref.end is not None
+    assert_same_run(ref, ref, "itself")
+
+    def edited(atoms: Atoms | None = None, **columns: NDArray[np.float64]) -> Output:
+        return replace(ref, trace={**ref.trace, **columns}, end=atoms or ref.end)
+
+    kick = {**ref.end, "vy": ref.end["vy"] + np.eye(1, len(ref.end["vy"]), 7)[0] * 1e-6}
+    moved = {**ref.end, "yu": ref.end["yu"] + np.eye(1, len(ref.end["yu"]), 7)[0] * 1e-6}
+    late = np.where(ref.trace["step"] >= 500, 1.0, 0.0)
+    cases = [
+        (edited(kick), r"velocities relative to the shear flow"),
+        (edited(moved), r"yu"),
+        (edited(ruptured=ref.trace["ruptured"] + late), r"ruptured differ at \d+ steps"),
+        (edited(epair=ref.trace["epair"] * (1.0 + 1e-6)), r"epair"),
+    ]
+    for case, message in cases:
+        with pytest.raises(AssertionError, match=message):
+            assert_same_run(case, ref, "edited")
+
+
 QUIESCENT = Shear(erate=0.0, temperature=0.2)
 """The cohesive system without shear (fixed box), hot enough for ~800 formations
 and ~650 ruptures in 1000 steps."""
@@ -387,8 +444,8 @@ def test_restart_mid_run(
         + decks.snapshot(ref_dir, "end")
     )
     decks.run([reference], ref_dir, nprocs)
-    out = load(run_dir, traces=("first", "second"))
-    ref = load(ref_dir, traces=("first", "second"))
+    out = load(run_dir, traces=("first", "second"), erate=p.erate)
+    ref = load(ref_dir, traces=("first", "second"), erate=p.erate)
 
     before = decks.read_trace(run_dir / "first.trace")
     mid = decks.read_dump(run_dir / "mid.dump")
@@ -504,7 +561,7 @@ def test_write_data_keeps_coefficients(
     def run_output(name: str) -> Output:
         trace = decks.read_trace(tmp_path / f"{name}.trace")
         end = decks.read_dump(tmp_path / f"{name}_end.dump")
-        return Output(trace, None, end, "", tmp_path)
+        return Output(trace, None, end, "", tmp_path, p.erate)
 
     a, b = run_output("copy"), run_output("orig")
     assert b.trace["bridges"][0] > 0 and b.trace["ruptured"][-1] > 0
