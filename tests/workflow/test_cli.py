@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tiny_setup import TINY_CLI
 from wetgran.cli import main
+from wetgran.storage import ResultsFile
 
 
 def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
@@ -102,16 +105,47 @@ def test_corrupt_results_file(tmp_path: Path, content: bytes) -> None:
 
 
 def test_measure_json(tmp_path: Path) -> None:
+    """``measure --json`` prints the measurement that is stored, with Eqs. 1 and 2 applied.
+
+    One seed: the per-rate T_G, bridges per particle and rupture rate must be
+    those of the run stored in the results file (whose parameters are the
+    command's); the principal stresses must follow from the offsets by Eq. 1
+    and sigma_y from them by Eq. 2; the flags must start with the fits' flags.
+    There is one energy-balance entry per rate, no lock file is left, and the
+    text output of the resumed measurement names the balance.
+    """
     out = tmp_path / "m.h5"
     res = _run("measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), "--json", *TINY_CLI)
     assert res.returncode == 0, res.stderr
     data = json.loads(res.stdout)
-    for key in ("sigma_y", "sigma_y_err", "offsets", "principal", "rates", "seeds", "flags"):
-        assert key in data
-    assert set(data["offsets"]) == {"Sxx", "Syy", "Sxy"}
-    assert all("error" in v for v in data["offsets"].values())
-    assert set(data["principal"]) >= {"sigma1", "sigma2"}
-    assert data["rates"] == [0.1, 0.05, 0.02]
+    assert (data["phi"], data["eps"], data["length"]) == (0.8, 0.01, 6.0)
+    assert data["rates"] == [0.1, 0.05, 0.02] and data["seeds"] == [1]
+
+    rf = ResultsFile(out)
+    assert rf.finished_runs() == set(data["run_ids"])
+    run = rf.read_run(data["run_ids"][0])
+    params = run["params"]
+    assert (params["system"]["phi"], params["system"]["length"], params["system"]["seed"]) == (
+        0.8, 6.0, 1)
+    assert (params["model"]["eps"], params["model"]["C"], params["integration"]["dt"]) == (
+        0.01, 300.0, 0.001)
+    summary = run["data"]["summary"]
+    assert data["n_atoms"] == run["data"]["n_atoms"]
+    assert data["phi_realised"] == run["data"]["phi_realised"]
+    np.testing.assert_allclose(data["T_G"], summary["T_G"], rtol=1e-12)
+    np.testing.assert_allclose(data["bridges_per_particle"], 0.5 * summary["z_bridge"], rtol=1e-12)
+    np.testing.assert_allclose(data["rupture_rate"], summary["rupture_rate"], rtol=1e-12)
+
+    sxx, syy, sxy = (data["offsets"][c]["value"] for c in ("Sxx", "Syy", "Sxy"))
+    radius = math.hypot(0.5 * (sxx - syy), sxy)  # Eq. 1
+    s1, s2 = data["principal"]["sigma1"], data["principal"]["sigma2"]
+    assert (s1, s2) == pytest.approx((0.5 * (sxx + syy) + radius, 0.5 * (sxx + syy) - radius),
+                                     rel=1e-12)
+    assert data["sigma_y"] == pytest.approx(math.sqrt(s1**2 + s2**2 - s1 * s2), rel=1e-12)  # Eq. 2
+    assert data["sigma_y_err"] > 0.0
+    assert all(data["offsets"][c]["error"] > 0.0 for c in ("Sxx", "Syy", "Sxy"))
+    fit_flags = [f"{c}:{flag}" for c, fit in data["fits"].items() for flag in fit["flags"]]
+    assert data["flags"][: len(fit_flags)] == fit_flags  # then the measurement's own flags
     # one energy-balance entry per rate
     assert [e["rate"] for e in data["energy_balance"]] == data["rates"]
     for entry in data["energy_balance"]:

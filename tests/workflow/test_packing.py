@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR, LMP_TYPE_VECTOR
 
 from wetgran.decks import deck_path
 from wetgran.packing import (
@@ -26,6 +27,11 @@ from wetgran.packing import (
 
 R_SMALL, R_LARGE = 1.0 / 2.4, 1.4 / 2.4
 PAIR_AREA = math.pi * (R_SMALL**2 + R_LARGE**2)  # one small plus one large disk
+
+
+def global_vector(lmp: Any, cid: str) -> np.ndarray:
+    """Global vector of compute ``cid``."""
+    return np.array(lmp.numpy.extract_compute(cid, LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR))
 
 
 def gathered(lmp: Any, name: str, dtype: int = 1, count: int = 1) -> np.ndarray:
@@ -149,16 +155,34 @@ def test_compress_output_masses(make_lmp: Callable[..., Any],
 
 def test_packing_can_be_sheared(make_lmp: Callable[..., Any], tmp_path: Path,
                                 packing_08: tuple[Packing, Path]) -> None:
-    """Lees-Edwards shear with bridges runs on the written file without lost atoms."""
+    """Lees-Edwards shear with bridges runs on the written file without lost atoms.
+
+    500 steps of 0.002 at erate 0.1: the tilt must have grown by exactly
+    erate * L * t = 2 (no flip below L / 2); bridges must have formed (the
+    relaxed packing has none) and ruptured by the hundred, with
+    bridges = formed - ruptured, and the disks, at rest at the start, must
+    move relative to the flow (``temp/deform`` > 0).  ``thermo_modify lost
+    error`` stops on a lost atom.
+    """
     packing, _ = packing_08
     lmp = read_into_lammps(make_lmp, packing.write_data(tmp_path / "p.data"))
     for line in ("pair_style hertz/capillary exponent 0.5", "pair_coeff * * 1000.0 1.0 0.01",
                  "comm_modify vel yes", "fix 1 all nve", "fix 2 all enforce2d",
                  "fix 3 all deform 1 xy erate 0.1 remap v flip yes", "timestep 0.002",
-                 "thermo_modify norm no lost error", "run 500"):
+                 "compute cap all pair hertz/capillary", "compute tflow all temp/deform",
+                 "thermo_style custom step c_cap[1] c_cap[2] c_cap[3] c_tflow ke",
+                 "thermo_modify norm no lost error", "run 0"):
         lmp.command(line)
+    assert global_vector(lmp, "cap")[2] == 0.0  # relaxed below jamming: no contact, no bridge
+    lmp.command("run 500")
     assert lmp.get_natoms() == packing.n
-    assert lmp.extract_box()[2] != 0.0
+    assert lmp.extract_box()[2] == pytest.approx(0.1 * packing.length * 500 * 0.002, rel=1e-12)
+    cap = global_vector(lmp, "cap")
+    bridges, ruptured, formed = cap[0], cap[1], cap[2]
+    assert bridges >= packing.n / 2 and ruptured >= 100  # 404 and 1459 at seed 7
+    assert bridges == formed - ruptured
+    tflow = float(lmp.extract_compute("tflow", LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR))
+    assert tflow > 0.0
 
 
 # --------------------------------------------------------------- reproducible

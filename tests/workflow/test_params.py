@@ -305,22 +305,29 @@ def test_ladder_helpers_errors() -> None:
 # --------------------------------------------------------------------- presets
 
 
-@pytest.mark.parametrize(("name", "count", "fast", "slow"), [
-    ("quick", 6, 0.05, 0.004), ("standard", 8, 0.05, 0.001), ("paper", 10, 0.05, 0.0005)])
+@pytest.mark.parametrize(("name", "count", "fast", "slow", "strain"), [
+    ("quick", 6, 0.05, 0.004, 2.0), ("standard", 8, 0.05, 0.001, 5.0),
+    ("paper", 10, 0.05, 0.0005, 20.0)])
 def test_presets_are_valid_geometric_ladders(name: str, count: int, fast: float,
-                                             slow: float) -> None:
+                                             slow: float, strain: float) -> None:
+    """Each preset is the ladder the README documents (rates and strain per rate)."""
     ladder = preset(name)
     assert isinstance(ladder, LadderParams)
     assert len(ladder.rates) == count
     assert (ladder.rates[0], ladder.rates[-1]) == (fast, slow)
+    assert ladder.strain_per_rate == (strain,) * count
     ratios = [b / a for a, b in zip(ladder.rates, ladder.rates[1:], strict=False)]
     assert max(ratios) == pytest.approx(min(ratios), rel=0.05)
     make_run(ladder=ladder)  # valid with the default model, system and integration
 
 
 def test_preset_names() -> None:
+    """Every name gives its own ladder: the one of its factory, unlike the others'."""
     assert list(PRESETS) == ["quick", "standard", "paper"]
-    assert preset("quick") == preset("quick")
+    ladders = {name: preset(name) for name in PRESETS}
+    for name, ladder in ladders.items():
+        assert ladder == PRESETS[name]()
+    assert len(set(ladders.values())) == len(PRESETS)
 
 
 def test_unknown_preset() -> None:
