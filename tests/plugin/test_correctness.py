@@ -743,26 +743,40 @@ def test_fast_separation_counts_rupture(tmp_path: Path, skin: float, atom_map: b
     assert tr["dissipated"][-1] >= 0.05
 
 
-@pytest.mark.parametrize("skin", [0.05, 0.3])
-def test_second_image_within_neighbor_cutoff(tmp_path: Path, skin: float) -> None:
-    """A box between 2 x cutoff and 2 x (cutoff + skin) must not create phantom ruptures.
+def test_second_image_within_neighbor_cutoff_is_refused(tmp_path: Path) -> None:
+    """A box in which an atom would see two images of its partner is refused.
 
-    Two bridged disks (cutoff 1.05) in a 2.3 x 2.3 periodic box: the far
-    image of the partner is at 1.3, inside the neighbor cutoff for skin 0.3.
-    The style must either refuse the box or keep the books right (one
-    bridge, no rupture).
+    Two bridged disks (pair cutoff 1.05) in a 2.3 x 2.3 periodic box, skin
+    0.3: the far image of the partner, at 2.3 - 1 = 1.3, lies inside the
+    neighbor cutoff 1.35, so both images would be in the list and the
+    bridge, keyed by atom ID, would be ruptured by the far one.  The style
+    must stop at the start of the run, naming the width, both cutoffs and
+    the fix.
     """
-    try:
-        decks.run(
-            [decks.pair_system(2.3, 0.0, skin) + decks.observe(tmp_path, "run") + ["run 10"]],
-            tmp_path,
-        )
-    except Exception as err:  # a clear refusal is a correct outcome
-        assert re.search(r"periodic box width .* below twice", str(err)), str(err)
-        return
-    tr = load(tmp_path).trace
-    assert_invariant(tr, f"skin {skin}")
-    assert tr["ruptured"][-1] == 0 and tr["bridges"][-1] == 1
+    deck = decks.pair_system(2.3, 0.0, 0.3)
+    message = (r"periodic box width 2\.3 along x is below twice the neighbor cutoff "
+               r"\(pair cutoff 1\.05 \+ skin = 1\.35\); enlarge the box to more than 2\.7 "
+               r"or reduce the skin")
+    with pytest.raises(Exception, match=message):
+        decks.run([deck + decks.observe(tmp_path, "run") + ["run 10"]], tmp_path)
+
+
+def test_second_image_beyond_neighbor_cutoff_runs(tmp_path: Path) -> None:
+    """The same box with skin 0.05 (neighbor cutoff 1.1 < 1.3) keeps the books right.
+
+    The far image stays out of the list; over 200 steps the touching pair
+    keeps its one bridge (nothing ruptures), and the pair energy stays that
+    of one bridge near contact (a bridge to the far image would add Fc x 0.3).
+    """
+    decks.run([decks.pair_system(2.3, 0.0, 0.05) + decks.observe(tmp_path, "run")
+               + ["run 200"]], tmp_path)
+    out = load(tmp_path)
+    assert "Neighbor list builds" in out.log
+    tr = out.trace
+    assert_invariant(tr, "skin 0.05")
+    np.testing.assert_array_equal(tr["bridges"], 1.0)
+    np.testing.assert_array_equal(tr["ruptured"], 0.0)
+    assert np.all(np.abs(tr["epair"]) < 0.05)
 
 
 # ------------------------------------- bridges whose partner is unknown on a rank
