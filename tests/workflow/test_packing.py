@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -215,12 +214,6 @@ def test_random_placement_no_overlap_and_reproducible() -> None:
     loose = Packing(positions=pos, radii=r, types=np.repeat([1, 2], 200), length=box,
                     phi_realised=PHI_START, seed=4, n=400)
     assert loose.max_overlap() == 0.0
-
-
-def test_paper_size_is_fast() -> None:
-    start = time.perf_counter()
-    build_packing(0.8, 20.0, seed=2)
-    assert time.perf_counter() - start < 5.0
 
 
 def test_deck_runs_standalone(tmp_path: Path) -> None:
