@@ -29,6 +29,9 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
+import sys
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -463,6 +466,50 @@ def test_restart_mid_run(
     assert_same_run(out, ref, "restarted vs run + run")
     if p.erate == 0.0:
         assert_same_run(out, shear(p, nprocs), "restarted vs uninterrupted")
+
+
+LOAD_REPEATS = 30
+"""Repetitions of the 2-rank restart test under MPI load (issue 6, part 4)."""
+
+
+@pytest.mark.slow
+@pytest.mark.mpi
+def test_restart_2ranks_repeated_under_mpi_load(
+    shear: Callable[..., Output], tmp_path: Path
+) -> None:
+    """The 2-rank restart case passes 30 times in a row while another 2-rank job runs.
+
+    The load is the sheared system on 2 ranks in the ``lmp`` executable
+    (``nice -n 19``), restarted in a loop until the repetitions are done.
+    Under such load the runner that exited without ``MPI_Finalize`` once had
+    a rank SIGKILLed ("signal 9"); see ``test_runner.py`` for the cause.
+    """
+    deck = tmp_path / "load.lmp"
+    deck.write_text("\n".join([*decks.shear_deck(Shear(processors="1 2 1")), "run 20000"]) + "\n")
+    bindir = Path(sys.executable).parent
+    cmd = ["nice", "-n", "19", str(bindir / "mpiexec"), "-n", "2", str(bindir / "lmp"),
+           "-in", str(deck), "-log", "none", "-screen", "none"]
+    stop = threading.Event()
+    loads: list[int] = []
+
+    def load() -> None:
+        while not stop.is_set():
+            with subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True) as proc:
+                while proc.poll() is None:
+                    if stop.wait(0.2):
+                        proc.kill()
+                loads.append(proc.returncode)
+
+    thread = threading.Thread(target=load, daemon=True)
+    thread.start()
+    try:
+        p = Shear(processors=ranks(2))
+        for k in range(LOAD_REPEATS):
+            test_restart_mid_run(shear, tmp_path / f"rep{k}", p, 2)
+    finally:
+        stop.set()
+        thread.join(timeout=60)
+    assert loads, "the load job never ran"
 
 
 CONSECUTIVE_CASES = [
