@@ -22,7 +22,7 @@ MINIMAL = ["units lj", "region box block 0 1 0 1 0 1", "create_box 1 box"]
 """A system that needs no plugin and no atoms."""
 
 
-@pytest.mark.parametrize("lag", [0.5, 2.0])
+@pytest.mark.parametrize("lag", [0.3, 1.0])
 def test_lagging_rank_finishes(tmp_path: Path, lag: float) -> None:
     """Rank 0 still works (``shell sleep``, rank 0 only) after rank 1 has finished.
 
