@@ -1,4 +1,4 @@
-# wetgran: LAMMPS plugin with pair style hertz/capillary
+# wetgran: LAMMPS plugin with pair style hertz/capillary and fix nve/gear
 #
 # Built by the Python build backend (scikit-build-core): `pip install .`,
 # `pip install -e .`, `python -m build` and `make` all come through here.  The
@@ -73,7 +73,8 @@ add_library(wetgranplugin MODULE
   lammps_plugin/hertz_capillary_plugin.cpp
   lammps_plugin/pair_hertz_capillary.cpp
   lammps_plugin/fix_bridge_store.cpp
-  lammps_plugin/fix_flip_remap.cpp)
+  lammps_plugin/fix_flip_remap.cpp
+  lammps_plugin/fix_nve_gear.cpp)
 target_include_directories(wetgranplugin PRIVATE lammps_plugin "${LAMMPS_INCLUDE_DIR}" "${MPI_INCLUDE_DIR}")
 target_compile_definitions(wetgranplugin PRIVATE
   LAMMPS_SMALLBIG LMP_PLUGIN

@@ -1,12 +1,13 @@
 /* ----------------------------------------------------------------------
-   wetgran - plugin registration: pair style hertz/capillary and its
-   internal bridge store
+   wetgran - plugin registration: pair style hertz/capillary, its
+   internal bridge store, fix flip/remap and fix nve/gear
 ------------------------------------------------------------------------- */
 
 #include "lammpsplugin_abi.h"
 
 #include "fix_bridge_store.h"
 #include "fix_flip_remap.h"
+#include "fix_nve_gear.h"
 #include "pair_hertz_capillary.h"
 
 #ifndef WETGRAN_LAMMPS_VERSION
@@ -34,6 +35,11 @@ static Fix *flip_creator(LAMMPS *lmp, int argc, char **argv)
   return new FixFlipRemap(lmp, argc, argv);
 }
 
+static Fix *gear_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new FixNVEGear(lmp, argc, argv);
+}
+
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 {
   auto register_plugin = (lammpsplugin_regfunc) regfunc;
@@ -57,5 +63,10 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = FixFlipRemap::STYLE;
   plugin.info = "wetgran exact remap v at fix deform box flips v" WETGRAN_VERSION;
   plugin.creator.v2 = (lammpsplugin_factory2 *) &flip_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.name = FixNVEGear::STYLE;
+  plugin.info = "wetgran fifth-order Gear predictor-corrector v" WETGRAN_VERSION;
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &gear_creator;
   (*register_plugin)(&plugin, lmp);
 }

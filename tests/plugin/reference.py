@@ -13,7 +13,9 @@ capillary bridge of Herminghaus:
 * forces, per-pair / per-atom / total energies, the global and per-atom
   virial tensors in the LAMMPS sign convention, and
 * a velocity-Verlet integrator that updates the bridges before every force
-  evaluation, exactly as the pair style does.
+  evaluation, exactly as the pair style does, and
+* the fifth-order Gear predictor-corrector of ``fix nve/gear`` (bridges
+  updated and forces evaluated at the predicted positions).
 
 Everything is O(N^2) over all pairs and meant for a few hundred atoms at most.
 Atoms are indexed 0..N-1; atom types are 1-based as in LAMMPS.  A set of
@@ -23,6 +25,7 @@ bridges is a ``frozenset`` of index pairs ``(i, j)`` with ``i < j``.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -524,6 +527,9 @@ class System:
         Cumulative event counters (as ``c_ID[3]``, ``c_ID[2]``, ``c_ID[4]``).
     margin
         Smallest threshold margin met in any bridge update so far.
+    gear
+        Scaled derivatives ``r_k = dt^k / k! d^k x / dt^k`` for k = 2..5,
+        shape (4, N, 3), of :meth:`run_gear` (``None`` before its first call).
     """
 
     x: FloatArray
@@ -539,6 +545,7 @@ class System:
     dissipated: float = 0.0
     margin: float = np.inf
     last: Evaluation | None = field(default=None, repr=False)
+    gear: FloatArray | None = field(default=None, repr=False)
 
     def compute(self) -> Evaluation:
         """Bridge update followed by a force evaluation at the current positions."""
@@ -580,3 +587,46 @@ class System:
             self.x += dt * self.v
             self.compute()
             self.v += dtfm[:, None] * self.last.forces
+
+    def run_gear(self, nsteps: int, dt: float) -> None:
+        """Advance ``nsteps`` steps of the six-value Gear predictor-corrector.
+
+        The scheme of ``fix nve/gear`` (Gear 1971; Allen & Tildesley, Sec. 3.2),
+        written independently of it on the Nordsieck vector
+        ``(x, dt v, r_2, r_3, r_4, r_5)``: predict with the Taylor series, apply
+        the bridge rule and evaluate the forces at the predicted positions,
+        correct every ``r_k`` by ``c_k (dt^2 / 2 f / m - r_2^p)``.  The first call
+        evaluates the forces at the initial positions and starts with
+        ``r_2 = dt^2 / 2 f / m`` and ``r_3 = r_4 = r_5 = 0``.
+
+        Parameters
+        ----------
+        nsteps
+            Number of steps.
+        dt
+            Time step (fixed for all calls).
+        """
+        half = 0.5 * dt * dt / self.mass[:, None]
+        if self.gear is None:
+            first = self.compute() if self.last is None else self.last
+            self.gear = np.zeros((4, *self.x.shape))
+            self.gear[0] = half * first.forces
+        nordsieck = np.concatenate([self.x[None], dt * self.v[None], self.gear])
+        for _ in range(nsteps):
+            nordsieck = GEAR_PREDICTOR @ nordsieck.reshape(6, -1)
+            nordsieck = nordsieck.reshape(6, *self.x.shape)
+            self.x = nordsieck[0].copy()
+            delta = half * self.compute().forces - nordsieck[2]
+            nordsieck = nordsieck + GEAR_CORRECTOR[:, None, None] * delta[None]
+        self.x = nordsieck[0].copy()
+        self.v = nordsieck[1] / dt
+        self.gear = nordsieck[2:].copy()
+
+
+GEAR_CORRECTOR = np.array([3 / 16, 251 / 360, 1.0, 11 / 18, 1 / 6, 1 / 60])
+"""Gear's corrector coefficients for ``x'' = f(x)/m`` with six values."""
+
+GEAR_PREDICTOR = np.array(
+    [[math.comb(j, k) for j in range(6)] for k in range(6)], dtype=float
+)
+"""Predictor matrix ``P[k, j] = binom(j, k)``: the Taylor series of the scaled derivatives."""

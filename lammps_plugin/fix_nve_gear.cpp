@@ -1,0 +1,347 @@
+/* ----------------------------------------------------------------------
+   wetgran - fix nve/gear: fifth-order Gear predictor-corrector (NVE)
+------------------------------------------------------------------------- */
+
+#include "fix_nve_gear.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "force.h"
+#include "group.h"
+#include "memory.h"
+#include "modify.h"
+#include "update.h"
+
+#include "gear_corrector.h"
+
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+using Wetgran::GEAR_ORDER;
+
+/* ---------------------------------------------------------------------- */
+
+FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0)
+{
+  if (narg != 3)
+    error->all(FLERR,
+               "Fix nve/gear takes no arguments after the style, got {}: use 'fix ID group "
+               "nve/gear'",
+               narg - 3);
+
+  time_integrate = 1;
+  restart_global = 1;
+  restart_peratom = 1;
+  create_attribute = 1;
+  maxexchange = NCOL;
+
+  // the stored derivatives, readable as f_ID[1..12] (r_2x r_2y r_2z r_3x ... r_5z)
+  peratom_flag = 1;
+  size_peratom_cols = NDERIV;
+  peratom_freq = 1;
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+  for (int i = 0; i < atom->nmax; i++) set_arrays(i);
+}
+
+/* ---------------------------------------------------------------------- */
+
+FixNVEGear::~FixNVEGear()
+{
+  if (copymode) return;
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(hist);
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixNVEGear::setmask()
+{
+  int mask = 0;
+  mask |= INITIAL_INTEGRATE;
+  mask |= FINAL_INTEGRATE;
+  return mask;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::init()
+{
+  if (utils::strmatch(update->integrate_style, "^respa"))
+    error->all(FLERR,
+               "Fix {} ({}) does not support run_style {}: the Gear predictor-corrector "
+               "needs exactly one force evaluation per step; use 'run_style verlet' or "
+               "'fix {} {} nve' with rRESPA",
+               id, style, update->integrate_style, id, group->names[igroup]);
+  check_integrators();
+}
+
+/* ----------------------------------------------------------------------
+   no atom of the group may be integrated by a second fix
+------------------------------------------------------------------------- */
+
+void FixNVEGear::check_integrators()
+{
+  const int *mask = atom->mask;
+  const int nlocal = atom->nlocal;
+  for (const auto &other : modify->get_fix_list()) {
+    if (other == this || !other->time_integrate) continue;
+    bigint mine = 0;
+    for (int i = 0; i < nlocal; i++)
+      if ((mask[i] & groupbit) && (mask[i] & other->groupbit)) mine++;
+    bigint both = 0;
+    MPI_Allreduce(&mine, &both, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (both > 0)
+      error->all(FLERR,
+                 "Fix {} ({}): {} atom(s) of group {} are also integrated by fix {} ({}, "
+                 "group {}); every atom needs exactly one time-integration fix: 'unfix {}' "
+                 "or use disjoint groups",
+                 id, style, both, group->names[igroup], other->id, other->style,
+                 group->names[other->igroup], other->id);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   r_2 dt^-2 scaled: dt^2 / (2 m) * ftm2v, the factor turning f into r_2
+------------------------------------------------------------------------- */
+
+double FixNVEGear::half_dt2_over_m(int i) const
+{
+  const double m = atom->rmass ? atom->rmass[i] : atom->mass[atom->type[i]];
+  const double dt = update->dt;
+  return 0.5 * dt * dt * force->ftm2v / m;
+}
+
+/* ----------------------------------------------------------------------
+   atoms without history: r_2 = dt^2/2 f/m from the current forces,
+   r_3 = r_4 = r_5 = 0
+------------------------------------------------------------------------- */
+
+void FixNVEGear::start_atoms()
+{
+  const double *const *f = atom->f;
+  const int *mask = atom->mask;
+  int nlocal = atom->nlocal;
+  if (igroup == atom->firstgroup) nlocal = atom->nfirst;
+
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit) || hist[i][VALID] != 0.0) continue;
+    const double s = half_dt2_over_m(i);
+    for (int d = 0; d < 3; d++) hist[i][d] = s * f[i][d];
+    for (int k = 3; k < NDERIV; k++) hist[i][k] = 0.0;
+    hist[i][VALID] = 1.0;
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::setup(int /*vflag*/)
+{
+  // derivatives kept from an earlier run or a restart file continue;
+  // a new time step rescales them (also one set before the first run
+  // after read_restart, which does not call reset_dt())
+  if (dt_hist > 0.0 && dt_hist != update->dt) rescale(update->dt / dt_hist);
+  dt_hist = update->dt;
+  start_atoms();
+}
+
+/* ----------------------------------------------------------------------
+   predictor: Taylor series of r_0..r_5, then forces at the predicted r_0
+------------------------------------------------------------------------- */
+
+void FixNVEGear::initial_integrate(int /*vflag*/)
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  const int *mask = atom->mask;
+  int nlocal = atom->nlocal;
+  if (igroup == atom->firstgroup) nlocal = atom->nfirst;
+  const double dt = update->dt;
+
+  start_atoms();    // atoms created during the run
+
+  double r[GEAR_ORDER];
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    double *h = hist[i];
+    for (int d = 0; d < 3; d++) {
+      r[0] = x[i][d];
+      r[1] = v[i][d] * dt;
+      for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
+      Wetgran::gear_predict(r);
+      x[i][d] = r[0];
+      v[i][d] = r[1] / dt;
+      for (int k = 2; k < GEAR_ORDER; k++) h[3 * (k - 2) + d] = r[k];
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   corrector with the forces at the predicted positions
+------------------------------------------------------------------------- */
+
+void FixNVEGear::final_integrate()
+{
+  double **x = atom->x;
+  double **v = atom->v;
+  const double *const *f = atom->f;
+  const int *mask = atom->mask;
+  int nlocal = atom->nlocal;
+  if (igroup == atom->firstgroup) nlocal = atom->nfirst;
+  const double dt = update->dt;
+
+  double r[GEAR_ORDER];
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    double *h = hist[i];
+    const double s = half_dt2_over_m(i);
+    for (int d = 0; d < 3; d++) {
+      r[0] = x[i][d];
+      r[1] = v[i][d] * dt;
+      for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
+      Wetgran::gear_correct(r, Wetgran::gear_mismatch(s * f[i][d], r));
+      x[i][d] = r[0];
+      v[i][d] = r[1] / dt;
+      for (int k = 2; k < GEAR_ORDER; k++) h[3 * (k - 2) + d] = r[k];
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   timestep command between runs, fix dt/reset: rescale r_2..r_5
+------------------------------------------------------------------------- */
+
+void FixNVEGear::reset_dt()
+{
+  if (dt_hist > 0.0 && dt_hist != update->dt) rescale(update->dt / dt_hist);
+  if (dt_hist > 0.0) dt_hist = update->dt;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::rescale(double q)
+{
+  const int nlocal = atom->nlocal;
+  double r[GEAR_ORDER];
+  for (int i = 0; i < nlocal; i++) {
+    for (int d = 0; d < 3; d++) {
+      r[0] = r[1] = 0.0;    // r_1 = v dt rescales by itself
+      for (int k = 2; k < GEAR_ORDER; k++) r[k] = hist[i][3 * (k - 2) + d];
+      Wetgran::gear_rescale(r, q);
+      for (int k = 2; k < GEAR_ORDER; k++) hist[i][3 * (k - 2) + d] = r[k];
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   global restart state: the time step the derivatives are scaled with
+------------------------------------------------------------------------- */
+
+void FixNVEGear::write_restart(FILE *fp)
+{
+  double list[1] = {dt_hist};
+  if (comm->me == 0) {
+    int size = sizeof(list);
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(list, sizeof(double), 1, fp);
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::restart(char *buf)
+{
+  double list[1];
+  std::memcpy(list, buf, sizeof(list));
+  dt_hist = list[0];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::grow_arrays(int nmax)
+{
+  memory->grow(hist, nmax, NCOL, "nve/gear:hist");
+  array_atom = hist;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::copy_arrays(int i, int j, int /*delflag*/)
+{
+  for (int k = 0; k < NCOL; k++) hist[j][k] = hist[i][k];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::set_arrays(int i)
+{
+  for (int k = 0; k < NCOL; k++) hist[i][k] = 0.0;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixNVEGear::pack_exchange(int i, double *buf)
+{
+  for (int k = 0; k < NCOL; k++) buf[k] = hist[i][k];
+  return NCOL;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixNVEGear::unpack_exchange(int nlocal, double *buf)
+{
+  for (int k = 0; k < NCOL; k++) hist[nlocal][k] = buf[k];
+  return NCOL;
+}
+
+/* ----------------------------------------------------------------------
+   restart chunk: size, then the NCOL values
+------------------------------------------------------------------------- */
+
+int FixNVEGear::pack_restart(int i, double *buf)
+{
+  buf[0] = NCOL + 1;
+  for (int k = 0; k < NCOL; k++) buf[k + 1] = hist[i][k];
+  return NCOL + 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixNVEGear::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+
+  // skip to the nth chunk; each chunk starts with its own size
+
+  int m = 0;
+  for (int k = 0; k < nth; k++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  for (int k = 0; k < NCOL; k++) hist[nlocal][k] = extra[nlocal][m++];
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixNVEGear::size_restart(int /*i*/)
+{
+  return NCOL + 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixNVEGear::maxsize_restart()
+{
+  return NCOL + 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixNVEGear::memory_usage()
+{
+  return (double) atom->nmax * NCOL * sizeof(double);
+}
