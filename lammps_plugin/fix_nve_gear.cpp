@@ -38,9 +38,10 @@ FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
   create_attribute = 1;
   maxexchange = NCOL;
 
-  // the stored derivatives, readable as f_ID[1..12] (r_2x r_2y r_2z r_3x ... r_5z)
+  // the stored derivatives, readable as f_ID[1..12] (r_2x r_2y r_2z r_3x ... r_5z),
+  // and f_ID[13] = 1 once the atom's r_2 was set from a force
   peratom_flag = 1;
-  size_peratom_cols = NDERIV;
+  size_peratom_cols = NCOL;
   peratom_freq = 1;
 
   grow_arrays(atom->nmax);

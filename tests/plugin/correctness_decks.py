@@ -115,6 +115,11 @@ class Shear:
     flip_remap
         ``flip_remap yes`` (True, the default) or ``no`` of the pair style:
         the exact ``remap v`` at box flips, or plain LAMMPS.
+    integrator
+        Style of the time-integration fix: ``nve`` (velocity Verlet) or
+        ``nve/gear`` (fifth-order Gear predictor-corrector).
+    sort
+        Arguments of ``atom_modify sort`` (``None``: the LAMMPS default).
     """
 
     skin: float = 0.3
@@ -130,6 +135,8 @@ class Shear:
     temperature: float = 0.01
     seed: int = 12345
     flip_remap: bool = True
+    integrator: str = "nve"
+    sort: str | None = None
 
 
 def shear_lattice(p: Shear) -> tuple[float, float, list[tuple[float, float, int]]]:
@@ -239,10 +246,11 @@ def shear_dynamics(p: Shear) -> Stage:
         The commands.
     """
     return [
+        *([f"atom_modify sort {p.sort}"] if p.sort is not None else []),
         f"neighbor {p.skin!r} bin",
         "neigh_modify every 1 delay 0 check yes",
         f"timestep {p.timestep!r}",
-        "fix nve all nve",
+        f"fix integrate all {p.integrator}",
         f"fix shear all deform 1 xy erate {p.erate!r} remap v flip {'yes' if p.flip else 'no'}",
         "fix 2d all enforce2d",
         "thermo_modify norm no",
@@ -440,7 +448,8 @@ def cluster_dynamics(drift: float, timestep: float) -> Stage:
 
 def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
                 atom_map: bool = True, axis: str = "x", at: float = 0.5,
-                processors: str = "* * 1") -> Stage:
+                processors: str = "* * 1", integrator: str = "nve", timestep: float = 0.01,
+                coeff: Coeff = ("*", "*", 100.0, 1.0, 0.05)) -> Stage:
     """Two unit-diameter disks at surface separation ``gap`` in a square periodic box.
 
     Parameters
@@ -463,11 +472,18 @@ def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
         the other coordinate is ``box / 2``.
     processors
         Argument of ``processors``.
+    integrator
+        Style of the time-integration fix (``nve`` or ``nve/gear``).
+    timestep
+        Time step.
+    coeff
+        The ``pair_coeff`` line ``(I, J, C, Fc, eps)``; exponent 1.5.
 
     Returns
     -------
-    str
-        A ready-to-run deck with the pair style and ``Fc = 1``, ``eps = 0.05``.
+    Stage
+        A ready-to-run deck with the pair style (by default ``C = 100``,
+        ``Fc = 1``, ``eps = 0.05``).
     """
     along = (at, at + 1.0 + gap)
     pos = [(a, 0.5 * box) if axis == "x" else (0.5 * box, a) for a in along]
@@ -487,11 +503,11 @@ def pair_system(box: float, gap: float, skin: float, velocity: float = 0.0,
         "velocity all set 0.0 0.0 0.0",
         f"set atom 1 {v} {-velocity!r}",
         f"set atom 2 {v} {velocity!r}",
-        *interaction([("*", "*", 100.0, 1.0, 0.05)]),
+        *interaction([coeff]),
         f"neighbor {skin!r} bin",
         "neigh_modify every 1 delay 0 check yes",
-        "timestep 0.01",
-        "fix nve all nve",
+        f"timestep {timestep!r}",
+        f"fix integrate all {integrator}",
         "fix 2d all enforce2d",
         "thermo_modify norm no",
     ]

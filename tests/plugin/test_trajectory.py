@@ -77,8 +77,12 @@ def initial_state() -> System:
     )
 
 
-def start_lammps(make_lmp: MakeLmp, tmp_path: Path, dt: float) -> Any:
-    """LAMMPS with the same disks, ``fix nve``, masses pi rho R^2 (``density/disc``)."""
+def start_lammps(make_lmp: MakeLmp, tmp_path: Path, dt: float, integrator: str = "nve") -> Any:
+    """LAMMPS with the same disks, masses pi rho R^2 (``density/disc``).
+
+    ``integrator`` is the style of the time-integration fix ``integrate``
+    (``nve``, or ``nve/gear`` for :mod:`test_gear`).
+    """
     ref = initial_state()
     data = write_data(tmp_path / "disks.data", BOX, ref.x, ref.radius, ref.types, 2, ref.v)
     lmp = make_lmp()
@@ -86,7 +90,7 @@ def start_lammps(make_lmp: MakeLmp, tmp_path: Path, dt: float) -> Any:
     lmp.commands_string(
         f"""
 set atom * density/disc 1.0
-fix nve all nve
+fix integrate all {integrator}
 fix twod all enforce2d
 timestep {dt!r}
 compute xu all property/atom xu yu zu
