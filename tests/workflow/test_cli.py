@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +42,10 @@ BAD = [
      r"length = 3\.0 is outside \[4\.71, inf\).*cutoff"),
     (["measure", "--phi", "0.8", "--eps", "0.01", "--preset", "slow"], r"invalid choice"),
     (["report", "missing.h5"], r"'missing\.h5' does not exist"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--integrator", "rk4"],
+     r"argument --integrator: invalid choice: 'rk4' \(choose from '?verlet'?, '?gear'?\)"),
+    (["deck", "--phi", "0.8", "--eps", "0.01", "--integrator", "Gear"],
+     r"argument --integrator: invalid choice: 'Gear'"),
 ]
 
 
@@ -52,9 +57,18 @@ def test_bad_input_one_line(args: list[str], message: str, tmp_path: Path) -> No
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1, res.stderr
     assert "Traceback" not in res.stderr
-    import re
-
     assert re.search(message, lines[0]), lines[0]
+
+
+def test_invalid_integrator_in_config(tmp_path: Path) -> None:
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text('phi = [0.8]\neps = [0.01]\nintegrator = "rk4"\n')
+    res = _run("sweep", "--config", str(cfg), timeout=60)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr
+    assert "integrator = 'rk4' is not one of 'verlet', 'gear'" in lines[0]
+    assert "--integrator gear" in lines[0]
 
 
 def test_unknown_config_key(tmp_path: Path) -> None:
@@ -102,6 +116,21 @@ def test_corrupt_results_file(tmp_path: Path, content: bytes) -> None:
     res = _run("report", str(bad), timeout=60)
     assert res.returncode == 2
     assert "bad.h5" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_measure_with_gear(tmp_path: Path) -> None:
+    """``--integrator gear`` runs the ladder with fix nve/gear and stores the choice."""
+    from wetgran.storage import ResultsFile
+
+    out = tmp_path / "g.h5"
+    res = _run("measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), "--json",
+               "--integrator", "gear", *TINY_CLI)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["rates"] == [0.1, 0.05, 0.02]
+    rf = ResultsFile(out)
+    (run_id,) = rf.finished_runs()
+    assert rf.read_run(run_id)["params"]["integration"]["integrator"] == "gear"
 
 
 def test_measure_json(tmp_path: Path) -> None:
@@ -160,18 +189,48 @@ def test_measure_json(tmp_path: Path) -> None:
     assert line.count(" at ") == 3 and line.endswith("at 0.02")
 
 
-def test_deck_runs_with_lmp(tmp_path: Path) -> None:
-    """The printed deck runs as it is with the wheel's lmp (plugin auto-loaded)."""
+@pytest.mark.parametrize(("integrator", "style"),
+                         [(None, "nve"), ("verlet", "nve"), ("gear", "nve/gear")])
+def test_deck_runs_with_lmp(tmp_path: Path, integrator: str | None, style: str) -> None:
+    """The printed deck runs as it is with the wheel's lmp (plugin auto-loaded).
+
+    ``--integrator`` selects the fix of ``shear_setup.lmp`` (default: Verlet)
+    and is part of the run id printed in the deck's first line.
+    """
+    choice = [] if integrator is None else ["--integrator", integrator]
     res = _run("deck", "--phi", "0.8", "--eps", "0.01", "--data", str(tmp_path / "p.data"),
                "--length", "6", "--rates", "0.1,0.05", "--strain-per-rate", "0.05",
+               "--sample-every", "10", "--transient-strain", "0.01", *choice, timeout=60)
+    assert res.returncode == 0, res.stderr
+    params = json.loads(res.stdout.splitlines()[0].split(": ", 1)[1])
+    assert params["integration"]["integrator"] == (integrator or "verlet")
+    deck = tmp_path / "run.lmp"
+    deck.write_text(res.stdout)
+    lmp = Path(sys.executable).with_name("lmp")
+    ran = subprocess.run([str(lmp), "-in", str(deck), "-log", "none", "-echo", "screen"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert ran.returncode == 0, ran.stdout[-2000:] + ran.stderr
+    series = sorted(tmp_path.glob("series_*.dat"))
+    assert len(series) == 2
+    assert not re.search(r"^ERROR", ran.stdout, re.MULTILINE)
+    # the echo shows the line before and after variable substitution
+    fixes = re.findall(r"^fix\s+integrate all ([^$\s]+)$", ran.stdout, re.MULTILINE)
+    assert fixes == [style], fixes
+
+
+def test_deck_rejects_unknown_integrator(tmp_path: Path) -> None:
+    """``lmp -var integrator rk4`` on a printed deck stops with a LAMMPS error naming it."""
+    res = _run("deck", "--phi", "0.8", "--eps", "0.01", "--data", str(tmp_path / "p.data"),
+               "--length", "6", "--rates", "0.1", "--strain-per-rate", "0.05",
                "--sample-every", "10", "--transient-strain", "0.01", timeout=60)
     assert res.returncode == 0, res.stderr
     deck = tmp_path / "run.lmp"
     deck.write_text(res.stdout)
     lmp = Path(sys.executable).with_name("lmp")
-    ran = subprocess.run([str(lmp), "-in", str(deck), "-log", "none"], capture_output=True,
-                         text=True, cwd=tmp_path, timeout=120)
-    assert ran.returncode == 0, ran.stdout[-2000:] + ran.stderr
-    series = sorted(tmp_path.glob("series_*.dat"))
-    assert len(series) == 2
-    assert "ERROR" not in ran.stdout
+    ran = subprocess.run([str(lmp), "-in", str(deck), "-log", "none", "-var", "integrator",
+                          "rk4"], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert ran.returncode != 0
+    assert "ERROR: integrator = rk4 is neither verlet nor gear" in ran.stdout
+    assert re.search(r"ERROR: Unrecognized fix style 'integrator_rk4_is_neither_verlet_nor_gear'",
+                     ran.stdout + ran.stderr)
+    assert not list(tmp_path.glob("series_*.dat"))

@@ -46,6 +46,15 @@ def test_stable_id_golden_value() -> None:
     assert stable_id({"b": [0.1, 2], "a": {"y": "s", "x": 1.0}}) == "2dd67cbe9d459a8e"
 
 
+def test_verlet_run_id_unchanged_by_gear() -> None:
+    # Pinned before the integrator 'gear' existed: 'verlet' runs keep their ids
+    # (the integrator field was always hashed; its default did not change).
+    assert make_run().run_id == "54bb0e435db14e0b"
+    gear = make_run(integration=IntegrationParams(integrator="gear"))
+    assert gear.run_id != make_run().run_id
+    assert RunParams.from_dict(gear.to_dict()) == gear
+
+
 def test_run_id_follows_documented_recipe() -> None:
     run = make_run()
     text = json.dumps(run.to_dict(), sort_keys=True, separators=(",", ":"))
@@ -80,7 +89,7 @@ CHANGES = {
     "model": {"C": 2000.0, "exponent": 1.0, "Fc": 2.0, "eps": 0.05, "size_ratio": 1.2,
               "mean_diameter": 1.1, "density": 2.0, "dimension": None},
     "system": {"phi": 0.7, "length": 30.0, "seed": 2},
-    "integration": {"integrator": None, "dt": 5e-4, "skin": 0.2},
+    "integration": {"integrator": "gear", "dt": 5e-4, "skin": 0.2},
     "ladder": {"rates": (0.2, 0.03, 0.01), "strain_per_rate": (2.0, 2.0, 3.0),
                "sample_every": 25, "transient_strain": 0.25},
 }
@@ -178,7 +187,8 @@ def test_sections_are_frozen() -> None:
     (ModelParams, {"density": -1.0}, r"density = -1\.0 is outside \(0, inf\)"),
     (ModelParams, {"dimension": 3}, r"dimension = 3 is not one of 2: only two-dimensional"),
     (IntegrationParams, {"integrator": "gear5"},
-     r"integrator = 'gear5' is not one of 'verlet'.*--integrator verlet"),
+     r"integrator = 'gear5' is not one of 'verlet', 'gear': .*Gear predictor-corrector "
+     r"\(fix nve/gear\); choose e\.g\. --integrator gear$"),
     (IntegrationParams, {"integrator": 5}, r"integrator = 5 is not a string"),
     (IntegrationParams, {"dt": 0.0}, r"dt = 0\.0 is outside \(0, inf\).*--dt 0\.001"),
     (IntegrationParams, {"skin": -0.1}, r"skin = -0\.1 is outside \(0, inf\)"),

@@ -16,7 +16,15 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from .params import PRESETS, IntegrationParams, LadderParams, ModelParams, RunParams, preset
+from .params import (
+    INTEGRATORS,
+    PRESETS,
+    IntegrationParams,
+    LadderParams,
+    ModelParams,
+    RunParams,
+    preset,
+)
 
 __all__ = ["main"]
 
@@ -77,6 +85,9 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
     p.add_argument("--dt", type=float, default=None, help="time step in tau")
     p.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
+    p.add_argument("--integrator", choices=INTEGRATORS, default=None,
+                   help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
+                        "fifth-order Gear predictor-corrector)")
     p.add_argument("--jobs", type=_positive_int, default=None, help="parallel runs (default 1)")
     p.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
                    help="send runs to an existing Dask distributed scheduler")
@@ -126,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 CONFIG_KEYS = {
     "phi", "eps", "length", "seeds", "first_seed", "preset", "rates", "strain_per_rate",
-    "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "jobs",
+    "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "integrator", "jobs",
     "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
 }
 
@@ -191,7 +202,7 @@ def _model(opts: dict[str, Any]) -> ModelParams:
 
 
 def _integration(opts: dict[str, Any]) -> IntegrationParams:
-    return IntegrationParams(**{k: opts[k] for k in ("dt", "skin") if k in opts})
+    return IntegrationParams(**{k: opts[k] for k in ("integrator", "dt", "skin") if k in opts})
 
 
 def _progress(quiet: bool) -> Any:

@@ -41,6 +41,7 @@ __all__ = [
     "PHI_RCP",
     "PHI_SHEAR_BANDS",
     "PRESETS",
+    "INTEGRATORS",
     "IntegrationParams",
     "LadderParams",
     "ModelParams",
@@ -60,6 +61,9 @@ PHI_RCP = 0.84
 
 PHI_SHEAR_BANDS = 0.54
 """Below this packing fraction the disks may condense into shear bands."""
+
+INTEGRATORS = ("verlet", "gear")
+"""Time integrators: velocity Verlet (``fix nve``) and Gear (``fix nve/gear``)."""
 
 ID_LENGTH = 16
 """Number of hex characters of the sha256 digest kept in a run id."""
@@ -516,7 +520,10 @@ class IntegrationParams(_Section):
     Attributes
     ----------
     integrator : str
-        ``"verlet"`` (velocity Verlet); ``"gear5"`` is planned.
+        ``"verlet"`` (velocity Verlet, ``fix nve``) or ``"gear"`` (the paper's
+        fifth-order Gear predictor-corrector, ``fix nve/gear``).  The field
+        has always been part of the run id, so the ids of ``"verlet"`` runs are
+        the same as before ``"gear"`` was added.
     dt : float
         Time step in units of ``tau = sqrt(rho D^3 / Fc)``.
     skin : float
@@ -525,8 +532,9 @@ class IntegrationParams(_Section):
 
     SECTION: ClassVar[str] = "integration"
 
-    integrator: str = _param("verlet", choices=("verlet",), example="verlet",
-                             why="only velocity Verlet is implemented so far")
+    integrator: str = _param("verlet", choices=INTEGRATORS, example="gear",
+                             why="the integrator is velocity Verlet (fix nve) or the "
+                                 "fifth-order Gear predictor-corrector (fix nve/gear)")
     dt: float = _param(1e-3, lo=0.0, example="0.001", why="the time step must be positive")
     skin: float = _param(0.3, lo=0.0, example="0.3",
                          why="the neighbour-list skin must be positive")

@@ -83,6 +83,7 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
         "eps": m.eps,
         "dt": integ.dt,
         "skin": integ.skin,
+        "integrator": integ.integrator,
     }
 
 
