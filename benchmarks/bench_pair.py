@@ -165,11 +165,11 @@ def header(datafile: Path) -> list[str]:
     ]
 
 
-def dynamics() -> list[str]:
-    """Integrator and Lees-Edwards shear, identical for every style."""
+def dynamics(integrator: str = "nve") -> list[str]:
+    """Integrator (``fix integrate all <integrator>``) and Lees-Edwards shear."""
     return [
         f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes",
-        f"timestep {DT}", "fix integrate all nve",
+        f"timestep {DT}", f"fix integrate all {integrator}",
         f"fix 1 all deform 1 xy erate {RATE} remap v flip yes",
         "fix plane all enforce2d", "thermo_modify norm no",
     ]
@@ -193,9 +193,9 @@ def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_deck(datafile: Path, style: str, size: Size) -> str:
+def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve") -> str:
     """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``."""
-    lines = header(datafile) + STYLES[style] + dynamics() + [
+    lines = header(datafile) + STYLES[style] + dynamics(integrator) + [
         "thermo_style custom step atoms ke", f"thermo {size.steps}",
         f"run {size.warmup}", f"run {size.steps}",
         "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",

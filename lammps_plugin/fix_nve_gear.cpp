@@ -109,7 +109,7 @@ void FixNVEGear::check_integrators()
 }
 
 /* ----------------------------------------------------------------------
-   r_2 dt^-2 scaled: dt^2 / (2 m) * ftm2v, the factor turning f into r_2
+   dt^2 / (2 m) * ftm2v: the factor turning the force f into r_2
 ------------------------------------------------------------------------- */
 
 double FixNVEGear::half_dt2_over_m(int i) const
@@ -164,6 +164,7 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
   int nlocal = atom->nlocal;
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
   const double dt = update->dt;
+  const double dtinv = 1.0 / dt;
 
   start_atoms();    // atoms created during the run
 
@@ -177,7 +178,7 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
       Wetgran::gear_predict(r);
       x[i][d] = r[0];
-      v[i][d] = r[1] / dt;
+      v[i][d] = r[1] * dtinv;
       for (int k = 2; k < GEAR_ORDER; k++) h[3 * (k - 2) + d] = r[k];
     }
   }
@@ -196,6 +197,7 @@ void FixNVEGear::final_integrate()
   int nlocal = atom->nlocal;
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
   const double dt = update->dt;
+  const double dtinv = 1.0 / dt;
 
   double r[GEAR_ORDER];
   for (int i = 0; i < nlocal; i++) {
@@ -208,7 +210,7 @@ void FixNVEGear::final_integrate()
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
       Wetgran::gear_correct(r, Wetgran::gear_mismatch(s * f[i][d], r));
       x[i][d] = r[0];
-      v[i][d] = r[1] / dt;
+      v[i][d] = r[1] * dtinv;
       for (int k = 2; k < GEAR_ORDER; k++) h[3 * (k - 2) + d] = r[k];
     }
   }
