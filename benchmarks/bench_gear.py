@@ -10,8 +10,8 @@ fresh ``lmp`` process on one rank; repeats alternate between the two
 integrators and the medians are compared.  Reported per size:
 
 * the time per step of each integrator and their ratio (gear / nve) from
-  LAMMPS's ``Loop time``; the pair style dominates both, so the ratio is
-  close to 1 even when the integrator itself is several times dearer;
+  LAMMPS's ``Loop time``, also multiplied by LAMMPS's ``% CPU use`` (CPU
+  time per step, less sensitive to other work on the machine);
 * the ``Modify`` section of LAMMPS's timing breakdown (all fixes: the
   integrator, ``fix deform``, ``fix enforce2d``) per step, whose difference
   is the extra cost of the predictor-corrector.
@@ -67,6 +67,7 @@ def per_step(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
     return {
         "atoms": use[0].atoms, "steps": use[0].steps,
         "step_s": median([m.loop_time / m.steps for m in use]),
+        "cpu_step_s": median([m.loop_time * m.cpu_share / m.steps for m in use]),
         "modify_step_s": median([m.sections.get("Modify", 0.0) / m.steps for m in use]),
         "pair_step_s": median([m.sections.get("Pair", 0.0) / m.steps for m in use]),
         "cpu_share": median([m.cpu_share for m in use]),
@@ -104,18 +105,21 @@ def main(argv: list[str] | None = None) -> int:
             row = {name: per_step(ms, args.min_cpu_share) for name, ms in runs.items()}
             ref, gear = row["nve"], row["nve/gear"]
             row["ratio_step"] = gear["step_s"] / ref["step_s"]
+            row["ratio_cpu_step"] = gear["cpu_step_s"] / ref["cpu_step_s"]
             row["extra_modify_step_s"] = gear["modify_step_s"] - ref["modify_step_s"]
             table[f"L={size.length:g}"] = row
 
-    print(f"\n{'size':<7} {'N':>6} {'integrator':<10} {'us/step':>9} {'Modify us/step':>15} "
-          f"{'Pair us/step':>13} {'CPU':>5}")
+    print(f"\n{'size':<7} {'N':>6} {'integrator':<10} {'us/step':>9} {'CPU us/step':>12} "
+          f"{'Modify us/step':>15} {'Pair us/step':>13} {'CPU':>5}")
     for key, row in table.items():
         for name in INTEGRATORS:
             s = row[name]
             print(f"{key:<7} {s['atoms']:>6} {name:<10} {1e6 * s['step_s']:>9.2f} "
+                  f"{1e6 * s['cpu_step_s']:>12.2f} "
                   f"{1e6 * s['modify_step_s']:>15.2f} {1e6 * s['pair_step_s']:>13.2f} "
                   f"{s['cpu_share']:>5.2f}{'  (contended)' if s['contended'] else ''}")
-        print(f"{key:<7} nve/gear / nve per step: {row['ratio_step']:.3f}; extra Modify time "
+        print(f"{key:<7} nve/gear / nve per step: {row['ratio_step']:.3f} (wall), "
+              f"{row['ratio_cpu_step']:.3f} (CPU time); extra Modify time "
               f"{1e9 * row['extra_modify_step_s'] / row['nve']['atoms']:.1f} ns per atom-step")
     info["loadavg_end"] = list(os.getloadavg())
     elapsed = time.perf_counter() - start

@@ -24,7 +24,7 @@ using Wetgran::GEAR_ORDER;
 /* ---------------------------------------------------------------------- */
 
 FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0)
+    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true)
 {
   if (narg != 3)
     error->all(FLERR,
@@ -109,14 +109,13 @@ void FixNVEGear::check_integrators()
 }
 
 /* ----------------------------------------------------------------------
-   dt^2 / (2 m) * ftm2v: the factor turning the force f into r_2
+   dt^2 / (2 m) * ftm2v: the factor turning the force f into r_2;
+   half_dt2 = dt^2 / 2 * ftm2v
 ------------------------------------------------------------------------- */
 
-double FixNVEGear::half_dt2_over_m(int i) const
+double FixNVEGear::half_dt2_over_m(int i, double half_dt2) const
 {
-  const double m = atom->rmass ? atom->rmass[i] : atom->mass[atom->type[i]];
-  const double dt = update->dt;
-  return 0.5 * dt * dt * force->ftm2v / m;
+  return half_dt2 / (atom->rmass ? atom->rmass[i] : atom->mass[atom->type[i]]);
 }
 
 /* ----------------------------------------------------------------------
@@ -126,14 +125,17 @@ double FixNVEGear::half_dt2_over_m(int i) const
 
 void FixNVEGear::start_atoms()
 {
+  if (!unstarted) return;
+  unstarted = false;
   const double *const *f = atom->f;
   const int *mask = atom->mask;
   int nlocal = atom->nlocal;
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
 
+  const double half_dt2 = 0.5 * update->dt * update->dt * force->ftm2v;
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit) || hist[i][VALID] != 0.0) continue;
-    const double s = half_dt2_over_m(i);
+    const double s = half_dt2_over_m(i, half_dt2);
     for (int d = 0; d < 3; d++) hist[i][d] = s * f[i][d];
     for (int k = 3; k < NDERIV; k++) hist[i][k] = 0.0;
     hist[i][VALID] = 1.0;
@@ -149,6 +151,7 @@ void FixNVEGear::setup(int /*vflag*/)
   // after read_restart, which does not call reset_dt())
   if (dt_hist > 0.0 && dt_hist != update->dt) rescale(update->dt / dt_hist);
   dt_hist = update->dt;
+  unstarted = true;    // full scan: group membership may have changed between runs
   start_atoms();
 }
 
@@ -198,12 +201,13 @@ void FixNVEGear::final_integrate()
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
   const double dt = update->dt;
   const double dtinv = 1.0 / dt;
+  const double half_dt2 = 0.5 * dt * dt * force->ftm2v;
 
   double r[GEAR_ORDER];
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     double *h = hist[i];
-    const double s = half_dt2_over_m(i);
+    const double s = half_dt2_over_m(i, half_dt2);
     for (int d = 0; d < 3; d++) {
       r[0] = x[i][d];
       r[1] = v[i][d] * dt;
@@ -285,6 +289,7 @@ void FixNVEGear::copy_arrays(int i, int j, int /*delflag*/)
 void FixNVEGear::set_arrays(int i)
 {
   for (int k = 0; k < NCOL; k++) hist[i][k] = 0.0;
+  unstarted = true;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -300,6 +305,7 @@ int FixNVEGear::pack_exchange(int i, double *buf)
 int FixNVEGear::unpack_exchange(int nlocal, double *buf)
 {
   for (int k = 0; k < NCOL; k++) hist[nlocal][k] = buf[k];
+  if (hist[nlocal][VALID] == 0.0) unstarted = true;
   return NCOL;
 }
 
@@ -326,6 +332,7 @@ void FixNVEGear::unpack_restart(int nlocal, int nth)
   for (int k = 0; k < nth; k++) m += static_cast<int>(extra[nlocal][m]);
   m++;
   for (int k = 0; k < NCOL; k++) hist[nlocal][k] = extra[nlocal][m++];
+  if (hist[nlocal][VALID] == 0.0) unstarted = true;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -47,11 +47,12 @@ class FixNVEGear : public Fix {
  private:
   double **hist;     // per atom: r_2, r_3, r_4, r_5 (x y z each), valid flag
   double dt_hist;    // time step the stored derivatives are scaled with (0: none yet)
+  bool unstarted;    // some local atom may lack its derivatives (set_arrays)
 
   void check_integrators();
   void rescale(double);
   void start_atoms();
-  double half_dt2_over_m(int) const;
+  double half_dt2_over_m(int, double) const;
 };
 
 }    // namespace LAMMPS_NS

@@ -143,35 +143,49 @@ equilibrium overlap with relative speed 0.2 (jerk != 0).  Both oscillate with
 overlaps between 0.033 and 0.11 (never separating: one bridge, no events)."""
 
 
-def smooth_separation(tmp_path: Path, integrator: str, dt: float, start: str) -> np.ndarray:
-    """Centre distance of the two bridged disks every 0.1 tau over :data:`ORDER_TIME`."""
+def smooth_separation(tmp_path: Path, integrator: str, dt: float, start: str,
+                      warm: int = 0) -> np.ndarray:
+    """Centre distance of the two bridged disks every 0.1 tau over :data:`ORDER_TIME`.
+
+    ``warm > 0``: the first step of length dt is made as ``warm`` steps of
+    dt/warm, after which ``timestep dt`` rescales the derivatives (the
+    warm-up recipe of docs/fix_nve_gear.md).
+    """
     gap, velocity = STARTS[start]
-    workdir = tmp_path / f"{integrator.replace('/', '_')}_{start}_{dt:g}"
-    every = round(0.1 / dt)
+    workdir = tmp_path / f"{integrator.replace('/', '_')}_{start}_{dt:g}_{warm}"
+    every, steps = round(0.1 / dt), round(ORDER_TIME / dt)
     stage = decks.pair_system(10.0, gap, 0.3, velocity=velocity, integrator=integrator,
                               timestep=dt, coeff=("*", "*", SMOOTH_C, 1.0, 0.05))
+    if warm:
+        stage += [f"timestep {dt / warm!r}", f"run {warm}", f"timestep {dt!r}",
+                  "reset_timestep 1"]
     stage += [
         "compute cp all pair hertz/capillary",
         "variable sep equal x[2]-x[1]",
         "variable nb equal c_cp[1]",
         f'fix s all ave/time {every} 1 {every} v_sep v_nb file {workdir}/sep.txt format " %.17g"',
-        f"run {round(ORDER_TIME / dt)}",
+        f"run {steps - 1 if warm else steps}",
     ]
     decks.run([stage], workdir)
     table = np.loadtxt(workdir / "sep.txt")
+    table = table[table[:, 0] > 0]  # t = 0.1, 0.2, ..., ORDER_TIME
+    assert len(table) == round(ORDER_TIME / 0.1)
     assert np.all(table[:, 2] == 1), "the bridge must hold for the whole run"
     return table[:, 1]
 
 
-def measured_order(tmp_path: Path, integrator: str, start: str) -> tuple[list[float], float]:
+def measured_order(tmp_path: Path, integrator: str, start: str,
+                   warm: int = 0) -> tuple[list[float], float]:
     """Max trajectory error at each of :data:`ORDER_DTS` and the fitted order.
 
-    The reference is ``nve/gear`` at dt = 0.02/64 (error ~1e-13).
+    The reference is ``nve/gear`` at dt = 0.02/64 with a warm-up of 64 steps
+    (error below 1e-12: from rest ~1e-13; its start-up error, second order
+    in dt/64/64, is ~1e-14).
     """
-    ref = smooth_separation(tmp_path, GEAR, ORDER_DTS[0] / 64, start)
+    ref = smooth_separation(tmp_path, GEAR, ORDER_DTS[0] / 64, start, warm=64)
     overlap = 1.0 - ref
     assert overlap.min() > 0.03, "the disks must stay overlapping (smooth force)"
-    errors = [float(np.abs(smooth_separation(tmp_path, integrator, dt, start) - ref).max())
+    errors = [float(np.abs(smooth_separation(tmp_path, integrator, dt, start, warm) - ref).max())
               for dt in ORDER_DTS]
     order = float(np.polyfit(np.log(ORDER_DTS), np.log(errors), 1)[0])
     return errors, order
@@ -193,15 +207,26 @@ def test_order_of_accuracy(tmp_path: Path) -> None:
     (measured order 2.0).  This is asserted too, so that a better start-up shows
     up here (and in docs/fix_nve_gear.md, where the numbers are).
     """
-    gear_errors, gear_order = measured_order(tmp_path, GEAR, "rest")
-    verlet_errors, verlet_order = measured_order(tmp_path, "nve", "rest")
+    table = {(integrator, start, 0): measured_order(tmp_path, integrator, start)
+             for start in STARTS for integrator in (GEAR, "nve")}
+    table[(GEAR, "moving", 64)] = measured_order(tmp_path, GEAR, "moving", warm=64)
+    # the numbers of docs/fix_nve_gear.md (shown with pytest -s)
+    print("\nstart   integrator warm  " + "  ".join(f"dt={dt:<8g}" for dt in ORDER_DTS)
+          + "  order")
+    for (integrator, start, warm), (errors, order) in table.items():
+        print(f"{start:<7} {integrator:<10} {warm:<4}  "
+              + "  ".join(f"{e:<11.3e}" for e in errors) + f"  {order:.2f}")
+    gear_errors, gear_order = table[(GEAR, "rest", 0)]
+    verlet_errors, verlet_order = table[("nve", "rest", 0)]
     assert gear_order > 4.0, (gear_errors, gear_order)
     assert 1.8 < verlet_order < 2.2, (verlet_errors, verlet_order)
     assert all(g < 1e-2 * v for g, v in zip(gear_errors, verlet_errors, strict=True))
-    moving_errors, moving_order = measured_order(tmp_path, GEAR, "moving")
-    moving_verlet, _ = measured_order(tmp_path, "nve", "moving")
+    moving_errors, moving_order = table[(GEAR, "moving", 0)]
+    moving_verlet, _ = table[("nve", "moving", 0)]
     assert 1.8 < moving_order < 2.3, (moving_errors, moving_order)
     assert all(g < 0.5 * v for g, v in zip(moving_errors, moving_verlet, strict=True))
+    warm_errors, _ = table[(GEAR, "moving", 64)]
+    assert all(w < 0.02 * g for w, g in zip(warm_errors, moving_errors, strict=True))
 
 
 # ---------------------------------------------------- history: restart, MPI, ...
@@ -424,9 +449,9 @@ def test_timestep_change_rescales_history(make_lmp: MakeLmp, tmp_path: Path,
     lmp.command(f"run {round(half / (factor * dt))}")
     x = atom_array(lmp, "x")
     sep = float(x[1, 0] - x[0, 0])
-    ref = smooth_separation(tmp_path, GEAR, 0.02 / 64, "rest")
-    # the reference samples every 0.1 tau; index 20 is t = 2 * half
-    assert abs(sep - ref[round(2 * half / 0.1)]) < 1e-7
+    ref = smooth_separation(tmp_path, GEAR, 0.02 / 64, "rest", warm=64)
+    # the reference samples t = 0.1, 0.2, ...: index 19 is t = 2 * half
+    assert abs(sep - ref[round(2 * half / 0.1) - 1]) < 1e-7
 
 
 def test_enforce2d(make_lmp: MakeLmp) -> None:
