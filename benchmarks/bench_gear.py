@@ -26,7 +26,6 @@ No assertions: it prints a table and writes ``benchmarks/gear_results.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -49,6 +48,7 @@ from bench_pair import (
     measure,
     median,
     prepare,
+    write_result,
 )
 
 INTEGRATORS = ("nve", "nve/gear")
@@ -131,9 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         "settings": {"phi": PHI, "dt": DT, "skin": SKIN, "rate": RATE, "style": STYLES[STYLE],
                      "sizes": [asdict(s) for s in sizes], "min_cpu_share": args.min_cpu_share},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
-    print(f"# wrote {args.out}")
+    write_result(args.out, result)
     return 0
 
 

@@ -432,6 +432,13 @@ def print_mpi(mpi: dict[str, Any]) -> None:
           f"{'  (contended)' if one.get('contended') or two.get('contended') else ''}")
 
 
+def write_result(path: Path, result: dict[str, Any]) -> None:
+    """Write the benchmark's ``result`` as indented JSON to ``path`` and say so."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=1, default=float) + "\n")
+    print(f"# wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark, print the table, write the JSON file."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -512,9 +519,7 @@ def main(argv: list[str] | None = None) -> int:
                      "min_cpu_share": args.min_cpu_share, "retries": args.retries,
                      "retry_budget_s": args.retry_budget},
     })
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
-    print(f"# wrote {args.out}")
+    write_result(args.out, result)
     return 0
 
 
