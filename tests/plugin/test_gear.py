@@ -454,6 +454,30 @@ def test_timestep_change_rescales_history(make_lmp: MakeLmp, tmp_path: Path,
     assert abs(sep - ref[round(2 * half / 0.1) - 1]) < 1e-7
 
 
+def test_timestep_change_after_read_restart(make_lmp: MakeLmp, tmp_path: Path) -> None:
+    """A new time step set between ``read_restart`` and the first run rescales r_k.
+
+    LAMMPS calls no ``reset_dt()`` before the first run of an instance; the fix
+    keeps the time step of its derivatives in the restart file and rescales at
+    setup.  Restored with the same time step they must equal the written ones
+    exactly; with twice the time step, 2^k times them.
+    """
+    gap, velocity = STARTS["moving"]
+    restart = tmp_path / "pair.restart"
+    first = make_lmp()
+    first.commands_list(decks.pair_system(10.0, gap, 0.3, velocity=velocity, integrator=GEAR,
+                                          timestep=0.005, coeff=("*", "*", SMOOTH_C, 1.0, 0.05)))
+    first.commands_list(["run 100", f"write_restart {restart}"])
+    written = extract_history(first)
+    assert np.abs(written[:, 3:]).max() > 0.0  # r_3..r_5 have grown from 0
+    powers = np.repeat(np.arange(2, 6), 3)
+    for factor in (1.0, 2.0):
+        lmp = make_lmp()
+        lmp.commands_list([f"read_restart {restart}", "fix integrate all nve/gear",
+                           "fix 2d all enforce2d", f"timestep {0.005 * factor!r}", "run 0"])
+        np.testing.assert_array_equal(extract_history(lmp), written * factor**powers)
+
+
 def test_enforce2d(make_lmp: MakeLmp) -> None:
     """``fix enforce2d`` keeps Gear's z motion exactly zero under a z force.
 

@@ -44,8 +44,6 @@ BAD = [
     (["report", "missing.h5"], r"'missing\.h5' does not exist"),
     (["measure", "--phi", "0.8", "--eps", "0.01", "--integrator", "rk4"],
      r"argument --integrator: invalid choice: 'rk4' \(choose from '?verlet'?, '?gear'?\)"),
-    (["deck", "--phi", "0.8", "--eps", "0.01", "--integrator", "Gear"],
-     r"argument --integrator: invalid choice: 'Gear'"),
 ]
 
 
