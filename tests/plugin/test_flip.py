@@ -83,12 +83,16 @@ class Gas:
         ``flip_remap no`` to the pair style; True relies on the style).
     skin
         Neighbor skin (several D: atoms stay outside the box for long).
+    integrator
+        Style of the time-integration fix (``nve``, or ``nve/gear`` for
+        ``test_gear.py``).
     """
 
     pair: str = "zero"
     flip: bool = True
     correction: bool = True
     skin: float = 3.0
+    integrator: str = "nve"
 
 
 GAS_DT = 0.0045
@@ -143,7 +147,7 @@ def gas_deck(g: Gas, workdir: Path) -> decks.Stage:
         "neigh_modify every 1 delay 0 check yes",
         f"timestep {GAS_DT!r}",
         "compute tdef all temp/deform",
-        "fix nve all nve",
+        f"fix nve all {g.integrator}",
         f"fix shear all deform 1 xy erate 0.5 remap v flip {'yes' if g.flip else 'no'}",
         "fix 2d all enforce2d",
         *(["fix flip all flip/remap"] if g.correction and g.pair != "hertz/capillary" else []),

@@ -47,6 +47,7 @@ from test_correctness import (
     ranks,
     shear_stage,
 )
+from test_flip import FLIP_STEPS, REMAP, Gas, flip_count, run_gas
 from test_trajectory import DISKS, initial_state, start_lammps
 
 MakeLmp = Callable[..., Any]
@@ -410,6 +411,36 @@ def test_flips_and_lees_edwards_wraps(tmp_path: Path) -> None:
         assert_same_run(out, other, f"flip yes vs {label}", skip=("xy",))
     builds = neighbor_builds(load(tmp_path / "skin_0.05").log)
     assert builds > 1.5 * neighbor_builds(out.log)
+
+
+@pytest.mark.parametrize("correction", [True, False], ids=["corrected", "plain-lammps"])
+def test_flip_remap_wraps_reach_the_history(tmp_path: Path, correction: bool) -> None:
+    """The velocity shifts of ``fix flip/remap`` at flip steps land on Gear's r_1.
+
+    The dilute sheared gas of :func:`test_flip.test_velocities_continuous_across_flips`
+    (400 wet disks, ``hertz/capillary``, skin 3 D, five flips) with
+    ``fix nve/gear``.  At a flip step ``fix flip/remap`` (made by the pair
+    style) wraps the atoms outside the box through y in ``post_integrate``,
+    after the predictor, and shifts their v_x by erate * L_y = 20; the
+    corrector takes r_1 = v dt from ``atom->v``, so the shift must carry
+    into the next steps: every velocity relative to the shear flow stays
+    continuous across every flip (largest change < 6, against 20 for a lost
+    shift), the flow temperature changes by less than 1 %, and at least 3
+    atoms were wrapped by the fix (the case is reached).  Positive control:
+    with ``flip_remap no`` (plain LAMMPS, shifts lost) jumps of ~20 are seen.
+    """
+    out = run_gas(Gas(pair="hertz/capillary", correction=correction, integrator=GEAR),
+                  tmp_path)
+    assert flip_count(out.trace) == 5
+    jumps = out.peculiar_jump()
+    if correction:
+        assert out.trace["nwrap"][-1] >= 3, "too few atoms outside the box at flips"
+        assert jumps.max() < 0.3 * REMAP, f"velocity jumps {jumps} at flips {FLIP_STEPS}"
+        temp = out.trace["temp"]
+        k = np.searchsorted(out.trace["step"], FLIP_STEPS)
+        assert float((np.abs(temp[k] - temp[k - 1]) / temp[k - 1]).max()) < 0.01
+    else:
+        assert jumps.max() > 0.75 * REMAP, f"plain LAMMPS: no lost remap seen ({jumps})"
 
 
 # ----------------------------------------------------------- time step, 2D, errors
