@@ -383,8 +383,8 @@ def test_flips_and_lees_edwards_wraps(tmp_path: Path) -> None:
     at erate 0.5, warm (T = 0.3) so that disks cross the y boundary.
     ``Domain::pbc()`` wraps such a disk by the tilted box vector and shifts
     its v_x by the box velocity erate * ly (~12 here) when the neighbor list
-    is rebuilt, after the predictor and before the forces, as the wrap of
-    a fix at flip steps in ``post_integrate`` would.  Since the fix takes
+    is rebuilt, after the predictor and before the forces, as ``fix
+    flip/remap`` does at flip steps (:func:`test_flip_remap_wraps_reach_the_history`).  Since the fix takes
     r_1 = v dt from ``atom->v``, the shift lands on the first derivative
     and the higher ones (accelerations) are unchanged, as they should be.  Checked:
 
