@@ -384,9 +384,10 @@ def test_flips_and_lees_edwards_wraps(tmp_path: Path) -> None:
     ``Domain::pbc()`` wraps such a disk by the tilted box vector and shifts
     its v_x by the box velocity erate * ly (~12 here) when the neighbor list
     is rebuilt, after the predictor and before the forces, as ``fix
-    flip/remap`` does at flip steps (:func:`test_flip_remap_wraps_reach_the_history`).  Since the fix takes
-    r_1 = v dt from ``atom->v``, the shift lands on the first derivative
-    and the higher ones (accelerations) are unchanged, as they should be.  Checked:
+    flip/remap`` does at flip steps (see
+    :func:`test_flip_remap_wraps_reach_the_history`).  Since the fix takes
+    r_1 = v dt from ``atom->v``, the shift lands on the first derivative and
+    the higher ones (accelerations) are unchanged, as they should be.  Checked:
 
     * at least 3 flips and 3 disks wrapped through y;
     * the same run with ``flip no``, and with skin 0.05 instead of 0.5
