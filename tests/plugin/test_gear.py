@@ -510,6 +510,34 @@ def test_timestep_change_after_read_restart(make_lmp: MakeLmp, tmp_path: Path) -
         np.testing.assert_array_equal(extract_history(lmp), written * factor**powers)
 
 
+def test_new_atoms_start_from_forces(make_lmp: MakeLmp) -> None:
+    """An atom created between runs starts from its force; the others continue.
+
+    After 50 steps of the moving two-disk pair, ``create_atoms`` adds a disk
+    overlapping disk 2.  At the setup of the next run the new disk gets
+    r_2 = dt^2/2 f/m (from the setup forces) and r_3 = r_4 = r_5 = 0, and
+    column 13 (started) becomes 1; disks 1 and 2 keep their derivatives.
+    """
+    gap, velocity = STARTS["moving"]
+    dt = 0.005
+    lmp = make_lmp()
+    lmp.commands_list(decks.pair_system(10.0, gap, 0.3, velocity=velocity, integrator=GEAR,
+                                        timestep=dt, coeff=("*", "*", SMOOTH_C, 1.0, 0.05)))
+    lmp.command("run 50")
+    before = extract_history(lmp)
+    x2 = atom_array(lmp, "x")[1]
+    lmp.commands_list([f"create_atoms 1 single {x2[0]:.17g} {x2[1] + 0.98:.17g} 0.0",
+                       "set atom 3 diameter 1.0", "set atom 3 density 1.0", "run 0"])
+    table = by_id(lmp, np.asarray(lmp.numpy.extract_fix("integrate", LMP_STYLE_ATOM,
+                                                        LMP_TYPE_ARRAY)))
+    assert table.shape == (3, 13) and np.all(table[:, 12] == 1.0)
+    np.testing.assert_array_equal(table[:2, :12], before)
+    force, mass = atom_array(lmp, "f")[2], atom_array(lmp, "rmass")[2]
+    assert abs(force[1]) > 0.1  # in contact (and bridged) with disk 2
+    np.testing.assert_allclose(table[2, :3], 0.5 * dt * dt * force / mass, rtol=1e-15, atol=0)
+    assert np.all(table[2, 3:12] == 0.0)
+
+
 def test_enforce2d(make_lmp: MakeLmp) -> None:
     """``fix enforce2d`` keeps Gear's z motion exactly zero under a z force.
 
