@@ -288,7 +288,17 @@ def test_velocities_continuous_across_flips(tmp_path: Path, pair: str, correctio
     (``pair_style ... flip_remap no``, or no fix) the same test sees jumps
     of about 20.
     """
-    out = run_gas(Gas(pair=pair, correction=correction), tmp_path)
+    assert_continuous_across_flips(run_gas(Gas(pair=pair, correction=correction), tmp_path),
+                                   correction)
+
+
+def assert_continuous_across_flips(out: GasRun, correction: bool) -> None:
+    """The checks of :func:`test_velocities_continuous_across_flips` on a gas run.
+
+    With ``correction``: 5 flips, at least 3 atoms corrected, velocity jumps
+    relative to the flow below 0.3 erate L_y and temperature jumps below 1 %
+    at every flip; without: a jump above 0.75 erate L_y (the lost shift).
+    """
     assert flip_count(out.trace) == 5
     jumps = out.peculiar_jump()
     if correction:

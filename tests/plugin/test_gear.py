@@ -47,7 +47,7 @@ from test_correctness import (
     ranks,
     shear_stage,
 )
-from test_flip import FLIP_STEPS, REMAP, Gas, flip_count, run_gas
+from test_flip import Gas, assert_continuous_across_flips, run_gas
 from test_trajectory import DISKS, initial_state, start_lammps
 
 MakeLmp = Callable[..., Any]
@@ -432,16 +432,7 @@ def test_flip_remap_wraps_reach_the_history(tmp_path: Path, correction: bool) ->
     """
     out = run_gas(Gas(pair="hertz/capillary", correction=correction, integrator=GEAR),
                   tmp_path)
-    assert flip_count(out.trace) == 5
-    jumps = out.peculiar_jump()
-    if correction:
-        assert out.trace["nwrap"][-1] >= 3, "too few atoms outside the box at flips"
-        assert jumps.max() < 0.3 * REMAP, f"velocity jumps {jumps} at flips {FLIP_STEPS}"
-        temp = out.trace["temp"]
-        k = np.searchsorted(out.trace["step"], FLIP_STEPS)
-        assert float((np.abs(temp[k] - temp[k - 1]) / temp[k - 1]).max()) < 0.01
-    else:
-        assert jumps.max() > 0.75 * REMAP, f"plain LAMMPS: no lost remap seen ({jumps})"
+    assert_continuous_across_flips(out, correction)
 
 
 # ----------------------------------------------------------- time step, 2D, errors
