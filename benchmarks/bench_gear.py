@@ -16,7 +16,7 @@ integrators and the medians are compared.  Reported per size:
   integrator, ``fix deform``, ``fix enforce2d``) per step, whose difference
   is the extra cost of the predictor-corrector.
 
-Run from the project root (about 2 minutes; ``--quick``: under 30 s)::
+Run from the project root (about 20 s on a quiet machine; ``--quick``: a few seconds)::
 
     .venv/bin/python benchmarks/bench_gear.py [--quick] [--repeats 3]
 
