@@ -33,7 +33,7 @@ static constexpr const char *FLIP_ID = "HERTZ_CAPILLARY_FLIP_REMAP";
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
     Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
     ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), store(nullptr),
-    flags_build(-1), lost_warned(false)
+    flags_build(-1), lost_warned(false), maxoverlap(0.0)
 {
   single_enable = 1;
   restartinfo = 1;
@@ -348,6 +348,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
 
   std::vector<BridgeRecord> &records = store->records;
   std::size_t maxpartners = 0;
+  if (EVFLAG) maxoverlap = 0.0;
 
   const int inum = list->inum;
   const int *ilist = list->ilist;
@@ -402,7 +403,12 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
         const double frep = Wetgran::repulsion_force<E>(
             hardness[itype][jtype], Wetgran::reduced_radius(radi, radius[j]), delta, n);
         fscalar += frep;
-        if (EVFLAG) evdwl += Wetgran::repulsion_energy(frep, delta, n);
+        if (EVFLAG) {
+          evdwl += Wetgran::repulsion_energy(frep, delta, n);
+          // overlap in units of s_c (of length when s_c = 0), for run guards
+          const double sc = scrit[itype][jtype];
+          maxoverlap = std::max(maxoverlap, (sc > 0.0) ? delta / sc : delta);
+        }
       }
       if (bridged) {
         fscalar += Wetgran::bridge_force(fc);
@@ -671,7 +677,9 @@ int PairHertzCapillary::closest_partner(int i, tagint t)
 }
 
 /* ----------------------------------------------------------------------
-   per-rank contributions; compute pair sums them over ranks
+   per-rank contributions; compute pair sums them over ranks.  The largest
+   overlap is a maximum, not a sum: reduce it here and store it on rank 0
+   only (zero elsewhere), so that the sum of compute pair is the maximum.
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::tally_pvector()
@@ -688,6 +696,10 @@ void PairHertzCapillary::tally_pvector()
   pvector[NRUPTURED] = nr;
   pvector[NFORMED] = nf;
   pvector[EDISSIPATED] = ed;
+
+  double maxall = 0.0;
+  MPI_Allreduce(&maxoverlap, &maxall, 1, MPI_DOUBLE, MPI_MAX, world);
+  pvector[MAXOVERLAP] = (comm->me == 0) ? maxall : 0.0;
 }
 
 /* ----------------------------------------------------------------------

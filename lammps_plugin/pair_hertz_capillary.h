@@ -21,7 +21,7 @@ namespace LAMMPS_NS {
 class PairHertzCapillary : public Pair {
  public:
   // entries of pvector, read by compute pair
-  enum { NBRIDGES, NRUPTURED, NFORMED, EDISSIPATED, NEXTRA };
+  enum { NBRIDGES, NRUPTURED, NFORMED, EDISSIPATED, MAXOVERLAP, NEXTRA };
 
   PairHertzCapillary(class LAMMPS *);
   ~PairHertzCapillary() override;
@@ -62,6 +62,7 @@ class PairHertzCapillary : public Pair {
   std::vector<bigint> slot;   // first slot of each owned atom in flags
   bigint flags_build;         // neighbor->ncalls when flags were mapped
   bool lost_warned;
+  double maxoverlap;    // largest overlap of this rank at the last energy step
 
   void allocate();
   void compute_maxrad();
