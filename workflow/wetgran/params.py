@@ -42,6 +42,7 @@ __all__ = [
     "PHI_SHEAR_BANDS",
     "PRESETS",
     "INTEGRATORS",
+    "GuardParams",
     "IntegrationParams",
     "LadderParams",
     "ModelParams",
@@ -644,6 +645,55 @@ class LadderParams(_Section):
     def transient_samples(self, rate: float, dt: float) -> int:
         """Return the number of leading samples covering :attr:`transient_strain` at ``rate``."""
         return _ceil(self.transient_strain / self._strain_per_sample(rate, dt))
+
+
+@dataclass(frozen=True)
+class GuardParams(_Section):
+    """Bounds of the run guards (:mod:`wetgran.guard`), checked while LAMMPS runs.
+
+    Not part of :class:`RunParams`: the guards do not change a run that stays
+    within them (they only read energies and stresses), so they do not enter
+    the run id; they are stored with every run instead.  See
+    ``docs/run_guards.md`` for why each default is what it is.
+
+    Attributes
+    ----------
+    guard_every : int
+        Time steps between two checks; the energy and the shear power of the
+        drift are sampled at every check.
+    guard_trace : int
+        Time steps between two rows of the guard file (the record of the
+        checked values); a multiple of ``guard_every``.
+    guard_overlap : float
+        Largest overlap allowed, in units of D (the mean diameter); reported in
+        units of s_c.
+    guard_drift : float
+        Largest |energy drift| allowed, in F_c D / tau per particle.
+    guard_window : float
+        Time (tau) after the start of a rate before the drift is judged.
+    """
+
+    SECTION: ClassVar[str] = "guard"
+
+    guard_every: int = _param(10, lo=1, lo_open=False, example="10",
+                              why="the guards need a check interval of at least one step")
+    guard_trace: int = _param(1000, lo=1, lo_open=False, example="1000",
+                              why="the guard file needs a row interval that is a multiple "
+                                  "of --guard-every")
+    guard_overlap: float = _param(0.05, lo=0.0, example="0.05",
+                                  why="the largest overlap allowed must be positive (units of D)")
+    guard_drift: float = _param(1e-2, lo=0.0, example="0.01",
+                                why="the largest energy drift allowed must be positive "
+                                    "(F_c D / tau per particle)")
+    guard_window: float = _param(1.0, lo=0.0, example="1.0",
+                                 why="the drift must be judged over a positive time (tau)")
+
+    def _validate_relations(self) -> None:
+        every, trace = self.guard_every, self.guard_trace
+        if trace % every:
+            raise _error(_field(GuardParams, "guard_trace"), "guard_trace", trace,
+                         f"is not a multiple of guard_every = {every}",
+                         example=f"{every * max(1, trace // every)}")
 
 
 # ------------------------------------------------------------------------- a run

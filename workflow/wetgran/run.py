@@ -5,12 +5,19 @@ starts LAMMPS with the plugin, includes ``shear_setup.lmp`` and then
 ``shear_rate.lmp`` once per rate, from fast to slow, each rate continuing from
 the state reached at the previous one.  The samples of every rate come back
 as a :class:`RateSeries`; nothing is analysed here.
+
+Every rate runs under the run guards of :mod:`wetgran.guard`: a bound broken
+inside LAMMPS stops the run there, a LAMMPS error that means an unstable run
+(lost atoms, non-numeric coordinates) is caught, and the rate checks run after
+each rate.  Either way the ladder ends at that rate and the
+:class:`LadderRun` carries the :class:`~wetgran.guard.Violation` as ``failure``.
 """
 
 from __future__ import annotations
 
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +26,19 @@ import numpy as np
 
 from .decks import SERIES_COLUMNS, deck_path, set_variables
 from .engine import launch
+from .guard import (
+    RATE_CHECKS,
+    RateCheck,
+    Violation,
+    apply_rate_checks,
+    current_sample,
+    decide,
+    deck_variables,
+    lammps_failure,
+    read_guard_file,
+)
 from .packing import build_packing
-from .params import RunParams
+from .params import GuardParams, RunParams
 
 __all__ = ["LadderRun", "RateSeries", "run_ladder", "setup_variables"]
 
@@ -43,12 +61,16 @@ class RateSeries:
         stresses use the pressure sign convention of the paper.
     dump : Path or None
         Trajectory file written at this rate, if any.
+    guard : dict of str to ndarray
+        The run-guard checks of this rate, one array per column of
+        :data:`~wetgran.guard.GUARD_COLUMNS`.
     """
 
     rate: float
     steps: int
     data: dict[str, np.ndarray]
     dump: Path | None = None
+    guard: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -60,9 +82,14 @@ class LadderRun:
     params : RunParams
     n_atoms : int
     series : tuple of RateSeries
-        In ladder order (fast to slow).
+        In ladder order (fast to slow); a failed run ends with the rate that
+        failed (its samples up to the failure).
     wall_time : float
         Seconds spent in LAMMPS for the whole ladder (packing included).
+    failure : Violation or None
+        The run guard that stopped the run, ``None`` for a complete ladder.
+    guard : GuardParams
+        The bounds the run was checked against.
     """
 
     params: RunParams
@@ -70,6 +97,8 @@ class LadderRun:
     series: tuple[RateSeries, ...]
     wall_time: float
     extra: dict[str, float] = field(default_factory=dict)
+    failure: Violation | None = None
+    guard: GuardParams = field(default_factory=GuardParams)
 
 
 def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
@@ -88,7 +117,11 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
 
 
 def _read_series(path: Path) -> dict[str, np.ndarray]:
-    table = np.loadtxt(path, comments="#", ndmin=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # no rows: a run stopped at once
+        table = np.loadtxt(path, comments="#", ndmin=2)
+    if table.size == 0:
+        return {name: np.zeros(0) for name in SERIES_COLUMNS}
     if table.shape[1] != len(SERIES_COLUMNS):
         raise RuntimeError(f"{path}: expected {len(SERIES_COLUMNS)} columns, got {table.shape[1]}")
     return {name: table[:, k].copy() for k, name in enumerate(SERIES_COLUMNS)}
@@ -100,6 +133,8 @@ def run_ladder(
     *,
     dump_every: int = 0,
     progress: ProgressCallback | None = None,
+    guard: GuardParams | None = None,
+    rate_checks: tuple[RateCheck, ...] = RATE_CHECKS,
 ) -> LadderRun:
     """Run the whole shear-rate ladder of ``params``.
 
@@ -114,14 +149,27 @@ def run_ladder(
         Write a trajectory dump every this many steps at each rate (0: none).
     progress
         Optional callback after each rate.
+    guard
+        Bounds of the run guards (default :class:`~wetgran.params.GuardParams`).
+    rate_checks
+        Checks applied to the samples of each complete rate
+        (default :data:`wetgran.guard.RATE_CHECKS`).
 
     Returns
     -------
     LadderRun
+        With ``failure`` set if a guard stopped the run; the ladder ends there.
+
+    Raises
+    ------
+    Exception
+        A LAMMPS error that does not mean an unstable run (bad input, a bug).
     """
+    guard = guard or GuardParams()
     if workdir is None:
         with tempfile.TemporaryDirectory(prefix="wetgran-") as tmp:
-            return run_ladder(params, Path(tmp), dump_every=dump_every, progress=progress)
+            return run_ladder(params, Path(tmp), dump_every=dump_every, progress=progress,
+                              guard=guard, rate_checks=rate_checks)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -136,14 +184,19 @@ def run_ladder(
 
     ladder, dt = params.ladder, params.integration.dt
     series: list[RateSeries] = []
+    failure: Violation | None = None
     lmp = launch()
     try:
         set_variables(lmp, setup_variables(params, datafile))
         lmp.command(f"include {deck_path('shear_setup.lmp')}")
+        n_atoms = int(lmp.get_natoms())
+        set_variables(lmp, deck_variables(guard, m))
         prev = 0.0
         for k, rate in enumerate(ladder.rates):
             steps = ladder.steps_at(rate, dt)
+            end = int(lmp.extract_global("ntimestep")) + steps
             out = workdir / f"series_{k:02d}.dat"
+            guard_file = workdir / f"guard_{k:02d}.dat"
             dump = workdir / f"traj_{k:02d}.lammpstrj" if dump_every > 0 else None
             set_variables(lmp, {
                 "rate": rate,
@@ -154,17 +207,34 @@ def run_ladder(
                 "dumpfile": str(dump) if dump else "traj.lammpstrj",
                 "dump_every": dump_every,
                 "thermo_every": max(steps // 10, 1),
+                "guardfile": str(guard_file),
             })
-            lmp.command(f"include {deck_path('shear_rate.lmp')}")
+            try:
+                lmp.command(f"include {deck_path('shear_rate.lmp')}")
+            except Exception as exc:  # the lammps module raises plain Exception
+                failure = lammps_failure(exc, int(lmp.extract_global("ntimestep")), rate)
+                if failure is None:
+                    raise
+            step = int(lmp.extract_global("ntimestep"))
+            if failure is None and (step < end or step % guard.guard_every == 0):
+                # stopped by a guard, or ended on a check that may have broken one
+                failure = decide(current_sample(lmp), guard, m, n_atoms, rate)
+                if failure is None and step < end:
+                    failure = Violation("guard", "a run guard stopped the run", step, rate)
+            rows = read_guard_file(guard_file)
             data = _read_series(out)
             # drop the sample at the first step: it belongs to the previous rate
             data = {key: val[1:] for key, val in data.items()}
-            series.append(RateSeries(rate=rate, steps=steps, data=data, dump=dump))
+            rs = RateSeries(rate=rate, steps=steps, data=data, dump=dump, guard=rows)
+            if failure is None:
+                failure = apply_rate_checks(rate_checks, rs, params, end)
+            series.append(rs)
+            if failure is not None:
+                break
             prev = rate
             if progress is not None:
                 progress(k + 1, len(ladder.rates), rate)
-        n_atoms = int(lmp.get_natoms())
     finally:
         lmp.close()
     return LadderRun(params=params, n_atoms=n_atoms, series=tuple(series),
-                     wall_time=time.perf_counter() - start)
+                     wall_time=time.perf_counter() - start, failure=failure, guard=guard)
