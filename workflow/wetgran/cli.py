@@ -1,7 +1,9 @@
 """Command-line interface: ``wetgran measure | sweep | report | deck``.
 
 Every command prints ``--help``; bad input ends with one readable line on
-stderr and exit status 2, never a traceback.
+stderr and exit status 2, never a traceback.  A measurement or sweep with a
+run stopped by a run guard prints its results, then one line on stderr naming
+the unstable runs, and ends with exit status 3.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 from .params import (
     INTEGRATORS,
     PRESETS,
+    GuardParams,
     IntegrationParams,
     LadderParams,
     ModelParams,
@@ -29,6 +32,7 @@ from .params import (
 __all__ = ["main"]
 
 EXIT_USAGE = 2
+EXIT_UNSTABLE = 3
 
 
 class CLIError(Exception):
@@ -88,6 +92,18 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
                         "fifth-order Gear predictor-corrector)")
+    p.add_argument("--guard-every", type=_positive_int, default=None,
+                   help="run guards: steps between checks (default 10)")
+    p.add_argument("--guard-trace", type=_positive_int, default=None,
+                   help="run guards: steps between recorded checks (default 1000)")
+    p.add_argument("--guard-overlap", type=float, default=None,
+                   help="run guards: largest overlap in D (default 0.05)")
+    p.add_argument("--guard-drift", type=float, default=None,
+                   help="run guards: largest energy drift per particle, F_c D/tau (default 0.01)")
+    p.add_argument("--guard-window", type=float, default=None,
+                   help="run guards: time before the drift is judged, tau (default 1)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="rerun runs stored as failed (stopped by a run guard)")
     p.add_argument("--jobs", type=_positive_int, default=None, help="parallel runs (default 1)")
     p.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
                    help="send runs to an existing Dask distributed scheduler")
@@ -139,6 +155,7 @@ CONFIG_KEYS = {
     "phi", "eps", "length", "seeds", "first_seed", "preset", "rates", "strain_per_rate",
     "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "integrator", "jobs",
     "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
+    *GuardParams.__dataclass_fields__, "retry_failed",
 }
 
 
@@ -205,6 +222,10 @@ def _integration(opts: dict[str, Any]) -> IntegrationParams:
     return IntegrationParams(**{k: opts[k] for k in ("integrator", "dt", "skin") if k in opts})
 
 
+def _guard(opts: dict[str, Any]) -> GuardParams:
+    return GuardParams(**{k: opts[k] for k in GuardParams.__dataclass_fields__ if k in opts})
+
+
 def _progress(quiet: bool) -> Any:
     if quiet:
         return None
@@ -229,6 +250,7 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
     length = float(opts.get("length", 20.0))
     n_seeds, first = int(opts.get("seeds", 1)), int(opts.get("first_seed", 1))
     ladder, model, integration = _ladder(opts), _model(opts), _integration(opts)
+    guard = _guard(opts)
     points = [StatePoint(float(phi), float(eps), length) for phi in phis for eps in epss]
     # validate every point before any run starts
     for pt in points:
@@ -240,7 +262,8 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
                     model=model, integration=integration, jobs=int(opts.get("jobs", 1)),
                     dask_scheduler=opts.get("dask_scheduler"),
                     dump_frames=int(opts.get("dump_frames", 20)),
-                    progress=_progress(bool(opts.get("quiet"))))
+                    progress=_progress(bool(opts.get("quiet"))), guard=guard,
+                    retry_failed=bool(opts.get("retry_failed")))
     if opts.get("figures"):
         from .report import make_report
 
@@ -259,11 +282,14 @@ def _cmd_measure(args: argparse.Namespace) -> int:
         print(f"phi = {m.point.phi:g}, eps = {m.point.eps:g}, L = {m.point.length:g}, "
               f"{len(m.seeds)} seed(s)")
         for comp, (v, e) in m.offsets.items():
-            print(f"  offset {comp} = {v:.5g} +- {e:.2g}  ({m.fits[comp].model})")
+            model = m.fits[comp].model if comp in m.fits else "no fit"
+            print(f"  offset {comp} = {v:.5g} +- {e:.2g}  ({model})")
         print(f"  sigma1 = {ys.sigma1:.5g} +- {ys.sigma1_err:.2g}, "
               f"sigma2 = {ys.sigma2:.5g} +- {ys.sigma2_err:.2g}")
         if math.isfinite(ys.sigma_y):
             print(f"sigma_y = {ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  (F_c/D)")
+        elif m.failed_runs:
+            print("sigma_y not measured: a run guard stopped a run (see flags)")
         else:
             print("sigma_y not measured: a stress component shows no plateau at the lowest "
                   "rates (extend the ladder to lower rates; see flags)")
@@ -273,7 +299,24 @@ def _cmd_measure(args: argparse.Namespace) -> int:
         if m.flags:
             print(f"flags: {', '.join(m.flags)}")
         print(f"results: {out}")
+    if m.failed_runs:
+        _report_unstable("measure", [m], 1, out)
+        return EXIT_UNSTABLE
     return 0
+
+
+def _failure_text(failure: dict[str, Any]) -> str:
+    return (f"{failure['reason']} at step {failure['step']} (rate {failure['rate']:g}, "
+            f"seed {failure['seed']})")
+
+
+def _report_unstable(command: str, failed: Sequence[Any], n_points: int, out: Path) -> None:
+    """One line on stderr naming every state point with a run stopped by a run guard."""
+    parts = [f"phi {m.point.phi:g} eps {m.point.eps:g} L {m.point.length:g}: "
+             + "; ".join(_failure_text(f) for f in m.failed_runs) for m in failed]
+    print(f"wetgran {command}: error: unstable run(s) at {len(failed)} of {n_points} state "
+          f"point(s), no sigma_y there: {' | '.join(parts)}; reduce --dt or relax the "
+          f"--guard-* bounds (results: {out})", file=sys.stderr)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -290,12 +333,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     else:
         for m in diagram.measurements:
             ys = m.yield_stress
-            print(f"phi = {m.point.phi:<5g} eps = {m.point.eps:<6g} sigma_y = "
-                  f"{ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}  {' '.join(m.flags)}")
+            value = (f"{ys.sigma_y:.5g} +- {ys.sigma_y_err:.2g}" if math.isfinite(ys.sigma_y)
+                     else "none")
+            print(f"phi = {m.point.phi:<5g} eps = {m.point.eps:<6g} sigma_y = {value}  "
+                  f"{' '.join(m.flags)}")
         if diagram.eq7 is not None:
             print(f"Eq. 7: B = {diagram.eq7.prefactor:.4g} +- "
                   f"{diagram.eq7.param_errors['prefactor']:.2g} (paper: 9.1 +- 1.1)")
         print(f"results: {out}")
+    failed = [m for m in diagram.measurements if m.failed_runs]
+    if failed:
+        _report_unstable("sweep", failed, len(diagram.measurements), out)
+        return EXIT_UNSTABLE
     return 0
 
 
@@ -310,6 +359,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
+    from .guard import deck_variables
     from .packing import build_packing
     from .run import setup_variables
 
@@ -326,6 +376,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
     data = packing.write_data(args.data)
     lad = params.ladder
     values = {**setup_variables(params, Path(data).resolve()),
+              **deck_variables(_guard(opts), params.model),
               "rate": lad.rates, "strain_per_rate": lad.strain_per_rate[0],
               "sample": lad.sample_every}
     print(f"# run id {params.run_id}: {json.dumps(params.to_dict())}")

@@ -12,6 +12,14 @@ workers, and fits Eqs. 6 and 7 to the result.
 
 Runs already in the results file (same parameters, hence the same run id)
 are never recomputed: rerunning an interrupted measurement resumes it.
+
+Every run is guarded (:mod:`wetgran.guard`).  A run that breaks a guard is
+stored as *failed* (status, the violation with its reason, step and rate,
+the guard bounds, parameters and versions, and the samples up to the
+failure), is never counted into a yield stress, and makes its measurement
+report ``sigma_y = None`` with the flag ``unstable: <reason> at step <N>``.
+A failed run is deterministic (same parameters, same failure), so resuming
+does not rerun it unless ``retry_failed=True``.
 """
 
 from __future__ import annotations
@@ -31,9 +39,17 @@ import numpy as np
 
 from . import fitting
 from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
+from .guard import Violation
 from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis
-from .params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
-from .run import run_ladder
+from .params import (
+    GuardParams,
+    IntegrationParams,
+    LadderParams,
+    ModelParams,
+    RunParams,
+    SystemParams,
+)
+from .run import LadderRun, run_ladder
 from .storage import ResultsFile
 from .stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .versions import versions
@@ -69,6 +85,10 @@ class StatePoint:
         return measurement_key(self.phi, self.eps, self.length)
 
 
+UNSTABLE = "unstable: "
+"""Prefix of the flag of a run stopped by a run guard."""
+
+
 def measurement_key(phi: float, eps: float, length: float) -> str:
     """Name of a measurement in the results file."""
     return f"phi{phi:g}_eps{eps:g}_L{length:g}"
@@ -95,7 +115,8 @@ class Measurement:
     flags : tuple of str
         Warnings: ``"<component>:no_plateau"`` and other fit flags,
         ``"shear_banding"``, ``"low_phi"``, ``"not_stationary@<rate>"``,
-        ``"energy_imbalance@<rate>"``.
+        ``"energy_imbalance@<rate>"``, and ``"unstable: <reason> at step <N>"``
+        for every run stopped by a run guard (then ``sigma_y`` is NaN).
     energy_balance : tuple of balance.RateBalance
         Shear work over rupture dissipation at each rate, per seed and combined.
     """
@@ -111,6 +132,11 @@ class Measurement:
     flags: tuple[str, ...]
     energy_balance: tuple[RateBalance, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def failed_runs(self) -> list[dict[str, Any]]:
+        """The runs stopped by a run guard: seed, run id and the violation."""
+        return list(self.extra.get("failed_runs", []))
 
     def to_json(self) -> dict[str, Any]:
         """The JSON object printed by ``wetgran measure --json``.
@@ -163,6 +189,8 @@ class Measurement:
                 "flags": json.dumps(list(f.flags)), "reduced_chi2": f.reduced_chi2}
             for c, f in self.fits.items()
         }
+        if self.failed_runs:
+            tree["failed_runs"] = json.dumps(self.failed_runs)
         return tree
 
 
@@ -201,39 +229,72 @@ class PhaseDiagram:
 
 
 def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
-                on_rate: Callable[[int, int, float], None] | None = None) -> dict[str, Any]:
+                on_rate: Callable[[int, int, float], None] | None = None,
+                guard_dict: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one ladder and reduce it; the unit of work sent to a worker.
 
     Takes and returns plain data so that it can cross process boundaries.
+    ``guard_dict`` is :meth:`GuardParams.to_dict` (default bounds if ``None``).
 
     Returns
     -------
     dict
         ``{"run_id", "params", "data"}`` with ``data`` ready for
-        :meth:`~wetgran.storage.ResultsFile.add_run`.
+        :meth:`~wetgran.storage.ResultsFile.add_run`; ``data["status"]`` is
+        ``"finished"``, or ``"failed"`` for a run stopped by a run guard (then
+        ``data["failure"]`` holds the violation and nothing is analysed).
     """
     params = RunParams.from_dict(params_dict)
+    guard = GuardParams.from_dict(guard_dict or {})
     dump_every = 0
     if dump_frames > 0:
         dt = params.integration.dt
         shortest = min(params.ladder.steps_at(r, dt) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
-        run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate)
+        run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
+                         guard=guard)
+        if run.failure is not None:
+            return _failed_run(run)
         summary = LadderAnalysis(run).run()
         profiles = _profiles(run) if dump_every else {}
     series = {
         f"{k:02d}": {"rate": rs.rate, "steps": rs.steps,
                      "start_index": int(summary.start_index[k]),
-                     **{name: rs.data[name] for name in
-                        ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured",
-                         "dissipated", "pe", "ke")}}
+                     **_raw_series(rs)}
         for k, rs in enumerate(run.series)
     }
-    data = {"n_atoms": run.n_atoms, "wall_time": run.wall_time,
-            "phi_realised": params.realised_phi, "summary": summary.to_tree(), "series": series}
+    data = {"status": "finished", "guard": guard.to_dict(), "n_atoms": run.n_atoms,
+            "wall_time": run.wall_time, "phi_realised": params.realised_phi,
+            "summary": summary.to_tree(), "series": series}
     if profiles:
         data["profile"] = profiles
+    return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
+
+
+RAW_SERIES = ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured", "dissipated", "pe",
+              "ke")
+"""Time series stored per rate."""
+
+
+def _raw_series(rs: Any) -> dict[str, Any]:
+    """Stored time series of one rate, with the largest overlap and drift its guard recorded."""
+    out: dict[str, Any] = {name: rs.data[name] for name in RAW_SERIES}
+    rows = rs.guard
+    if rows and len(rows["step"]):
+        out["guard_max_overlap"] = float(np.max(rows["max_overlap"]))
+        out["guard_max_drift"] = float(np.max(np.abs(rows["drift"])))
+    return out
+
+
+def _failed_run(run: LadderRun) -> dict[str, Any]:
+    """Stored form of a run stopped by a run guard: the violation and the raw samples."""
+    params = run.params
+    series = {f"{k:02d}": {"rate": rs.rate, "steps": rs.steps, **_raw_series(rs)}
+              for k, rs in enumerate(run.series)}
+    data = {"status": "failed", "failure": run.failure.to_dict(), "guard": run.guard.to_dict(),
+            "n_atoms": run.n_atoms, "wall_time": run.wall_time,
+            "phi_realised": params.realised_phi, "series": series}
     return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
 
 
@@ -296,8 +357,15 @@ def run_all(
     dask_scheduler: str | None = None,
     dump_frames: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    guard: GuardParams | None = None,
+    retry_failed: bool = False,
 ) -> list[str]:
     """Run every parameter set not yet in ``results``; store each as it finishes.
+
+    A run stopped by a run guard is stored as failed and the others carry on.
+    Stored runs are skipped, failed ones too unless ``retry_failed`` (a failed
+    run is deterministic: rerunning it with the same parameters and bounds
+    fails again; retry after changing the guard bounds).
 
     Returns
     -------
@@ -305,7 +373,10 @@ def run_all(
         The run ids that were computed now (finished ones are skipped).
     """
     done = results.finished_runs() if results.exists() else set()
+    failed = results.failed_runs() if results.exists() and retry_failed else set()
+    done -= failed
     todo = {p.run_id: p for p in params if p.run_id not in done}
+    guard_dict = (guard or GuardParams()).to_dict()
     # progress counts rates: a run in this process reports each rate it finishes
     total = sum(len(p.ladder.rates) for p in params)
     finished = total - sum(len(p.ladder.rates) for p in todo.values())
@@ -316,7 +387,8 @@ def run_all(
 
     def store(out: dict[str, Any], units: int) -> None:
         nonlocal finished
-        results.add_run(out["run_id"], out["params"], out["data"], vers)
+        results.add_run(out["run_id"], out["params"], out["data"], vers,
+                        overwrite=out["run_id"] in failed)
         computed.append(out["run_id"])
         finished += units
         if progress:
@@ -331,9 +403,10 @@ def run_all(
                     if progress:
                         progress(base + k - 1, total)  # the last rate counts when stored
 
-                store(execute_run(p.to_dict(), dump_frames, on_rate), len(p.ladder.rates))
+                store(execute_run(p.to_dict(), dump_frames, on_rate, guard_dict),
+                      len(p.ladder.rates))
         else:
-            futures = {executor.submit(execute_run, p.to_dict(), dump_frames): p
+            futures = {executor.submit(execute_run, p.to_dict(), dump_frames, None, guard_dict): p
                        for p in todo.values()}
             for fut in as_completed(futures):
                 store(fut.result(), len(futures[fut].ladder.rates))
@@ -383,8 +456,48 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
 
 def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile, *,
               n_boot: int = 200, rng_seed: int = 12345) -> Measurement:
-    """Seed averages, offsets and the yield stress of the stored runs of one point."""
+    """Seed averages, offsets and the yield stress of the stored runs of one point.
+
+    Runs stopped by a run guard are left out of every average; if there is
+    one, the measurement has no yield stress (NaN offsets and ``sigma_y``), a
+    flag ``unstable: <reason> at step <N>`` per failed run and their details in
+    ``extra["failed_runs"]``.
+    """
     stored = [results.read_run(p.run_id)["data"] for p in runs]
+    failed = [{"seed": p.system.seed, "run_id": p.run_id, **s["failure"]}
+              for p, s in zip(runs, stored, strict=True) if s.get("status") == "failed"]
+    if not failed:
+        return _aggregate_stable(point, runs, stored, n_boot=n_boot, rng_seed=rng_seed)
+    stable = [(p, s) for p, s in zip(runs, stored, strict=True) if s.get("status") != "failed"]
+    if stable:
+        m = _aggregate_stable(point, [p for p, _ in stable], [s for _, s in stable],
+                              n_boot=n_boot, rng_seed=rng_seed)
+    else:
+        m = _unmeasured(point, runs[0], stored[0])
+    flags = list(dict.fromkeys(Violation.from_dict(f).flag for f in failed))
+    nan = float("nan")
+    return replace(
+        m, run_ids=tuple(p.run_id for p in runs), seeds=tuple(p.system.seed for p in runs),
+        offsets={c: (nan, nan) for c in COMPONENTS},
+        yield_stress=YieldStress(nan, nan, nan, nan, nan, nan),
+        flags=(*flags, *m.flags), extra={**m.extra, "failed_runs": failed})
+
+
+def _unmeasured(point: StatePoint, run: RunParams, data: dict[str, Any]) -> Measurement:
+    """A measurement of which every run failed: NaN curves, no fits."""
+    rates = np.asarray(run.ladder.rates, dtype=float)
+    nan = np.full(rates.size, np.nan)
+    return Measurement(point=point, run_ids=(), seeds=(), rates=rates,
+                       curves={name: (nan, nan) for name in CURVES}, fits={}, offsets={},
+                       yield_stress=YieldStress(*(float("nan"),) * 6), flags=(),
+                       extra={"phi_realised": float(data["phi_realised"]),
+                              "n_atoms": int(data["n_atoms"])})
+
+
+def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
+                      stored: Sequence[dict[str, Any]], *, n_boot: int,
+                      rng_seed: int) -> Measurement:
+    """:func:`aggregate` of runs that all finished."""
     rates = np.asarray(stored[0]["summary"]["rate"], dtype=float)
     per_seed = {name: np.array([s["summary"][name] for s in stored]) for name in CURVES}
     per_seed_err = {name: np.array([s["summary"][f"{name}_err"] for s in stored])
@@ -470,11 +583,16 @@ def sweep(
     dump_frames: int = 20,
     n_boot: int = 200,
     progress: Callable[[int, int], None] | None = None,
+    guard: GuardParams | None = None,
+    retry_failed: bool = False,
 ) -> PhaseDiagram:
     """Measure every state point; fit Eqs. 6 and 7 when the points allow it.
 
     All runs of all points share one pool of ``jobs`` workers; every run is
     written to ``out`` when it finishes, so an interrupted sweep resumes.
+    Every run is checked against the run guards ``guard`` (default bounds);
+    a point with a failed run has no yield stress and is left out of the fits
+    (see :func:`run_all` for ``retry_failed``).
     """
     model = model or ModelParams()
     integration = integration or IntegrationParams()
@@ -482,7 +600,8 @@ def sweep(
     plan = {pt: [_run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
     results = ResultsFile(out)
     run_all([p for runs in plan.values() for p in runs], results, jobs=jobs,
-            dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress)
+            dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,
+            guard=guard, retry_failed=retry_failed)
     measurements = []
     for pt, runs in plan.items():
         m = aggregate(pt, runs, results, n_boot=n_boot)

@@ -9,6 +9,8 @@ Layout
         attrs: params          canonical JSON of RunParams.to_dict() (its sha256 gives run_id)
                versions        JSON of wetgran.versions.versions()
                finished_utc    ISO 8601 time stamp, UTC
+               status          "finished", or "failed" for a run stopped by a run guard
+                               (caller data; then failure/ holds check, reason, step, rate)
         <caller's data>        e.g. rates/<index>/<series> time series and averages
     /measurements/<key>/       aggregated results (any path outside /runs, via add_group)
 
@@ -280,6 +282,14 @@ class ResultsFile:
         """Return the ids of all runs stored in the file."""
         with self._open_read() as f:
             return set(f[RUNS]) if RUNS in f else set()
+
+    def failed_runs(self) -> set[str]:
+        """Return the ids of the stored runs that a run guard stopped (``status = "failed"``)."""
+        with self._open_read() as f:
+            if RUNS not in f:
+                return set()
+            return {name for name, group in f[RUNS].items()
+                    if _from_attr(group.attrs.get("status")) == "failed"}
 
     def has_run(self, run_id: str) -> bool:
         """Return whether run ``run_id`` is stored in the file."""
