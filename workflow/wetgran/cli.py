@@ -92,10 +92,10 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
                         "fifth-order Gear predictor-corrector)")
-    p.add_argument("--guard-every", type=_positive_int, default=None,
-                   help="run guards: steps between checks (default 10)")
-    p.add_argument("--guard-trace", type=_positive_int, default=None,
-                   help="run guards: steps between recorded checks (default 1000)")
+    p.add_argument("--guard-every", type=float, default=None,
+                   help="run guards: time between checks in tau (default 0.01)")
+    p.add_argument("--guard-trace", type=float, default=None,
+                   help="run guards: time between recorded checks in tau (default 1)")
     p.add_argument("--guard-overlap", type=float, default=None,
                    help="run guards: largest overlap in D (default 0.05)")
     p.add_argument("--guard-drift", type=float, default=None,
@@ -376,7 +376,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
     data = packing.write_data(args.data)
     lad = params.ladder
     values = {**setup_variables(params, Path(data).resolve()),
-              **deck_variables(_guard(opts), params.model),
+              **deck_variables(_guard(opts), params.model, params.integration.dt),
               "rate": lad.rates, "strain_per_rate": lad.strain_per_rate[0],
               "sample": lad.sample_every}
     print(f"# run id {params.run_id}: {json.dumps(params.to_dict())}")

@@ -1,15 +1,16 @@
 """Run guards: the bounds every ladder run checks while LAMMPS runs, and their verdict.
 
 The checks run inside LAMMPS (``inputs/shear_rate.lmp``): every
-``guard_every`` steps an equal-style variable combines the bounds and
+``guard_every`` (tau) an equal-style variable combines the bounds and
 ``fix halt ... error soft`` stops the run at the first broken one; every
-``guard_trace`` steps ``fix ave/time`` writes the checked values to a guard
+``guard_trace`` ``fix ave/time`` writes the checked values to a guard
 file (:data:`GUARD_COLUMNS`), the record of the margins.  This module holds
 the same bounds in Python: :func:`deck_variables` turns
 :class:`~wetgran.params.GuardParams` into the deck's variables,
-:func:`current_sample` reads the checked values from LAMMPS where the run
-stopped, and :func:`decide` names the first broken bound (the reason and the
-step stored with a failed run).  ``docs/run_guards.md`` explains each bound.
+:func:`last_check` reads the checked values where the run stopped (the
+deck ends the guard file with the last check of the rate), and
+:func:`decide` names the first broken bound (the reason and the step stored
+with a failed run).  ``docs/run_guards.md`` explains each bound.
 
 Checks after a rate
 -------------------
@@ -45,10 +46,10 @@ __all__ = [
     "GuardSample",
     "RateCheck",
     "Violation",
-    "current_sample",
     "decide",
     "deck_variables",
     "lammps_failure",
+    "last_check",
     "read_guard_file",
 ]
 
@@ -135,10 +136,11 @@ def overlap_bound(guard: GuardParams, model: ModelParams) -> float:
     return bound / s_c if s_c > 0 else bound
 
 
-def deck_variables(guard: GuardParams, model: ModelParams) -> dict[str, object]:
+def deck_variables(guard: GuardParams, model: ModelParams, dt: float) -> dict[str, object]:
     """Variables of ``shear_rate.lmp`` that set the guard bounds (not ``guardfile``)."""
     # the fields of GuardParams are named as the deck's variables
-    return {**guard.to_dict(), "guard_overlap": overlap_bound(guard, model)}
+    return {**guard.to_dict(), "guard_every": guard.check_steps(dt),
+            "guard_trace": guard.trace_steps(dt), "guard_overlap": overlap_bound(guard, model)}
 
 
 def _overlap_text(value: float, model: ModelParams) -> str:
@@ -199,19 +201,12 @@ def read_guard_file(path: Path) -> dict[str, np.ndarray]:
     return {name: table[:, k].copy() for k, name in enumerate(GUARD_COLUMNS)}
 
 
-GUARD_VARIABLES = {"max_overlap": "guard_overlap_now", "atoms": "guard_count",
-                   "t": "guard_t", "drift": "guard_drift_now", "finite": "guard_finite"}
-"""LAMMPS variables of ``shear_rate.lmp`` holding the checked values."""
-
-
-def current_sample(lmp: Any) -> GuardSample:
-    """The checked values at the current step of a LAMMPS instance.
-
-    Call it only right after a check (the run stopped by a guard, or ended
-    on a multiple of ``guard_every``): the computes are current then.
-    """
-    values = {name: float(lmp.extract_variable(var)) for name, var in GUARD_VARIABLES.items()}
-    return GuardSample(step=int(lmp.extract_global("ntimestep")), **values)
+def last_check(rows: Mapping[str, np.ndarray], step: int) -> GuardSample | None:
+    """The guard-file row of the check at ``step`` (the deck ends the file with the
+    last check of a rate), or ``None`` if the rate did not end on a check."""
+    if not len(rows["step"]) or int(rows["step"][-1]) != step:
+        return None
+    return GuardSample(**{name: float(rows[name][-1]) for name in GUARD_COLUMNS})
 
 
 def apply_rate_checks(checks: Sequence[RateCheck], series: RateSeries, params: RunParams,

@@ -658,12 +658,13 @@ class GuardParams(_Section):
 
     Attributes
     ----------
-    guard_every : int
-        Time steps between two checks; the energy and the shear power of the
-        drift are sampled at every check.
-    guard_trace : int
-        Time steps between two rows of the guard file (the record of the
-        checked values); a multiple of ``guard_every``.
+    guard_every : float
+        Time (tau) between two checks, rounded to whole steps (at least one);
+        the energy and the shear power of the drift are sampled at every
+        check, so it must resolve a contact (about 0.04 tau at C = 300).
+    guard_trace : float
+        Time (tau) between two rows of the guard file (the record of the
+        checked values), rounded to a whole number of checks.
     guard_overlap : float
         Largest overlap allowed, in units of D (the mean diameter); reported in
         units of s_c.
@@ -675,11 +676,10 @@ class GuardParams(_Section):
 
     SECTION: ClassVar[str] = "guard"
 
-    guard_every: int = _param(10, lo=1, lo_open=False, example="10",
-                              why="the guards need a check interval of at least one step")
-    guard_trace: int = _param(1000, lo=1, lo_open=False, example="1000",
-                              why="the guard file needs a row interval that is a multiple "
-                                  "of --guard-every")
+    guard_every: float = _param(0.01, lo=0.0, example="0.01",
+                                why="the guards need a positive check interval (tau)")
+    guard_trace: float = _param(1.0, lo=0.0, example="1.0",
+                                why="the guard file needs a positive row interval (tau)")
     guard_overlap: float = _param(0.05, lo=0.0, example="0.05",
                                   why="the largest overlap allowed must be positive (units of D)")
     guard_drift: float = _param(1e-2, lo=0.0, example="0.01",
@@ -688,12 +688,14 @@ class GuardParams(_Section):
     guard_window: float = _param(1.0, lo=0.0, example="1.0",
                                  why="the drift must be judged over a positive time (tau)")
 
-    def _validate_relations(self) -> None:
-        every, trace = self.guard_every, self.guard_trace
-        if trace % every:
-            raise _error(_field(GuardParams, "guard_trace"), "guard_trace", trace,
-                         f"is not a multiple of guard_every = {every}",
-                         example=f"{every * max(1, trace // every)}")
+    def check_steps(self, dt: float) -> int:
+        """Time steps between two checks at time step ``dt``."""
+        return max(1, round(self.guard_every / dt))
+
+    def trace_steps(self, dt: float) -> int:
+        """Time steps between two rows of the guard file (a multiple of :meth:`check_steps`)."""
+        every = self.check_steps(dt)
+        return every * max(1, round(self.guard_trace / (every * dt)))
 
 
 # ------------------------------------------------------------------------- a run

@@ -31,10 +31,10 @@ from .guard import (
     RateCheck,
     Violation,
     apply_rate_checks,
-    current_sample,
     decide,
     deck_variables,
     lammps_failure,
+    last_check,
     read_guard_file,
 )
 from .packing import build_packing
@@ -190,7 +190,7 @@ def run_ladder(
         set_variables(lmp, setup_variables(params, datafile))
         lmp.command(f"include {deck_path('shear_setup.lmp')}")
         n_atoms = int(lmp.get_natoms())
-        set_variables(lmp, deck_variables(guard, m))
+        set_variables(lmp, deck_variables(guard, m, params.integration.dt))
         prev = 0.0
         for k, rate in enumerate(ladder.rates):
             steps = ladder.steps_at(rate, dt)
@@ -216,12 +216,12 @@ def run_ladder(
                 if failure is None:
                     raise
             step = int(lmp.extract_global("ntimestep"))
-            if failure is None and (step < end or step % guard.guard_every == 0):
-                # stopped by a guard, or ended on a check that may have broken one
-                failure = decide(current_sample(lmp), guard, m, n_atoms, rate)
-                if failure is None and step < end:
-                    failure = Violation("guard", "a run guard stopped the run", step, rate)
             rows = read_guard_file(guard_file)
+            last = last_check(rows, step)
+            if failure is None and last is not None:
+                failure = decide(last, guard, m, n_atoms, rate)
+            if failure is None and step < end:
+                failure = Violation("guard", "a run guard stopped the run", step, rate)
             data = _read_series(out)
             # drop the sample at the first step: it belongs to the previous rate
             data = {key: val[1:] for key, val in data.items()}
