@@ -92,8 +92,11 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
                         "fifth-order Gear predictor-corrector)")
+    p.add_argument("--guard-sample", type=float, default=None,
+                   help="run guards: time between samples of the shear work in tau "
+                        "(default 0.1)")
     p.add_argument("--guard-every", type=float, default=None,
-                   help="run guards: time between checks in tau (default 0.01)")
+                   help="run guards: time between checks in tau (default 0.1)")
     p.add_argument("--guard-trace", type=float, default=None,
                    help="run guards: time between recorded checks in tau (default 1)")
     p.add_argument("--guard-overlap", type=float, default=None,
@@ -101,7 +104,7 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--guard-drift", type=float, default=None,
                    help="run guards: largest energy drift per particle, F_c D/tau (default 0.01)")
     p.add_argument("--guard-window", type=float, default=None,
-                   help="run guards: time before the drift is judged, tau (default 1)")
+                   help="run guards: time before the drift is judged, tau (default 3)")
     p.add_argument("--retry-failed", action="store_true",
                    help="rerun runs stored as failed (stopped by a run guard)")
     p.add_argument("--jobs", type=_positive_int, default=None, help="parallel runs (default 1)")

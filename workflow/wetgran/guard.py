@@ -139,7 +139,8 @@ def overlap_bound(guard: GuardParams, model: ModelParams) -> float:
 def deck_variables(guard: GuardParams, model: ModelParams, dt: float) -> dict[str, object]:
     """Variables of ``shear_rate.lmp`` that set the guard bounds (not ``guardfile``)."""
     # the fields of GuardParams are named as the deck's variables
-    return {**guard.to_dict(), "guard_every": guard.check_steps(dt),
+    return {**guard.to_dict(), "guard_sample": guard.sample_steps(dt),
+            "guard_every": guard.check_steps(dt),
             "guard_trace": guard.trace_steps(dt), "guard_overlap": overlap_bound(guard, model)}
 
 

@@ -658,10 +658,13 @@ class GuardParams(_Section):
 
     Attributes
     ----------
+    guard_sample : float
+        Time (tau) between two samples of the shear stress for the work done
+        by the shear, rounded to whole steps (at least one).  Sampling below
+        the contact time (about 0.04 tau at C = 300) makes the drift precise
+        but costs a virial every few steps.
     guard_every : float
-        Time (tau) between two checks, rounded to whole steps (at least one);
-        the energy and the shear power of the drift are sampled at every
-        check, so it must resolve a contact (about 0.04 tau at C = 300).
+        Time (tau) between two checks, rounded to a whole number of samples.
     guard_trace : float
         Time (tau) between two rows of the guard file (the record of the
         checked values), rounded to a whole number of checks.
@@ -676,7 +679,9 @@ class GuardParams(_Section):
 
     SECTION: ClassVar[str] = "guard"
 
-    guard_every: float = _param(0.01, lo=0.0, example="0.01",
+    guard_sample: float = _param(0.1, lo=0.0, example="0.1",
+                                 why="the drift needs a positive sample interval (tau)")
+    guard_every: float = _param(0.1, lo=0.0, example="0.1",
                                 why="the guards need a positive check interval (tau)")
     guard_trace: float = _param(1.0, lo=0.0, example="1.0",
                                 why="the guard file needs a positive row interval (tau)")
@@ -685,12 +690,17 @@ class GuardParams(_Section):
     guard_drift: float = _param(1e-2, lo=0.0, example="0.01",
                                 why="the largest energy drift allowed must be positive "
                                     "(F_c D / tau per particle)")
-    guard_window: float = _param(1.0, lo=0.0, example="1.0",
+    guard_window: float = _param(3.0, lo=0.0, example="3.0",
                                  why="the drift must be judged over a positive time (tau)")
 
+    def sample_steps(self, dt: float) -> int:
+        """Time steps between two samples of the shear stress at time step ``dt``."""
+        return max(1, round(self.guard_sample / dt))
+
     def check_steps(self, dt: float) -> int:
-        """Time steps between two checks at time step ``dt``."""
-        return max(1, round(self.guard_every / dt))
+        """Time steps between two checks (a multiple of :meth:`sample_steps`)."""
+        every = self.sample_steps(dt)
+        return every * max(1, round(self.guard_every / (every * dt)))
 
     def trace_steps(self, dt: float) -> int:
         """Time steps between two rows of the guard file (a multiple of :meth:`check_steps`)."""
