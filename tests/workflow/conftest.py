@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
@@ -12,3 +14,19 @@ def tiny() -> dict[str, object]:
     """Keyword arguments of :func:`wetgran.measure.sweep` for a run of a few seconds."""
     return {"ladder": TINY_LADDER, "model": TINY_MODEL, "integration": TINY_INTEGRATION,
             "dump_frames": 5, "n_boot": 50}
+
+
+@pytest.fixture
+def count_runs(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Seeds of the runs computed from now on (in-process): wraps ``execute_run``."""
+    import wetgran.measure as wm
+
+    calls: list[int] = []
+    real = wm.execute_run
+
+    def counting(params_dict: dict[str, Any], *args: Any) -> dict[str, Any]:
+        calls.append(params_dict["system"]["seed"])
+        return real(params_dict, *args)
+
+    monkeypatch.setattr(wm, "execute_run", counting)
+    return calls

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiny_setup import TINY_CLI, TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
+from tiny_setup import TINY_CLI, TINY_INTEGRATION, TINY_LADDER, TINY_MODEL, run_deck
 from wetgran.guard import (
     GuardSample,
     Violation,
@@ -202,7 +202,7 @@ def test_rate_check_hook_stops_the_ladder(tmp_path: Path) -> None:
 
 
 def test_failed_run_is_stored_and_not_rerun(tmp_path: Path, tiny: dict[str, object],
-                                            monkeypatch: pytest.MonkeyPatch) -> None:
+                                            request: pytest.FixtureRequest) -> None:
     out = tmp_path / "m.h5"
     kwargs = {**tiny, "integration": UNSTABLE_DT}
     m = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1,), **kwargs)
@@ -225,16 +225,7 @@ def test_failed_run_is_stored_and_not_rerun(tmp_path: Path, tiny: dict[str, obje
     assert data["failed_runs"][0]["seed"] == 1
     json.dumps(data, allow_nan=False)
 
-    import wetgran.measure as wm
-
-    calls: list[int] = []
-    real = wm.execute_run
-
-    def counting(params_dict: dict, *args: object) -> dict:
-        calls.append(params_dict["system"]["seed"])
-        return real(params_dict, *args)
-
-    monkeypatch.setattr(wm, "execute_run", counting)
+    calls = request.getfixturevalue("count_runs")
     again = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1,), **kwargs)
     assert calls == [] and flag in again.flags  # resume keeps the failed run
     measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1,), retry_failed=True, **kwargs)
@@ -306,11 +297,7 @@ def test_standalone_deck_halts(tmp_path: Path) -> None:
                "--sample-every", "10", "--transient-strain", "0.1", "--dt", "0.05")
     assert res.returncode == 0, res.stderr
     assert "variable guard_overlap index 5.0" in res.stdout
-    deck = tmp_path / "run.lmp"
-    deck.write_text(res.stdout)
-    lmp = Path(sys.executable).with_name("lmp")
-    ran = subprocess.run([str(lmp), "-in", str(deck), "-log", "none"], capture_output=True,
-                         text=True, cwd=tmp_path, timeout=120)
+    ran = run_deck(res.stdout, tmp_path)
     assert ran.returncode == 0, ran.stdout[-2000:] + ran.stderr
     assert "Fix halt condition for fix-id guard met on step 2 " in ran.stdout
     rows = np.loadtxt(tmp_path / "series_0.1.guard", ndmin=2)

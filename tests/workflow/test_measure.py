@@ -54,21 +54,12 @@ def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None
 
 
 def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
-                                   monkeypatch: pytest.MonkeyPatch) -> None:
+                                   request: pytest.FixtureRequest) -> None:
     out = tmp_path / "m.h5"
     first = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1,), **tiny)
     stamp = ResultsFile(out).read_run(first.run_ids[0])["finished_utc"]
 
-    import wetgran.measure as wm
-
-    calls: list[str] = []
-    real = wm.execute_run
-
-    def counting(params_dict: dict, *args: object) -> dict:
-        calls.append(params_dict["system"]["seed"])
-        return real(params_dict, *args)
-
-    monkeypatch.setattr(wm, "execute_run", counting)
+    calls = request.getfixturevalue("count_runs")
     second = measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1, 2), **tiny)
     assert calls == [2]  # seed 1 was already in the file
     assert ResultsFile(out).read_run(first.run_ids[0])["finished_utc"] == stamp

@@ -19,11 +19,21 @@ variables and *includes* decks; it never pastes physics into command strings.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+import warnings
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["SERIES_COLUMNS", "deck_dir", "deck_path", "render_standalone", "set_variables"]
+import numpy as np
+
+__all__ = [
+    "SERIES_COLUMNS",
+    "deck_dir",
+    "deck_path",
+    "read_columns",
+    "render_standalone",
+    "set_variables",
+]
 
 SERIES_COLUMNS = (
     "step", "strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured", "formed", "dissipated",
@@ -35,6 +45,26 @@ SERIES_COLUMNS = (
 ``pe`` the potential energy (repulsion and bridges) and ``ke`` the kinetic energy
 relative to the shear profile, both of the whole box, not per particle.
 """
+
+
+def read_columns(path: Path, columns: Sequence[str]) -> dict[str, np.ndarray]:
+    """Read a file written by ``fix ave/time`` (or ``print``) into named columns.
+
+    A file without rows (a run stopped at once) gives empty arrays.
+
+    Raises
+    ------
+    RuntimeError
+        If the rows do not have ``len(columns)`` values.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # numpy warns about a file without rows
+        table = np.loadtxt(path, comments="#", ndmin=2)
+    if table.size == 0:
+        return {name: np.zeros(0) for name in columns}
+    if table.shape[1] != len(columns):
+        raise RuntimeError(f"{path}: expected {len(columns)} columns, got {table.shape[1]}")
+    return {name: table[:, k].copy() for k, name in enumerate(columns)}
 
 
 def deck_dir() -> Path:

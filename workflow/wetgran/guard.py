@@ -25,7 +25,6 @@ last step of that rate, exactly like a bound broken inside LAMMPS.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .decks import read_columns
 from .params import GuardParams, ModelParams
 
 if TYPE_CHECKING:
@@ -192,14 +192,7 @@ def read_guard_file(path: Path) -> dict[str, np.ndarray]:
     """Columns of a guard file (empty arrays if it has no rows yet)."""
     if not path.exists():
         return {name: np.zeros(0) for name in GUARD_COLUMNS}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # no rows yet
-        table = np.loadtxt(path, comments="#", ndmin=2)
-    if table.size == 0:
-        return {name: np.zeros(0) for name in GUARD_COLUMNS}
-    if table.shape[1] != len(GUARD_COLUMNS):
-        raise RuntimeError(f"{path}: expected {len(GUARD_COLUMNS)} columns, got {table.shape[1]}")
-    return {name: table[:, k].copy() for k, name in enumerate(GUARD_COLUMNS)}
+    return read_columns(path, GUARD_COLUMNS)
 
 
 def last_check(rows: Mapping[str, np.ndarray], step: int) -> GuardSample | None:

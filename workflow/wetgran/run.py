@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import tempfile
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .decks import SERIES_COLUMNS, deck_path, set_variables
+from .decks import SERIES_COLUMNS, deck_path, read_columns, set_variables
 from .engine import launch
 from .guard import (
     RATE_CHECKS,
@@ -114,17 +113,6 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
         "skin": integ.skin,
         "integrator": integ.integrator,
     }
-
-
-def _read_series(path: Path) -> dict[str, np.ndarray]:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # no rows: a run stopped at once
-        table = np.loadtxt(path, comments="#", ndmin=2)
-    if table.size == 0:
-        return {name: np.zeros(0) for name in SERIES_COLUMNS}
-    if table.shape[1] != len(SERIES_COLUMNS):
-        raise RuntimeError(f"{path}: expected {len(SERIES_COLUMNS)} columns, got {table.shape[1]}")
-    return {name: table[:, k].copy() for k, name in enumerate(SERIES_COLUMNS)}
 
 
 def run_ladder(
@@ -222,7 +210,7 @@ def run_ladder(
                 failure = decide(last, guard, m, n_atoms, rate)
             if failure is None and step < end:
                 failure = Violation("guard", "a run guard stopped the run", step, rate)
-            data = _read_series(out)
+            data = read_columns(out, SERIES_COLUMNS)
             # drop the sample at the first step: it belongs to the previous rate
             data = {key: val[1:] for key, val in data.items()}
             rs = RateSeries(rate=rate, steps=steps, data=data, dump=dump, guard=rows)
