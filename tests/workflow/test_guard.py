@@ -55,7 +55,7 @@ def test_within_bounds() -> None:
 
 
 BROKEN = [
-    ({"max_overlap": 6.0}, "overlap", r"^max overlap 6 s_c \(0\.06 D\)$"),
+    ({"max_overlap": 6.0}, "overlap", r"^max overlap 6 s_c \(0\.06 D, bound 0\.05 D\)$"),
     ({"max_overlap": 5.0 + 1e-9}, "overlap", r"^max overlap 5 s_c"),
     ({"atoms": N - 2}, "lost_atoms", rf"^lost atoms: {N - 2} of {N} left$"),
     ({"drift": 0.02}, "drift", r"^energy drift 0\.02 F_c D/tau per particle \(bound 0\.01\)$"),
@@ -92,7 +92,7 @@ def test_overlap_units_follow_s_c() -> None:
     assert overlap_bound(GUARD, ModelParams(eps=0.1)) == pytest.approx(0.5)
     assert overlap_bound(GUARD, DRY) == pytest.approx(0.05)
     found = decide(sample(max_overlap=0.08), GUARD, DRY, N, 0.05)
-    assert found is not None and found.reason == "max overlap 0.08 D"
+    assert found is not None and found.reason == "max overlap 0.08 D (bound 0.05 D)"
     assert decide(sample(max_overlap=0.04), GUARD, DRY, N, 0.05) is None
 
 

@@ -303,7 +303,7 @@ def _cmd_measure(args: argparse.Namespace) -> int:
             print(f"flags: {', '.join(m.flags)}")
         print(f"results: {out}")
     if m.failed_runs:
-        _report_unstable("measure", [m], 1, out)
+        _report_unstable("measure", [m], 1, _integration(opts).dt, out)
         return EXIT_UNSTABLE
     return 0
 
@@ -313,13 +313,14 @@ def _failure_text(failure: dict[str, Any]) -> str:
             f"seed {failure['seed']})")
 
 
-def _report_unstable(command: str, failed: Sequence[Any], n_points: int, out: Path) -> None:
+def _report_unstable(command: str, failed: Sequence[Any], n_points: int, dt: float,
+                     out: Path) -> None:
     """One line on stderr naming every state point with a run stopped by a run guard."""
     parts = [f"phi {m.point.phi:g} eps {m.point.eps:g} L {m.point.length:g}: "
              + "; ".join(_failure_text(f) for f in m.failed_runs) for m in failed]
     print(f"wetgran {command}: error: unstable run(s) at {len(failed)} of {n_points} state "
-          f"point(s), no sigma_y there: {' | '.join(parts)}; reduce --dt or relax the "
-          f"--guard-* bounds (results: {out})", file=sys.stderr)
+          f"point(s), no sigma_y there: {' | '.join(parts)}; reduce --dt (now {dt:g}) or "
+          f"relax the --guard-* bounds (results: {out})", file=sys.stderr)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -346,7 +347,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"results: {out}")
     failed = [m for m in diagram.measurements if m.failed_runs]
     if failed:
-        _report_unstable("sweep", failed, len(diagram.measurements), out)
+        _report_unstable("sweep", failed, len(diagram.measurements), _integration(opts).dt, out)
         return EXIT_UNSTABLE
     return 0
 

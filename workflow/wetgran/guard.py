@@ -84,7 +84,7 @@ class Violation:
         of a rate check, or ``"guard"`` (LAMMPS halted on a value Python
         could not attribute).
     reason : str
-        Readable value and bound, e.g. ``"max overlap 51 s_c (0.51 D)"``.
+        Readable value and bound, e.g. ``"max overlap 8.02 s_c (0.0802 D, bound 0.05 D)"``.
     step : int
         Time step of the check that failed.
     rate : float
@@ -98,7 +98,7 @@ class Violation:
 
     @property
     def flag(self) -> str:
-        """The measurement flag, e.g. ``"unstable: max overlap 51 s_c (0.51 D) at step 20"``."""
+        """The measurement flag ``"unstable: <reason> at step <step>"``."""
         return f"unstable: {self.reason} at step {self.step}"
 
     def to_dict(self) -> dict[str, Any]:
@@ -144,11 +144,12 @@ def deck_variables(guard: GuardParams, model: ModelParams, dt: float) -> dict[st
             "guard_trace": guard.trace_steps(dt), "guard_overlap": overlap_bound(guard, model)}
 
 
-def _overlap_text(value: float, model: ModelParams) -> str:
+def _overlap_text(value: float, guard: GuardParams, model: ModelParams) -> str:
     s_c = rupture_distance(model)
+    bound = f"bound {guard.guard_overlap:g} D"
     if s_c > 0:
-        return f"{value:.3g} s_c ({value * s_c / model.mean_diameter:.3g} D)"
-    return f"{value / model.mean_diameter:.3g} D"
+        return f"{value:.3g} s_c ({value * s_c / model.mean_diameter:.3g} D, {bound})"
+    return f"{value / model.mean_diameter:.3g} D ({bound})"
 
 
 def decide(sample: GuardSample, guard: GuardParams, model: ModelParams, n_atoms: int,
@@ -180,8 +181,8 @@ def decide(sample: GuardSample, guard: GuardParams, model: ModelParams, n_atoms:
         return Violation("lost_atoms", f"lost atoms: {sample.atoms:.0f} of {n_atoms} left",
                          step, rate)
     if sample.max_overlap > overlap_bound(guard, model):
-        return Violation("overlap", f"max overlap {_overlap_text(sample.max_overlap, model)}",
-                         step, rate)
+        text = _overlap_text(sample.max_overlap, guard, model)
+        return Violation("overlap", f"max overlap {text}", step, rate)
     if abs(sample.drift) > guard.guard_drift:
         return Violation("drift", f"energy drift {sample.drift:.3g} F_c D/tau per particle "
                          f"(bound {guard.guard_drift:g})", step, rate)

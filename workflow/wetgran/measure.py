@@ -85,10 +85,6 @@ class StatePoint:
         return measurement_key(self.phi, self.eps, self.length)
 
 
-UNSTABLE = "unstable: "
-"""Prefix of the flag of a run stopped by a run guard."""
-
-
 def measurement_key(phi: float, eps: float, length: float) -> str:
     """Name of a measurement in the results file."""
     return f"phi{phi:g}_eps{eps:g}_L{length:g}"
