@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from tiny_setup import TINY_CLI, TINY_INTEGRATION, TINY_LADDER, TINY_MODEL, run_deck
+from wetgran.cli import main
 from wetgran.guard import (
     GuardSample,
     Violation,
@@ -259,33 +260,38 @@ def test_sweep_carries_on_past_a_failed_point(tmp_path: Path, tiny: dict[str, ob
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """``wetgran`` in a subprocess (for output that a plain ``lmp`` then reads)."""
     return subprocess.run([sys.executable, "-m", "wetgran.cli", *args], capture_output=True,
                           text=True, timeout=300)
 
 
-def test_cli_measure_unstable_exits_with_one_line(tmp_path: Path) -> None:
+def test_cli_measure_unstable_exits_with_one_line(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "m.h5"
-    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), "--json",
-               *TINY_CLI, "--dt", "0.05")
-    assert res.returncode == 3
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1, res.stderr
-    assert "Traceback" not in res.stderr
+    code = main(["measure", "--phi", "0.8", "--eps", "0.01", "--out", str(out), "--json",
+                 *TINY_CLI, "--dt", "0.05"])
+    captured = capsys.readouterr()
+    assert code == 3
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
     assert lines[0].startswith("wetgran measure: error: unstable run(s)")
-    assert "max overlap" in lines[0] and "at step" in lines[0] and "seed 1" in lines[0]
-    data = json.loads(res.stdout)
+    for part in ("max overlap", "bound 0.05 D", "at step", "seed 1", "--dt (now 0.05)"):
+        assert part in lines[0]
+    data = json.loads(captured.out)
     assert data["sigma_y"] is None
     assert any(f.startswith("unstable: max overlap") for f in data["flags"])
 
 
-def test_cli_sweep_reports_failed_points_at_the_end(tmp_path: Path) -> None:
-    res = _cli("sweep", "--phi", "0.8", "--eps", "0.01,0.05", "--out", str(tmp_path / "s.h5"),
-               *TINY_CLI, "--dt", "0.05")
-    assert res.returncode == 3
+def test_cli_sweep_reports_failed_points_at_the_end(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["sweep", "--phi", "0.8", "--eps", "0.01,0.05", "--out",
+                 str(tmp_path / "s.h5"), *TINY_CLI, "--dt", "0.05"])
+    captured = capsys.readouterr()
+    assert code == 3
     # both points were run and printed, then one line lists the failed ones
-    assert res.stdout.count("sigma_y = none") == 2
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1, res.stderr
+    assert captured.out.count("sigma_y = none") == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
     assert "at 2 of 2 state point(s)" in lines[0]
     assert "eps 0.01" in lines[0] and "eps 0.05" in lines[0]
 
