@@ -29,6 +29,7 @@ from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunPara
 from wetgran.run import setup_variables
 
 NVE_TIME = 20.0
+NO_GUARDS = {"guard_sample": 10**9, "guard_every": 10**9, "guard_trace": 10**9}
 
 
 def one(exponent: float, C: float, dt: float, workdir: Path) -> dict[str, float]:
@@ -47,7 +48,10 @@ def one(exponent: float, C: float, dt: float, workdir: Path) -> dict[str, float]
         set_variables(lmp, {"rate": 0.02, "prev_rate": 0.0, "steps": shear_steps,
                             "sample": max(1, shear_steps // 10),
                             "series": str(workdir / "shear.dat"),
-                            "thermo_every": shear_steps})
+                            "thermo_every": shear_steps,
+                            # this benchmark judges stability itself: no run guards, whose
+                            # halt would also skip the NVE run below
+                            **NO_GUARDS})
         lmp.command(f"include {deck_path('shear_rate.lmp')}")
         steps = int(round(NVE_TIME / dt))
         out = workdir / "energy.dat"
