@@ -45,6 +45,8 @@ def _measure(params: RunParams) -> tuple[list[list[float]], float]:
     start = time.perf_counter()
     run = run_ladder(params)
     wall = time.perf_counter() - start
+    if run.failure is not None:  # a partial ladder would be compared as a whole one
+        raise RuntimeError(f"run {params.run_id}: {run.failure.flag}")
     profiles = [_profile(rs.data["Sxy"], rs.rate * params.ladder.sample_interval(
         params.integration.dt)) for rs in run.series]
     return profiles, wall

@@ -46,16 +46,19 @@ __all__ = [
     "GuardSample",
     "RateCheck",
     "Violation",
+    "apply_rate_checks",
     "decide",
     "deck_variables",
     "lammps_failure",
     "last_check",
+    "overlap_bound",
     "read_guard_file",
+    "rupture_distance",
 ]
 
 GUARD_COLUMNS = ("step", "max_overlap", "atoms", "t", "drift", "finite")
-"""Columns of a guard file: step, largest overlap (units of s_c; of D when s_c = 0),
-atom count, time since the first drift sample of the rate, energy drift per
+"""Columns of a guard file: step, largest overlap (units of s_c; length units when
+s_c = 0), atom count, time since the first check of the rate, energy drift per
 particle per tau (0 before ``guard_window``), 1 if stresses and energies are finite."""
 
 INSTABILITY_ERRORS = {
