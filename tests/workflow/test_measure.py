@@ -128,8 +128,12 @@ def test_unreachable_dask_scheduler(tmp_path: Path, tiny: dict[str, object],
                 dask_scheduler="tcp://127.0.0.1:9", **tiny)
 
 
-def _store_synthetic_runs(out: Path, sxy: np.ndarray, rates: np.ndarray) -> list:
-    """Runs whose Sxx, Syy approach offsets but whose Sxy follows ``sxy``."""
+def _store_synthetic_runs(out: Path, sxy: np.ndarray, rates: np.ndarray,
+                          banded: bool = False) -> list:
+    """Runs whose Sxx, Syy approach offsets but whose Sxy follows ``sxy``.
+
+    ``banded`` marks the velocity profile of the first seed's slowest rate as banded.
+    """
     from wetgran.params import LadderParams, RunParams, SystemParams
 
     ladder = LadderParams(rates=tuple(rates), strain_per_rate=1.0, sample_every=10,
@@ -146,8 +150,11 @@ def _store_synthetic_runs(out: Path, sxy: np.ndarray, rates: np.ndarray) -> list
         for name, values in curves.items():
             summary[name] = values + rng.normal(0, 1e-3, rates.size)
             summary[f"{name}_err"] = err
-        rf.add_run(p.run_id, p.to_dict(), {"summary": summary, "n_atoms": 400,
-                                            "phi_realised": 0.8})
+        data = {"summary": summary, "n_atoms": 400, "phi_realised": 0.8}
+        if seed == 1:
+            dev = 0.5 if banded else 0.0
+            data["profile"] = {"rate07": {"banded": banded, "max_deviation": dev}}
+        rf.add_run(p.run_id, p.to_dict(), data)
         runs.append(p)
     return runs
 
@@ -175,6 +182,25 @@ def test_plateau_gives_yield_stress(tmp_path: Path) -> None:
     assert not any("no_plateau" in f for f in m.flags)
     expected = von_mises_from_components(0.1, 0.09, -0.04)
     assert m.yield_stress.sigma_y == pytest.approx(expected, abs=4 * m.yield_stress.sigma_y_err)
+
+
+@pytest.mark.parametrize("banded", [False, True])
+def test_shear_bands_give_no_yield_stress(tmp_path: Path, banded: bool) -> None:
+    """A banded velocity profile in any run: flag, and no number (paper, Fig. 3)."""
+    from wetgran.measure import aggregate
+
+    rates = np.geomspace(0.05, 0.0005, 8)
+    runs = _store_synthetic_runs(tmp_path / "s.h5", -0.04 - 3 * rates, rates, banded=banded)
+    m = aggregate(StatePoint(0.8, 0.01, 20.0), runs, ResultsFile(tmp_path / "s.h5"), n_boot=50)
+    assert ("shear_banding" in m.flags) == banded
+    out = m.to_json()
+    if banded:
+        assert out["sigma_y"] is None and out["principal"]["sigma1"] is None
+        assert out["extrapolated_sigma_y"] == pytest.approx(
+            von_mises_from_components(0.1, 0.09, -0.04), rel=0.1)
+    else:
+        assert out["sigma_y"] == pytest.approx(von_mises_from_components(0.1, 0.09, -0.04),
+                                               rel=0.1)
 
 
 def test_energy_balance_through_lammps(tmp_path: Path, tiny: dict[str, object]) -> None:

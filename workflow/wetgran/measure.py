@@ -526,9 +526,12 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         offsets[comp] = (float(value), float(err))
     ys = yield_stress(offsets)
     no_plateau = [c for c in COMPONENTS if "no_plateau" in fits[c].flags]
+    banded = any(bool(p["banded"]) for s in stored for p in s.get("profile", {}).values())
     extra_ys: dict[str, Any] = {}
-    if no_plateau:
-        # without a plateau there is no offset to extrapolate to: report none
+    if no_plateau or banded:
+        # without a plateau there is no offset to extrapolate to; a flow that
+        # splits into shear bands has no single yield stress (it depends on
+        # history, paper Fig. 3): report none, keep the extrapolation in extra
         extra_ys = {"extrapolated_sigma_y": ys.sigma_y,
                     "extrapolated_offsets": {c: offsets[c][0] for c in COMPONENTS}}
         nan = float("nan")
@@ -548,8 +551,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
                            [b[2] for b in balances])
     flags += [imbalance_flag(b.rate) for b in energy if b.flagged]
-    banded = [bool(p["banded"]) for s in stored for p in s.get("profile", {}).values()]
-    if any(banded):
+    if banded:
         flags.append("shear_banding")
     extra: dict[str, Any] = {
         **extra_ys,
