@@ -38,17 +38,25 @@ def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None
     # the granular temperature falls with the shear rate (Fig. 2, inset)
     assert summary["T_G"][0] > summary["T_G"][-1]
 
-    # the measurement is consistent with Eqs. 1 and 2 of its own offsets
+    # the measurement is consistent with Eqs. 1 and 2 of its own offsets; the
+    # 6 x 6 box's velocity profile from 5 frames may look banded, and then the
+    # number is withheld (flag) but the extrapolation is kept
     o = {c: v for c, (v, _) in m.offsets.items()}
-    assert m.yield_stress.sigma_y == pytest.approx(
+    if "shear_banding" in m.flags:
+        assert np.isnan(m.yield_stress.sigma_y)
+        sigma_y = m.extra["extrapolated_sigma_y"]
+    else:
+        sigma_y = m.yield_stress.sigma_y
+        assert m.yield_stress.sigma_y_err > 0
+    assert sigma_y == pytest.approx(
         von_mises_from_components(o["Sxx"], o["Syy"], o["Sxy"]), rel=1e-12)
-    assert m.yield_stress.sigma_y > 0 and m.yield_stress.sigma_y_err > 0
+    assert sigma_y > 0
     # shear stress resists the imposed shear (pressure sign convention)
     assert m.curves["Sxy"][0][0] < 0
 
     with h5py.File(out, "r") as f:
         g = f[f"measurements/{m.point.key}"]
-        assert g.attrs["sigma_y"] == pytest.approx(m.yield_stress.sigma_y)
+        assert g.attrs["sigma_y"] == pytest.approx(m.yield_stress.sigma_y, nan_ok=True)
         assert json.loads(g.attrs["run_ids"]) == list(m.run_ids)
         assert "profile" in f[f"runs/{m.run_ids[0]}"]
 
@@ -115,7 +123,9 @@ def test_runs_on_a_dask_cluster(tmp_path: Path, tiny: dict[str, object]) -> None
         m = measure(StatePoint(0.8, 0.01, 6.0), tmp_path / "d.h5", seeds=(1, 2),
                     dask_scheduler=cluster.scheduler_address, **tiny)
     assert ResultsFile(tmp_path / "d.h5").finished_runs() == set(m.run_ids)
-    assert m.yield_stress.sigma_y > 0
+    # offsets measured from the workers' runs; shear stress resists the shear
+    assert all(np.isfinite(v) and e > 0 for v, e in m.offsets.values())
+    assert m.curves["Sxy"][0][0] < 0
 
 
 def test_unreachable_dask_scheduler(tmp_path: Path, tiny: dict[str, object],
