@@ -1,4 +1,4 @@
-"""Command-line interface: ``wetgran measure | sweep | report | deck``.
+"""Command-line interface: ``wetgran measure | sweep | report | export | deck``.
 
 Every command prints ``--help``; bad input ends with one readable line on
 stderr and exit status 2, never a traceback.  A measurement or sweep with a
@@ -138,9 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "(command line wins)")
 
     p = sub.add_parser("report", help="figures and a Markdown report of a results file")
-    p.add_argument("file", type=Path, help="results file (HDF5)")
-    p.add_argument("--outdir", type=Path, default=None,
+    p.add_argument("file", type=Path,
+                   help="results file (HDF5) or phase-diagram JSON written by 'wetgran export'")
+    p.add_argument("--outdir", "--out", type=Path, default=None,
                    help="output directory (default: FILE_report)")
+    _export_parser(sub)
 
     p = sub.add_parser("deck", help="print the LAMMPS input deck of a run",
                        description="Build the packing, write it to --data, and print a deck that "
@@ -361,6 +363,27 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export_parser(sub: Any) -> None:
+    p = sub.add_parser("export", help="the phase diagram of results files as one JSON file",
+                       description="Write the measurements of one or more results files, the "
+                       "commands that reproduce them and the fits of Eqs. 6 and 7 (also with "
+                       "free exponents) to one small JSON file, atomically.")
+    p.add_argument("files", type=Path, nargs="+", metavar="RESULTS.h5",
+                   help="results files (HDF5) of 'wetgran measure' or 'wetgran sweep'")
+    p.add_argument("--out", type=Path, default=Path("phase_diagram.json"),
+                   help="JSON file to write (default phase_diagram.json)")
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .phase_data import export_phase_diagram
+
+    doc = export_phase_diagram(args.files, args.out)
+    points = doc["points"]
+    with_number = sum(p["sigma_y"] is not None for p in points)
+    print(f"{len(points)} point(s), {with_number} with a yield stress: {args.out}")
+    return 0
+
+
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
     from .guard import deck_variables
@@ -389,7 +412,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"measure": _cmd_measure, "sweep": _cmd_sweep, "report": _cmd_report,
-            "deck": _cmd_deck}
+            "deck": _cmd_deck, "export": _cmd_export}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

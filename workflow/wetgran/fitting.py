@@ -23,11 +23,17 @@ Phase diagram (paper, Eqs. 6 and 7)
 -----------------------------------
 ``sigma_y = K * eq6_scaling(phi)`` with ``eq6_scaling(phi) = (phi / (phi_rcp - phi))**(2/3)
 * phi**2`` (:func:`fit_eq6`), ``sigma_y = B * eps**(1/2) * eq6_scaling(phi)``
-(:func:`fit_eq7`, paper: ``B = 9.1 +- 1.1``) and ``sigma_y = C * eps**a``
-(:func:`fit_eps_exponent`, paper: ``a = 1/2``).
+(:func:`fit_eq7`, paper: ``B = 9.1 +- 1.1``), ``sigma_y = C * eps**a``
+(:func:`fit_eps_exponent`, paper: ``a = 1/2``) and Eq. 7 with free exponents,
+``sigma_y = B * eps**a * (phi / (phi_rcp - phi))**b * phi**2`` over all points, with
+``phi_rcp`` fixed or free (:func:`fit_eq7_free`, paper: ``a = 1/2``, ``b = 2/3``,
+``phi_rcp = 0.84``).
 
 All fits are weighted least squares with absolute errors (``chi2`` is meaningful,
-``scipy.optimize.curve_fit(..., absolute_sigma=True)``).
+``scipy.optimize.curve_fit(..., absolute_sigma=True)``).  :attr:`ScalingFit.param_errors`
+are these statistical errors; :meth:`ScalingFit.scaled_error` multiplies them by
+``sqrt(chi2 / dof)`` when that exceeds 1 (the scatter is larger than the errors say,
+so the errors are inflated until the reduced chi-square is 1; they are never shrunk).
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
@@ -49,6 +55,7 @@ __all__ = [
     "FLAG_NO_PLATEAU",
     "FLAG_POOR_FIT",
     "DEFAULT_MODELS",
+    "EQ7_EXPONENTS",
     "MIN_POINTS",
     "MODELS",
     "PHI_RCP",
@@ -60,6 +67,7 @@ __all__ = [
     "fit_eps_exponent",
     "fit_eq6",
     "fit_eq7",
+    "fit_eq7_free",
     "fit_offset",
 ]
 
@@ -732,6 +740,8 @@ class ScalingFit:
         Degrees of freedom.
     p_value : float
         Chi-square p-value (NaN if ``dof == 0``).
+    correlation : Mapping[str, Mapping[str, float]]
+        Correlation coefficients of the parameters (empty for one parameter).
     """
 
     model: str
@@ -740,6 +750,23 @@ class ScalingFit:
     chi2: float
     dof: int
     p_value: float
+    correlation: Mapping[str, Mapping[str, float]] = field(
+        default_factory=lambda: MappingProxyType({}))
+
+    @property
+    def reduced_chi2(self) -> float:
+        """``chi2 / dof`` (NaN for ``dof == 0``)."""
+        return self.chi2 / self.dof if self.dof > 0 else math.nan
+
+    @property
+    def error_scale(self) -> float:
+        """``sqrt(chi2 / dof)`` if above 1, else 1 (also 1 for ``dof == 0``)."""
+        red = self.reduced_chi2
+        return math.sqrt(red) if math.isfinite(red) and red > 1.0 else 1.0
+
+    def scaled_error(self, name: str) -> float:
+        """``param_errors[name] * error_scale``: the error inflated to ``chi2/dof = 1``."""
+        return self.param_errors[name] * self.error_scale
 
     @property
     def prefactor(self) -> float:
@@ -928,4 +955,149 @@ def fit_eps_exponent(eps: ArrayLike, sigma_y: ArrayLike, err: ArrayLike) -> Scal
         chi2,
         dof,
         _p_value(chi2, dof),
+    )
+
+
+EQ7_EXPONENTS: Mapping[str, float] = MappingProxyType(
+    {"eps_exponent": 0.5, "phi_exponent": 2.0 / 3.0})
+"""The paper's exponents of ``eps`` and of ``phi / (phi_rcp - phi)`` in Eq. 7."""
+PHI_RCP_MAX: float = 1.0
+"""Upper bound of a free ``phi_rcp`` in :func:`fit_eq7_free`."""
+
+
+def _eq7_general(phi: FloatArray, eps: FloatArray, b: float, a: float, c: float,
+                 rcp: float) -> FloatArray:
+    """``B eps**a (phi/(phi_rcp - phi))**c phi**2`` (Eq. 7 with free exponents)."""
+    return b * eps**a * (phi / (rcp - phi)) ** c * phi**2
+
+
+def _eq7_loglinear(phi: FloatArray, eps: FloatArray, y: FloatArray, e: FloatArray,
+                   rcp: float) -> tuple[FloatArray, float]:
+    """Weighted linear fit of ``log(sigma_y / phi**2)``: start values and their chi2."""
+    design = np.column_stack([np.ones_like(phi), np.log(eps), np.log(phi / (rcp - phi))])
+    w = y / e  # 1 / error of log(sigma_y)
+    coef, *_ = np.linalg.lstsq(design * w[:, None], np.log(y / phi**2) * w, rcond=None)
+    p = np.array([math.exp(coef[0]), coef[1], coef[2]])
+    chi2 = float(np.sum(((y - _eq7_general(phi, eps, *p, rcp)) / e) ** 2))
+    return p, chi2
+
+
+def fit_eq7_free(
+    phi: ArrayLike,
+    eps: ArrayLike,
+    sigma_y: ArrayLike,
+    err: ArrayLike,
+    phi_rcp: float = PHI_RCP,
+    *,
+    free_phi_rcp: bool = False,
+) -> ScalingFit:
+    """Fit Eq. 7 with free exponents, ``sigma_y = B eps**a (phi/(phi_rcp - phi))**b phi**2``.
+
+    Joint weighted nonlinear least squares over all points (absolute errors, so
+    ``chi2`` is meaningful), started from the weighted linear fit of
+    ``log(sigma_y / phi**2)`` against ``log(eps)`` and ``log(phi / (phi_rcp - phi))``
+    (for a free ``phi_rcp``: the best of a grid of ``phi_rcp`` above the largest
+    ``phi``).  The paper has ``a = 1/2``, ``b = 2/3`` (:data:`EQ7_EXPONENTS`) and
+    ``phi_rcp = 0.84``; test them with :meth:`ScalingFit.z_score`, using
+    :meth:`ScalingFit.scaled_error` if ``chi2/dof > 1``.
+
+    Parameters
+    ----------
+    phi : array_like
+        Packing fractions in ``(0, phi_rcp)``, at least 2 distinct values (3 with a
+        free ``phi_rcp``).
+    eps : array_like
+        Capillary bridge energies (> 0), at least 2 distinct values.
+    sigma_y, err : array_like
+        Yield stresses (> 0) and their standard errors (> 0).
+    phi_rcp : float, optional
+        Random close packing fraction: fixed value, or the start value of a free one
+        (default 0.84).
+    free_phi_rcp : bool, optional
+        Fit ``phi_rcp`` too, bounded to ``(max(phi), 1]``.
+
+    Returns
+    -------
+    ScalingFit
+        ``model`` is ``"eq7_free"`` or ``"eq7_free_rcp"``; ``params`` hold
+        ``"prefactor"`` (``B``), ``"eps_exponent"`` (``a``), ``"phi_exponent"`` (``b``)
+        and, if free, ``"phi_rcp"``, with ``param_errors`` and ``correlation``.
+
+    Raises
+    ------
+    ValueError
+        On invalid input, too few distinct ``phi`` or ``eps``, or fewer points than
+        parameters plus one (no degree of freedom left to judge the fit).
+    RuntimeError
+        If the fit does not converge.
+    """
+    if free_phi_rcp:
+        if not 0.0 < phi_rcp <= PHI_RCP_MAX:
+            raise ValueError(f"phi_rcp must lie in (0, {PHI_RCP_MAX:g}], got {phi_rcp}")
+        p = _points("phi", phi)
+        if np.any(p <= 0.0) or np.any(p >= PHI_RCP_MAX):
+            raise ValueError(f"phi must lie in the open interval (0, {PHI_RCP_MAX:g})")
+    else:
+        p = _check_phi(_points("phi", phi), phi_rcp)
+    x = _points("eps", eps, p.size, positive=True)
+    y = _points("sigma_y", sigma_y, p.size, positive=True)
+    e = _points("err", err, p.size, positive=True)
+    names = ["prefactor", "eps_exponent", "phi_exponent"] + (["phi_rcp"] if free_phi_rcp
+                                                              else [])
+    need_phi = 3 if free_phi_rcp else 2
+    if np.unique(p).size < need_phi or np.unique(x).size < 2:
+        raise ValueError(f"the fit of {len(names)} parameters needs at least {need_phi} "
+                         f"distinct phi and 2 distinct eps, got {np.unique(p).size} and "
+                         f"{np.unique(x).size}: add state points")
+    if p.size <= len(names):
+        raise ValueError(f"the fit of {len(names)} parameters needs at least "
+                         f"{len(names) + 1} points with a yield stress, got {p.size}")
+    top = float(p.max())
+    if free_phi_rcp:
+        grid = np.linspace(top + 1e-3 * (PHI_RCP_MAX - top), PHI_RCP_MAX, 60)
+        starts = [(*_eq7_loglinear(p, x, y, e, float(r)), float(r)) for r in grid]
+        start, _, rcp0 = min(starts, key=lambda item: item[1])
+        p0 = [*start, rcp0]
+        lower = [0.0, -np.inf, -np.inf, top + 1e-9]
+        upper = [np.inf, np.inf, np.inf, PHI_RCP_MAX]
+
+        def model(_: FloatArray, b: float, a: float, c: float, rcp: float) -> FloatArray:
+            return _eq7_general(p, x, b, a, c, rcp)
+    else:
+        start, _ = _eq7_loglinear(p, x, y, e, phi_rcp)
+        p0 = list(start)
+        lower, upper = [0.0, -np.inf, -np.inf], [np.inf, np.inf, np.inf]
+
+        def model(_: FloatArray, b: float, a: float, c: float) -> FloatArray:
+            return _eq7_general(p, x, b, a, c, phi_rcp)
+    p0[0] = max(p0[0], 1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optimize.OptimizeWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            best, cov = optimize.curve_fit(model, np.arange(p.size, dtype=float), y, p0=p0,
+                                           sigma=e, absolute_sigma=True,
+                                           bounds=(lower, upper), max_nfev=20000)
+        except (RuntimeError, ValueError) as exc:
+            raise RuntimeError(f"fit of Eq. 7 with free exponents did not converge: "
+                               f"{exc}") from None
+    if not (np.all(np.isfinite(best)) and np.all(np.isfinite(cov))):
+        raise RuntimeError("fit of Eq. 7 with free exponents did not converge (singular "
+                           "covariance: the points do not constrain all parameters)")
+    resid = (y - model(p, *best)) / e
+    chi2 = float(resid @ resid)
+    dof = p.size - len(names)
+    errs = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(errs, errs)
+    return ScalingFit(
+        "eq7_free_rcp" if free_phi_rcp else "eq7_free",
+        MappingProxyType(dict(zip(names, map(float, best), strict=True))),
+        MappingProxyType(dict(zip(names, map(float, errs), strict=True))),
+        chi2,
+        dof,
+        _p_value(chi2, dof),
+        MappingProxyType({n: MappingProxyType({m: float(corr[i, j])
+                                               for j, m in enumerate(names)})
+                          for i, n in enumerate(names)}),
     )

@@ -26,10 +26,18 @@ output directory
     if there are at least two measurements: ``sigma_y / (eps**(1/2) eq6_scaling(phi))``
     with ``B`` (``/phase_diagram``, else :func:`wetgran.fitting.fit_eq7`) and the
     paper's ``B = 9.1 +- 1.1``;
+``fig_phase_diagram.png``
+    if the measurements span at least two ``phi`` and two ``eps > 0``: the jamming
+    phase diagram in the ``(phi, eps)`` plane, ``sigma_y`` as colour (log scale) and
+    contours interpolated on the measured grid, the measured points marked and the
+    points without a number or with flags drawn distinctly (:func:`plot_phase_map`);
 ``report.md``
     the table of all measurements, the comparison with Eq. 7 for ``B = 9.1``, the
     energy balance, the phase-diagram fit, the software versions of the runs and
     links to the figures.
+
+The source is a results file (HDF5) or a phase-diagram document written by
+``wetgran export`` (``.json``, :mod:`wetgran.phase_data`): both give the same figures.
 
 Units are those of the simulations: stresses in ``F_c/D``, rates in ``1/tau``, the
 granular temperature (``compute temp/deform``, ``k_B = 1``) in ``F_c D``.
@@ -52,11 +60,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
+from matplotlib.tri import LinearTriInterpolator, Triangulation
 from numpy.typing import ArrayLike, NDArray
 
 from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE, RateBalance, combine_seeds
 from .fitting import MODELS, PHI_RCP, ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
 from .fitting import eq6_scaling as _eq6_scaling
+from .phase_data import FLAG_SHEAR_BANDING, scaling_fits
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from .stress import COMPONENTS, YieldStress
 
@@ -77,6 +87,7 @@ __all__ = [
     "load_measurements",
     "make_report",
     "plot_energy_balance",
+    "plot_phase_map",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -1122,6 +1133,149 @@ def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
 
 
 # --------------------------------------------------------------------------------------
+# the phase diagram in the (phi, eps) plane and Eq. 7 with free exponents
+# --------------------------------------------------------------------------------------
+
+
+def _has_number(m: Measurement) -> bool:
+    return math.isfinite(m.sigma_y) and m.sigma_y > 0
+
+
+def _spans_phase_plane(ms: Sequence[Measurement]) -> bool:
+    """At least two ``phi`` and two ``eps > 0``: a plane to draw."""
+    return len({m.phi for m in ms}) >= 2 and len({m.eps for m in ms if m.eps > 0}) >= 2
+
+
+def _point_class(m: Measurement) -> str:
+    """``"banded"``, ``"no number"``, ``"flagged"`` or ``"clean"`` (marker of the map)."""
+    if FLAG_SHEAR_BANDING in m.all_flags:
+        return "banded"
+    if not _has_number(m):
+        return "no number"
+    return "flagged" if m.all_flags else "clean"
+
+
+POINT_STYLE = {
+    "clean": dict(marker="o", color="black", mfc="black", ms=6, label="measured σ_y"),
+    "flagged": dict(marker="o", color="black", mfc="white", ms=6,
+                    label="measured σ_y, flagged (e.g. not_stationary, poor_fit)"),
+    "no number": dict(marker="X", color="tab:red", mfc="tab:red", ms=9,
+                      label="no σ_y (no plateau)"),
+    "banded": dict(marker="^", color="tab:purple", mfc="white", ms=9, mew=2.0,
+                   label="shear banding (no σ_y)"),
+}
+"""Marker of each class of point in :func:`plot_phase_map`."""
+
+
+def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
+    """The jamming phase diagram: ``sigma_y`` over the ``(phi, eps)`` plane.
+
+    ``log10 sigma_y`` is interpolated linearly over a Delaunay triangulation of the
+    points with a number in the ``(phi, log10 eps)`` plane (no extrapolation beyond
+    their hull; shear-banded points are left out) and drawn as filled contours with a
+    logarithmic colour scale (values in the JSON export and the report table); every
+    measured point is marked, those without a number or with flags distinctly, and
+    ``phi_rcp`` is drawn as a vertical line.
+    """
+    fig, (ax,) = _figure(1, width=6.4, height=5.6)
+    points = [m for m in ms if m.eps > 0]
+    good = [m for m in points if _has_number(m) and _point_class(m) != "banded"]
+    if len(good) >= 3:
+        x = np.array([m.phi for m in good])
+        y = np.log10([m.eps for m in good])
+        z = np.array([m.sigma_y for m in good])
+        levels = np.geomspace(z.min(), z.max(), 13) if z.max() > z.min() else None
+        try:
+            interp = LinearTriInterpolator(Triangulation(x, y), np.log10(z))
+        except (ValueError, RuntimeError):  # all points on one line: no plane to fill
+            interp = None
+        if interp is not None and levels is not None:
+            gx, gy = np.meshgrid(np.linspace(x.min(), x.max(), 200),
+                                 np.linspace(y.min(), y.max(), 200))
+            logz = interp(gx, gy)  # masked outside the hull of the points
+            filled = ax.contourf(gx, 10**gy, logz, levels=np.log10(levels), cmap="viridis")
+            lines = ax.contour(gx, 10**gy, logz, levels=np.log10(levels[1:-1:2]),
+                               colors="white", linewidths=0.7, linestyles="solid")
+            ax.clabel(lines, fmt=lambda v: f"{10**v:.2g}", fontsize="x-small")
+            bar = fig.colorbar(filled, ax=ax)
+            bar.set_label(rf"yield stress $\sigma_y$ {STRESS_UNIT} (log scale)")
+            ticks = np.log10(levels[::2])
+            bar.set_ticks(ticks, labels=[f"{10**t:.2g}" for t in ticks])
+    for cls, style in POINT_STYLE.items():
+        sub = [m for m in points if _point_class(m) == cls]
+        if sub:
+            ax.plot([m.phi for m in sub], [m.eps for m in sub], ls="none", **style)
+    phis = [m.phi for m in points]
+    ax.axvline(PHI_RCP, color="0.3", ls=":", lw=1.2, label=f"φ_rcp = {PHI_RCP:g} (jamming)")
+    ax.set_xlim(min(phis) - 0.02, max(max(phis), PHI_RCP) + 0.02)
+    epss = [m.eps for m in points]
+    ax.set_yscale("log")
+    ax.set_ylim(min(epss) / 1.3, max(epss) * 1.3)
+    ax.set_xlabel("packing fraction φ")
+    ax.set_ylabel(r"capillary bridge energy $\varepsilon$ [$F_c\,D$]")
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=2,
+               fontsize="x-small")
+    fig.suptitle(f"Jamming phase diagram: σ_y over (φ, ε), {len(good)} of {len(points)} "
+                 f"points with a number, {_set_label('L', [m.length for m in points])}",
+                 fontsize="medium")
+    return _save(fig, path)
+
+
+def _free_exponent_section(ms: Sequence[Measurement]) -> str:
+    """Markdown: B of Eq. 7 and the fits of Eq. 7 with free exponents (and free phi_rcp)."""
+    fits = scaling_fits([{"key": m.key, "phi": m.phi, "eps": m.eps, "sigma_y": m.sigma_y,
+                          "sigma_y_err": m.sigma_y_err, "flags": list(m.all_flags)}
+                         for m in ms])
+    lines = ["", "## Eq. 7 with free exponents", "",
+             "σ_y = B ε^a (φ/(φ_rcp − φ))^b φ², one weighted nonlinear fit over all points "
+             "with a yield stress (flagged ones included, shear-banded ones left out); "
+             "paper: a = 1/2, b = 2/3, φ_rcp = 0.84. Errors are statistical, multiplied by "
+             "√(χ²/dof) where that exceeds 1 (column 'scale'); z = (value − paper)/error.", ""]
+    rows = []
+    for name, label in (("eq7", "Eq. 7 (a = 1/2, b = 2/3)"),
+                        ("free_exponents", "a, b free"),
+                        ("free_exponents_phi_rcp", "a, b, φ_rcp free")):
+        fit = fits.get(name)
+        if fit is None:
+            rows.append([label, "—", "—", "—", "—", "—", "—", "—", "—",
+                         fits["not_fitted"].get(name, "not fitted")])
+            continue
+        params, errs = fit["params"], fit["errors_scaled"]
+
+        def cell(p: str, params: Mapping[str, Any] = params,
+                 errs: Mapping[str, Any] = errs) -> str:
+            return format_pm(params[p], errs[p]) if p in params else "—"
+
+        def z(p: str, ref: float, params: Mapping[str, Any] = params,
+              errs: Mapping[str, Any] = errs) -> str:
+            return _num((params[p] - ref) / errs[p], "+.2f") if p in params else "—"
+
+        rows.append([label, cell("prefactor"), cell("eps_exponent"), cell("phi_exponent"),
+                     cell("phi_rcp") if "phi_rcp" in params else f"{PHI_RCP:g} (fixed)",
+                     f"{_num(fit['chi2'], '.2f')} / {fit['dof']}", _num(fit["error_scale"], ".2f"),
+                     z("eps_exponent", 0.5), z("phi_exponent", 2.0 / 3.0),
+                     f"{len(fit['points'])} points"])
+    lines += _table(["fit", "B", "a", "b", "φ_rcp", "χ²/dof", "scale", "z(a)", "z(b)", "note"],
+                    rows)
+    return "\n".join(lines) + "\n"
+
+
+def _read_source(path: str | Path) -> tuple[Path, list[Measurement], PhaseDiagram | None,
+                                             list[RunInfo]]:
+    """Measurements, phase-diagram fit and runs of a results file or a ``.json`` export."""
+    if Path(path).suffix.lower() == ".json":
+        from .phase_data import load_phase_json
+
+        doc = load_phase_json(path)
+        return doc.path, doc.measurements, doc.phase_diagram, doc.runs
+    rf = _open(path)
+    ms = _load(rf)
+    pd_tree = _read_optional(rf, PHASE_DIAGRAM)
+    pd = PhaseDiagram.from_tree(pd_tree) if pd_tree is not None else None
+    return rf.path, ms, pd, _load_runs(rf)
+
+
+# --------------------------------------------------------------------------------------
 # entry point
 # --------------------------------------------------------------------------------------
 
@@ -1148,7 +1302,8 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
     Parameters
     ----------
     path
-        Results file written by :class:`wetgran.storage.ResultsFile`.
+        Results file written by :class:`wetgran.storage.ResultsFile`, or a ``.json``
+        phase-diagram document written by :func:`wetgran.phase_data.export_phase_diagram`.
     outdir
         Output directory (created if missing; existing figures are overwritten).
 
@@ -1164,11 +1319,7 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
     ValueError
         If the file has no measurements.
     """
-    rf = _open(path)
-    ms = _load(rf)
-    pd_tree = _read_optional(rf, PHASE_DIAGRAM)
-    pd = PhaseDiagram.from_tree(pd_tree) if pd_tree is not None else None
-    runs = _load_runs(rf)
+    source, ms, pd, runs = _read_source(path)
     sc = _scaling(ms, pd)
 
     out = Path(outdir)
@@ -1190,6 +1341,9 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         figures.append(plot_sigma_eps(sc, out / "fig4_sigma_eps.png"))
     if len(ms) >= 2:
         figures.append(plot_collapse(ms, sc, out / "fig5_collapse.png"))
+    if _spans_phase_plane(ms):
+        figures.append(plot_phase_map(ms, out / "fig_phase_diagram.png"))
     markdown = out / "report.md"
-    markdown.write_text(_markdown(rf.path, ms, pd, sc, runs, figures, out), encoding="utf-8")
+    markdown.write_text(_markdown(source, ms, pd, sc, runs, figures, out)
+                        + _free_exponent_section(ms), encoding="utf-8")
     return ReportResult(figures, markdown)

@@ -321,6 +321,25 @@ class ResultsFile:
                     "finished_utc": _from_attr(group.attrs["finished_utc"]),
                     "data": read_tree(group, skip_attrs=RUN_ATTRS)}
 
+    def run_metadata(self) -> dict[str, dict[str, Any]]:
+        """Return the metadata of every stored run without reading its data.
+
+        Returns
+        -------
+        dict
+            ``run_id -> {"params": dict, "versions": dict, "finished_utc": str,
+            "attrs": dict}``, with ``attrs`` the scalar caller data stored as
+            attributes of the run group (e.g. ``wall_time``, ``n_atoms``).
+        """
+        out: dict[str, dict[str, Any]] = {}
+        with self._open_read() as f:
+            for name, group in (f[RUNS].items() if RUNS in f else ()):
+                attrs = {k: _from_attr(v) for k, v in group.attrs.items()}
+                out[name] = {"params": json.loads(attrs.pop("params")),
+                             "versions": json.loads(attrs.pop("versions")),
+                             "finished_utc": attrs.pop("finished_utc"), "attrs": attrs}
+        return out
+
     def read_group(self, path: str) -> dict[str, Any]:
         """Return the group at ``path`` (e.g. ``"measurements/phi0.8"``) as by :func:`read_tree`.
 
