@@ -17,6 +17,7 @@ from wetgran.fitting import (
     fit_eps_exponent,
     fit_eq6,
     fit_eq7,
+    fit_eq7_free,
     fit_offset,
 )
 
@@ -301,3 +302,113 @@ def test_fit_eps_exponent(exponent: float, consistent: bool) -> None:
 def test_scaling_fits_reject_bad_input(func: Callable, args: tuple, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         func(*args)
+
+
+# --------------------------------------------------------------- Eq. 7, free exponents
+
+GRID_PHI, GRID_EPS = (a.ravel() for a in np.meshgrid(
+    [0.54, 0.58, 0.62, 0.66, 0.70, 0.74, 0.78, 0.80, 0.82], [0.01, 0.05, 0.1]))
+TRUE = {"prefactor": 0.25, "eps_exponent": 0.45, "phi_exponent": 0.7, "phi_rcp": 0.86}
+
+
+def eq7_general(phi: np.ndarray, eps: np.ndarray, p: dict[str, float]) -> np.ndarray:
+    """Eq. 7 with free exponents, written out independently of wetgran."""
+    return (p["prefactor"] * eps ** p["eps_exponent"]
+            * (phi / (p["phi_rcp"] - phi)) ** p["phi_exponent"] * phi**2)
+
+
+def synthetic(seed: int, rel: float = 0.03, noise: float = 1.0,
+              true: dict[str, float] = TRUE) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 7 at the sweep's 27 points; errors ``rel`` of the value, noise ``noise`` times that."""
+    clean = eq7_general(GRID_PHI, GRID_EPS, true)
+    err = rel * clean
+    return clean + noise * err * np.random.default_rng(seed).standard_normal(clean.size), err
+
+
+@pytest.mark.parametrize("free_rcp", [False, True])
+def test_fit_eq7_free_exact(free_rcp: bool) -> None:
+    y, err = synthetic(0, noise=0.0)
+    fit = fit_eq7_free(GRID_PHI, GRID_EPS, y, err, phi_rcp=0.84 if free_rcp else 0.86,
+                       free_phi_rcp=free_rcp)
+    assert fit.model == ("eq7_free_rcp" if free_rcp else "eq7_free")
+    assert fit.dof == 27 - (4 if free_rcp else 3)
+    for name, value in fit.params.items():
+        assert value == pytest.approx(TRUE[name], rel=1e-5)
+    assert fit.chi2 < 1e-8 and fit.error_scale == 1.0
+    assert fit.correlation["prefactor"]["prefactor"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("free_rcp", [False, True])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_fit_eq7_free_recovers_parameters(free_rcp: bool, seed: int) -> None:
+    y, err = synthetic(seed)
+    fit = fit_eq7_free(GRID_PHI, GRID_EPS, y, err, phi_rcp=0.86, free_phi_rcp=free_rcp)
+    for name, value in fit.params.items():
+        assert abs(value - TRUE[name]) < 3.5 * fit.param_errors[name], name
+    assert 0.2 < fit.reduced_chi2 < 2.5  # chi2/dof of 23..24 dof: 5 sigma range
+
+
+@pytest.mark.parametrize("free_rcp", [False, True])
+def test_fit_eq7_free_errors_are_calibrated(free_rcp: bool) -> None:
+    """Over 120 noise realisations the pulls (fit - true)/error have unit spread."""
+    pulls: dict[str, list[float]] = {}
+    for seed in range(120):
+        y, err = synthetic(100 + seed)
+        fit = fit_eq7_free(GRID_PHI, GRID_EPS, y, err, phi_rcp=0.86, free_phi_rcp=free_rcp)
+        for name, value in fit.params.items():
+            pulls.setdefault(name, []).append((value - TRUE[name]) / fit.param_errors[name])
+    for name, values in pulls.items():
+        # the standard deviation of 120 unit normals is 1 +- 0.065; nonlinearity allowed
+        assert 0.8 < np.std(values) < 1.25, name
+        assert abs(np.mean(values)) < 0.35, name
+
+
+def test_fit_eq7_free_scales_errors_only_up() -> None:
+    y, err = synthetic(7, noise=3.0)  # errors understated three-fold
+    fit = fit_eq7_free(GRID_PHI, GRID_EPS, y, err, phi_rcp=0.86)
+    assert fit.error_scale == pytest.approx(math.sqrt(fit.chi2 / fit.dof))
+    assert 2.0 < fit.error_scale < 4.0
+    for name in fit.params:
+        assert fit.scaled_error(name) == pytest.approx(fit.param_errors[name] * fit.error_scale)
+        assert abs(fit.params[name] - TRUE[name]) < 3.5 * fit.scaled_error(name)
+    y, err = synthetic(7, noise=0.3)  # errors overstated: never shrunk
+    fit = fit_eq7_free(GRID_PHI, GRID_EPS, y, err, phi_rcp=0.86)
+    assert fit.reduced_chi2 < 1.0 and fit.error_scale == 1.0
+    assert fit.scaled_error("eps_exponent") == fit.param_errors["eps_exponent"]
+
+
+def test_fit_eq7_free_paper_exponents_give_fit_eq7() -> None:
+    """With the paper's exponents in the data, the free fit finds them and fit_eq7's B."""
+    paper = {"prefactor": 9.1, "eps_exponent": 0.5, "phi_exponent": 2.0 / 3.0, "phi_rcp": 0.84}
+    y, err = synthetic(0, noise=0.0, true=paper)
+    free = fit_eq7_free(GRID_PHI, GRID_EPS, y, err)
+    fixed = fit_eq7(GRID_PHI, GRID_EPS, y, err)
+    assert free.params["prefactor"] == pytest.approx(fixed.prefactor, rel=1e-6)
+    assert free.params["eps_exponent"] == pytest.approx(0.5, abs=1e-6)
+    assert free.params["phi_exponent"] == pytest.approx(2.0 / 3.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("phi", "eps", "sigma", "err", "kwargs", "match"),
+    [([0.7, 0.8, 0.85, 0.6, 0.7], [0.01, 0.01, 0.05, 0.05, 0.1], [1, 1, 1, 1, 1],
+      [0.1] * 5, {}, r"phi must lie in the open interval \(0, phi_rcp=0.84\)"),
+     ([0.7, 0.8, 0.7, 0.8, 0.6], [0.01] * 5, [1, 2, 1, 2, 1], [0.1] * 5, {},
+      r"needs at least 2 distinct phi and 2 distinct eps, got 3 and 1"),
+     ([0.7, 0.8, 0.7, 0.8, 0.7], [0.01, 0.01, 0.1, 0.1, 0.05], [1, 2, 1, 2, 1], [0.1] * 5,
+      {"free_phi_rcp": True}, r"needs at least 3 distinct phi"),
+     ([0.7, 0.8, 0.7], [0.01, 0.01, 0.1], [1, 2, 1], [0.1] * 3,
+      {"free_phi_rcp": False}, r"needs at least 4 points with a yield stress, got 3"),
+     ([0.7, 0.8, 0.7, 0.8, 0.6], [0.01, 0.01, 0.1, 0.1, 0.05], [1, -2, 1, 2, 1], [0.1] * 5,
+      {}, "sigma_y must be positive"),
+     ([0.7, 0.8, 0.7, 0.8, 0.6], [0.01, 0.01, 0.1, 0.1, 0.05], [1, 2, 1, 2, 1],
+      [0.1, 0.1, 0, 0.1, 0.1], {}, "err must be positive"),
+     ([0.7, 0.8, 0.7, 0.8, 0.6], [0.01, 0.01, 0.1, 0.1], [1, 2, 1, 2, 1], [0.1] * 5, {},
+      r"eps must be 1-D with 5 entries"),
+     ([0.7, 0.8, 0.7, 0.8, 0.6], [0.01, 0.01, 0.1, 0.1, 0.05], [1, 2, 1, 2, 1], [0.1] * 5,
+      {"phi_rcp": 1.5, "free_phi_rcp": True}, r"phi_rcp must lie in \(0, 1\]")],
+)
+def test_fit_eq7_free_rejects_bad_input(phi: list[float], eps: list[float], sigma: list[float],
+                                        err: list[float], kwargs: dict[str, object],
+                                        match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        fit_eq7_free(phi, eps, sigma, err, **kwargs)
