@@ -14,6 +14,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -146,16 +147,25 @@ def test_export_of_several_files_and_duplicates(sweep_file: Path, tmp_path: Path
         build_document([])
 
 
-def test_banded_point_has_flag_and_no_number(sweep_file: Path, tmp_path: Path) -> None:
-    path = tmp_path / "banded.h5"
+def edited_copy(sweep_file: Path, path: Path, key: str,
+                edit: Callable[[dict[str, Any]], None]) -> Path:
+    """A copy of the sweep with measurement ``key`` changed by ``edit``."""
     shutil.copyfile(sweep_file, path)
     rf = ResultsFile(path)
-    key = "phi0.8_eps0.05_L6"
     tree = rf.read_group(f"measurements/{key}")
     assert math.isfinite(tree["sigma_y"])
-    tree["flags"] = json.dumps([*json.loads(tree["flags"]), "shear_banding"])
+    edit(tree)
     rf.add_group(f"measurements/{key}", tree, overwrite=True)
-    doc = build_document([path])
+    return path
+
+
+def test_banded_point_has_flag_and_no_number(sweep_file: Path, tmp_path: Path) -> None:
+    key = "phi0.8_eps0.05_L6"
+
+    def band(tree: dict[str, Any]) -> None:
+        tree["flags"] = json.dumps([*json.loads(tree["flags"]), "shear_banding"])
+
+    doc = build_document([edited_copy(sweep_file, tmp_path / "banded.h5", key, band)])
     point = next(p for p in doc["points"] if p["key"] == key)
     assert point["sigma_y"] is None and point["sigma_y_err"] is None
     assert point["principal"]["sigma1"] is None
@@ -166,18 +176,16 @@ def test_banded_point_has_flag_and_no_number(sweep_file: Path, tmp_path: Path) -
 
 
 def test_no_plateau_exports_null(sweep_file: Path, tmp_path: Path) -> None:
-    path = tmp_path / "np.h5"
-    shutil.copyfile(sweep_file, path)
-    rf = ResultsFile(path)
     key = "phi0.72_eps0.01_L6"
-    tree = rf.read_group(f"measurements/{key}")
-    for name in ("sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err"):
-        tree[name] = math.nan
-    tree["fits"]["Sxy"]["offset"] = math.nan
-    tree["flags"] = json.dumps(["Sxy:no_plateau"])
-    rf.add_group(f"measurements/{key}", tree, overwrite=True)
+
+    def no_plateau(tree: dict[str, Any]) -> None:
+        for name in ("sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err"):
+            tree[name] = math.nan
+        tree["fits"]["Sxy"]["offset"] = math.nan
+        tree["flags"] = json.dumps(["Sxy:no_plateau"])
+
     out = tmp_path / "np.json"
-    export_phase_diagram([path], out)
+    export_phase_diagram([edited_copy(sweep_file, tmp_path / "np.h5", key, no_plateau)], out)
     text = out.read_text()
     assert "NaN" not in text  # strict JSON
     point = next(p for p in json.loads(text)["points"] if p["key"] == key)

@@ -137,8 +137,9 @@ def test_figures_exist_and_are_valid_pngs(report: tuple[ReportResult, Path]) -> 
     result, out = report
     keys = [key_of(phi, eps) for phi, eps, _ in CASES]
     expected = {f"fig2_{k}.png" for k in keys} | {f"fig_ladder_{k}.png" for k in keys} \
-        | {"fig3_sigma_phi.png", "fig4_sigma_eps.png", "fig5_collapse.png"} \
-        | {f"fig_energy_{key_of(*ENERGY_CASE)}.png"}
+        | {"fig3_sigma_phi.png", "fig4_sigma_eps.png", "fig5_collapse.png",
+           "fig_phase_diagram.png"} \
+        | {f"fig_energy_{key_of(*ENERGY_CASE)}.png"}  # 2 phi x 2 eps: the plane is drawn
     assert {f.name for f in result.figures} == expected
     assert all(f.parent == out for f in result.figures)
     for figure in result.figures:
