@@ -31,6 +31,7 @@ from wetgran.measure import StatePoint, sweep
 from wetgran.params import ModelParams, RunParams, SystemParams, preset
 from wetgran.phase_data import (
     FORMAT,
+    _tree_of,
     build_document,
     export_phase_diagram,
     load_phase_json,
@@ -191,6 +192,29 @@ def test_no_plateau_exports_null(sweep_file: Path, tmp_path: Path) -> None:
     point = next(p for p in json.loads(text)["points"] if p["key"] == key)
     assert point["sigma_y"] is None and point["offsets"]["Sxy"]["value"] is None
     assert point["flags"] == ["Sxy:no_plateau"]
+
+
+def test_energy_balance_is_carried_when_stored(sweep_file: Path, tmp_path: Path) -> None:
+    """A measurement's energy_balance group (per rate, per seed) goes to the JSON and back."""
+    key = "phi0.76_eps0.05_L6"
+    n = len(TINY_LADDER.rates)
+    per_seed = np.array([[1.0, 0.98, 1.02], [0.97, 1.01, np.nan]])
+    group = {"rate": np.array(TINY_LADDER.rates), "ratio": np.nanmean(per_seed, axis=0),
+             "error": np.full(n, 0.01), "n_seeds": 2, "per_seed": per_seed,
+             "per_seed_err": np.full((2, n), 0.01), "missing": ""}
+
+    def add_balance(tree: dict[str, Any]) -> None:
+        tree["energy_balance"] = group
+
+    doc = build_document([edited_copy(sweep_file, tmp_path / "eb.h5", key, add_balance)])
+    point = next(p for p in doc["points"] if p["key"] == key)
+    assert point["energy_balance"]["per_seed"] == [[1.0, 0.98, 1.02], [0.97, 1.01, None]]
+    assert point["energy_balance"]["n_seeds"] == 2
+    others = [p["energy_balance"] for p in doc["points"] if p["key"] != key]
+    assert others == [None] * 5
+    tree = _tree_of(point)
+    np.testing.assert_array_equal(tree["energy_balance"]["per_seed"], per_seed)
+    np.testing.assert_array_equal(tree["energy_balance"]["rate"], TINY_LADDER.rates)
 
 
 def test_atomic_write_keeps_the_old_file(tmp_path: Path) -> None:

@@ -559,8 +559,13 @@ class PhaseJSON:
 
 def _tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
     """A measurement entry in the layout of ``/measurements/<key>`` (nulls as NaN)."""
+    def nan_for_null(values: Any) -> Any:
+        if isinstance(values, list):
+            return [nan_for_null(v) for v in values]
+        return _number(values)
+
     def arr(values: Any) -> np.ndarray:
-        return np.array([_number(v) for v in np.atleast_1d(np.asarray(values, dtype=object))])
+        return np.atleast_1d(np.asarray(nan_for_null(values), dtype=float))
 
     tree: dict[str, Any] = {
         "phi": entry["phi"], "eps": entry["eps"], "length": entry["length"],
