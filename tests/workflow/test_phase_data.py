@@ -106,8 +106,9 @@ def test_export_has_every_point_with_its_numbers(sweep_file: Path,
         assert p["cpu_seconds"] == pytest.approx(sum(walls)) and p["cpu_seconds"] > 0
         assert np.allclose(p["curves"]["Sxy"], m.values["Sxy"])
         with h5py.File(sweep_file, "r") as f:
-            stored = "energy_balance" in f[f"measurements/{p['key']}"]
-        assert (p["energy_balance"] is not None) == stored
+            stored = f[f"measurements/{p['key']}/energy_balance"]
+            np.testing.assert_array_equal(p["energy_balance"]["ratio"], stored["ratio"][()])
+            assert p["energy_balance"]["n_seeds"] == stored.attrs["n_seeds"] == len(SEEDS)
     assert doc["versions"] and doc["versions"][0]["n_runs"] == len(PHIS) * len(EPSS) * len(SEEDS)
     assert doc["sources"] == [{"path": str(sweep_file), "n_runs": 12, "n_measurements": 6}]
     # no time series: a few kB per point
@@ -210,8 +211,7 @@ def test_energy_balance_is_carried_when_stored(sweep_file: Path, tmp_path: Path)
     point = next(p for p in doc["points"] if p["key"] == key)
     assert point["energy_balance"]["per_seed"] == [[1.0, 0.98, 1.02], [0.97, 1.01, None]]
     assert point["energy_balance"]["n_seeds"] == 2
-    others = [p["energy_balance"] for p in doc["points"] if p["key"] != key]
-    assert others == [None] * 5
+    assert all(p["energy_balance"]["per_seed"] for p in doc["points"])  # the sweep's own
     tree = _tree_of(point)
     np.testing.assert_array_equal(tree["energy_balance"]["per_seed"], per_seed)
     np.testing.assert_array_equal(tree["energy_balance"]["rate"], TINY_LADDER.rates)
@@ -311,6 +311,12 @@ def test_round_trip_measurements(sweep_file: Path,
         assert a.fits.keys() == b.fits.keys()
         for comp in b.fits:
             assert a.fits[comp] == b.fits[comp]
+        assert b.energy_balance  # stored by the sweep, one per rate
+        assert len(a.energy_balance) == len(b.energy_balance)
+        for ea, eb in zip(a.energy_balance, b.energy_balance, strict=True):
+            for name in ("rate", "ratio", "error", "per_seed", "per_seed_err"):
+                np.testing.assert_array_equal(getattr(ea, name), getattr(eb, name))
+            assert ea.missing == eb.missing and ea.flagged == eb.flagged
     assert back.phase_diagram is not None
     assert back.phase_diagram.B == doc["fits"]["eq7"]["params"]["prefactor"]
     assert {r.run_id for r in back.runs} == ResultsFile(sweep_file).finished_runs()
