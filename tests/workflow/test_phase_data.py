@@ -28,7 +28,7 @@ import wetgran.report as report_module
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 from wetgran import cli
 from wetgran.measure import StatePoint, sweep
-from wetgran.params import ModelParams, RunParams, SystemParams, preset
+from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
 from wetgran.phase_data import (
     FORMAT,
     _tree_of,
@@ -95,6 +95,7 @@ def test_export_has_every_point_with_its_numbers(sweep_file: Path,
         m = ms[p["key"]]
         assert p["seeds"] == list(SEEDS) and p["length"] == 6.0
         assert p["run_ids"] == list(m.run_ids)
+        assert p["failed_runs"] == [] and {r["status"] for r in p["runs"]} == {"finished"}
         assert p["sigma_y"] == pytest.approx(m.sigma_y) and p["sigma_y"] > 0
         assert p["sigma_y_err"] == pytest.approx(m.sigma_y_err)
         assert p["principal"]["sigma1"] == pytest.approx(m.stress.sigma1)
@@ -242,6 +243,17 @@ def test_command_of_a_preset_ladder() -> None:
     assert "--C 300 " in command and "--dt 0.001 " in command  # defaults written out
     assert _runs_of_command(command) == [RunParams.from_dict(_params(s)).run_id
                                          for s in (3, 4, 5)]
+
+
+def test_command_of_a_gear_run() -> None:
+    params = RunParams(model=ModelParams(eps=0.01), system=SystemParams(phi=0.8, seed=1),
+                       integration=IntegrationParams(integrator="gear"),
+                       ladder=preset("standard")).to_dict()
+    command, note = measure_command([params])
+    assert note is None and "--integrator gear" in command and "--preset standard" in command
+    assert _runs_of_command(command) == [RunParams.from_dict(params).run_id]
+    verlet, _ = measure_command([_params(1)])
+    assert "--integrator" not in verlet  # the default is not written (run ids unchanged)
 
 
 @pytest.mark.parametrize(

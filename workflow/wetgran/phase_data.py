@@ -27,7 +27,8 @@ document, atomically (temporary file in the same directory, fsync, rename):
     (seed-averaged ``Sxx, Syy, Sxy, T_G, z_bridge`` with errors per rate) and
     ``fits`` (the offset fit per component: model, parameters, flags) -- all that
     :mod:`wetgran.report` needs to redraw the figures; ``runs`` (id, seed, finish
-    time, wall time, version set); ``phi_realised``, ``n_atoms``; ``source``.
+    time, wall time, status, version set); ``failed_runs`` (runs stopped by a run
+    guard, never counted into ``sigma_y``); ``phi_realised``, ``n_atoms``; ``source``.
 ``fits``
     :func:`scaling_fits` of the points with a number.
 
@@ -436,7 +437,9 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         "cpu_seconds": float(sum(_number(r["attrs"].get("wall_time")) for r in runs)),
         "command": command,
         "curves": curves, "fits": fits,
+        "failed_runs": _json_field(tree.get("failed_runs", "[]")),
         "runs": [{"run_id": rid, "seed": int(r["params"]["system"]["seed"]),
+                  "status": str(r["attrs"].get("status", "finished")),
                   "finished_utc": str(r["finished_utc"]),
                   "wall_time": _number(r["attrs"].get("wall_time")),
                   "versions": version_index[json.dumps(r["versions"], sort_keys=True)]}

@@ -1160,7 +1160,7 @@ POINT_STYLE = {
     "flagged": dict(marker="o", color="black", mfc="white", ms=6,
                     label="measured σ_y, flagged (e.g. not_stationary, poor_fit)"),
     "no number": dict(marker="X", color="tab:red", mfc="tab:red", ms=9,
-                      label="no σ_y (no plateau)"),
+                      label="no σ_y (no plateau, or a failed run)"),
     "banded": dict(marker="^", color="tab:purple", mfc="white", ms=9, mew=2.0,
                    label="shear banding (no σ_y)"),
 }
