@@ -74,6 +74,38 @@ def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
     assert second.run_ids[0] == first.run_ids[0]
 
 
+def test_concurrent_sweeps_share_a_file(tmp_path: Path, tiny: dict[str, object],
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two sweeps on one results file: runs the other one stored meanwhile are kept.
+
+    The first run of this sweep is also stored "by another process" while it
+    computes (a deterministic run, same id): the sweep must neither fail nor
+    store it twice, and must skip the second run, stored before its turn.
+    """
+    import wetgran.measure as wm
+
+    out = tmp_path / "shared.h5"
+    point = StatePoint(0.8, 0.01, 6.0)
+    real = wm.execute_run
+    other = ResultsFile(out)
+    seen: list[int] = []
+
+    def racing(params_dict: dict[str, object], *args: object) -> dict[str, object]:
+        seen.append(params_dict["system"]["seed"])
+        result = real(params_dict, *args)
+        if len(seen) == 1:  # the other sweep finishes seed 1 and then seed 2
+            other.add_run(result["run_id"], result["params"], result["data"])
+            twin = dict(params_dict, system=dict(params_dict["system"], seed=2))
+            res2 = real(twin, *args)
+            other.add_run(res2["run_id"], res2["params"], res2["data"])
+        return result
+
+    monkeypatch.setattr(wm, "execute_run", racing)
+    m = measure(point, out, seeds=(1, 2), **tiny)
+    assert seen == [1]  # seed 2 was skipped, stored meanwhile
+    assert ResultsFile(out).finished_runs() == set(m.run_ids)
+
+
 def test_killed_sweep_resumes(tmp_path: Path) -> None:
     """SIGKILL a sweep once a run is stored; the rerun keeps it and finishes the rest."""
     out = tmp_path / "sweep.h5"

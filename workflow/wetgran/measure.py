@@ -381,11 +381,17 @@ def run_all(
     vers = versions()
     computed: list[str] = []
 
+    def stored_meanwhile() -> set[str]:
+        return results.finished_runs() if results.exists() else set()
+
     def store(out: dict[str, Any], units: int) -> None:
         nonlocal finished
-        results.add_run(out["run_id"], out["params"], out["data"], vers,
-                        overwrite=out["run_id"] in failed)
-        computed.append(out["run_id"])
+        retry = out["run_id"] in failed
+        # another sweep on the same file may have stored this (deterministic) run
+        # since the list was made: keep the stored one
+        if retry or out["run_id"] not in stored_meanwhile():
+            results.add_run(out["run_id"], out["params"], out["data"], vers, overwrite=retry)
+            computed.append(out["run_id"])
         finished += units
         if progress:
             progress(finished, total)
@@ -393,6 +399,9 @@ def run_all(
     with _executor(jobs, dask_scheduler, len(todo)) as executor:
         if executor is None:
             for p in todo.values():
+                if p.run_id not in failed and p.run_id in stored_meanwhile():
+                    finished += len(p.ladder.rates)  # done by another sweep meanwhile
+                    continue
                 base = finished
 
                 def on_rate(k: int, n: int, rate: float, base: int = base) -> None:
