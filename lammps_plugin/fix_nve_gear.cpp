@@ -11,6 +11,7 @@
 #include "group.h"
 #include "memory.h"
 #include "modify.h"
+#include "pair.h"
 #include "update.h"
 
 #include "gear_corrector.h"
@@ -24,13 +25,24 @@ using Wetgran::GEAR_ORDER;
 /* ---------------------------------------------------------------------- */
 
 FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true)
+    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false),
+    capillary(nullptr)
 {
-  if (narg != 3)
-    error->all(FLERR,
-               "Fix nve/gear takes no arguments after the style, got {}: use 'fix ID group "
-               "nve/gear'",
-               narg - 3);
+  int iarg = 3;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "reset_at_events") == 0) {
+      if (iarg + 2 > narg)
+        error->all(FLERR,
+                   "Fix nve/gear: keyword 'reset_at_events' needs a value, yes or no "
+                   "(default no): e.g. 'fix ID group nve/gear reset_at_events yes'");
+      reset_at_events = utils::logical(FLERR, arg[iarg + 1], false, lmp) == 1;
+      iarg += 2;
+    } else
+      error->all(FLERR,
+                 "Fix nve/gear: unknown argument '{}'; usage: 'fix ID group nve/gear "
+                 "[reset_at_events yes|no]'",
+                 arg[iarg]);
+  }
 
   time_integrate = 1;
   restart_global = 1;
@@ -81,6 +93,20 @@ void FixNVEGear::init()
                "'fix {} {} nve' with rRESPA",
                id, style, update->integrate_style, id, group->names[igroup]);
   check_integrators();
+
+  // the bridge events come from pair hertz/capillary; extract() switches its
+  // per-atom event flags on
+  capillary = nullptr;
+  if (reset_at_events) {
+    capillary = force->pair_match("hertz/capillary", 1);
+    int dim = 0;
+    if (!capillary || !capillary->extract("bridge_event", dim) || dim != 1)
+      error->all(FLERR,
+                 "Fix {} ({}) reset_at_events yes needs pair_style hertz/capillary (the "
+                 "source of the bridge events), got pair style {}: use that pair style or "
+                 "'reset_at_events no'",
+                 id, style, force->pair_style ? force->pair_style : "none");
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -203,6 +229,13 @@ void FixNVEGear::final_integrate()
   const double dtinv = 1.0 / dt;
   const double half_dt2 = 0.5 * dt * dt * force->ftm2v;
 
+  // atoms whose bridge formed or ruptured in this force evaluation
+  const int *events = nullptr;
+  if (reset_at_events) {
+    int dim = 0;
+    events = static_cast<const int *>(capillary->extract("bridge_event", dim));
+  }
+
   double r[GEAR_ORDER];
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
@@ -217,6 +250,10 @@ void FixNVEGear::final_integrate()
       v[i][d] = r[1] * dtinv;
       for (int k = 2; k < GEAR_ORDER; k++) h[3 * (k - 2) + d] = r[k];
     }
+    // at a force jump the old r_3..r_5 belong to the old force law: restart
+    // them as at start-up (r_2 = dt^2/2 f/m already, since c_2 = 1)
+    if (events && events[i])
+      for (int k = 3; k < NDERIV; k++) h[k] = 0.0;
   }
 }
 

@@ -48,6 +48,8 @@ class FixNVEGear : public Fix {
   double **hist;     // per atom: r_2, r_3, r_4, r_5 (x y z each), valid flag
   double dt_hist;    // time step the stored derivatives are scaled with (0: none yet)
   bool unstarted;    // some local atom may lack its derivatives (set_arrays)
+  bool reset_at_events;    // zero r_3..r_5 of atoms with a bridge event (keyword)
+  class Pair *capillary;   // pair hertz/capillary, source of the event flags
 
   void check_integrators();
   void rescale(double);

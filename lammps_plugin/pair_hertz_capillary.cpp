@@ -43,6 +43,11 @@ PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
   // ghost pairs are tallied with weight 1/2 by ev_tally(), never via f.r
   no_virial_fdotr_compute = 1;
 
+  track_events = false;
+  atomevent = nullptr;
+  maxevent = 0;
+  comm_reverse = 1;    // event flags of ghosts (newton on), see clear_events()
+
   nextra = NEXTRA;
   pvector = new double[nextra];
   for (int k = 0; k < nextra; k++) pvector[k] = 0.0;
@@ -53,6 +58,7 @@ PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
 PairHertzCapillary::~PairHertzCapillary()
 {
   delete[] pvector;
+  memory->destroy(atomevent);
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(cutsq);
@@ -310,6 +316,7 @@ void PairHertzCapillary::check_box()
 void PairHertzCapillary::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
+  if (track_events) clear_events();
 
   if (evflag) {
     switch (kind) {
@@ -327,7 +334,36 @@ void PairHertzCapillary::compute(int eflag, int vflag)
     }
   }
 
+  // with newton on, a pair with a ghost is evaluated once: its owner learns of the event
+  if (track_events && force->newton_pair) comm->reverse_comm(this);
   if (eflag_global) tally_pvector();
+}
+
+/* ----------------------------------------------------------------------
+   per-atom event flags of this force evaluation, zero for owned and ghost atoms
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::clear_events()
+{
+  if (atom->nmax > maxevent) {
+    maxevent = atom->nmax;
+    memory->destroy(atomevent);
+    memory->create(atomevent, maxevent, "pair:atomevent");
+  }
+  const int nall = atom->nlocal + atom->nghost;
+  for (int i = 0; i < nall; i++) atomevent[i] = 0;
+}
+
+int PairHertzCapillary::pack_reverse_comm(int n, int first, double *buf)
+{
+  for (int i = first; i < first + n; i++) *buf++ = atomevent[i];
+  return n;
+}
+
+void PairHertzCapillary::unpack_reverse_comm(int n, int *list, double *buf)
+{
+  for (int i = 0; i < n; i++)
+    if (buf[i] != 0.0) atomevent[list[i]] = 1;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -385,6 +421,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
 
       // hysteretic bridge update, before forces
       const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
+      if (event != BridgeEvent::NONE && track_events) atomevent[i] = atomevent[j] = 1;
       if (event == BridgeEvent::FORMED) {
         flag[jj] = 1;
         add_bridge(records[i], tag[j], 0.5, maxpartners);
@@ -828,6 +865,14 @@ void *PairHertzCapillary::extract(const char *str, int &dim)
   if (strcmp(str, "sc") == 0) return (void *) scrit;
   dim = 0;
   if (strcmp(str, "exponent") == 0) return (void *) &exponent;
+  dim = 1;
+  if (strcmp(str, "bridge_event") == 0) {
+    // per-atom flags of the last force evaluation; the pointer may change
+    // when atoms are added, so callers extract it again at every use
+    track_events = true;
+    if (!atomevent) clear_events();
+    return (void *) atomevent;
+  }
   return nullptr;
 }
 
@@ -838,5 +883,6 @@ double PairHertzCapillary::memory_usage()
   double bytes = Pair::memory_usage();
   bytes += (double) flags.capacity() * sizeof(char);
   bytes += (double) slot.capacity() * sizeof(bigint);
+  bytes += (double) maxevent * sizeof(int);
   return bytes;
 }

@@ -568,8 +568,16 @@ ERRORS = [
     pytest.param(["fix second all nve/gear"],
                  r"also integrated by fix (second|integrate) \(nve/gear", id="two-gears"),
     pytest.param(["fix bad all nve/gear 0.001"],
-                 r"Fix nve/gear takes no arguments after the style, got 1: use "
-                 r"'fix ID group nve/gear'", id="extra-argument"),
+                 r"Fix nve/gear: unknown argument '0.001'; usage: 'fix ID group nve/gear "
+                 r"\[reset_at_events yes\|no\]'", id="extra-argument"),
+    pytest.param(["unfix integrate", "fix bad all nve/gear reset_at_events"],
+                 r"keyword 'reset_at_events' needs a value, yes or no", id="reset-no-value"),
+    pytest.param(["unfix integrate", "fix bad all nve/gear reset_at_events maybe"],
+                 r"Expected boolean parameter instead of 'maybe'", id="reset-not-boolean"),
+    pytest.param(["pair_style zero 2.0", "pair_coeff * *", "unfix integrate",
+                  "fix bad all nve/gear reset_at_events yes"],
+                 r"Fix bad \(nve/gear\) reset_at_events yes needs pair_style hertz/capillary.*"
+                 r"got pair style zero", id="reset-other-pair-style"),
 ]
 
 
@@ -594,3 +602,57 @@ def test_disjoint_groups_with_nve(make_lmp: MakeLmp) -> None:
     x = np.asarray(lmp.numpy.extract_atom("x"))[:2, 0]
     assert abs(abs(x[1] - x[0]) - 0.99) > 1e-4
 
+
+
+# ------------------------------------------------------------ reset at events
+
+
+def collide_across_boundary(make_lmp: MakeLmp, newton: str, reset: str,
+                            steps: int) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Two disks meet head-on across the periodic boundary, form a bridge, rebound and
+    break it; per step: bridges, r_3..r_5 of both disks (2, 9) and positions (2, 3)."""
+    lmp = make_lmp()
+    lmp.command(f"newton {newton}")
+    lmp.commands_list(decks.pair_system(10.0, 0.02, 0.3, velocity=-0.25, at=8.5,
+                                        timestep=2e-3, coeff=("*", "*", 100.0, 1.0, 0.01),
+                                        integrator=f"{GEAR} reset_at_events {reset}"))
+    lmp.commands_list(["displace_atoms all move 0.7 0 0", "compute b all pair hertz/capillary",
+                       "thermo_style custom step pe c_b[1]", "thermo_modify norm no",
+                       "thermo 1", "run 0"])
+    rows = []
+    for _ in range(steps):
+        lmp.command("run 1 pre no post no")
+        rows.append((float(global_vector(lmp, "b")[0]), extract_history(lmp)[:, 3:].copy(),
+                     atom_array(lmp, "x").copy()))
+    return rows
+
+
+@pytest.mark.parametrize("newton", ["off", "on"])
+def test_reset_at_events(make_lmp: MakeLmp, newton: str) -> None:
+    """``reset_at_events yes``: r_3..r_5 of both disks are zero after the step of a bridge
+    formation and of a rupture, and only there; before the first event the trajectory
+    is the one without the option.
+
+    The disks meet across the periodic boundary, so with newton on the pair is
+    evaluated once, with a ghost image, and the event reaches the image's owner by
+    reverse communication.
+    """
+    runs = {reset: collide_across_boundary(make_lmp, newton, reset, 500)
+            for reset in ("no", "yes")}
+    bridges = np.array([row[0] for row in runs["yes"]])
+    changes = np.flatnonzero(np.diff(np.concatenate([[0.0], bridges])))
+    assert list(bridges[changes]) == [1.0, 0.0], "expected one formation, then one rupture"
+    formed, ruptured = changes
+    for k in (formed, ruptured):
+        assert np.all(runs["yes"][k][1] == 0.0), f"r_3..r_5 not reset at step {k + 1}"
+        assert np.all(np.abs(runs["no"][k][1]).max(axis=1) > 0.0)
+    # in contact the derivatives build up again; after the rupture (free flight) the
+    # reset ones stay exactly zero, the others carry the old force law along
+    assert np.all(np.abs(runs["yes"][formed + 1][1]).max(axis=1) > 0.0)
+    assert np.all(runs["yes"][ruptured + 1][1] == 0.0)
+    assert np.all(np.abs(runs["no"][ruptured + 1][1]).max(axis=1) > 0.0)
+    in_contact = [k for k in range(formed + 1, ruptured)]
+    assert all(np.abs(runs["yes"][k][1]).max() > 0.0 for k in in_contact)
+    for k in range(formed + 1):
+        np.testing.assert_array_equal(runs["yes"][k][2], runs["no"][k][2])
+    assert np.abs(runs["yes"][ruptured][2] - runs["no"][ruptured][2]).max() > 0.0
