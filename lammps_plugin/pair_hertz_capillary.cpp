@@ -46,7 +46,6 @@ PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
   track_events = false;
   atomevent = nullptr;
   maxevent = 0;
-  comm_reverse = 1;    // event flags of ghosts (newton on), see clear_events()
 
   nextra = NEXTRA;
   pvector = new double[nextra];
@@ -334,13 +333,13 @@ void PairHertzCapillary::compute(int eflag, int vflag)
     }
   }
 
-  // with newton on, a pair with a ghost is evaluated once: its owner learns of the event
-  if (track_events && force->newton_pair) comm->reverse_comm(this);
   if (eflag_global) tally_pvector();
 }
 
 /* ----------------------------------------------------------------------
-   per-atom event flags of this force evaluation, zero for owned and ghost atoms
+   per-atom event flags of this force evaluation, zero for the owned atoms;
+   the style's own newton-off list sees a pair with a ghost on both ranks, so
+   every owner flags its own atom and no communication is needed
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::clear_events()
@@ -350,20 +349,7 @@ void PairHertzCapillary::clear_events()
     memory->destroy(atomevent);
     memory->create(atomevent, maxevent, "pair:atomevent");
   }
-  const int nall = atom->nlocal + atom->nghost;
-  for (int i = 0; i < nall; i++) atomevent[i] = 0;
-}
-
-int PairHertzCapillary::pack_reverse_comm(int n, int first, double *buf)
-{
-  for (int i = first; i < first + n; i++) *buf++ = atomevent[i];
-  return n;
-}
-
-void PairHertzCapillary::unpack_reverse_comm(int n, int *list, double *buf)
-{
-  for (int i = 0; i < n; i++)
-    if (buf[i] != 0.0) atomevent[list[i]] = 1;
+  for (int i = 0; i < atom->nlocal; i++) atomevent[i] = 0;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -421,7 +407,10 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
 
       // hysteretic bridge update, before forces
       const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
-      if (event != BridgeEvent::NONE && track_events) atomevent[i] = atomevent[j] = 1;
+      if (event != BridgeEvent::NONE && track_events) {
+        atomevent[i] = 1;
+        if (jlocal) atomevent[j] = 1;
+      }
       if (event == BridgeEvent::FORMED) {
         flag[jj] = 1;
         add_bridge(records[i], tag[j], 0.5, maxpartners);

@@ -42,8 +42,6 @@ class PairHertzCapillary : public Pair {
 
   double single(int, int, int, int, double, double, double, double &) override;
   void *extract(const char *, int &) override;
-  int pack_reverse_comm(int, int, double *) override;
-  void unpack_reverse_comm(int, int *, double *) override;
   double memory_usage() override;
 
  protected:
@@ -66,9 +64,9 @@ class PairHertzCapillary : public Pair {
   bool lost_warned;
   double maxoverlap;    // largest overlap of this rank at the last energy step
 
-  // per-atom bridge events of the last force evaluation, for fix nve/gear
-  // reset_at_events: 1 if a bridge of the atom formed or ruptured; kept
-  // only once requested through extract("bridge_event")
+  // per owned atom, bridge events of the last force evaluation, for fix
+  // nve/gear reset_at_events: 1 if a bridge of the atom formed or ruptured;
+  // kept only once requested through extract("bridge_event")
   bool track_events;
   int *atomevent;
   int maxevent;

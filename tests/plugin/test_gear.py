@@ -633,9 +633,8 @@ def test_reset_at_events(make_lmp: MakeLmp, newton: str) -> None:
     formation and of a rupture, and only there; before the first event the trajectory
     is the one without the option.
 
-    The disks meet across the periodic boundary, so with newton on the pair is
-    evaluated once, with a ghost image, and the event reaches the image's owner by
-    reverse communication.
+    The disks meet across the periodic boundary, so each sees the other as a ghost
+    image; the result must not depend on the newton setting.
     """
     runs = {reset: collide_across_boundary(make_lmp, newton, reset, 500)
             for reset in ("no", "yes")}
