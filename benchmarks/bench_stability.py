@@ -6,13 +6,15 @@ in log(dt) the time step at which a short sheared run of a small wet packing
 fails (docs/stability.md).  One trial: the packing of
 ``wetgran.packing.build_packing`` (L = 10, phi = 0.8, seed 1) with eps = 0.01,
 sheared at the fastest rate of the ``quick`` ladder for SHEAR_TIME
-(inputs/shear_setup.lmp, inputs/shear_rate.lmp, with a dump every DUMP_TIME),
-then NVE for NVE_TIME (inputs/energy_check.lmp).  A trial fails when
+(inputs/shear_setup.lmp, inputs/shear_rate.lmp without its run guards), then
+NVE for NVE_TIME (inputs/energy_check.lmp); the largest overlap of
+``compute pair hertz/capillary`` (entry 5) is recorded at every step.  A trial
+fails when
 
 * energy: the largest deviation of E = etotal + dissipated energy from its
   start in the NVE part, per particle and divided by NVE_TIME, exceeds
   ENERGY_BOUND;
-* overlap: the largest overlap in the dump frames exceeds OVERLAP_FRACTION s_c;
+* overlap: the largest overlap of any step exceeds OVERLAP_FRACTION s_c;
 * lost: LAMMPS stops (lost atoms, non-numeric coordinates) or a value is not
   finite.
 
@@ -42,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_timestep import NO_GUARDS
 
 import wetgran
 from wetgran.balance import BALANCE_TOLERANCE
@@ -52,8 +55,6 @@ from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemPara
 from wetgran.run import setup_variables
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "plugin"))
-from correctness_decks import Box2D, separations  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "stability_results.json"
 FIGURE = ROOT / "docs" / "figures" / "stability_map.png"
@@ -64,8 +65,8 @@ SC = EPS / FC
 RATE = max(preset("quick").rates)
 """Shear rate of a trial: the fastest of the quick ladder (the largest impact velocities)."""
 SLOWEST = min(preset("quick").rates)
-SHEAR_TIME, NVE_TIME, DUMP_TIME = 3.0, 2.0, 0.01
-"""Shear for 3 tau (strain 0.15), then 2 tau of NVE; dump frames every 0.01 tau."""
+SHEAR_TIME, NVE_TIME = 3.0, 2.0
+"""Shear for 3 tau (strain 0.15), then 2 tau of NVE."""
 
 POWER_SLOWEST = 4.4e-6 / 0.03
 """Shear power per particle and tau at the slowest quick rate (0.004): the NVE drift
@@ -126,7 +127,7 @@ def save_results(results: dict[str, Any]) -> None:
     results["versions"] = {"wetgran": wetgran.__version__, "lammps": _lammps_version()}
     results["parameters"] = {
         "length": LENGTH, "phi": PHI, "eps": EPS, "Fc": FC, "seed": SEED, "rate": RATE,
-        "shear_time": SHEAR_TIME, "nve_time": NVE_TIME, "dump_time": DUMP_TIME,
+        "shear_time": SHEAR_TIME, "nve_time": NVE_TIME,
         "energy_bound": ENERGY_BOUND, "overlap_fraction": OVERLAP_FRACTION, "sc": SC}
     tmp = RESULTS.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(results, indent=1, default=float) + "\n")
@@ -141,37 +142,6 @@ def _lammps_version() -> str:
 # ---------------------------------------------------------------------- one trial
 
 
-def read_frames(path: Path) -> list[tuple[Box2D, dict[str, np.ndarray]]]:
-    """Frames of a multi-frame custom dump (triclinic box, ``id radius x y`` columns)."""
-    lines = path.read_text().splitlines()
-    frames = []
-    k = 0
-    while k < len(lines):
-        natoms = int(lines[k + 3])
-        b = [[float(v) for v in lines[k + 5 + d].split()] for d in range(3)]
-        xy = b[0][2]
-        xlo = b[0][0] - min(0.0, xy)
-        xhi = b[0][1] - max(0.0, xy)
-        header = lines[k + 8].split()[2:]
-        table = np.array([[float(v) for v in line.split()]
-                          for line in lines[k + 9:k + 9 + natoms]])
-        atoms = {name: table[:, header.index(name)] for name in ("x", "y", "radius")}
-        frames.append((Box2D(lo=(xlo, b[1][0]), lx=xhi - xlo, ly=b[1][1] - b[1][0], xy=xy),
-                       atoms))
-        k += 9 + natoms
-    return frames
-
-
-def max_overlap(path: Path) -> float:
-    """Largest overlap ``-s`` over the frames of a dump (nan if a value is not finite)."""
-    worst = 0.0
-    for box, atoms in read_frames(path):
-        if not all(np.all(np.isfinite(a)) for a in atoms.values()):
-            return math.nan
-        worst = max(worst, float(-np.min(separations(atoms, box))))
-    return worst
-
-
 def run_trial(trial: Trial, data: Path, workdir: Path) -> dict[str, Any]:
     """Run one trial; return its measurements and verdict."""
     params = RunParams(model=ModelParams(C=trial.C, exponent=trial.exponent, eps=EPS, Fc=FC),
@@ -180,9 +150,9 @@ def run_trial(trial: Trial, data: Path, workdir: Path) -> dict[str, Any]:
                        ladder=preset("quick"))
     shear_steps = int(round(SHEAR_TIME / trial.dt))
     nve_steps = int(round(NVE_TIME / trial.dt))
-    dump_every = max(1, int(round(DUMP_TIME / trial.dt)))
-    series, energy, dump = workdir / "shear.dat", workdir / "energy.dat", workdir / "traj.dump"
-    for f in (series, energy, dump):
+    series, energy, overlap = (workdir / "shear.dat", workdir / "energy.dat",
+                               workdir / "overlap.dat")
+    for f in (series, energy, overlap):
         f.unlink(missing_ok=True)
     row: dict[str, Any] = asdict(trial)
     lmp = launch()
@@ -192,15 +162,20 @@ def run_trial(trial: Trial, data: Path, workdir: Path) -> dict[str, Any]:
         if trial.reset_at_events:
             lmp.commands_list(["unfix integrate",
                                "fix integrate all nve/gear reset_at_events yes"])
-        lmp.command("thermo_modify lost error")
+        # the largest overlap (in units of s_c) of every step, shear and NVE
+        lmp.commands_list(["thermo_modify lost error",
+                           f"fix overlap all ave/time 1 1 1 c_bridges[5] file {overlap} "
+                           'format " %.10g"'])
+        # the trial judges stability itself: no run guards, whose halt would
+        # also skip the NVE part
         set_variables(lmp, {"rate": RATE, "prev_rate": 0.0, "steps": shear_steps,
                             "sample": max(1, shear_steps // 100), "series": str(series),
-                            "thermo_every": shear_steps, "dumpfile": str(dump),
-                            "dump_every": dump_every})
+                            "thermo_every": shear_steps, **NO_GUARDS})
         lmp.command(f"include {deck_path('shear_rate.lmp')}")
         set_variables(lmp, {"steps": nve_steps, "sample": max(1, nve_steps // 100),
                             "series": str(energy)})
         lmp.command(f"include {deck_path('energy_check.lmp')}")
+        lmp.command("unfix overlap")
         natoms = lmp.get_natoms()
     except Exception as exc:  # a blown-up run is a result
         row.update(status="lost", reason=str(exc).splitlines()[0][:200])
@@ -211,7 +186,7 @@ def run_trial(trial: Trial, data: Path, workdir: Path) -> dict[str, Any]:
     e = np.loadtxt(energy, ndmin=2)[:, 1]
     tg = shear[len(shear) // 2:, SERIES_COLUMNS.index("T_G")]
     row["energy_error"] = float(np.max(np.abs(e - e[0])) / (natoms * NVE_TIME))
-    row["max_overlap"] = max_overlap(dump)
+    row["max_overlap"] = float(np.max(np.loadtxt(overlap, ndmin=2)[:, 1])) * SC
     row["T_G"] = float(np.mean(tg))
     row["energy_change"] = float(e[-1] - e[0])
     ruptured = np.loadtxt(energy, ndmin=2)[:, 3]
