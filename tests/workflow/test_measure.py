@@ -30,6 +30,9 @@ def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None
     run = rf.read_run(m.run_ids[0])
     assert run["params"]["system"]["phi"] == 0.8
     assert {"lammps", "wetgran", "plugin"} <= set(run["versions"])
+    # the cost of the run: CPU seconds of LAMMPS in its process, at most its wall time
+    # on one rank (plus the few threads of the MPI runtime)
+    assert 0 < run["data"]["cpu_time"] <= 2 * run["data"]["wall_time"]
     summary = run["data"]["summary"]
     assert np.allclose(summary["rate"], [0.1, 0.05, 0.02])
     # a cohesive dense packing: bridges exist and rupture under shear
@@ -306,3 +309,27 @@ def test_energy_balance_through_lammps(tmp_path: Path, tiny: dict[str, object]) 
     assert np.all(np.isfinite(lb.per_seed_err)) and lb.error > 0
     # without Delta U the ratio is noisier, but consistent with the complete one
     assert abs(lb.ratio - b.ratio) < 3 * lb.error
+
+
+def test_time_step_per_rate_through_lammps(tmp_path: Path) -> None:
+    """With dt_rate, LAMMPS runs every rung at dt_at(rate): the strain per sample
+    interval is rate * sample_every * dt_at(rate), the energy still balances."""
+    from tiny_setup import TINY_LADDER, TINY_MODEL
+    from wetgran.ladder import LadderAnalysis
+    from wetgran.params import IntegrationParams, RunParams, SystemParams
+    from wetgran.run import run_ladder
+
+    integ = IntegrationParams(dt=1e-3, dt_rate=0.05, dt_exponent=1.0)
+    params = RunParams(model=TINY_MODEL, system=SystemParams(phi=0.8, length=6.0, seed=1),
+                       integration=integ, ladder=TINY_LADDER)
+    run = run_ladder(params, tmp_path)
+    for rs in run.series:
+        dt = integ.dt_at(rs.rate)
+        assert rs.steps == TINY_LADDER.steps_at(rs.rate, dt)
+        step = np.diff(rs.data["strain"])
+        step = step[np.abs(step) < 0.5]  # leave out the box flips
+        assert np.median(step) == pytest.approx(rs.rate * TINY_LADDER.sample_every * dt,
+                                                rel=1e-3)
+    assert [integ.dt_at(rs.rate) for rs in run.series] == pytest.approx([1e-3, 1e-3, 4e-4])
+    summary = LadderAnalysis(run).run()
+    assert abs(summary.balance[-1].ratio - 1.0) < 0.05

@@ -89,11 +89,13 @@ CHANGES = {
     "model": {"C": 2000.0, "exponent": 1.0, "Fc": 2.0, "eps": 0.05, "size_ratio": 1.2,
               "mean_diameter": 1.1, "density": 2.0, "dimension": None},
     "system": {"phi": 0.7, "length": 30.0, "seed": 2},
-    "integration": {"integrator": "gear", "dt": 5e-4, "skin": 0.2},
+    "integration": {"integrator": "gear", "dt": 5e-4, "skin": 0.2, "dt_rate": 0.02,
+                    "dt_exponent": None},
     "ladder": {"rates": (0.2, 0.03, 0.01), "strain_per_rate": (2.0, 2.0, 3.0),
                "sample_every": 25, "transient_strain": 0.25},
 }
-"""None: the field has a single allowed value for now."""
+"""None: the field has a single allowed value for now, or (dt_exponent) no effect
+while dt_rate is 0 (see test_dt_exponent_changes_id_only_with_scaling)."""
 
 
 def test_changes_cover_every_field() -> None:
@@ -111,6 +113,61 @@ def test_run_id_changes_with_every_field(section: str, name: str, value: object)
     assert changed.run_id != run.run_id
     assert len(changed.run_id) == 16
     assert int(changed.run_id, 16) >= 0
+
+
+def test_dt_scaling_off_keeps_single_dt_ids() -> None:
+    # without dt_rate the scaling fields are not hashed: every earlier id stays
+    assert set(IntegrationParams().to_dict()) == {"integrator", "dt", "skin"}
+    off = IntegrationParams(dt_exponent=1.0)
+    assert off == IntegrationParams()
+    assert make_run(integration=off).run_id == "54bb0e435db14e0b"
+
+
+def test_dt_exponent_changes_id_only_with_scaling() -> None:
+    half = make_run(integration=IntegrationParams(dt_rate=0.02))
+    one = make_run(integration=IntegrationParams(dt_rate=0.02, dt_exponent=1.0))
+    assert half.run_id != one.run_id != make_run().run_id
+    assert RunParams.from_dict(one.to_dict()) == one
+    assert one.to_dict()["integration"]["dt_exponent"] == 1.0
+
+
+@pytest.mark.parametrize(("dt_rate", "exponent", "rate", "expected"), [
+    (0.0, 0.5, 0.001, 1e-3),      # off: the same dt at every rate
+    (0.01, 0.5, 0.05, 1e-3),      # above dt_rate: dt itself
+    (0.01, 0.5, 0.01, 1e-3),
+    (0.01, 0.5, 0.0025, 5e-4),    # dt (1/4)^(1/2)
+    (0.01, 1.0, 0.001, 1e-4),     # dt (1/10)^1
+])
+def test_dt_at_scales_below_dt_rate(dt_rate: float, exponent: float, rate: float,
+                                    expected: float) -> None:
+    integ = IntegrationParams(dt=1e-3, dt_rate=dt_rate, dt_exponent=exponent)
+    assert integ.dt_at(rate) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize(("changes", "match"), [
+    ({"dt_rate": -0.01}, r"dt_rate = -0\.01 is outside \[0, inf\).*--dt-rate 0\.005"),
+    ({"dt_rate": 0.01, "dt_exponent": 0.0},
+     r"dt_exponent = 0\.0 is outside \(0, 2\].*--dt-exponent 0\.5"),
+    ({"dt_rate": 0.01, "dt_exponent": 3.0}, r"dt_exponent = 3\.0 is outside \(0, 2\]"),
+])
+def test_dt_scaling_rejects_bad_values(changes: dict[str, float], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        IntegrationParams(**changes)
+
+
+def test_validation_uses_the_time_step_of_each_rate() -> None:
+    # 5000 steps per sample at rate 0.1: with dt 1e-3 one sample covers the whole
+    # strain of 0.5, none is left after the transient; at dt_at(0.1) = 1e-4 there
+    # are 10 samples of strain 0.05, 5 of them after the transient
+    ladder = LadderParams(rates=(0.1,), strain_per_rate=0.5, sample_every=5000,
+                          transient_strain=0.25)
+    with pytest.raises(ValueError, match=r"sample_every = 5000 leaves no sample after the "
+                                         r"transient at rate 0\.1 .*dt 0\.001\)"):
+        make_run(ladder=ladder, integration=IntegrationParams(dt=1e-3))
+    integ = IntegrationParams(dt=1e-3, dt_rate=1.0, dt_exponent=1.0)
+    run = make_run(ladder=ladder, integration=integ)
+    assert run.ladder.n_samples(0.1, integ.dt_at(0.1)) == 10
+    assert run.ladder.transient_samples(0.1, integ.dt_at(0.1)) == 5
 
 
 def test_run_id_same_for_scalar_and_tuple_strain() -> None:

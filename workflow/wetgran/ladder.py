@@ -118,15 +118,16 @@ class LadderAnalysis:
     def run(self) -> LadderSummary:
         """Analyse every rate; the result is also stored as :attr:`results`."""
         p = self._run.params
-        ladder, dt = p.ladder, p.integration.dt
+        ladder = p.ladder
         n_atoms = self._run.n_atoms
         area = p.system.length**2  # the box is L x L; the tilt keeps the area
-        sample_dt = ladder.sample_interval(dt)
         means: dict[str, list[float]] = {k: [] for k in AVERAGED}
         errors: dict[str, list[float]] = {k: [] for k in AVERAGED}
         taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
         ruptures, starts, drifts, balances = [], [], [], []
         for rs in self._run.series:
+            dt = p.integration.dt_at(rs.rate)
+            sample_dt = ladder.sample_interval(dt)
             skip = ladder.transient_samples(rs.rate, dt)
             d = {k: v[skip:] for k, v in rs.data.items()}
             series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],

@@ -244,8 +244,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
     guard = GuardParams.from_dict(guard_dict or {})
     dump_every = 0
     if dump_frames > 0:
-        dt = params.integration.dt
-        shortest = min(params.ladder.steps_at(r, dt) for r in params.ladder.rates)
+        dt_at = params.integration.dt_at
+        shortest = min(params.ladder.steps_at(r, dt_at(r)) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
         run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
@@ -261,7 +261,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         for k, rs in enumerate(run.series)
     }
     data = {"status": "finished", "guard": guard.to_dict(), "n_atoms": run.n_atoms,
-            "wall_time": run.wall_time, "phi_realised": params.realised_phi,
+            "wall_time": run.wall_time, "cpu_time": run.cpu_time,
+            "phi_realised": params.realised_phi,
             "summary": summary.to_tree(), "series": series}
     if profiles:
         data["profile"] = profiles
@@ -289,7 +290,7 @@ def _failed_run(run: LadderRun) -> dict[str, Any]:
     series = {f"{k:02d}": {"rate": rs.rate, "steps": rs.steps, **_raw_series(rs)}
               for k, rs in enumerate(run.series)}
     data = {"status": "failed", "failure": run.failure.to_dict(), "guard": run.guard.to_dict(),
-            "n_atoms": run.n_atoms, "wall_time": run.wall_time,
+            "n_atoms": run.n_atoms, "wall_time": run.wall_time, "cpu_time": run.cpu_time,
             "phi_realised": params.realised_phi, "series": series}
     return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
 
@@ -445,10 +446,10 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
     if "series" not in data:  # nothing to compute it from
         nan = np.full(len(params.ladder.rates), np.nan)
         return nan, nan.copy(), (NO_SERIES,)
-    sample_dt = params.ladder.sample_interval(params.integration.dt)
     ratios, errors, missing_terms = [], [], set()
     for key in sorted(data["series"]):
         group = data["series"][key]
+        sample_dt = params.ladder.sample_interval(params.integration.dt_at(float(group["rate"])))
         start = int(group["start_index"])
         window = {k: v[start:] for k, v in group.items() if isinstance(v, np.ndarray)}
         b = energy_balance(window, rate=float(group["rate"]), area=params.system.length**2,

@@ -529,9 +529,21 @@ class IntegrationParams(_Section):
         Time step in units of ``tau = sqrt(rho D^3 / Fc)``.
     skin : float
         Neighbour-list skin distance.
+    dt_rate : float
+        Shear rate below which the time step shrinks with the rate (0: the same
+        ``dt`` at every rate, the default).  At rate ``r`` the ladder runs with
+        :meth:`dt_at`, ``dt * min(1, (r / dt_rate) ** dt_exponent)``: the
+        integration error per time falls with the step while the shear power
+        ``-r A S_xy`` falls with the rate, so a fixed ``dt`` lets the error
+        grow relative to the signal at the slow rates that fix the offsets.
+    dt_exponent : float
+        Exponent of that scaling (1/2 by default: ``dt ~ rate^(1/2)``).
+        Both fields are left out of :meth:`to_dict` (and so of the run id)
+        while ``dt_rate`` is 0, so runs with one time step keep their ids.
     """
 
     SECTION: ClassVar[str] = "integration"
+    _SCALING: ClassVar[tuple[str, str]] = ("dt_rate", "dt_exponent")
 
     integrator: str = _param("verlet", choices=INTEGRATORS, example="gear",
                              why="the integrator is velocity Verlet (fix nve) or the "
@@ -539,6 +551,29 @@ class IntegrationParams(_Section):
     dt: float = _param(1e-3, lo=0.0, example="0.001", why="the time step must be positive")
     skin: float = _param(0.3, lo=0.0, example="0.3",
                          why="the neighbour-list skin must be positive")
+    dt_rate: float = _param(0.0, lo=0.0, lo_open=False, example="0.005",
+                            why="the rate below which the time step shrinks must be "
+                                "non-negative (0: one time step for all rates)")
+    dt_exponent: float = _param(0.5, lo=0.0, hi=2.0, hi_open=False, example="0.5",
+                                why="the exponent of dt ~ rate^a must lie in (0, 2]")
+
+    def _normalize(self) -> None:
+        if self.dt_rate == 0.0:  # no scaling: the exponent has no meaning
+            object.__setattr__(self, "dt_exponent", 0.5)
+
+    def dt_at(self, rate: float) -> float:
+        """Return the time step at shear ``rate``: ``dt * min(1, (rate/dt_rate)^dt_exponent)``."""
+        if self.dt_rate == 0.0 or rate >= self.dt_rate:
+            return self.dt
+        return self.dt * (rate / self.dt_rate) ** self.dt_exponent
+
+    def to_dict(self) -> dict[str, Any]:
+        """As for every section, without the scaling fields while ``dt_rate`` is 0."""
+        d = super().to_dict()
+        if self.dt_rate == 0.0:
+            for name in self._SCALING:
+                del d[name]
+        return d
 
 
 @dataclass(frozen=True)
@@ -759,8 +794,9 @@ class RunParams:
                          why=f"the box must be at least 4 x the interaction cutoff "
                              f"2 R_large + eps/Fc = {cutoff:.3g} long",
                          example=f"{math.ceil(4 * cutoff)}")
-        dt, ladder = self.integration.dt, self.ladder
+        ladder = self.ladder
         for rate, strain in zip(ladder.rates, ladder.strain_per_rate, strict=True):
+            dt = self.integration.dt_at(rate)
             if ladder.n_samples(rate, dt) <= ladder.transient_samples(rate, dt):
                 finer = max(1, int((strain - ladder.transient_strain) / (10 * rate * dt)))
                 raise _error(_field(LadderParams, "sample_every"), "sample_every",

@@ -89,6 +89,9 @@ class LadderRun:
         The run guard that stopped the run, ``None`` for a complete ladder.
     guard : GuardParams
         The bounds the run was checked against.
+    cpu_time : float
+        CPU seconds of this process over the same span (``time.process_time``,
+        all threads): the cost of the run, independent of the load of the machine.
     """
 
     params: RunParams
@@ -98,6 +101,7 @@ class LadderRun:
     extra: dict[str, float] = field(default_factory=dict)
     failure: Violation | None = None
     guard: GuardParams = field(default_factory=GuardParams)
+    cpu_time: float = float("nan")
 
 
 def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
@@ -160,7 +164,7 @@ def run_ladder(
                               guard=guard, rate_checks=rate_checks)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
 
     m, s = params.model, params.system
     packing = build_packing(
@@ -170,7 +174,7 @@ def run_ladder(
     datafile = workdir / "packing.data"
     packing.write_data(datafile)
 
-    ladder, dt = params.ladder, params.integration.dt
+    ladder, integ = params.ladder, params.integration
     series: list[RateSeries] = []
     failure: Violation | None = None
     lmp = launch()
@@ -178,10 +182,12 @@ def run_ladder(
         set_variables(lmp, setup_variables(params, datafile))
         lmp.command(f"include {deck_path('shear_setup.lmp')}")
         n_atoms = int(lmp.get_natoms())
-        set_variables(lmp, deck_variables(guard, m, params.integration.dt))
         prev = 0.0
         for k, rate in enumerate(ladder.rates):
+            dt = integ.dt_at(rate)
             steps = ladder.steps_at(rate, dt)
+            # the guards count steps: convert their times with this rate's time step
+            set_variables(lmp, deck_variables(guard, m, dt))
             end = int(lmp.extract_global("ntimestep")) + steps
             out = workdir / f"series_{k:02d}.dat"
             guard_file = workdir / f"guard_{k:02d}.dat"
@@ -196,6 +202,8 @@ def run_ladder(
                 "dump_every": dump_every,
                 "thermo_every": max(steps // 10, 1),
                 "guardfile": str(guard_file),
+                # a time step per rung only when it scales with the rate
+                "rung_dt": dt if integ.dt_rate > 0.0 else 0.0,
             })
             try:
                 lmp.command(f"include {deck_path('shear_rate.lmp')}")
@@ -225,4 +233,5 @@ def run_ladder(
     finally:
         lmp.close()
     return LadderRun(params=params, n_atoms=n_atoms, series=tuple(series),
-                     wall_time=time.perf_counter() - start, failure=failure, guard=guard)
+                     wall_time=time.perf_counter() - start, failure=failure, guard=guard,
+                     cpu_time=time.process_time() - cpu_start)
