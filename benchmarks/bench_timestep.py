@@ -32,10 +32,12 @@ NVE_TIME = 20.0
 NO_GUARDS = {"guard_sample": 10**9, "guard_every": 10**9, "guard_trace": 10**9}
 
 
-def one(exponent: float, C: float, dt: float, workdir: Path) -> dict[str, float]:
+def one(exponent: float, C: float, dt: float, workdir: Path,
+        integrator: str = "verlet") -> dict[str, float]:
+    """NVE drift per particle per tau of one (n, C, dt, integrator) after a short shear."""
     params = RunParams(model=ModelParams(C=C, exponent=exponent),
                        system=SystemParams(phi=0.8, length=14.0, seed=1),
-                       integration=IntegrationParams(dt=dt),
+                       integration=IntegrationParams(dt=dt, integrator=integrator),
                        ladder=LadderParams(rates=(0.02,), strain_per_rate=0.1, sample_every=10,
                                            transient_strain=0.0))
     packing = build_packing(0.8, 14.0, 1, C=C, exponent=exponent)

@@ -44,6 +44,10 @@ BAD = [
     (["report", "missing.h5"], r"'missing\.h5' does not exist"),
     (["measure", "--phi", "0.8", "--eps", "0.01", "--integrator", "rk4"],
      r"argument --integrator: invalid choice: 'rk4' \(choose from '?verlet'?, '?gear'?\)"),
+    (["measure", "--phi", "0.8", "--eps", "0.01", "--dt-rate", "-1"],
+     r"dt_rate = -1\.0 is outside \[0, inf\).*--dt-rate 0\.005"),
+    (["deck", "--phi", "0.8", "--eps", "0.01", "--length", "6", "--data", "p.data",
+      "--dt-rate", "0.01"], r"dt_rate = 0\.01 is not supported by 'wetgran deck'.*measure"),
 ]
 
 

@@ -89,6 +89,11 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
     p.add_argument("--dt", type=float, default=None, help="time step in tau")
     p.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
+    p.add_argument("--dt-rate", type=float, default=None,
+                   help="shear rate below which dt shrinks as (rate/dt_rate)^dt_exponent "
+                        "(default 0: one dt for all rates)")
+    p.add_argument("--dt-exponent", type=float, default=None,
+                   help="exponent of the time-step scaling (default 0.5)")
     p.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
                         "fifth-order Gear predictor-corrector)")
@@ -159,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
 CONFIG_KEYS = {
     "phi", "eps", "length", "seeds", "first_seed", "preset", "rates", "strain_per_rate",
     "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "integrator", "jobs",
+    "dt_rate", "dt_exponent",
     "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
     *GuardParams.__dataclass_fields__, "retry_failed",
 }
@@ -224,7 +230,8 @@ def _model(opts: dict[str, Any]) -> ModelParams:
 
 
 def _integration(opts: dict[str, Any]) -> IntegrationParams:
-    return IntegrationParams(**{k: opts[k] for k in ("integrator", "dt", "skin") if k in opts})
+    return IntegrationParams(**{k: opts[k] for k in ("integrator", "dt", "skin", "dt_rate",
+                                                  "dt_exponent") if k in opts})
 
 
 def _guard(opts: dict[str, Any]) -> GuardParams:
@@ -396,6 +403,10 @@ def _cmd_deck(args: argparse.Namespace) -> int:
                            phi=float(opts["phi"]), length=float(opts.get("length", 20.0)),
                            seed=int(opts.get("first_seed", 1))),
                        integration=_integration(opts), ladder=_ladder(opts))
+    if params.integration.dt_rate > 0:
+        raise ValueError(f"dt_rate = {params.integration.dt_rate!r} is not supported by "
+                         "'wetgran deck': ladder.lmp runs every rate with one time step; "
+                         "run it with 'wetgran measure --dt-rate ...', or leave --dt-rate out")
     m, s = params.model, params.system
     packing = build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
                             mean_diameter=m.mean_diameter, density=m.density, C=m.C,
