@@ -1,0 +1,491 @@
+"""Accuracy of sigma_y against its cost: every knob of a measurement varied alone.
+
+A reduced study that fits the shared 2 cores (about 40 CPU minutes): the base
+setting is phi = 0.8, eps = 0.01, L = 10 (N = 102), 4 seeds, the quick ladder,
+velocity Verlet at dt = 0.001, C = 300, n = 1/2.  Each setting of :func:`settings`
+changes one knob of the base; the reference is the best affordable setting
+(dt = 0.0005, 16 seeds).  For each setting the script records sigma_y with its
+statistical error, the energy balance per rate, and the CPU seconds of its LAMMPS
+runs (``time.process_time`` of the worker, packing included, stored with every
+run as ``cpu_time``).  For the time-step knob it also records the NVE error per
+particle per tau (``bench_timestep.one``, L = 14, 20 tau).  The ``lead`` settings
+check the falling energy balance at the slow rates of the standard ladder
+(L = 10, 2 seeds instead of L = 20, 6 seeds).
+
+    nice -n 15 .venv/bin/python benchmarks/bench_accuracy.py [--jobs 2] [--only NAME ...]
+    .venv/bin/python benchmarks/bench_accuracy.py --report      # docs only, no runs
+
+Resumable: every run is stored in ``benchmarks/accuracy_runs.h5`` (not in git)
+the moment it finishes, and every finished setting in
+``benchmarks/accuracy_results.json``; a rerun skips both.  Writes
+``docs/accuracy.md`` and ``docs/figures/accuracy_pareto.png`` from the JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bench_timestep import one as nve_error
+
+from wetgran.measure import StatePoint, measure
+from wetgran.params import (
+    IntegrationParams,
+    LadderParams,
+    ModelParams,
+    _geometric,
+    n_particles,
+    preset,
+)
+from wetgran.storage import ResultsFile
+from wetgran.versions import versions
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "accuracy_results.json"
+RUNS = HERE / "accuracy_runs.h5"
+DOC = HERE.parent / "docs" / "accuracy.md"
+FIGURE = HERE.parent / "docs" / "figures" / "accuracy_pareto.png"
+
+PHI, EPS = 0.8, 0.01
+BASE_SEEDS = (1, 2, 3, 4)
+QUICK = preset("quick")
+REFERENCE = "reference"
+TARGETS = (0.10, 0.05, 0.02)
+
+
+def _ladder(**changes: Any) -> LadderParams:
+    """The quick ladder with some fields changed."""
+    base = {**QUICK.to_dict(), "strain_per_rate": QUICK.strain_per_rate[0]}
+    return LadderParams(**{**base, **changes})
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One measurement setting: the base with one knob changed.
+
+    Attributes
+    ----------
+    name : str
+        Unique key in the results JSON.
+    knob : str
+        The knob varied (``dt``, ``C``, ``n``, ``L``, ``ladder``, ``seeds``, ``lead``).
+    label : str
+        Short description of the value of the knob.
+    """
+
+    name: str
+    knob: str = ""
+    label: str = ""
+    length: float = 10.0
+    seeds: tuple[int, ...] = BASE_SEEDS
+    C: float = 300.0
+    exponent: float = 0.5
+    integrator: str = "verlet"
+    dt: float = 1e-3
+    ladder: LadderParams = field(default_factory=lambda: QUICK)
+    dt_rate: float = 0.0
+    dt_exponent: float = 0.5
+
+    @property
+    def integration(self) -> IntegrationParams:
+        """The integration section of the setting's runs."""
+        return IntegrationParams(integrator=self.integrator, dt=self.dt, dt_rate=self.dt_rate,
+                                 dt_exponent=self.dt_exponent)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-compatible parameters of the setting."""
+        d = asdict(self)
+        d["ladder"] = self.ladder.to_dict()
+        d["seeds"] = list(self.seeds)
+        return d
+
+
+def _dt_for_C(C: float) -> float:
+    """Time step with the stability margin of C = 300 at dt = 0.001.
+
+    For n = 1/2 the contact time of a collision scales as C^(-1/(n+1)) = C^(-2/3),
+    and so does the time step of the same margin; rounded to 3 digits.
+    """
+    return float(f"{1e-3 * (C / 300.0) ** (-2.0 / 3.0):.3g}")
+
+
+C_HERTZ = 1.3e6
+"""C for n = 3/2 with the contact stiffness dF/d(delta) of n = 1/2, C = 300 at F = Fc.
+
+dF/d(delta) = n C_ij^(1/n) F^((n-1)/n) with C_ij = C sqrt(R_eff) (Eq. 3b); equal
+stiffness at F = Fc for the mean R_eff = 1/4 of the mixture gives
+C' = C^3 R_eff / 3^(3/2) = 1.3e6."""
+
+LEAD_LADDER = preset("standard")
+"""The measured lead: the standard ladder (8 rates 0.05 -> 0.001, strain 5), reduced
+to L = 10 and 2 seeds."""
+
+
+def settings() -> list[Setting]:
+    """All settings, most informative first (a partial study is still useful)."""
+    lead = {"knob": "lead", "seeds": (1, 2), "ladder": LEAD_LADDER}
+    s = [
+        Setting("base", "base", "base: Verlet dt 1e-3, C 300, n 1/2, L 10, 4 seeds, quick"),
+        Setting(REFERENCE, "reference", "reference: Verlet dt 5e-4, 16 seeds",
+                seeds=tuple(range(1, 17)), dt=5e-4),
+        Setting("verlet_dt2e-3", "dt", "Verlet dt 2e-3", dt=2e-3),
+        Setting("verlet_dt5e-4", "dt", "Verlet dt 5e-4", dt=5e-4),
+        Setting("gear_dt2e-3", "dt", "Gear dt 2e-3", integrator="gear", dt=2e-3),
+        Setting("gear_dt1e-3", "dt", "Gear dt 1e-3", integrator="gear", dt=1e-3),
+        Setting("lead_verlet_dt1e-3", label="standard ladder, Verlet dt 1e-3", **lead),
+        Setting("lead_verlet_dt5e-4", label="standard ladder, Verlet dt 5e-4", dt=5e-4,
+                **lead),
+        Setting("lead_gear_dt1e-3", label="standard ladder, Gear dt 1e-3", integrator="gear",
+                **lead),
+        Setting("lead_verlet_dtscaled", label="standard ladder, Verlet dt 1e-3 "
+                "x (rate/0.005)^(1/2) below 0.005", dt_rate=0.005, **lead),
+        Setting("verlet_dtscaled", "dt", "Verlet dt 1e-3 x (rate/0.01)^(1/2) below 0.01",
+                dt_rate=0.01),
+        Setting("seeds2", "seeds", "2 seeds", seeds=(1, 2)),
+        Setting("seeds8", "seeds", "8 seeds", seeds=tuple(range(1, 9))),
+        Setting("C100", "C", f"C 100, dt {_dt_for_C(100):g}", C=100.0, dt=_dt_for_C(100)),
+        Setting("C1000", "C", f"C 1000, dt {_dt_for_C(1000):g}", C=1000.0,
+                dt=_dt_for_C(1000)),
+        Setting("n1.5", "n", f"n 3/2, C {C_HERTZ:g}", exponent=1.5, C=C_HERTZ),
+        Setting("L14", "L", "L 14", length=14.0),
+        Setting("ladder_5rates", "ladder", "lowest rate 0.00662 (5 rates)",
+                ladder=_ladder(rates=QUICK.rates[:5])),
+        Setting("ladder_7rates", "ladder", "lowest rate 0.0024 (7 rates)",
+                ladder=_ladder(rates=(*QUICK.rates, 0.0024))),
+        Setting("ladder_4rates", "ladder", "4 rates 0.05 -> 0.004",
+                ladder=_ladder(rates=_geometric(0.05, 0.004, 4))),
+        Setting("ladder_strain1", "ladder", "strain 1 per rate",
+                ladder=_ladder(strain_per_rate=1.0, transient_strain=0.25)),
+        Setting("ladder_strain4", "ladder", "strain 4 per rate",
+                ladder=_ladder(strain_per_rate=4.0)),
+        Setting("ladder_transient0.25", "ladder", "transient 0.25 (of 2)",
+                ladder=_ladder(transient_strain=0.25)),
+        Setting("ladder_transient1", "ladder", "transient 1.0 (of 2)",
+                ladder=_ladder(transient_strain=1.0)),
+        Setting("C3000", "C", f"C 3000, dt {_dt_for_C(3000):g}", C=3000.0,
+                dt=_dt_for_C(3000)),
+        Setting("L20", "L", "L 20", length=20.0),
+        Setting("gear_dt5e-4", "dt", "Gear dt 5e-4", integrator="gear", dt=5e-4),
+    ]
+    names = [x.name for x in s]
+    assert len(names) == len(set(names)), "setting names must be unique"
+    return s
+
+
+# ------------------------------------------------------------------ running
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` atomically (temporary file in the same directory, then replace)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=1, allow_nan=True)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load_results() -> dict[str, Any]:
+    """The finished settings (empty if none)."""
+    if RESULTS.exists():
+        return json.loads(RESULTS.read_text())
+    return {"settings": {}}
+
+
+def run_setting(s: Setting, jobs: int) -> dict[str, Any]:
+    """Measure one setting; its runs go to (or come from) :data:`RUNS`."""
+    start = time.perf_counter()
+    m = measure(StatePoint(PHI, EPS, s.length), RUNS, seeds=s.seeds, ladder=s.ladder,
+                model=ModelParams(C=s.C, exponent=s.exponent, eps=EPS),
+                integration=s.integration,
+                jobs=jobs, dump_frames=0)
+    rf = ResultsFile(RUNS)
+    runs = [rf.read_run(rid)["data"] for rid in m.run_ids]
+    ys = m.yield_stress
+    out: dict[str, Any] = {
+        "setting": s.describe(),
+        "sigma_y": ys.sigma_y, "sigma_y_err": ys.sigma_y_err,
+        "cpu_s": float(sum(r["cpu_time"] for r in runs)),
+        "cpu_per_run_s": [float(r["cpu_time"]) for r in runs],
+        "n_atoms": int(runs[0]["n_atoms"]),
+        "flags": list(m.flags),
+        "rates": [float(r) for r in m.rates],
+        "balance": [b.ratio for b in m.energy_balance],
+        "balance_err": [b.error for b in m.energy_balance],
+        "shear_power_per_particle": _shear_power(m, s),
+        "run_ids": list(m.run_ids),
+        "wall_s_this_call": time.perf_counter() - start,
+    }
+    if s.knob in ("dt", "base", "reference", "C", "n") or s.name.startswith("lead_"):
+        with tempfile.TemporaryDirectory() as tmp:
+            cpu0 = time.process_time()
+            try:
+                # at the time step of the slowest rate (differs from dt with dt_rate)
+                dt = s.integration.dt_at(s.ladder.rates[-1])
+                row = nve_error(s.exponent, s.C, dt, Path(tmp), integrator=s.integrator)
+                out["nve_error"] = row["drift_per_particle_tau"]
+            except Exception as exc:  # a blown-up run is a result
+                out["nve_error"] = float("nan")
+                out["nve_failure"] = str(exc).splitlines()[0]
+            out["nve_cpu_s"] = time.process_time() - cpu0
+    return out
+
+
+def _shear_power(m: Any, s: Setting) -> list[float]:
+    """Power put in by the shear per particle, -rate A <S_xy> / N, at each rate."""
+    n = n_particles(PHI, s.length)
+    sxy = m.curves["Sxy"][0]
+    return [float(-r * s.length**2 * v / n) for r, v in zip(m.rates, sxy, strict=True)]
+
+
+# ------------------------------------------------------------------ analysis
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)
+
+
+def errors_against(ref: dict[str, Any], res: dict[str, Any]) -> dict[str, float]:
+    """Relative sigma_y error of a setting against the reference.
+
+    ``bias`` = (sigma_y - sigma_ref) / sigma_ref with its own noise ``bias_err`` =
+    sqrt(err^2 + err_ref^2) / sigma_ref; ``stat`` = err / sigma_ref, the statistical
+    error of one measurement with the setting; ``total`` = sqrt(bias^2 + stat^2), the
+    root-mean-square error of such a measurement (mean squared error = squared bias
+    plus variance).
+    """
+    s0, e0 = ref["sigma_y"], ref["sigma_y_err"]
+    s, e = res["sigma_y"], res["sigma_y_err"]
+    if not (_finite(s) and _finite(e) and _finite(s0) and s0 != 0):
+        nan = float("nan")
+        return {"bias": nan, "bias_err": nan, "stat": nan, "total": nan}
+    same = res["setting"]["name"] == ref["setting"]["name"]
+    bias = 0.0 if same else (s - s0) / s0
+    bias_err = 0.0 if same else math.hypot(e, e0) / s0
+    stat = e / s0
+    return {"bias": bias, "bias_err": bias_err, "stat": stat, "total": math.hypot(bias, stat)}
+
+
+def pareto(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points on the lower-left front (no other point cheaper and better).
+
+    Parameters
+    ----------
+    points
+        ``(cost, error)`` pairs; non-finite errors are never on the front.
+
+    Returns
+    -------
+    list of int
+        Sorted by cost.
+    """
+    order = sorted((i for i, (c, e) in enumerate(points) if math.isfinite(e)),
+                   key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def cheapest(rows: Sequence[dict[str, Any]], target: float) -> dict[str, Any] | None:
+    """The cheapest row whose total relative error is at most ``target``."""
+    ok = [r for r in rows if _finite(r["err"]["total"]) and r["err"]["total"] <= target]
+    return min(ok, key=lambda r: r["cpu_s"]) if ok else None
+
+
+# ------------------------------------------------------------------ report
+
+
+def _figure(rows: list[dict[str, Any]], front: list[int]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    markers = {"base": "*", "reference": "P", "dt": "o", "C": "s", "n": "D", "L": "^",
+               "ladder": "v", "seeds": "X"}
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for knob, mk in markers.items():
+        sel = [r for r in rows if r["setting"]["knob"] == knob and _finite(r["err"]["total"])]
+        if sel:
+            ax.scatter([r["cpu_s"] for r in sel], [100 * r["err"]["total"] for r in sel],
+                       marker=mk, s=60 if knob not in ("base", "reference") else 140,
+                       label=knob, zorder=3)
+            for r in sel:
+                ax.annotate(r["setting"]["name"], (r["cpu_s"], 100 * r["err"]["total"]),
+                            fontsize=6, xytext=(3, 3), textcoords="offset points")
+    fr = [rows[i] for i in front]
+    ax.step([r["cpu_s"] for r in fr], [100 * r["err"]["total"] for r in fr], where="post",
+            color="k", lw=1, label="Pareto front")
+    for t in TARGETS:
+        ax.axhline(100 * t, color="grey", lw=0.5, ls=":")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("CPU seconds of the measurement (all seeds, packing included)")
+    ax.set_ylabel(r"relative $\sigma_y$ error, $\sqrt{\mathrm{bias}^2+\mathrm{stat}^2}$ (%)")
+    ax.set_title(r"$\phi$ = 0.8, $\epsilon$ = 0.01: accuracy against cost")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(FIGURE, dpi=120)
+    plt.close(fig)
+
+
+def _pct(x: float, digits: int = 1) -> str:
+    return f"{100 * x:+.{digits}f}" if _finite(x) else "n/a"
+
+
+def report(results: dict[str, Any]) -> str:
+    """Write the figure and ``docs/accuracy.md`` from the finished settings."""
+    done = results["settings"]
+    order = [s.name for s in settings()]
+    pending = [n for n in order if n not in done]
+    if REFERENCE not in done:
+        raise SystemExit("the reference setting is not finished yet: run the study first")
+    ref = done[REFERENCE]
+    rows = []
+    for name in order:
+        if name in done and done[name]["setting"]["knob"] != "lead":
+            r = done[name]
+            rows.append({**r, "err": errors_against(ref, r)})
+    front = pareto([(r["cpu_s"], r["err"]["total"]) for r in rows])
+    _figure(rows, front)
+    total_cpu, unique = 0.0, {}
+    for r in done.values():
+        unique.update(dict(zip(r["run_ids"], r["cpu_per_run_s"], strict=True)))
+        total_cpu += r.get("nve_cpu_s", 0.0)
+    total_cpu += sum(unique.values())
+    return _markdown(rows, front, ref, done, pending, total_cpu)
+
+
+def _markdown(rows: list[dict[str, Any]], front: list[int], ref: dict[str, Any],
+              done: dict[str, Any], pending: list[str], total_cpu: float) -> str:
+    lines = [
+        "# Accuracy of sigma_y against its cost",
+        "",
+        "Generated by `nice -n 15 .venv/bin/python benchmarks/bench_accuracy.py` "
+        "(numbers in `benchmarks/accuracy_results.json`; the runs themselves in "
+        "`benchmarks/accuracy_runs.h5`, not in git). Do not edit by hand: the discussion "
+        "at the end is `docs/accuracy_notes.md`, appended as it is.",
+        "",
+        f"State point phi = {PHI}, eps = {EPS}. Base: L = 10 "
+        f"(N = {n_particles(PHI, 10.0)}), seeds 1-4, the quick ladder "
+        f"({len(QUICK.rates)} rates {QUICK.rates[0]:g} -> {QUICK.rates[-1]:g}, strain "
+        f"{QUICK.strain_per_rate[0]:g} per rate, transient {QUICK.transient_strain:g}), "
+        "velocity Verlet at dt = 0.001, C = 300, n = 1/2. Each row changes one knob. "
+        f"Reference: {ref['setting']['label']} "
+        f"(sigma_y = {ref['sigma_y']:.4f} +- {ref['sigma_y_err']:.4f}).",
+        "",
+        "Errors are relative to the reference sigma_y, in per cent: **bias** = "
+        "(sigma_y - sigma_ref)/sigma_ref, followed by its own noise "
+        "sqrt(err^2 + err_ref^2)/sigma_ref (a bias smaller than that is not resolved); "
+        "**stat** = the setting's statistical error (bootstrap over seeds, never below "
+        "the fit's error) over sigma_ref; **total** = sqrt(bias^2 + stat^2), the "
+        "root-mean-square error of one measurement with that setting (mean squared "
+        "error = squared bias + variance). **CPU s** = process CPU time of the "
+        "setting's LAMMPS runs (all seeds, packing included), measured in each worker "
+        "with `time.process_time`; runs shared between settings (same parameters, "
+        "same run id) are counted in every setting that uses them.",
+        "",
+        f"Total simulation CPU of the finished study: {total_cpu / 60:.1f} min "
+        "(every distinct run once, plus the NVE checks).",
+        "",
+        "![sigma_y error against CPU seconds](figures/accuracy_pareto.png)",
+        "",
+        "| setting | knob | sigma_y | bias % | stat % | total % | CPU s | NVE error /(N tau) "
+        "| balance at lowest rate | flags |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    on_front = {rows[i]["setting"]["name"] for i in front}
+    for r in rows:
+        e, s = r["err"], r["setting"]
+        nve = f"{r['nve_error']:.2e}" if _finite(r.get("nve_error")) else "-"
+        bal = (f"{r['balance'][-1]:.3f} +- {r['balance_err'][-1]:.3f}"
+               if _finite(r["balance"][-1]) else "n/a")
+        sy = (f"{r['sigma_y']:.4f} +- {r['sigma_y_err']:.4f}" if _finite(r["sigma_y"])
+              else "none")
+        name = f"**{s['name']}**" if s["name"] in on_front else s["name"]
+        flags = ", ".join(r["flags"]) or "-"
+        lines.append(f"| {name}: {s['label']} | {s['knob']} | {sy} | {_pct(e['bias'])} "
+                     f"+- {_pct(e['bias_err'])[1:]} | {_pct(e['stat'])[1:]} | "
+                     f"{_pct(e['total'])[1:]} | {r['cpu_s']:.0f} | {nve} | {bal} | "
+                     f"{flags} |")
+    lines += ["", "Bold: on the Pareto front (no finished setting is both cheaper and "
+              "more accurate).", ""]
+    for t in TARGETS:
+        c = cheapest(rows, t)
+        lines.append(f"* **Cheapest setting within {100 * t:.0f} %:** " + (
+            f"`{c['setting']['name']}` ({c['setting']['label']}), total error "
+            f"{100 * c['err']['total']:.1f} %, {c['cpu_s']:.0f} CPU s." if c else
+            "none of the finished settings (the reference's own statistical error is "
+            f"{100 * ref['sigma_y_err'] / ref['sigma_y']:.1f} %)."))
+    lead = [done[s.name] for s in settings() if s.knob == "lead" and s.name in done]
+    if lead:
+        rates = lead[0]["rates"]
+        lines += ["", "## Energy balance at the slow rates (the measured lead, reduced)", "",
+                  "Ladder " + ", ".join(f"{x:g}" for x in rates) + " /tau, strain "
+                  f"{LEAD_LADDER.strain_per_rate[0]:g} per rate (transient "
+                  f"{LEAD_LADDER.transient_strain:g}), L = 10, seeds 1-2: ratio W/(D + dU) "
+                  "per rate, seed mean +- error; NVE error per particle per tau of the "
+                  "integrator, and the shear power per particle at the lowest rate.", "",
+                  "| setting | " + " | ".join(f"rate {x:g}" for x in rates)
+                  + " | NVE error | shear power at lowest rate | NVE / power | CPU s |",
+                  "| --- | " + " | ".join("---" for _ in rates) + " | --- | --- | --- | --- |"]
+        for r in lead:
+            cells = " | ".join(f"{b:.3f} +- {e:.3f}" for b, e in
+                               zip(r["balance"], r["balance_err"], strict=True))
+            nve, pw = r.get("nve_error", float("nan")), r["shear_power_per_particle"][-1]
+            lines.append(f"| {r['setting']['label']} | {cells} | {nve:.2e} | {pw:.2e} | "
+                         f"{100 * nve / pw:.1f} % | {r['cpu_s']:.0f} |")
+    if pending:
+        lines += ["", "Settings not run yet (rerun the command to add them): "
+                  + ", ".join(f"`{n}`" for n in pending) + "."]
+    notes = DOC.with_name("accuracy_notes.md")
+    if notes.exists():
+        lines += ["", notes.read_text().rstrip()]
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ main
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (at most 2)")
+    ap.add_argument("--only", nargs="*", default=None, help="run only these settings")
+    ap.add_argument("--report", action="store_true", help="write the docs only, no runs")
+    args = ap.parse_args()
+    results = load_results()
+    if not args.report:
+        known = {s.name for s in settings()}
+        unknown = set(args.only or ()) - known
+        if unknown:
+            raise SystemExit(f"unknown settings {sorted(unknown)}; known: {sorted(known)}")
+        for s in settings():
+            if s.name in results["settings"] or (args.only and s.name not in args.only):
+                continue
+            print(f"running {s.name}: {s.label}", flush=True)
+            res = run_setting(s, jobs=min(args.jobs, 2))
+            results["settings"][s.name] = res
+            results["versions"] = versions()
+            _write_json(RESULTS, results)
+            print(f"  sigma_y = {res['sigma_y']:.4f} +- {res['sigma_y_err']:.4f}, "
+                  f"{res['cpu_s']:.0f} CPU s", flush=True)
+    if REFERENCE in results["settings"]:
+        DOC.write_text(report(results))
+        print(f"written {DOC} and {FIGURE}")
+
+
+if __name__ == "__main__":
+    main()
