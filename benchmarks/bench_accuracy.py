@@ -141,10 +141,6 @@ def settings() -> list[Setting]:
         Setting("gear_dt2e-3", "dt", "Gear dt 2e-3", integrator="gear", dt=2e-3),
         Setting("gear_dt1e-3", "dt", "Gear dt 1e-3", integrator="gear", dt=1e-3),
         Setting("lead_verlet_dt1e-3", label="standard ladder, Verlet dt 1e-3", **lead),
-        Setting("lead_verlet_dt5e-4", label="standard ladder, Verlet dt 5e-4", dt=5e-4,
-                **lead),
-        Setting("lead_gear_dt1e-3", label="standard ladder, Gear dt 1e-3", integrator="gear",
-                **lead),
         Setting("lead_verlet_dtscaled", label="standard ladder, Verlet dt 1e-3 "
                 "x (rate/0.005)^(1/2) below 0.005", dt_rate=0.005, **lead),
         Setting("verlet_dtscaled", "dt", "Verlet dt 1e-3 x (rate/0.01)^(1/2) below 0.01",
@@ -155,6 +151,7 @@ def settings() -> list[Setting]:
         Setting("C1000", "C", f"C 1000, dt {_dt_for_C(1000):g}", C=1000.0,
                 dt=_dt_for_C(1000)),
         Setting("n1.5", "n", f"n 3/2, C {C_HERTZ:g}", exponent=1.5, C=C_HERTZ),
+        Setting("n1.5_C1000", "n", "n 3/2, C 1000 (softer)", exponent=1.5, C=1000.0),
         Setting("L14", "L", "L 14", length=14.0),
         Setting("ladder_5rates", "ladder", "lowest rate 0.00662 (5 rates)",
                 ladder=_ladder(rates=QUICK.rates[:5])),
@@ -170,6 +167,10 @@ def settings() -> list[Setting]:
                 ladder=_ladder(transient_strain=0.25)),
         Setting("ladder_transient1", "ladder", "transient 1.0 (of 2)",
                 ladder=_ladder(transient_strain=1.0)),
+        Setting("lead_verlet_dt5e-4", label="standard ladder, Verlet dt 5e-4", dt=5e-4,
+                **lead),
+        Setting("lead_gear_dt1e-3", label="standard ladder, Gear dt 1e-3", integrator="gear",
+                **lead),
         Setting("C3000", "C", f"C 3000, dt {_dt_for_C(3000):g}", C=3000.0,
                 dt=_dt_for_C(3000)),
         Setting("L20", "L", "L 20", length=20.0),
@@ -238,6 +239,17 @@ def run_setting(s: Setting, jobs: int) -> dict[str, Any]:
                 out["nve_failure"] = str(exc).splitlines()[0]
             out["nve_cpu_s"] = time.process_time() - cpu0
     return out
+
+
+def _failed(s: Setting, exc: BaseException) -> dict[str, Any]:
+    """The record of a setting whose runs failed (e.g. lost atoms): no sigma_y, no cost."""
+    msg = next((line for line in str(exc).splitlines() if "ERROR" in line),
+               str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    nan = float("nan")
+    return {"setting": s.describe(), "sigma_y": nan, "sigma_y_err": nan, "cpu_s": nan,
+            "cpu_per_run_s": [], "run_ids": [], "n_atoms": 0, "flags": ["failed"],
+            "failure": msg, "rates": [], "balance": [], "balance_err": [],
+            "shear_power_per_particle": []}
 
 
 def _shear_power(m: Any, s: Setting) -> list[float]:
@@ -356,7 +368,8 @@ def report(results: dict[str, Any]) -> str:
     ref = done[REFERENCE]
     rows = []
     for name in order:
-        if name in done and done[name]["setting"]["knob"] != "lead":
+        if name in done and done[name]["setting"]["knob"] != "lead" \
+                and "failure" not in done[name]:
             r = done[name]
             rows.append({**r, "err": errors_against(ref, r)})
     front = pareto([(r["cpu_s"], r["err"]["total"]) for r in rows])
@@ -448,6 +461,11 @@ def _markdown(rows: list[dict[str, Any]], front: list[int], ref: dict[str, Any],
             nve, pw = r.get("nve_error", float("nan")), r["shear_power_per_particle"][-1]
             lines.append(f"| {r['setting']['label']} | {cells} | {nve:.2e} | {pw:.2e} | "
                          f"{100 * nve / pw:.1f} % | {r['cpu_s']:.0f} |")
+    failed = [r for r in done.values() if "failure" in r]
+    if failed:
+        lines += ["", "Settings that failed (no sigma_y):", ""]
+        lines += [f"* `{r['setting']['name']}` ({r['setting']['label']}): {r['failure']}"
+                  for r in failed]
     if pending:
         lines += ["", "Settings not run yet (rerun the command to add them): "
                   + ", ".join(f"`{n}`" for n in pending) + "."]
@@ -476,7 +494,10 @@ def main() -> None:
             if s.name in results["settings"] or (args.only and s.name not in args.only):
                 continue
             print(f"running {s.name}: {s.label}", flush=True)
-            res = run_setting(s, jobs=min(args.jobs, 2))
+            try:
+                res = run_setting(s, jobs=min(args.jobs, 2))
+            except Exception as exc:  # a setting that blows up is a result, not a crash
+                res = _failed(s, exc)
             results["settings"][s.name] = res
             results["versions"] = versions()
             _write_json(RESULTS, results)
