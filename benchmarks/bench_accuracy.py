@@ -167,13 +167,13 @@ def settings() -> list[Setting]:
                 ladder=_ladder(transient_strain=0.25)),
         Setting("ladder_transient1", "ladder", "transient 1.0 (of 2)",
                 ladder=_ladder(transient_strain=1.0)),
-        Setting("lead_verlet_dt5e-4", label="standard ladder, Verlet dt 5e-4", dt=5e-4,
-                **lead),
+        Setting("L20", "L", "L 20", length=20.0),
         Setting("lead_gear_dt1e-3", label="standard ladder, Gear dt 1e-3", integrator="gear",
+                **lead),
+        Setting("lead_verlet_dt5e-4", label="standard ladder, Verlet dt 5e-4", dt=5e-4,
                 **lead),
         Setting("C3000", "C", f"C 3000, dt {_dt_for_C(3000):g}", C=3000.0,
                 dt=_dt_for_C(3000)),
-        Setting("L20", "L", "L 20", length=20.0),
         Setting("gear_dt5e-4", "dt", "Gear dt 5e-4", integrator="gear", dt=5e-4),
     ]
     names = [x.name for x in s]
@@ -312,7 +312,8 @@ def pareto(points: Sequence[tuple[float, float]]) -> list[int]:
 
 def cheapest(rows: Sequence[dict[str, Any]], target: float) -> dict[str, Any] | None:
     """The cheapest row whose total relative error is at most ``target``."""
-    ok = [r for r in rows if _finite(r["err"]["total"]) and r["err"]["total"] <= target]
+    ok = [r for r in rows if _finite(r["err"]["total"]) and r["err"]["total"] <= target
+          and r["setting"]["name"] != REFERENCE]
     return min(ok, key=lambda r: r["cpu_s"]) if ok else None
 
 
@@ -324,6 +325,7 @@ def _figure(rows: list[dict[str, Any]], front: list[int]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     markers = {"base": "*", "reference": "P", "dt": "o", "C": "s", "n": "D", "L": "^",
                "ladder": "v", "seeds": "X"}
@@ -344,6 +346,10 @@ def _figure(rows: list[dict[str, Any]], front: list[int]) -> None:
         ax.axhline(100 * t, color="grey", lw=0.5, ls=":")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(plain)
+        axis.set_minor_formatter(plain)
     ax.set_xlabel("CPU seconds of the measurement (all seeds, packing included)")
     ax.set_ylabel(r"relative $\sigma_y$ error, $\sqrt{\mathrm{bias}^2+\mathrm{stat}^2}$ (%)")
     ax.set_title(r"$\phi$ = 0.8, $\epsilon$ = 0.01: accuracy against cost")
@@ -372,7 +378,10 @@ def report(results: dict[str, Any]) -> str:
                 and "failure" not in done[name]:
             r = done[name]
             rows.append({**r, "err": errors_against(ref, r)})
-    front = pareto([(r["cpu_s"], r["err"]["total"]) for r in rows])
+    # the reference has no bias against itself by definition: neither on the front nor
+    # among the cheapest settings
+    front = pareto([(r["cpu_s"], math.inf if r["setting"]["name"] == REFERENCE
+                     else r["err"]["total"]) for r in rows])
     _figure(rows, front)
     total_cpu, unique = 0.0, {}
     for r in done.values():
@@ -443,6 +452,10 @@ def _markdown(rows: list[dict[str, Any]], front: list[int], ref: dict[str, Any],
             f"{100 * c['err']['total']:.1f} %, {c['cpu_s']:.0f} CPU s." if c else
             "none of the finished settings (the reference's own statistical error is "
             f"{100 * ref['sigma_y_err'] / ref['sigma_y']:.1f} %)."))
+    lines += ["", "The reference is left out of the front and of these statements: its "
+              "bias against itself is zero by definition; its own gap is discussed below. "
+              "A total error is only as good as the bias estimate in it, whose noise is the "
+              "figure after +- in the bias column."]
     lead = [done[s.name] for s in settings() if s.knob == "lead" and s.name in done]
     if lead:
         rates = lead[0]["rates"]
