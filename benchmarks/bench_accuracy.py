@@ -438,8 +438,9 @@ def _markdown(rows: list[dict[str, Any]], front: list[int], ref: dict[str, Any],
         sy = (f"{r['sigma_y']:.4f} +- {r['sigma_y_err']:.4f}" if _finite(r["sigma_y"])
               else "none")
         name = f"**{s['name']}**" if s["name"] in on_front else s["name"]
+        label = s["label"].removeprefix(f"{s['name']}: ")
         flags = ", ".join(r["flags"]) or "-"
-        lines.append(f"| {name}: {s['label']} | {s['knob']} | {sy} | {_pct(e['bias'])} "
+        lines.append(f"| {name}: {label} | {s['knob']} | {sy} | {_pct(e['bias'])} "
                      f"+- {_pct(e['bias_err'])[1:]} | {_pct(e['stat'])[1:]} | "
                      f"{_pct(e['total'])[1:]} | {r['cpu_s']:.0f} | {nve} | {bal} | "
                      f"{flags} |")
@@ -466,14 +467,17 @@ def _markdown(rows: list[dict[str, Any]], front: list[int], ref: dict[str, Any],
                   "per rate, seed mean +- error; NVE error per particle per tau of the "
                   "integrator, and the shear power per particle at the lowest rate.", "",
                   "| setting | " + " | ".join(f"rate {x:g}" for x in rates)
-                  + " | NVE error | shear power at lowest rate | NVE / power | CPU s |",
-                  "| --- | " + " | ".join("---" for _ in rates) + " | --- | --- | --- | --- |"]
+                  + " | NVE error | shear power at lowest rate | NVE / power | sigma_y "
+                  "| CPU s |",
+                  "| --- | " + " | ".join("---" for _ in rates) + " | --- | --- | --- | --- "
+                  "| --- |"]
         for r in lead:
             cells = " | ".join(f"{b:.3f} +- {e:.3f}" for b, e in
                                zip(r["balance"], r["balance_err"], strict=True))
             nve, pw = r.get("nve_error", float("nan")), r["shear_power_per_particle"][-1]
             lines.append(f"| {r['setting']['label']} | {cells} | {nve:.2e} | {pw:.2e} | "
-                         f"{100 * nve / pw:.1f} % | {r['cpu_s']:.0f} |")
+                         f"{100 * nve / pw:.1f} % | {r['sigma_y']:.4f} +- "
+                         f"{r['sigma_y_err']:.4f} | {r['cpu_s']:.0f} |")
     failed = [r for r in done.values() if "failure" in r]
     if failed:
         lines += ["", "Settings that failed (no sigma_y):", ""]
