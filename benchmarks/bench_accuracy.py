@@ -347,9 +347,12 @@ def _figure(rows: list[dict[str, Any]], front: list[int]) -> None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+    # minor labels at 2 and 5 x a power of ten only, so that they do not collide
+    sparse = matplotlib.ticker.FuncFormatter(
+        lambda v, _: f"{v:g}" if round(v / 10 ** math.floor(math.log10(v))) in (2, 5) else "")
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(plain)
-        axis.set_minor_formatter(plain)
+        axis.set_minor_formatter(sparse)
     ax.set_xlabel("CPU seconds of the measurement (all seeds, packing included)")
     ax.set_ylabel(r"relative $\sigma_y$ error, $\sqrt{\mathrm{bias}^2+\mathrm{stat}^2}$ (%)")
     ax.set_title(r"$\phi$ = 0.8, $\epsilon$ = 0.01: accuracy against cost")
