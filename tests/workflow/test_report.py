@@ -279,3 +279,23 @@ def test_no_measurements(tmp_path: Path, empty_group: bool) -> None:
                                          r"'wetgran sweep' first"):
         make_report(tmp_path / "runs.h5", tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_velocity_profiles_from_real_runs(tmp_path: Path, tiny: dict[str, object]) -> None:
+    """A real measurement with trajectory dumps gets one profile figure, read per run."""
+    from wetgran.measure import StatePoint, measure
+    from wetgran.report import load_measurements, read_profiles
+
+    out = tmp_path / "m.h5"
+    measure(StatePoint(0.8, 0.01, 6.0), out, seeds=(1, 2), **tiny)
+    (m,) = load_measurements(out)
+    profiles = read_profiles(ResultsFile(out), m)
+    assert len(profiles) == 2
+    for prof in profiles:
+        assert prof["rate"] == pytest.approx(0.02)  # the slowest rate of the ladder
+        assert len(prof["y"]) == len(prof["vx"]) >= 2 and np.all(np.isfinite(prof["vx"]))
+        # sheared: the profile rises with y, as the imposed one does
+        assert np.polyfit(prof["y"], prof["vx"], 1)[0] > 0
+    result = make_report(out, tmp_path / "fig")
+    png = tmp_path / "fig" / f"fig_profile_{m.key}.png"
+    assert png in result.figures and matplotlib.image.imread(png).shape[0] > 100

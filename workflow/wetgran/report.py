@@ -804,6 +804,49 @@ def plot_energy_balance(m: Measurement, path: Path) -> Path:
     return _save(fig, path)
 
 
+def read_profiles(rf: ResultsFile, m: Measurement) -> list[dict[str, Any]]:
+    """Velocity profile at the slowest rate of every run of ``m`` that stored one.
+
+    Returns one dict per run: ``y`` and ``vx`` (bin centres and mean v_x),
+    ``rate``, ``max_deviation`` and ``banded``, as :mod:`wetgran.trajectory`
+    wrote them.
+    """
+    profiles = []
+    for run_id in m.run_ids:
+        stored = rf.read_run(run_id)["data"].get("profile") or {}
+        if stored:
+            profiles.append(dict(stored[sorted(stored)[-1]]))
+    return profiles
+
+
+def plot_profiles(m: Measurement, profiles: Sequence[Mapping[str, Any]], path: Path) -> Path:
+    """v_x(y) at the slowest rate, per run, against the imposed linear profile.
+
+    Both axes are scaled by the box: y / L_y and (v_x - <v_x>) / (rate L_y), so a
+    homogeneous shear flow is the diagonal; a banded flow has flat parts
+    (bands moving as blocks) joined by steep ones (the shear bands).
+    """
+    fig, (ax,) = _figure(1, width=5.6, height=4.3)
+    ly = m.length
+    ax.plot([0, 1], [-0.5, 0.5], color="0.4", lw=1.0, label="imposed shear")
+    labelled: set[str] = set()
+    for prof in profiles:
+        y, vx = np.asarray(prof["y"], float), np.asarray(prof["vx"], float)
+        u = (vx - np.nanmean(vx)) / (float(prof["rate"]) * ly)
+        label = "banded runs" if bool(prof.get("banded", False)) else "runs not banded"
+        ax.plot(y / ly, u, "o-", ms=3, lw=1.0, alpha=0.8,
+                color="tab:purple" if label == "banded runs" else "0.6",
+                label=None if label in labelled else label)
+        labelled.add(label)
+    ax.set_xlabel(r"$y / L_y$")
+    ax.set_ylabel(r"$(v_x - \langle v_x \rangle) / (\dot\gamma L_y)$")
+    if profiles:
+        ax.set_title(f"slowest rate {float(profiles[0]['rate']):g} /τ", fontsize="medium")
+    ax.legend(fontsize="small")
+    fig.suptitle(f"Velocity profiles: {m.label}")
+    return _save(fig, path)
+
+
 def _flagged(m: Measurement) -> bool:
     return bool(m.all_flags)
 
@@ -1321,6 +1364,8 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
     """
     source, ms, pd, runs = _read_source(path)
     sc = _scaling(ms, pd)
+    # per-run velocity profiles live in the HDF5 file only (the JSON export has no runs)
+    rf = None if Path(path).suffix.lower() == ".json" else ResultsFile(path)
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -1335,6 +1380,9 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         figures.append(plot_ladder(m, out / f"fig_ladder_{slug}.png"))
         if m.energy_balance:
             figures.append(plot_energy_balance(m, out / f"fig_energy_{slug}.png"))
+        profiles = read_profiles(rf, m) if rf is not None else []
+        if profiles:
+            figures.append(plot_profiles(m, profiles, out / f"fig_profile_{slug}.png"))
     if sc.by_eps:
         figures.append(plot_sigma_phi(sc, out / "fig3_sigma_phi.png"))
     if sc.by_phi:
