@@ -412,3 +412,42 @@ def test_fit_eq7_free_rejects_bad_input(phi: list[float], eps: list[float], sigm
                                         match: str) -> None:
     with pytest.raises(ValueError, match=match):
         fit_eq7_free(phi, eps, sigma, err, **kwargs)
+
+
+def test_bootstrap_offset_uses_the_floored_weights() -> None:
+    """Regression: two real seeds (standard ladder, L = 10, Verlet dt 5e-4).
+
+    Weighted by the bare scatter of two seeds, which is accidentally tiny at
+    some rates, the power-law fit ran away to S_xx(0) = -1.26 and
+    S_xy(0) = +0.53 (wrong sign), sigma_y = 1.61.  With the floored errors of
+    the measurement's own fit, the offsets lie within the data and equal that
+    fit.
+    """
+    from wetgran.stress import seed_average
+
+    rates = np.array([0.05, 0.0286, 0.0164, 0.00935, 0.00535, 0.00306, 0.00175, 0.001])
+    sxx = np.array([[0.3786333, 0.1500484, 0.1492683, 0.1188864, 0.1241024, 0.1178204,
+                     0.1224473, 0.1059577],
+                    [0.5125363, 0.1855581, 0.172084, 0.1309669, 0.1516352, 0.1259678,
+                     0.1273266, 0.1098369]])
+    sxx_err = np.array([[0.0341138, 0.0129439, 0.0102612, 0.0100478, 0.0117303, 0.0124563,
+                         0.0110538, 0.0068487],
+                        [0.0632454, 0.0157861, 0.0145704, 0.0142357, 0.0135347, 0.011884,
+                         0.0087263, 0.0082375]])
+    sxy = np.array([[-0.1019176, -0.0532828, -0.0563507, -0.0469411, -0.049512, -0.0450691,
+                     -0.0444809, -0.0398427],
+                    [-0.130147, -0.06418, -0.0570488, -0.0532424, -0.0543717, -0.047302,
+                     -0.0440505, -0.0405003]])
+    sxy_err = np.array([[0.007217, 0.0050559, 0.0028951, 0.0023384, 0.0021926, 0.0017287,
+                         0.001651, 0.001199],
+                        [0.0120983, 0.0037295, 0.0027857, 0.0028608, 0.0028342, 0.0018693,
+                         0.0016228, 0.0014606]])
+    for values, errors in ((sxx, sxx_err), (sxy, sxy_err)):
+        mean, err = seed_average(values, errors, floor=True)
+        direct = fit_offset(rates, mean, err, models=["power_law"])
+        value, _ = bootstrap_offsets(rates, values, errors, n_boot=100,
+                                     rng=np.random.default_rng(1), models=["power_law"])
+        assert value == pytest.approx(direct.offset, rel=1e-9)
+        # within one span of the data (the runaway was 5-10 spans away)
+        assert values.min() - np.ptp(values) < value < values.max() + np.ptp(values)
+    assert value < 0  # S_xy resists the shear

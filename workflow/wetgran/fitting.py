@@ -695,7 +695,10 @@ def bootstrap_offsets(
                 f"errors must have the shape of samples_per_seed {s.shape}, got {err_arr.shape}"
             )
         err_arr = err_arr.reshape(s.shape)
-    mean, mean_err = seed_average(s, err_arr)
+    # the same weights as the measurement's own fit: with few seeds the scatter
+    # can be accidentally tiny at one rate, and a fit weighted by it runs away
+    # (2 seeds: an S_xy offset of +0.53 against -0.026 with floored errors)
+    mean, mean_err = seed_average(s, err_arr, floor=err_arr is not None)
     data = _prepare(rates, mean, mean_err)
     best, _ = _fit_ladder(data, models)
     offset = float(best.p[0]) * data.y_scale
