@@ -12,16 +12,21 @@ coordination, measures the rupture rate and the energy balance
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .analysis import StationaryAverages, block_average
+from .analysis import StationaryAverages, StationaryResult, block_average
 from .balance import EnergyBalance, energy_balance
-from .run import LadderRun
 
-__all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary", "drift_z"]
+if TYPE_CHECKING:  # run.py imports this module (rung_errors)
+    from .params import RunParams
+    from .run import LadderRun, RateSeries
+
+__all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary",
+           "StationaryWindow", "drift_z", "rung_errors", "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
@@ -69,6 +74,9 @@ class LadderSummary:
         :func:`drift_z` of S_xy in the stationary window at each rate.
     balance : tuple of EnergyBalance
         Energy balance over the stationary window at each rate.
+    strain_run : ndarray
+        Strain realised at each rate (``strain_per_rate``, or more for an
+        adaptive rung; see :class:`~wetgran.params.LadderParams`).
     """
 
     rate: np.ndarray
@@ -80,11 +88,14 @@ class LadderSummary:
     drift: np.ndarray
     balance: tuple[EnergyBalance, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    strain_run: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def to_tree(self) -> dict[str, Any]:
         """Flat ``name -> array`` mapping for the results file (``summary/`` group)."""
         tree: dict[str, Any] = {"rate": self.rate, "rupture_rate": self.rupture_rate,
                                 "start_index": self.start_index, "drift": self.drift}
+        if self.strain_run.size:
+            tree["strain_run"] = self.strain_run
         for name in self.mean:
             tree[name] = self.mean[name]
             tree[f"{name}_err"] = self.error[name]
@@ -95,6 +106,73 @@ class LadderSummary:
             missing = sorted({m for b in self.balance for m in b.missing})
             tree["energy_missing"] = ",".join(missing)
         return tree
+
+
+@dataclass(frozen=True)
+class StationaryWindow:
+    """The analysed samples of one rung (see :func:`stationary_window`).
+
+    Attributes
+    ----------
+    skip : int
+        Leading samples dropped as the prescribed transient.
+    data : dict of str to ndarray
+        The rung's samples after ``skip``.
+    series : dict of str to ndarray
+        The averaged series (:data:`AVERAGED`) after ``skip``.
+    result : StationaryResult
+        Their stationary window (``result.start_index`` counts from ``skip``) and averages.
+    sample_dt : float
+        Time between two samples.
+    """
+
+    skip: int
+    data: dict[str, np.ndarray]
+    series: dict[str, np.ndarray]
+    result: StationaryResult
+    sample_dt: float
+
+
+def stationary_window(rs: RateSeries, params: RunParams, n_atoms: int) -> StationaryWindow:
+    """Drop the prescribed transient of a rung and average it over its stationary window.
+
+    The analysis of one rate by :class:`LadderAnalysis`, and the one by which
+    :func:`wetgran.run.run_ladder` decides whether an adaptive rung is long enough.
+    """
+    ladder = params.ladder
+    dt = params.integration.dt_at(rs.rate)
+    sample_dt = ladder.sample_interval(dt)
+    skip = ladder.transient_samples(rs.rate, dt)
+    d = {k: v[skip:] for k, v in rs.data.items()}
+    series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],
+              "z_bridge": 2.0 * d["bridges"] / n_atoms}
+    res = StationaryAverages(series, dt=sample_dt).run()
+    return StationaryWindow(skip=skip, data=d, series=series, result=res, sample_dt=sample_dt)
+
+
+def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, float]:
+    """Relative blocking errors of the means of ``Sxy`` and of the pressure of a rung.
+
+    The window is the one of :func:`stationary_window`; the pressure is
+    ``P = (Sxx + Syy) / 2``, block averaged (:func:`~wetgran.analysis.block_average`)
+    over the same window.  An error whose blocking has not converged (the
+    series is too short for its correlation time, so the error is only a lower
+    bound), or a mean of zero, counts as infinite.
+
+    Returns
+    -------
+    dict
+        ``{"Sxy": |err/mean|, "P": |err/mean|}``.
+    """
+    win = stationary_window(rs, params, n_atoms)
+    start = win.result.start_index
+    pressure = 0.5 * (win.series["Sxx"][start:] + win.series["Syy"][start:])
+    blocks = {"Sxy": win.result["Sxy"], "P": block_average(pressure)}
+    out = {}
+    for name, b in blocks.items():
+        ok = b.converged and b.mean != 0.0 and math.isfinite(b.error)
+        out[name] = abs(b.error / b.mean) if ok else math.inf
+    return out
 
 
 class LadderAnalysis:
@@ -118,7 +196,6 @@ class LadderAnalysis:
     def run(self) -> LadderSummary:
         """Analyse every rate; the result is also stored as :attr:`results`."""
         p = self._run.params
-        ladder = p.ladder
         n_atoms = self._run.n_atoms
         area = p.system.length**2  # the box is L x L; the tilt keeps the area
         means: dict[str, list[float]] = {k: [] for k in AVERAGED}
@@ -126,13 +203,9 @@ class LadderAnalysis:
         taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
         ruptures, starts, drifts, balances = [], [], [], []
         for rs in self._run.series:
-            dt = p.integration.dt_at(rs.rate)
-            sample_dt = ladder.sample_interval(dt)
-            skip = ladder.transient_samples(rs.rate, dt)
-            d = {k: v[skip:] for k, v in rs.data.items()}
-            series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],
-                      "z_bridge": 2.0 * d["bridges"] / n_atoms}
-            res = StationaryAverages(series, dt=sample_dt).run()
+            win = stationary_window(rs, p, n_atoms)
+            skip, d, series, res, sample_dt = (win.skip, win.data, win.series, win.result,
+                                               win.sample_dt)
             for k in AVERAGED:
                 means[k].append(res[k].mean)
                 errors[k].append(res[k].error)
@@ -154,5 +227,6 @@ class LadderAnalysis:
             start_index=np.array(starts, dtype=int),
             drift=np.array(drifts),
             balance=tuple(balances),
+            strain_run=np.array([rs.strain_run for rs in self._run.series]),
         )
         return self.results

@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,7 @@ __all__ = [
     "PhaseDiagram",
     "StatePoint",
     "execute_run",
+    "extend_runs",
     "measure",
     "measurement_key",
     "sweep",
@@ -226,11 +228,16 @@ class PhaseDiagram:
 
 def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
                 on_rate: Callable[[int, int, float], None] | None = None,
-                guard_dict: dict[str, Any] | None = None) -> dict[str, Any]:
+                guard_dict: dict[str, Any] | None = None, state: bytes | None = None,
+                first_rung: int = 0) -> dict[str, Any]:
     """Run one ladder and reduce it; the unit of work sent to a worker.
 
     Takes and returns plain data so that it can cross process boundaries.
     ``guard_dict`` is :meth:`GuardParams.to_dict` (default bounds if ``None``).
+    With ``state`` (the stored final state of a run of the first ``first_rung``
+    rungs), only rungs ``first_rung, ...`` are run, from that state
+    (:func:`~wetgran.run.run_ladder`); the result then holds those rungs only
+    (series numbered from ``first_rung``), for :func:`extend_runs` to join.
 
     Returns
     -------
@@ -239,6 +246,7 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         :meth:`~wetgran.storage.ResultsFile.add_run`; ``data["status"]`` is
         ``"finished"``, or ``"failed"`` for a run stopped by a run guard (then
         ``data["failure"]`` holds the violation and nothing is analysed).
+        A finished run carries its final state as ``data["state"]`` (uint8).
     """
     params = RunParams.from_dict(params_dict)
     guard = GuardParams.from_dict(guard_dict or {})
@@ -249,21 +257,23 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
         run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
-                         guard=guard)
+                         guard=guard, restart=state, first_rung=first_rung)
         if run.failure is not None:
             return _failed_run(run)
         summary = LadderAnalysis(run).run()
         profiles = _profiles(run) if dump_every else {}
     series = {
-        f"{k:02d}": {"rate": rs.rate, "steps": rs.steps,
-                     "start_index": int(summary.start_index[k]),
-                     **_raw_series(rs)}
+        f"{first_rung + k:02d}": {"rate": rs.rate, "steps": rs.steps,
+                                  "start_index": int(summary.start_index[k]),
+                                  "strain_run": rs.strain_run, "chunks": rs.chunks,
+                                  **_raw_series(rs)}
         for k, rs in enumerate(run.series)
     }
     data = {"status": "finished", "guard": guard.to_dict(), "n_atoms": run.n_atoms,
             "wall_time": run.wall_time, "cpu_time": run.cpu_time,
             "phi_realised": params.realised_phi,
-            "summary": summary.to_tree(), "series": series}
+            "summary": summary.to_tree(), "series": series,
+            "state": np.frombuffer(run.state or b"", dtype=np.uint8)}
     if profiles:
         data["profile"] = profiles
     return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
@@ -287,7 +297,8 @@ def _raw_series(rs: Any) -> dict[str, Any]:
 def _failed_run(run: LadderRun) -> dict[str, Any]:
     """Stored form of a run stopped by a run guard: the violation and the raw samples."""
     params = run.params
-    series = {f"{k:02d}": {"rate": rs.rate, "steps": rs.steps, **_raw_series(rs)}
+    series = {f"{run.first_rung + k:02d}": {"rate": rs.rate, "steps": rs.steps,
+                                           **_raw_series(rs)}
               for k, rs in enumerate(run.series)}
     data = {"status": "failed", "failure": run.failure.to_dict(), "guard": run.guard.to_dict(),
             "n_atoms": run.n_atoms, "wall_time": run.wall_time, "cpu_time": run.cpu_time,
@@ -304,7 +315,7 @@ def _profiles(run: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for k, rs in enumerate(run.series):
+        for k, rs in enumerate(run.series, start=run.first_rung):
             if rs.dump is None or not rs.dump.exists():
                 continue
             u = load_dump(rs.dump)
@@ -346,6 +357,76 @@ def _executor(jobs: int, dask_scheduler: str | None, n_tasks: int) -> Iterator[E
         yield None
 
 
+@dataclass(frozen=True)
+class _Task:
+    """One run for :func:`_compute`: its parameters, the arguments of
+    :func:`execute_run` after ``guard_dict`` and what to do with its output."""
+
+    params: RunParams
+    tail: tuple[Any, ...] = ()
+    first_rung: int = 0
+    finish: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+
+    @property
+    def units(self) -> int:
+        """Rates this task runs (the unit of progress)."""
+        return len(self.params.ladder.rates) - self.first_rung
+
+
+def _compute(tasks: Sequence[_Task], results: ResultsFile, *, jobs: int,
+             dask_scheduler: str | None, dump_frames: int,
+             progress: Callable[[int, int], None] | None, guard_dict: dict[str, Any],
+             overwrite: set[str], total: int, finished: int) -> list[str]:
+    """Run ``tasks`` in-process or on a pool; store each output as it arrives.
+
+    ``overwrite`` holds ids that replace a stored run (retries); any other
+    run stored meanwhile by another sweep on the same file is kept.
+    """
+    vers = versions()
+    computed: list[str] = []
+    if progress:
+        progress(finished, total)
+
+    def stored_meanwhile() -> set[str]:
+        return results.finished_runs() if results.exists() else set()
+
+    def store(task: _Task, out: dict[str, Any]) -> None:
+        nonlocal finished
+        if task.finish is not None:
+            out = task.finish(out)
+        retry = out["run_id"] in overwrite
+        # another sweep on the same file may have stored this (deterministic) run
+        # since the list was made: keep the stored one
+        if retry or out["run_id"] not in stored_meanwhile():
+            results.add_run(out["run_id"], out["params"], out["data"], vers, overwrite=retry)
+            computed.append(out["run_id"])
+        finished += task.units
+        if progress:
+            progress(finished, total)
+
+    with _executor(jobs, dask_scheduler, len(tasks)) as executor:
+        if executor is None:
+            for task in tasks:
+                p = task.params
+                if p.run_id not in overwrite and p.run_id in stored_meanwhile():
+                    finished += task.units  # done by another sweep meanwhile
+                    continue
+                base = finished - task.first_rung
+
+                def on_rate(k: int, n: int, rate: float, base: int = base) -> None:
+                    if progress:
+                        progress(base + k - 1, total)  # the last rate counts when stored
+
+                store(task, execute_run(p.to_dict(), dump_frames, on_rate, guard_dict,
+                                        *task.tail))
+        else:
+            futures = {executor.submit(execute_run, t.params.to_dict(), dump_frames, None,
+                                       guard_dict, *t.tail): t for t in tasks}
+            for fut in as_completed(futures):
+                store(futures[fut], fut.result())
+    return computed
+
+
 def run_all(
     params: Sequence[RunParams],
     results: ResultsFile,
@@ -373,50 +454,137 @@ def run_all(
     failed = results.failed_runs() if results.exists() and retry_failed else set()
     done -= failed
     todo = {p.run_id: p for p in params if p.run_id not in done}
-    guard_dict = (guard or GuardParams()).to_dict()
     # progress counts rates: a run in this process reports each rate it finishes
     total = sum(len(p.ladder.rates) for p in params)
     finished = total - sum(len(p.ladder.rates) for p in todo.values())
-    if progress:
-        progress(finished, total)
-    vers = versions()
-    computed: list[str] = []
+    return _compute([_Task(p) for p in todo.values()], results, jobs=jobs,
+                    dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,
+                    guard_dict=(guard or GuardParams()).to_dict(), overwrite=failed,
+                    total=total, finished=finished)
 
-    def stored_meanwhile() -> set[str]:
-        return results.finished_runs() if results.exists() else set()
 
-    def store(out: dict[str, Any], units: int) -> None:
-        nonlocal finished
-        retry = out["run_id"] in failed
-        # another sweep on the same file may have stored this (deterministic) run
-        # since the list was made: keep the stored one
-        if retry or out["run_id"] not in stored_meanwhile():
-            results.add_run(out["run_id"], out["params"], out["data"], vers, overwrite=retry)
-            computed.append(out["run_id"])
-        finished += units
-        if progress:
-            progress(finished, total)
+def _strain_run(data: dict[str, Any], params: RunParams) -> np.ndarray:
+    """Strain realised at each rate of a stored finished run (from its series
+    when it was stored before ``summary/strain_run`` existed)."""
+    summary = data["summary"]
+    if "strain_run" in summary:
+        return np.asarray(summary["strain_run"], dtype=float)
+    return np.array([float(g["steps"]) * float(g["rate"])
+                     * params.integration.dt_at(float(g["rate"]))
+                     for _, g in sorted(data["series"].items())])
 
-    with _executor(jobs, dask_scheduler, len(todo)) as executor:
-        if executor is None:
-            for p in todo.values():
-                if p.run_id not in failed and p.run_id in stored_meanwhile():
-                    finished += len(p.ladder.rates)  # done by another sweep meanwhile
-                    continue
-                base = finished
 
-                def on_rate(k: int, n: int, rate: float, base: int = base) -> None:
-                    if progress:
-                        progress(base + k - 1, total)  # the last rate counts when stored
+def _join_child(parent: dict[str, Any], parent_params: RunParams,
+                new: dict[str, Any]) -> dict[str, Any]:
+    """A child's stored data: the parent's rungs followed by the new ones.
 
-                store(execute_run(p.to_dict(), dump_frames, on_rate, guard_dict),
-                      len(p.ladder.rates))
-        else:
-            futures = {executor.submit(execute_run, p.to_dict(), dump_frames, None, guard_dict): p
-                       for p in todo.values()}
-            for fut in as_completed(futures):
-                store(fut.result(), len(futures[fut].ladder.rates))
-    return computed
+    ``new`` is the output of :func:`execute_run` for the new rungs only.
+    """
+    pdata, ndata = parent["data"], new["data"]
+    data = dict(ndata)
+    data["series"] = {**pdata["series"], **ndata["series"]}
+    if "profile" in pdata or "profile" in ndata:
+        data["profile"] = {**pdata.get("profile", {}), **ndata.get("profile", {})}
+    for key in ("wall_time", "cpu_time"):  # the cost of the whole ladder
+        data[key] = float(pdata[key]) + float(ndata[key])
+    data["continued_from"] = parent_params.run_id
+    if "summary" in ndata:
+        old = {**pdata["summary"], "strain_run": _strain_run(pdata, parent_params)}
+        summary = {}
+        for key, value in ndata["summary"].items():
+            if key == "energy_missing":
+                terms = {t for v in (old.get(key, ""), value) for t in str(v).split(",") if t}
+                summary[key] = ",".join(sorted(terms))
+            elif key in old:
+                summary[key] = np.concatenate([np.atleast_1d(old[key]), np.atleast_1d(value)])
+        data["summary"] = summary
+    return {**new, "data": data}
+
+
+def extend_runs(
+    parents: Sequence[RunParams],
+    rates: Sequence[float],
+    results: ResultsFile,
+    *,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+    guard: GuardParams | None = None,
+    strain_per_rate: float | None = None,
+    dump_frames: int = 0,
+    dask_scheduler: str | None = None,
+) -> list[RunParams]:
+    """Continue stored runs to lower rates, from their final states.
+
+    For each parent, the child ``replace(parent, ladder=parent.ladder.extended(rates,
+    strain_per_rate))`` is computed from the parent's stored state
+    (``runs/<parent id>/state``, the restart file written at the end of its
+    ladder) by running only the new rungs; it is stored under its own run id
+    with the parent's series followed by the new ones, its summary over all
+    rates, ``continued_from = <parent id>``, and ``cpu_time`` (and
+    ``wall_time``) the parent's plus the new part's.  Up to round-off (the
+    order of the force sums after reading the restart file) the child equals
+    the run of its ladder from scratch.  Children already stored are skipped,
+    so an interrupted extension resumes; children run on ``jobs`` workers
+    like :func:`run_all`.
+
+    Parameters
+    ----------
+    parents
+        Stored, complete runs.
+    rates
+        Lower rates to append, strictly decreasing and below each parent's last rate.
+    results
+        The results file holding the parents; the children are stored there.
+    jobs, progress, guard, dump_frames, dask_scheduler
+        As for :func:`run_all` (``progress`` counts the new rates).
+    strain_per_rate
+        (Minimum) strain of the new rungs; default the last rung's of each parent.
+
+    Returns
+    -------
+    list of RunParams
+        The children, in the order of ``parents``.
+
+    Raises
+    ------
+    ValueError
+        If a parent is not stored, failed, or has no stored state (stored before
+        states were kept), or if ``rates`` do not extend its ladder.
+    """
+    children = [replace(p, ladder=p.ladder.extended(rates, strain_per_rate)) for p in parents]
+    stored = results.finished_runs() if results.exists() else set()
+    tasks, seen = [], set()
+    for parent, child in zip(parents, children, strict=True):
+        if child.run_id in stored or child.run_id in seen:
+            continue
+        if parent.run_id not in stored:
+            raise ValueError(f"parent run {parent.run_id} (seed {parent.system.seed}) is not "
+                             f"in results file '{results.path}': run it first (run_all or "
+                             "wetgran measure) and extend it then")
+        record = results.read_run(parent.run_id)
+        pdata = record["data"]
+        if pdata.get("status") == "failed":
+            failure = pdata.get("failure", {})
+            raise ValueError(f"parent run {parent.run_id} (seed {parent.system.seed}) failed "
+                             f"({failure.get('reason', 'a run guard stopped it')} at step "
+                             f"{failure.get('step', '?')}): a failed run has no final state "
+                             "to continue; extend only finished runs")
+        state = np.asarray(pdata.get("state", np.zeros(0)), dtype=np.uint8)
+        if state.size == 0:
+            raise ValueError(f"parent run {parent.run_id} (seed {parent.system.seed}) has no "
+                             "stored state (runs/<id>/state; runs stored before states were "
+                             "kept have none): rerun it into a new results file to extend it")
+        seen.add(child.run_id)
+        n_parent = len(parent.ladder.rates)
+        tasks.append(_Task(child, tail=(state.tobytes(), n_parent), first_rung=n_parent,
+                           finish=partial(_join_child, record, parent)))
+    total = sum(len(c.ladder.rates) - len(p.ladder.rates)
+                for p, c in zip(parents, children, strict=True))
+    todo = sum(t.units for t in tasks)
+    _compute(tasks, results, jobs=jobs, dask_scheduler=dask_scheduler, dump_frames=dump_frames,
+             progress=progress, guard_dict=(guard or GuardParams()).to_dict(), overwrite=set(),
+             total=total, finished=total - todo)
+    return children
 
 
 def _run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,

@@ -32,8 +32,8 @@ import json
 import math
 import numbers
 import warnings
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import MISSING, Field, dataclass, field, fields
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from functools import partial
 from typing import Any, ClassVar, Self
 
@@ -592,9 +592,28 @@ class LadderParams(_Section):
     transient_strain : float
         Strain discarded at each rate before the automatic transient detection;
         below the strain run at every rate.
+    block_error : float
+        Target *relative* blocking error of a rung's stationary means (0: every
+        rung runs exactly its ``strain_per_rate``, the fixed-strain ladder).
+        When positive, ``strain_per_rate[k]`` is the *minimum* strain of rung
+        ``k``: after it, the run analyses the rung's samples as
+        :class:`~wetgran.ladder.LadderAnalysis` does and, while the relative
+        blocking error of the mean of ``Sxy`` or of the pressure
+        ``(Sxx + Syy) / 2`` is above ``block_error`` (or the blocking has not
+        converged) and less than :attr:`max_strain_per_rate` has been run at
+        this rate, it runs another :attr:`strain_chunk` at the same rate
+        (:func:`wetgran.run.run_ladder`).
+    strain_chunk : float
+        Strain added per extension of a rung (only with ``block_error > 0``).
+    max_strain_per_rate : float
+        Largest strain run at one rate (only with ``block_error > 0``; at least
+        every ``strain_per_rate``).
+        The three adaptive fields are left out of :meth:`to_dict` (and so of the
+        run id) while ``block_error`` is 0, so fixed-strain ladders keep their ids.
     """
 
     SECTION: ClassVar[str] = "ladder"
+    _ADAPTIVE: ClassVar[tuple[str, ...]] = ("block_error", "strain_chunk", "max_strain_per_rate")
 
     rates: tuple[float, ...] = _param(lo=0.0, example="0.1 0.03 0.01",
                                       why="the shear rates must be positive and strictly "
@@ -607,11 +626,22 @@ class LadderParams(_Section):
     transient_strain: float = _param(lo=0.0, lo_open=False, example="0.5",
                                      why="the strain discarded at each rate must be "
                                          "non-negative and below the strain run at that rate")
+    block_error: float = _param(0.0, lo=0.0, hi=1.0, lo_open=False, example="0.02",
+                                why="the target relative blocking error of a rung's means "
+                                    "must lie in [0, 1) (0: fixed strain per rate)")
+    strain_chunk: float = _param(0.5, lo=0.0, example="0.5",
+                                 why="the strain added per extension of a rung must be positive")
+    max_strain_per_rate: float = _param(0.0, lo=0.0, lo_open=False, example="20",
+                                        why="the largest strain run at one rate must be at "
+                                            "least every strain_per_rate when block_error > 0")
 
     def _normalize(self) -> None:
         if isinstance(self.strain_per_rate, float):
             object.__setattr__(self, "strain_per_rate",
                                (self.strain_per_rate,) * len(self.rates))
+        if self.block_error == 0.0:  # fixed strain: the adaptive fields have no meaning
+            for name in self._ADAPTIVE:
+                object.__setattr__(self, name, _field(LadderParams, name).default)
 
     def _validate_relations(self) -> None:
         rates_field = _field(LadderParams, "rates")
@@ -633,6 +663,58 @@ class LadderParams(_Section):
                          self.transient_strain,
                          f"is not below the strain {shortest!r} run at rate {rate!r}",
                          example=f"{shortest / 4:g}")
+        longest = max(self.strain_per_rate)
+        if self.adaptive and self.max_strain_per_rate < longest:
+            raise _error(_field(LadderParams, "max_strain_per_rate"), "max_strain_per_rate",
+                         self.max_strain_per_rate,
+                         f"is outside [{longest:g}, inf) with block_error = "
+                         f"{self.block_error!r} (the longest strain_per_rate is {longest!r})",
+                         example=f"{4 * longest:g}")
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether rungs are extended until :attr:`block_error` is met (``block_error > 0``)."""
+        return self.block_error > 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """As for every section, without the adaptive fields while ``block_error`` is 0."""
+        d = super().to_dict()
+        if not self.adaptive:
+            for name in self._ADAPTIVE:
+                del d[name]
+        return d
+
+    def extended(self, rates: Sequence[float],
+                 strain_per_rate: float | None = None) -> Self:
+        """Return the same ladder with the lower ``rates`` appended.
+
+        Parameters
+        ----------
+        rates
+            New rates, strictly decreasing and below the last rate of this ladder.
+        strain_per_rate
+            (Minimum) strain of the new rungs; default the last rung's.
+
+        Returns
+        -------
+        LadderParams
+            Every other field unchanged; the run continued from this ladder's final
+            state by :func:`wetgran.measure.extend_runs`.
+
+        Raises
+        ------
+        ValueError
+            If ``rates`` is empty or the extended ladder is invalid (e.g. a new rate
+            not below the last one).
+        """
+        new = tuple(rates)
+        if not new:
+            raise _error(_field(LadderParams, "rates"), "rates", new,
+                         "is empty: give at least one lower rate to extend the ladder with",
+                         example=f"{self.rates[-1] / 2:g}")
+        strain = self.strain_per_rate[-1] if strain_per_rate is None else strain_per_rate
+        return replace(self, rates=self.rates + new,
+                       strain_per_rate=self.strain_per_rate + (strain,) * len(new))
 
     def index(self, rate: float) -> int:
         """Return the position of ``rate`` in :attr:`rates` (relative tolerance 1e-12).
@@ -649,8 +731,14 @@ class LadderParams(_Section):
                          "use one of the ladder's rates")
 
     def strain_at(self, rate: float) -> float:
-        """Return the strain run at ``rate``."""
+        """Return the strain first run at ``rate``: all of it for a fixed-strain ladder,
+        the minimum when :attr:`adaptive` (see :meth:`max_strain_at`)."""
         return self.strain_per_rate[self.index(rate)]
+
+    def max_strain_at(self, rate: float) -> float:
+        """Return the largest strain run at ``rate``: :meth:`strain_at` for a
+        fixed-strain ladder, :attr:`max_strain_per_rate` when :attr:`adaptive`."""
+        return self.max_strain_per_rate if self.adaptive else self.strain_at(rate)
 
     def sample_interval(self, dt: float) -> float:
         """Return the time between two samples, ``sample_every * dt``."""
@@ -662,20 +750,41 @@ class LadderParams(_Section):
     def _strain_per_sample(self, rate: float, dt: float) -> float:
         return rate * self.sample_interval(dt)
 
+    def _samples_for(self, strain: float, rate: float, dt: float) -> int:
+        return max(1, _ceil(strain / self._strain_per_sample(rate, dt)))
+
     def n_samples(self, rate: float, dt: float) -> int:
-        """Return the number of samples taken at ``rate`` (at least 1).
+        """Return the number of samples of the first run at ``rate`` (at least 1).
 
         The strain :meth:`strain_at` is rounded up to whole sample intervals.
+        For a fixed-strain ladder these are all samples of the rung; when
+        :attr:`adaptive` the minimum, and :meth:`max_samples` the maximum.
         """
-        return max(1, _ceil(self.strain_at(rate) / self._strain_per_sample(rate, dt)))
+        return self._samples_for(self.strain_at(rate), rate, dt)
+
+    def max_samples(self, rate: float, dt: float) -> int:
+        """Return the largest number of samples taken at ``rate`` (:meth:`max_strain_at`)."""
+        return max(self.n_samples(rate, dt),
+                   self._samples_for(self.max_strain_at(rate), rate, dt))
 
     def steps_at(self, rate: float, dt: float) -> int:
-        """Return the number of time steps run at ``rate``.
+        """Return the number of time steps first run at ``rate``.
 
         At least ``strain_at(rate) / (rate dt)`` steps, rounded up to a multiple of
-        :attr:`sample_every` so that every sample interval is complete.
+        :attr:`sample_every` so that every sample interval is complete: the
+        whole rung of a fixed-strain ladder, the minimum when :attr:`adaptive`
+        (the realised number is stored with the run).
         """
         return self.n_samples(rate, dt) * self.sample_every
+
+    def max_steps_at(self, rate: float, dt: float) -> int:
+        """Return the largest number of time steps run at ``rate`` (whole sample intervals)."""
+        return self.max_samples(rate, dt) * self.sample_every
+
+    def chunk_steps(self, rate: float, dt: float) -> int:
+        """Return the time steps of one extension by :attr:`strain_chunk` at ``rate``
+        (rounded up to whole sample intervals)."""
+        return self._samples_for(self.strain_chunk, rate, dt) * self.sample_every
 
     def transient_samples(self, rate: float, dt: float) -> int:
         """Return the number of leading samples covering :attr:`transient_strain` at ``rate``."""
