@@ -92,10 +92,13 @@ CHANGES = {
     "integration": {"integrator": "gear", "dt": 5e-4, "skin": 0.2, "dt_rate": 0.02,
                     "dt_exponent": None},
     "ladder": {"rates": (0.2, 0.03, 0.01), "strain_per_rate": (2.0, 2.0, 3.0),
-               "sample_every": 25, "transient_strain": 0.25},
+               "sample_every": 25, "transient_strain": 0.25, "block_error": None,
+               "strain_chunk": None, "max_strain_per_rate": None},
 }
-"""None: the field has a single allowed value for now, or (dt_exponent) no effect
-while dt_rate is 0 (see test_dt_exponent_changes_id_only_with_scaling)."""
+"""None: the field has a single allowed value for now, or (dt_exponent, the
+adaptive ladder fields) no effect while dt_rate (block_error) is 0 (see
+test_dt_exponent_changes_id_only_with_scaling and, in test_rungs.py,
+test_adaptive_fields_change_the_id)."""
 
 
 def test_changes_cover_every_field() -> None:

@@ -155,9 +155,10 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
 
     The window is the one of :func:`stationary_window`; the pressure is
     ``P = (Sxx + Syy) / 2``, block averaged (:func:`~wetgran.analysis.block_average`)
-    over the same window.  An error whose blocking has not converged (the
-    series is too short for its correlation time, so the error is only a lower
-    bound), or a mean of zero, counts as infinite.
+    over the same window.  These are the errors :class:`LadderAnalysis` stores
+    (and the offset fits weight by), also where the blocking has not converged
+    (then a lower bound of the true error, as everywhere in the summary); a
+    mean of zero or a non-finite error counts as infinite.
 
     Returns
     -------
@@ -170,7 +171,7 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
     blocks = {"Sxy": win.result["Sxy"], "P": block_average(pressure)}
     out = {}
     for name, b in blocks.items():
-        ok = b.converged and b.mean != 0.0 and math.isfinite(b.error)
+        ok = b.mean != 0.0 and math.isfinite(b.error)
         out[name] = abs(b.error / b.mean) if ok else math.inf
     return out
 
