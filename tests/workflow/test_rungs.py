@@ -16,7 +16,7 @@ from tiny_setup import TINY_INTEGRATION, TINY_MODEL
 from wetgran.decks import deck_path, set_variables
 from wetgran.engine import launch
 from wetgran.ladder import rung_errors
-from wetgran.measure import extend_runs, run_all
+from wetgran.measure import StatePoint, aggregate, extend_runs, run_all
 from wetgran.params import GuardParams, LadderParams, RunParams, SystemParams
 from wetgran.run import run_ladder, setup_variables
 from wetgran.storage import ResultsFile
@@ -122,6 +122,18 @@ def test_extend_runs_stores_children_and_resumes(tmp_path: Path,
     grand = extend_runs(children[:1], [0.01], results)
     assert results.read_run(grand[0].run_id)["data"]["continued_from"] == children[0].run_id
     assert grand[0].ladder.rates == (0.1, 0.05, EXTRA_RATE, 0.01)
+
+
+def test_aggregate_of_children(tmp_path: Path) -> None:
+    """A measurement over continued runs has every rate, like one over runs from scratch."""
+    results = ResultsFile(tmp_path / "r.h5")
+    parents = [_run(PARENT_LADDER, seed=s) for s in (1, 2)]
+    run_all(parents, results)
+    children = extend_runs(parents, [EXTRA_RATE, 0.01], results, jobs=2)
+    m = aggregate(StatePoint(0.8, TINY_MODEL.eps, 6.0), children, results, n_boot=20)
+    np.testing.assert_array_equal(m.rates, [0.1, 0.05, EXTRA_RATE, 0.01])
+    assert m.run_ids == tuple(c.run_id for c in children)
+    assert all(np.isfinite(m.curves["Sxy"][0]))
 
 
 def test_extend_runs_refuses_missing_and_failed_parents(tmp_path: Path) -> None:

@@ -407,6 +407,10 @@ def _cmd_deck(args: argparse.Namespace) -> int:
         raise ValueError(f"dt_rate = {params.integration.dt_rate!r} is not supported by "
                          "'wetgran deck': ladder.lmp runs every rate with one time step; "
                          "run it with 'wetgran measure --dt-rate ...', or leave --dt-rate out")
+    if params.ladder.adaptive:
+        raise ValueError(f"block_error = {params.ladder.block_error!r} is not supported by "
+                         "'wetgran deck': ladder.lmp runs a fixed strain per rate; run "
+                         "adaptive rungs with 'wetgran measure', or leave the target out")
     m, s = params.model, params.system
     packing = build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
                             mean_diameter=m.mean_diameter, density=m.density, C=m.C,
