@@ -27,9 +27,11 @@ PARENT_LADDER = LadderParams(rates=(0.1, 0.05), strain_per_rate=0.2, sample_ever
 EXTRA_RATE, EXTRA_STRAIN = 0.02, 0.003
 
 
-def _run(ladder: LadderParams, integrator: str = "verlet", seed: int = 1) -> RunParams:
+def _run(ladder: LadderParams, integrator: str = "verlet", seed: int = 1,
+         dt_rate: float = 0.0) -> RunParams:
     return RunParams(model=TINY_MODEL, system=SystemParams(phi=0.8, length=6, seed=seed),
-                     integration=replace(TINY_INTEGRATION, integrator=integrator),
+                     integration=replace(TINY_INTEGRATION, integrator=integrator,
+                                         dt_rate=dt_rate),
                      ladder=ladder)
 
 
@@ -56,8 +58,12 @@ def _observe(state: bytes, params: RunParams, workdir: Path) -> dict[str, np.nda
         lmp.close()
 
 
-@pytest.mark.parametrize("integrator", ["verlet", "gear"])
-def test_continuation_equals_the_run_from_scratch(integrator: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(("integrator", "dt_rate"), [
+    ("verlet", 0.0), ("gear", 0.0),
+    ("gear", 0.08),  # dt shrinks with the rate: the restart holds the last rung's dt
+])
+def test_continuation_equals_the_run_from_scratch(integrator: str, dt_rate: float,
+                                                  tmp_path: Path) -> None:
     """Parent + continuation from its restart state = the longer ladder run at once.
 
     At the start of the new rung the state is the same, so its first samples
@@ -67,7 +73,7 @@ def test_continuation_equals_the_run_from_scratch(integrator: str, tmp_path: Pat
     restart file keeps the bridge store and the Gear derivatives; only the
     order of the force sums may differ (round-off).
     """
-    parent = _run(PARENT_LADDER, integrator)
+    parent = _run(PARENT_LADDER, integrator, dt_rate=dt_rate)
     full = replace(parent, ladder=PARENT_LADDER.extended([EXTRA_RATE], EXTRA_STRAIN))
     first = run_ladder(parent)
     assert first.failure is None and first.state is not None
@@ -76,7 +82,8 @@ def test_continuation_equals_the_run_from_scratch(integrator: str, tmp_path: Pat
     assert child.failure is None and scratch.failure is None
     assert [rs.rate for rs in child.series] == [EXTRA_RATE]
     new, ref = child.series[0], scratch.series[2]
-    assert new.steps == ref.steps == 150
+    steps = full.ladder.steps_at(EXTRA_RATE, full.integration.dt_at(EXTRA_RATE))
+    assert new.steps == ref.steps == steps == (150 if dt_rate == 0 else 300)
     assert ref.data["bridges"][0] > 0, "the test needs bridges at the start of the new rung"
     for name in ("step", "strain", "bridges", "ruptured", "formed"):
         np.testing.assert_array_equal(new.data[name], ref.data[name], err_msg=name)
