@@ -1,23 +1,29 @@
 """Throughput of ``pair_style hertz/capillary`` against LAMMPS's granular Hertz styles.
 
-All styles run side by side, one after another, on the same sheared 2D
+All variants run side by side, one after another, on the same sheared 2D
 bidisperse packing at phi = 0.8 (:func:`wetgran.packing.build_packing`, then
 pre-sheared with bridges so that contacts and bridges exist), with the same
-integrator, time step, neighbour settings (``neighbor 0.3 bin``,
-``neigh_modify every 1 delay 0 check yes``), ``newton off`` (the plugin builds a
-newton-off list whatever the setting, and ``inputs/shear_setup.lmp`` uses it; the
-granular styles are as fast with it as with ``newton on``), ``comm_modify vel yes``
-(required by the granular styles) and Lees-Edwards
-shear (``fix deform 1 all deform 1 xy erate 0.01 remap v flip yes``):
+time step, neighbour settings (``neighbor 0.3 bin``,
+``neigh_modify every 1 delay 0 check yes``), ``comm_modify vel yes``
+(required by the granular styles) and Lees-Edwards shear
+(``fix deform 1 all deform 1 xy erate 0.01 remap v flip yes``), each under a
+``newton on`` and a ``newton off`` script:
 
 ``hertz/capillary``
-    the wetgran plugin with bridges: exponent 1.5, C = 1000, Fc = 1, eps = 0.01;
+    the wetgran plugin with bridges: exponent 1.5, C = 1e4, Fc = 1, eps = 0.01;
 ``hertz/capillary dry``
     the same without bridges (eps = 0): the same force law as the two below;
 ``gran/hertz/history``
-    frictionless and undamped: kn = 1000, kt = 0, gamma_n = gamma_t = 0, xmu = 0;
+    frictionless and undamped: kn = 1e4, kt = 0, gamma_n = gamma_t = 0, xmu = 0
+    (the reference of the ratios);
 ``granular``
-    ``pair_coeff * * hertz 1000 0 tangential linear_nohistory 0 0``.
+    ``pair_coeff * * hertz 1e4 0 tangential linear_nohistory 0 0``;
+``zero``
+    the floor, ``pair_style zero <2 R_max>`` (the cutoff of the dry styles): a
+    neighbour list, communication and the fixes, no force;
+``hertz/capillary nve/gear``
+    ``hertz/capillary`` with ``fix nve/gear`` instead of ``fix nve`` (Gear
+    against Verlet per step, same pair style).
 
 With ``kn = C`` the three dry styles compute the same force,
 ``kn sqrt(R_i R_j / (R_i + R_j)) delta^1.5``: their trajectories agree (checked
@@ -27,14 +33,16 @@ process (the wheel's executable, which loads the plugin itself) under
 ``steps`` timed steps; the time is LAMMPS's own ``Loop time`` of the timed run,
 and the throughput is ``atoms * steps / Loop time`` (atom-steps per second).
 LAMMPS also reports the CPU share of the run (``% CPU use``): the CPU-time
-throughput ``atoms * steps / (Loop time * CPU share)`` is printed as well, as
-a check for a machine shared with other work.  Repeats are interleaved over
-the styles and the median is reported.  Finally the 2-rank MPI speed-up of
-``hertz/capillary`` at the largest size.
+throughput ``atoms * steps / (Loop time * CPU share)`` is the number to use on
+a machine shared with other work, and the ratios are formed from it.  Where
+the time goes is LAMMPS's own breakdown (Pair, Neigh, Comm, Modify, Output,
+Other, in per cent of the loop time).  Repeats are interleaved over the
+variants and newton settings, and the median is reported.  Finally (``--part
+mpi``) the 2-rank MPI speed-up of ``hertz/capillary`` at the largest size.
 
-Run from the project root (about 4-5 minutes; ``--quick``: under a minute)::
+Run from the project root (about 5-8 minutes; ``--quick``: about a minute)::
 
-    .venv/bin/python benchmarks/bench_pair.py [--quick] [--repeats 3]
+    nice .venv/bin/python benchmarks/bench_pair.py [--quick] [--repeats 3]
 
 No assertions: it prints a table and writes ``benchmarks/results.json``.
 """
@@ -70,17 +78,37 @@ SKIN = 0.3
 RATE = 0.01
 PRESHEAR_RATE = 0.1
 
+HARDNESS = 1.0e4
+"""C of hertz/capillary and kn of the granular styles."""
+
+NEWTONS = ("on", "off")
+"""``newton`` settings of the scripts."""
+
+FLOOR = "zero"
+"""The floor: ``pair_style zero`` with the cutoff of the dry styles."""
+
 STYLES: dict[str, list[str]] = {
     "hertz/capillary": ["pair_style hertz/capillary exponent 1.5",
-                        "pair_coeff * * 1000.0 1.0 0.01"],
+                        f"pair_coeff * * {HARDNESS} 1.0 0.01"],
     "hertz/capillary dry": ["pair_style hertz/capillary exponent 1.5",
-                            "pair_coeff * * 1000.0 0.0 0.0"],
-    "gran/hertz/history": ["pair_style gran/hertz/history 1000.0 0.0 0.0 0.0 0.0 0",
+                            f"pair_coeff * * {HARDNESS} 0.0 0.0"],
+    "gran/hertz/history": [f"pair_style gran/hertz/history {HARDNESS} 0.0 0.0 0.0 0.0 0",
                            "pair_coeff * *"],
     "granular": ["pair_style granular",
-                 "pair_coeff * * hertz 1000.0 0.0 tangential linear_nohistory 0.0 0.0"],
+                 f"pair_coeff * * hertz {HARDNESS} 0.0 tangential linear_nohistory 0.0 0.0"],
+    FLOOR: ["pair_style zero {cutoff:.10g}", "pair_coeff * *"],
 }
-"""Pair style commands of every benchmarked style."""
+"""Pair style commands of every benchmarked style (``{cutoff}``: 2 R_max of the packing)."""
+
+VARIANTS: dict[str, tuple[str, str]] = {
+    "hertz/capillary": ("hertz/capillary", "nve"),
+    "hertz/capillary dry": ("hertz/capillary dry", "nve"),
+    "gran/hertz/history": ("gran/hertz/history", "nve"),
+    "granular": ("granular", "nve"),
+    FLOOR: (FLOOR, "nve"),
+    "hertz/capillary nve/gear": ("hertz/capillary", "nve/gear"),
+}
+"""Measured variants: name -> (style of :data:`STYLES`, integrator)."""
 
 
 @dataclass(frozen=True)
@@ -157,12 +185,17 @@ class Measurement:
 # ------------------------------------------------------------------ decks
 
 
-def header(datafile: Path) -> list[str]:
+def header(datafile: Path, newton: str = "off") -> list[str]:
     """Common set-up: 2D spheres read from ``datafile`` (relative to the work directory)."""
     return [
         "units lj", "dimension 2", "atom_style sphere", "boundary p p p",
-        "newton off", "comm_modify vel yes", f"read_data {datafile.name}",
+        f"newton {newton}", "comm_modify vel yes", f"read_data {datafile.name}",
     ]
+
+
+def pair_lines(style: str, cutoff: float) -> list[str]:
+    """The pair commands of ``style``; ``cutoff`` is that of the floor."""
+    return [line.format(cutoff=cutoff) for line in STYLES[style]]
 
 
 def dynamics(integrator: str = "nve") -> list[str]:
@@ -193,10 +226,14 @@ def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve") -> str:
-    """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``."""
-    lines = header(datafile) + STYLES[style] + dynamics(integrator) + [
-        "thermo_style custom step atoms ke", f"thermo {size.steps}",
+def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve",
+               newton: str = "off", cutoff: float = 0.0) -> str:
+    """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``.
+
+    ``cutoff`` is the cutoff of the floor style (unused by the others).
+    """
+    lines = header(datafile, newton) + pair_lines(style, cutoff) + dynamics(integrator) + [
+        "thermo_style custom step atoms ke", "thermo_modify norm no", f"thermo {size.steps}",
         f"run {size.warmup}", f"run {size.steps}",
         "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",
         "variable z equal c_cnsum/atoms",
@@ -207,7 +244,7 @@ def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve") 
                   "thermo_style custom step atoms ke v_z v_zb"]
     else:
         lines += ["thermo_style custom step atoms ke v_z"]
-    lines += ["run 0 post no"]
+    lines += ["thermo_modify norm no", "run 0 post no"]
     return "\n".join(lines) + "\n"
 
 
@@ -218,6 +255,8 @@ LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+
 CPU = re.compile(r"^(\S+)% CPU use with", re.M)
 SECTION = re.compile(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|([^\n]*)$", re.M)
 BUILDS = re.compile(r"^Neighbor list builds = (\d+)", re.M)
+SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
+"""Sections of LAMMPS's timing breakdown."""
 
 
 def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1) -> str:
@@ -304,10 +343,18 @@ def machine() -> dict[str, Any]:
 # ------------------------------------------------------------------ main
 
 
+FLOOR_CUTOFF: dict[float, float] = {}
+"""Cutoff of the floor per box length: 2 R_max of the packing, set by :func:`prepare`."""
+
+
 def prepare(size: Size, workdir: Path) -> tuple[Path, int]:
-    """Build the packing of ``size`` and pre-shear it; return the data file and N."""
+    """Build the packing of ``size`` and pre-shear it; return the data file and N.
+
+    Also records the floor's cutoff in :data:`FLOOR_CUTOFF`.
+    """
     t0 = time.perf_counter()
     packing = build_packing(PHI, size.length, SEED)
+    FLOOR_CUTOFF[size.length] = 2.0 * float(packing.radii.max())
     relaxed = packing.write_data(workdir / f"relaxed_L{size.length:g}.data")
     sheared = workdir / f"sheared_L{size.length:g}.data"
     procs = min(2, os.cpu_count() or 1)
@@ -340,14 +387,19 @@ def measure(deck: str, workdir: Path, name: str, procs: int, style: str,
 
 
 def bench_styles(size: Size, sheared: Path, repeats: int, workdir: Path, min_cpu_share: float,
-                 retries: int) -> dict[str, list[Measurement]]:
-    """Time every style ``repeats`` times (interleaved) on the pre-sheared state."""
-    results: dict[str, list[Measurement]] = {style: [] for style in STYLES}
+                 retries: int) -> dict[str, dict[str, list[Measurement]]]:
+    """Time every variant under every newton setting ``repeats`` times (interleaved)."""
+    results: dict[str, dict[str, list[Measurement]]] = {
+        newton: {variant: [] for variant in VARIANTS} for newton in NEWTONS}
+    cutoff = FLOOR_CUTOFF[size.length]
     for rep in range(repeats):
-        for style in STYLES:
-            name = f"L{size.length:g}_{style.replace('/', '_').replace(' ', '_')}_{rep}"
-            results[style] += measure(bench_deck(sheared, style, size), workdir, name, 1,
-                                      style, min_cpu_share, retries)
+        for newton in NEWTONS:
+            for variant, (style, integrator) in VARIANTS.items():
+                tag = variant.replace("/", "_").replace(" ", "_")
+                name = f"L{size.length:g}_newton{newton}_{tag}_{rep}"
+                deck = bench_deck(sheared, style, size, integrator, newton, cutoff)
+                results[newton][variant] += measure(deck, workdir, name, 1, variant,
+                                                    min_cpu_share, retries)
     return results
 
 
@@ -383,8 +435,10 @@ def summarise(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
         "loop_time": median([m.loop_time for m in use]),
         "cpu_share": median([m.cpu_share for m in use]),
         "runs_used": len(use), "contended": not good,
-        "sections": {k: median([m.sections.get(k, 0.0) for m in use])
-                     for k in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")},
+        "cpu_time": median([m.loop_time * m.cpu_share * m.procs for m in use]),
+        "sections": {k: median([m.sections.get(k, 0.0) for m in use]) for k in SECTIONS},
+        "percent": {k: median([100.0 * m.sections.get(k, 0.0) / m.loop_time for m in use])
+                    for k in SECTIONS},
         "neighbor_builds": ms[0].neighbor_builds,
         "ke_final": ms[0].ke_final,
         "contacts_per_atom": ms[0].contacts_per_atom,
@@ -394,32 +448,48 @@ def summarise(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
     }
 
 
-def print_styles(table: dict[str, dict[str, Any]]) -> None:
-    """The side-by-side table (adds the ratios against the reference to ``table``)."""
+def print_styles(table: dict[str, dict[str, dict[str, Any]]]) -> None:
+    """The side-by-side table; adds to ``table`` the CPU-time ratios against the
+    reference and the floor, the nanoseconds per atom-step, and Gear against Verlet."""
     print()
-    print(f"{'size':<8} {'N':>6} {'style':<20} {'Matom-step/s':>12} {'ratio':>6} "
-          f"{'CPU Matom-step/s':>16} {'ratio':>6} {'CPU':>5} {'Pair%':>6} {'Neigh%':>6} "
-          f"{'z':>5} {'z_b':>5}")
-    for size_key, styles in table.items():
-        ref = styles[REFERENCE]
-        for style, s in styles.items():
-            if style.startswith("_"):
-                continue
-            s["ratio"] = s["throughput"] / ref["throughput"]
-            s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
-            total = s["loop_time"]
-            print(f"{size_key:<8} {s['atoms']:>6} {style:<20} {s['throughput'] / 1e6:>12.3f} "
-                  f"{s['ratio']:>6.2f} {s['cpu_throughput'] / 1e6:>16.3f} "
-                  f"{s['cpu_ratio']:>6.2f} {s['cpu_share']:>5.2f} "
-                  f"{100 * s['sections']['Pair'] / total:>6.1f} "
-                  f"{100 * s['sections']['Neigh'] / total:>6.1f} "
-                  f"{s['contacts_per_atom']:>5.2f} {s['bridges_per_atom']:>5.2f}"
-                  f"{'  (contended)' if s.get('contended') else ''}")
-        dry = [styles[k]["ke_final"] for k in ("hertz/capillary dry", REFERENCE, "granular")]
-        spread = (max(dry) - min(dry)) / abs(dry[1])
-        styles["_dry_final_ke_spread"] = spread
-        print(f"{size_key:<8} final KE of the 3 dry styles (same force law): "
-              f"{', '.join(f'{v:.10g}' for v in dry)} (relative spread {spread:.1e})")
+    print(f"{'newton':<6} {'size':<6} {'N':>6} {'variant':<25} {'CPU Mat-st/s':>12} "
+          f"{'/gran':>6} {'/floor':>6} {'CPU':>5} {'ns/at-st':>8} {'-floor':>7} "
+          + " ".join(f"{k[:5] + '%':>6}" for k in SECTIONS if k != "Output")
+          + f" {'z':>5} {'z_b':>5}")
+    for newton, sizes in table.items():
+        for size_key, variants in sizes.items():
+            ref, floor = variants[REFERENCE], variants[FLOOR]
+            for variant, s in variants.items():
+                if variant.startswith("_"):
+                    continue
+                s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
+                s["ratio"] = s["throughput"] / ref["throughput"]
+                s["cpu_ratio_floor"] = s["cpu_throughput"] / floor["cpu_throughput"]
+                s["ns_per_atom_step"] = 1e9 / s["cpu_throughput"]
+                s["ns_above_floor"] = s["ns_per_atom_step"] - 1e9 / floor["cpu_throughput"]
+                pct = " ".join(f"{s['percent'][k]:>6.1f}" for k in SECTIONS if k != "Output")
+                print(f"{newton:<6} {size_key:<6} {s['atoms']:>6} {variant:<25} "
+                      f"{s['cpu_throughput'] / 1e6:>12.3f} {s['cpu_ratio']:>6.2f} "
+                      f"{s['cpu_ratio_floor']:>6.2f} {s['cpu_share']:>5.2f} "
+                      f"{s['ns_per_atom_step']:>8.1f} {s['ns_above_floor']:>7.1f} {pct} "
+                      f"{s['contacts_per_atom']:>5.2f} {s['bridges_per_atom']:>5.2f}"
+                      f"{'  (contended)' if s.get('contended') else ''}")
+            dry = [variants[k]["ke_final"] for k in ("hertz/capillary dry", REFERENCE, "granular")]
+            spread = (max(dry) - min(dry)) / abs(dry[1])
+            variants["_dry_final_ke_spread"] = spread
+            verlet, gear = variants["hertz/capillary"], variants["hertz/capillary nve/gear"]
+            steps = verlet["steps"]
+            per_step = {"nve_us": 1e6 * verlet["cpu_time"] / steps,
+                        "gear_us": 1e6 * gear["cpu_time"] / gear["steps"]}
+            per_step["ratio"] = per_step["gear_us"] / per_step["nve_us"]
+            per_step["modify_us"] = {
+                k: 1e6 * v["sections"]["Modify"] * v["cpu_share"] / v["steps"]
+                for k, v in (("nve", verlet), ("gear", gear))}
+            variants["_gear_vs_nve"] = per_step
+            print(f"{newton:<6} {size_key:<6} final KE of the 3 dry styles (same force law): "
+                  f"{', '.join(f'{v:.10g}' for v in dry)} (relative spread {spread:.1e}); "
+                  f"CPU us/step nve {per_step['nve_us']:.2f}, nve/gear "
+                  f"{per_step['gear_us']:.2f}: gear/nve {per_step['ratio']:.2f}")
 
 
 def print_mpi(mpi: dict[str, Any]) -> None:
@@ -482,12 +552,14 @@ def main(argv: list[str] | None = None) -> int:
         for size in sizes if args.part != "mpi" else sizes[-1:]:
             sheared[size] = prepare(size, workdir)[0]
         if args.part in ("all", "styles"):
-            table = {}
+            table: dict[str, dict[str, Any]] = {newton: {} for newton in NEWTONS}
             for size in sizes:
                 res = bench_styles(size, sheared[size], args.repeats, workdir,
                                    args.min_cpu_share, args.retries)
-                table[f"L={size.length:g}"] = {style: summarise(ms, args.min_cpu_share)
-                                               for style, ms in res.items()}
+                for newton in NEWTONS:
+                    table[newton][f"L={size.length:g}"] = {
+                        variant: summarise(ms, args.min_cpu_share)
+                        for variant, ms in res[newton].items()}
             result["results"] = table
             result["styles_machine"] = info
         if args.part in ("all", "mpi"):
@@ -515,7 +587,8 @@ def main(argv: list[str] | None = None) -> int:
         "repeats": args.repeats, "elapsed_s": elapsed,
         "settings": {"phi": PHI, "seed": SEED, "dt": DT, "skin": SKIN, "rate": RATE,
                      "preshear_rate": PRESHEAR_RATE, "sizes": [asdict(s) for s in sizes],
-                     "styles": STYLES, "reference": REFERENCE,
+                     "styles": STYLES, "variants": VARIANTS, "newtons": NEWTONS,
+                     "reference": REFERENCE, "floor": FLOOR, "floor_cutoff": FLOOR_CUTOFF,
                      "min_cpu_share": args.min_cpu_share, "retries": args.retries,
                      "retry_budget_s": args.retry_budget},
     })

@@ -28,6 +28,10 @@ using Wetgran::Exponent;
 static constexpr const char *STORE_ID = "HERTZ_CAPILLARY_BRIDGES";
 static constexpr const char *FLIP_ID = "HERTZ_CAPILLARY_FLIP_REMAP";
 
+// newton on: most bridge events of one ghost atom in one step (a ghost
+// can form a bridge with every owned atom it touches); sizes reverse comm
+static constexpr int MAXGHOSTEVENTS = 24;
+
 /* ---------------------------------------------------------------------- */
 
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
@@ -46,6 +50,11 @@ PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
   track_events = false;
   atomevent = nullptr;
   maxevent = 0;
+
+  newton_list = false;
+  comm_mode = COMM_EVENTS;
+  event_maxpartners = 0;
+  comm_reverse = 1 + 3 * MAXGHOSTEVENTS;
 
   nextra = NEXTRA;
   pvector = new double[nextra];
@@ -187,11 +196,17 @@ void PairHertzCapillary::init_style()
   if (atom->tag_enable == 0)
     error->all(FLERR, "Pair style hertz/capillary requires atom IDs ('atom_modify id yes')");
 
-  // our own half list with newton off, whatever the global setting: every
-  // pair with an owned atom is visited on that atom's rank, so each rank
-  // can keep the bridges of its owned atoms without reverse communication
+  // newton off: a half list with newton off, every pair with an owned atom
+  // is visited on that atom's rank, which keeps the bridges of its owned
+  // atoms.  newton on: a half list with newton on, each pair once; forces
+  // on ghosts go back with LAMMPS's reverse comm, bridge events of ghosts
+  // with our own (send_ghost_events)
 
-  neighbor->add_request(this, NeighConst::REQ_NEWTON_OFF);
+  newton_list = force->newton_pair != 0;
+  if (newton_list)
+    neighbor->add_request(this);
+  else
+    neighbor->add_request(this, NeighConst::REQ_NEWTON_OFF);
 
   if (!store) {
     store = dynamic_cast<FixBridgeStore *>(modify->get_fix_by_id(STORE_ID));
@@ -363,6 +378,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
   const int *type = atom->type;
   const int nlocal = atom->nlocal;
   const double n = exponent;
+  const int newton = newton_list ? 1 : 0;
 
   // the bridge store is keyed by atom ID; between neighbor-list builds the
   // state is cached as one flag per list slot
@@ -392,7 +408,8 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double dely = ytmp - x[j][1];
       const double delz = ztmp - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
-      const double radsum = radi + radius[j];
+      const double radj = radius[j];
+      const double radsum = radi + radj;
 
       // bridge state before this evaluation
       bool bridged = flag[jj];
@@ -405,55 +422,69 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double s = r - radsum;
       const double fc = fcap[itype][jtype];
 
-      // hysteretic bridge update, before forces
+      // hysteretic bridge update, before forces; with newton on, the owner
+      // of a ghost j learns of the event in send_ghost_events()
       const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
-      if (event != BridgeEvent::NONE && track_events) {
-        atomevent[i] = 1;
-        if (jlocal) atomevent[j] = 1;
-      }
-      if (event == BridgeEvent::FORMED) {
-        flag[jj] = 1;
-        add_bridge(records[i], tag[j], 0.5, maxpartners);
-        if (jlocal) add_bridge(records[j], tag[i], 0.5, maxpartners);
-      } else if (event == BridgeEvent::RUPTURED) {
-        flag[jj] = 0;
-        const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
-        remove_bridge(records[i], tag[j], ediss);
-        if (jlocal) remove_bridge(records[j], tag[i], ediss);
+      if (event != BridgeEvent::NONE) {
+        if (track_events) {
+          atomevent[i] = 1;
+          if (jlocal) atomevent[j] = 1;
+        }
+        if (event == BridgeEvent::FORMED) {
+          flag[jj] = 1;
+          add_bridge(records[i], tag[j], 0.5, maxpartners);
+          if (jlocal)
+            add_bridge(records[j], tag[i], 0.5, maxpartners);
+          else if (newton)
+            add_ghost_event(j, tag[i], 1, 0.0);
+        } else {
+          flag[jj] = 0;
+          const double ediss = 0.5 * Wetgran::bridge_energy(fc, s);
+          remove_bridge(records[i], tag[j], ediss);
+          if (jlocal)
+            remove_bridge(records[j], tag[i], ediss);
+          else if (newton)
+            add_ghost_event(j, tag[i], 0, ediss);
+        }
       }
 
-      // forces: Eq. (3a) repulsion on overlap, constant bridge attraction
-      double fscalar = 0.0, evdwl = 0.0;
-      if (s < 0.0) {
-        const double delta = -s;
-        const double frep = Wetgran::repulsion_force<E>(
-            hardness[itype][jtype], Wetgran::reduced_radius(radi, radius[j]), delta, n);
-        fscalar += frep;
-        if (EVFLAG) {
+      // forces: Eq. (3a) repulsion on overlap, constant bridge attraction.
+      // Without branches on the overlap or the bridge (both change from
+      // pair to pair and would be mispredicted): the Hertz law of a zero
+      // overlap is zero; 1/r is computed beside it, off its latency chain
+      const double rinv = (r > 0.0) ? 1.0 / r : 0.0;
+      const double delta = std::max(-s, 0.0);
+      const double frep = Wetgran::repulsion_force<E>(
+          hardness[itype][jtype], Wetgran::reduced_radius(radi, radj), delta, n);
+      const double fscalar = frep + (bridged ? Wetgran::bridge_force(fc) : 0.0);
+      double evdwl = 0.0;
+      if (EVFLAG) {
+        if (delta > 0.0) {
           evdwl += Wetgran::repulsion_energy(frep, delta, n);
           // overlap in units of s_c (of length when s_c = 0), for run guards
           const double sc = scrit[itype][jtype];
           maxoverlap = std::max(maxoverlap, (sc > 0.0) ? delta / sc : delta);
         }
-      }
-      if (bridged) {
-        fscalar += Wetgran::bridge_force(fc);
-        if (EVFLAG) evdwl += Wetgran::bridge_energy(fc, s);
+        if (bridged) evdwl += Wetgran::bridge_energy(fc, s);
       }
       if (fscalar == 0.0 && evdwl == 0.0) continue;
 
-      const double fpair = (r > 0.0) ? fscalar / r : 0.0;
+      // the force on a ghost j is kept with newton on (reverse comm)
+      const double fpair = fscalar * rinv;
       f[i][0] += delx * fpair;
       f[i][1] += dely * fpair;
       f[i][2] += delz * fpair;
-      if (jlocal) {
+      if (newton || jlocal) {
         f[j][0] -= delx * fpair;
         f[j][1] -= dely * fpair;
         f[j][2] -= delz * fpair;
       }
-      if (EVFLAG) ev_tally(i, j, nlocal, 0, evdwl, 0.0, fpair, delx, dely, delz);
+      if (EVFLAG) ev_tally(i, j, nlocal, newton, evdwl, 0.0, fpair, delx, dely, delz);
     }
   }
+  if (newton_list) send_ghost_events();
+  maxpartners = std::max(maxpartners, event_maxpartners);
+  event_maxpartners = 0;
   if (maxpartners) store->ensure_maxexchange((int) maxpartners);
 }
 
@@ -484,8 +515,10 @@ void PairHertzCapillary::remove_bridge(BridgeRecord &rec, tagint partner, double
 
 /* ----------------------------------------------------------------------
    after a neighbor-list build: one flag per list slot from the ID-keyed
-   store.  A bridge whose pair is not in the new list has a partner beyond
-   the neighbor cutoff, hence beyond s_c: it ruptured in this step.
+   store.  A bridge whose pair is not in the new list
+   has a partner beyond the neighbor cutoff, hence beyond s_c: it ruptured
+   in this step.  With newton on, a pair with a ghost j is in one list only:
+   the bridges found for ghosts are summed onto their owners (reverse comm).
    Collective: every rank builds its lists at the same step.
 ------------------------------------------------------------------------- */
 
@@ -493,6 +526,7 @@ void PairHertzCapillary::map_bridges_to_list()
 {
   const tagint *tag = atom->tag;
   const int nlocal = atom->nlocal;
+  const int nall = nlocal + atom->nghost;
   const int inum = list->inum;
   const int *ilist = list->ilist;
   const int *numneigh = list->numneigh;
@@ -500,7 +534,7 @@ void PairHertzCapillary::map_bridges_to_list()
   std::vector<BridgeRecord> &records = store->records;
 
   slot.assign(atom->nmax, 0);
-  std::vector<int> found(nlocal, 0);
+  found.assign(newton_list ? nall : nlocal, 0);
   bigint total = 0;
   for (int ii = 0; ii < inum; ii++) total += numneigh[ilist[ii]];
   flags.assign(total, 0);
@@ -518,10 +552,14 @@ void PairHertzCapillary::map_bridges_to_list()
         if (std::find(p.begin(), p.end(), tag[j]) == p.end()) continue;
         flags[pos + jj] = 1;
         found[i]++;
-        if (j < nlocal) found[j]++;
+        if (j < nlocal || newton_list) found[j]++;
       }
     }
     pos += jnum;
+  }
+  if (newton_list) {
+    comm_mode = COMM_FOUND;
+    comm->reverse_comm(this, 1);
   }
 
   std::vector<double> unknown;
@@ -537,6 +575,110 @@ void PairHertzCapillary::map_bridges_to_list()
                      "Pair style hertz/capillary: {} capillary bridge end(s) lost their partner "
                      "atom (deleted): booked as ruptures without dissipated energy",
                      lost);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   newton on: bridge events of ghost atoms, kept per atom index until
+   send_ghost_events() hands them to the owners
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::add_ghost_event(int j, tagint partner, int formed, double ediss)
+{
+  if ((int) event_head.size() <= j) event_head.resize(atom->nmax, -1);
+  if (event_head[j] < 0) event_touched.push_back(j);
+  ghost_events.push_back({partner, ediss, formed, event_head[j]});
+  event_head[j] = (int) ghost_events.size() - 1;
+}
+
+/* ----------------------------------------------------------------------
+   an event of owned atom i with partner ID t, received from a ghost image
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::apply_event(int i, tagint partner, int formed, double ediss)
+{
+  if (formed)
+    add_bridge(store->records[i], partner, 0.5, event_maxpartners);
+  else
+    remove_bridge(store->records[i], partner, ediss);
+  if (track_events) atomevent[i] = 1;
+}
+
+/* ----------------------------------------------------------------------
+   reverse comm of the ghost events of this step; on one rank only when
+   there are any, on several when any rank has one (one reduction)
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::send_ghost_events()
+{
+  int any = ghost_events.empty() ? 0 : 1;
+  if (comm->nprocs > 1) {
+    int anyall = 0;
+    MPI_Allreduce(&any, &anyall, 1, MPI_INT, MPI_MAX, world);
+    any = anyall;
+  }
+  if (!any) return;
+  comm_mode = COMM_EVENTS;
+  comm->reverse_comm(this);
+  for (const int j : event_touched) event_head[j] = -1;
+  event_touched.clear();
+  ghost_events.clear();
+}
+
+/* ----------------------------------------------------------------------
+   COMM_FOUND: bridges found per ghost; COMM_EVENTS: per ghost, the number
+   of its events, then partner ID, formed, dissipated energy of each
+------------------------------------------------------------------------- */
+
+int PairHertzCapillary::pack_reverse_comm(int n, int first, double *buf)
+{
+  int m = 0;
+  const int last = first + n;
+  if (comm_mode == COMM_FOUND) {
+    for (int i = first; i < last; i++) buf[m++] = found[i];
+    return m;
+  }
+  const int nhead = (int) event_head.size();
+  for (int i = first; i < last; i++) {
+    const int start = m++;
+    int count = 0;
+    for (int e = (i < nhead) ? event_head[i] : -1; e >= 0; e = ghost_events[e].next) {
+      if (++count > MAXGHOSTEVENTS)
+        error->one(FLERR,
+                   "Pair style hertz/capillary: ghost atom {} has more than {} bridge events "
+                   "in one step; use 'newton off'",
+                   atom->tag[i], MAXGHOSTEVENTS);
+      buf[m++] = ubuf(ghost_events[e].partner).d;
+      buf[m++] = ghost_events[e].formed;
+      buf[m++] = ghost_events[e].ediss;
+    }
+    buf[start] = count;
+  }
+  return m;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairHertzCapillary::unpack_reverse_comm(int n, int *list, double *buf)
+{
+  int m = 0;
+  const int nlocal = atom->nlocal;
+  if (comm_mode == COMM_FOUND) {
+    for (int i = 0; i < n; i++) found[list[i]] += (int) buf[m++];
+    return;
+  }
+  for (int i = 0; i < n; i++) {
+    const int j = list[i];
+    const int count = (int) buf[m++];
+    for (int c = 0; c < count; c++, m += 3) {
+      const tagint partner = (tagint) ubuf(buf[m]).i;
+      const int formed = (int) buf[m + 1];
+      // j may be a ghost itself (a corner image): pass the event on
+      if (j < nlocal)
+        apply_event(j, partner, formed, buf[m + 2]);
+      else
+        add_ghost_event(j, partner, formed, buf[m + 2]);
+    }
   }
 }
 
@@ -872,6 +1014,7 @@ double PairHertzCapillary::memory_usage()
   double bytes = Pair::memory_usage();
   bytes += (double) flags.capacity() * sizeof(char);
   bytes += (double) slot.capacity() * sizeof(bigint);
+  bytes += (double) found.capacity() * sizeof(int);
   bytes += (double) maxevent * sizeof(int);
   return bytes;
 }

@@ -248,6 +248,13 @@ def neighbor_builds(log: str) -> int:
     return sum(int(n) for n in re.findall(r"^Neighbor list builds = (\d+)", log, re.MULTILINE))
 
 
+def total_neighbors(log: str) -> int:
+    """``Total # of neighbors`` of the first run in a LAMMPS log (all ranks)."""
+    match = re.search(r"^Total # of neighbors = (\d+)", log, re.MULTILINE)
+    assert match, "no neighbor count in the log"
+    return int(match.group(1))
+
+
 def flip_steps(trace: Trace) -> NDArray[np.int64]:
     """Trace indices of the steps at which ``fix deform`` flipped the tilt (xy dropped)."""
     return np.flatnonzero(np.diff(trace["xy"]) < 0.0) + 1
@@ -619,13 +626,25 @@ def test_write_data_keeps_coefficients(
 
 @pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
 def test_newton_on_off(shear: Callable[..., Output], nprocs: int) -> None:
-    """7. ``newton on`` and ``newton off`` give the same run (the style uses its own list)."""
+    """7. ``newton on`` and ``newton off`` give the same run.
+
+    With ``newton on`` the style computes each pair once (a half list with
+    newton on: fewer pairs than the newton-off list, which holds a pair with
+    a ghost atom on both sides); the forces on ghosts go back with LAMMPS's
+    reverse comm, the bridges formed and ruptured by ghost atoms with the
+    style's own.  Through box flips, on 1 rank (periodic images) and on 2
+    (ghosts of the other rank), bridge counts must agree exactly at every
+    step and the rest to round-off.
+    """
     on = shear(Shear(newton=True, processors=ranks(nprocs)), nprocs)
     off = shear(Shear(newton=False, processors=ranks(nprocs)), nprocs)
     assert_meaningful(on)
+    assert flip_steps(on.trace).size >= 1
     assert LOST_WARNING not in off.log
     assert_invariant(off.trace, "newton off")
     assert_same_run(off, on, "newton off vs on")
+    pairs_on, pairs_off = total_neighbors(on.log), total_neighbors(off.log)
+    assert 0 < pairs_on < pairs_off, f"newton on: {pairs_on} pairs, off: {pairs_off}"
 
 
 @pytest.mark.parametrize("nprocs", [ONE_RANK, TWO_RANKS])
