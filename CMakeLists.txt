@@ -81,6 +81,9 @@ target_compile_definitions(wetgranplugin PRIVATE
   WETGRAN_VERSION="${PROJECT_VERSION}"
   WETGRAN_LAMMPS_VERSION="${LAMMPS_VERSION_STRING}")
 target_compile_options(wetgranplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)
+# std::sqrt without the errno branch (the pair loop never takes the root of a
+# negative number, and nothing reads errno): no IEEE semantics change
+target_compile_options(wetgranplugin PRIVATE -fno-math-errno)
 # LAMMPS and MPI symbols resolve against the liblammps.so the host has loaded
 target_link_libraries(wetgranplugin PRIVATE "${LAMMPS_LIBRARY}")
 set_target_properties(wetgranplugin PROPERTIES PREFIX "" SUFFIX ".so" OUTPUT_NAME wetgranplugin)

@@ -379,6 +379,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
   const int nlocal = atom->nlocal;
   const double n = exponent;
   const int newton = newton_list ? 1 : 0;
+  const bool track = track_events;
 
   // the bridge store is keyed by atom ID; between neighbor-list builds the
   // state is cached as one flag per list slot
@@ -398,6 +399,9 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const double radi = radius[i];
     const int itype = type[i];
+    const double *const hard_i = hardness[itype];
+    const double *const fcap_i = fcap[itype];
+    const double *const scrit_i = scrit[itype];
     const int *jlist = firstneigh[i];
     const int jnum = numneigh[i];
     char *flag = flags.data() + slot[i];
@@ -420,13 +424,13 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const bool jlocal = j < nlocal;
       const double r = std::sqrt(rsq);
       const double s = r - radsum;
-      const double fc = fcap[itype][jtype];
+      const double fc = fcap_i[jtype];
 
       // hysteretic bridge update, before forces; with newton on, the owner
       // of a ghost j learns of the event in send_ghost_events()
-      const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit[itype][jtype]);
+      const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit_i[jtype]);
       if (event != BridgeEvent::NONE) {
-        if (track_events) {
+        if (track) {
           atomevent[i] = 1;
           if (jlocal) atomevent[j] = 1;
         }
@@ -455,14 +459,14 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double rinv = (r > 0.0) ? 1.0 / r : 0.0;
       const double delta = std::max(-s, 0.0);
       const double frep = Wetgran::repulsion_force<E>(
-          hardness[itype][jtype], Wetgran::reduced_radius(radi, radj), delta, n);
+          hard_i[jtype], Wetgran::reduced_radius(radi, radj), delta, n);
       const double fscalar = frep + (bridged ? Wetgran::bridge_force(fc) : 0.0);
       double evdwl = 0.0;
       if (EVFLAG) {
         if (delta > 0.0) {
           evdwl += Wetgran::repulsion_energy(frep, delta, n);
           // overlap in units of s_c (of length when s_c = 0), for run guards
-          const double sc = scrit[itype][jtype];
+          const double sc = scrit_i[jtype];
           maxoverlap = std::max(maxoverlap, (sc > 0.0) ? delta / sc : delta);
         }
         if (bridged) evdwl += Wetgran::bridge_energy(fc, s);
