@@ -353,8 +353,9 @@ void PairHertzCapillary::compute(int eflag, int vflag)
 
 /* ----------------------------------------------------------------------
    per-atom event flags of this force evaluation, zero for the owned atoms;
-   the style's own newton-off list sees a pair with a ghost on both ranks, so
-   every owner flags its own atom and no communication is needed
+   with newton off the list holds a pair with a ghost on both ranks, so every
+   owner flags its own atom; with newton on the owner of a ghost flags it
+   when the event arrives (apply_event)
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::clear_events()
@@ -455,8 +456,8 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       // forces: Eq. (3a) repulsion on overlap, constant bridge attraction.
       // Without branches on the overlap or the bridge (both change from
       // pair to pair and would be mispredicted): the Hertz law of a zero
-      // overlap is zero; 1/r is computed beside it, off its latency chain
-      const double rinv = (r > 0.0) ? 1.0 / r : 0.0;
+      // overlap is zero.  The same floating-point operations as the
+      // branched form, so that newton-off runs are unchanged to the bit
       const double delta = std::max(-s, 0.0);
       const double frep = Wetgran::repulsion_force<E>(
           hard_i[jtype], Wetgran::reduced_radius(radi, radj), delta, n);
@@ -474,7 +475,7 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       if (fscalar == 0.0 && evdwl == 0.0) continue;
 
       // the force on a ghost j is kept with newton on (reverse comm)
-      const double fpair = fscalar * rinv;
+      const double fpair = (r > 0.0) ? fscalar / r : 0.0;
       f[i][0] += delx * fpair;
       f[i][1] += dely * fpair;
       f[i][2] += delz * fpair;
