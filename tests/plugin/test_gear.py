@@ -354,7 +354,14 @@ def test_sorting_keeps_history(tmp_path: Path) -> None:
 
     Sorting permutes the local atoms (``copy_arrays``); a history left behind
     would give the atoms wrong derivatives at once.  Counts exact, positions
-    to round-off (the pair sums run in another order; measured 9e-12).
+    and velocities to round-off: the pair sums run in another order.  With
+    ``newton on`` (the default of :class:`Shear`) the style's newton-on list
+    also sums the forces on ghost images apart and adds them to the owners
+    by reverse comm, which changes the order more between atom orders:
+    measured 1.8e-11 in positions and 9.0e-11 in velocities (relative to
+    the largest), against 6e-12 and 3.9e-11 with ``newton off`` or before
+    the newton-on list; hence 3 x :data:`ROUND_OFF`.  A lost history
+    changes positions by > 1e-6 within a few steps.
     """
     p = Shear(integrator=GEAR)
     sorted_run = run_shear(tmp_path / "sorted", replace(p, sort="10 0.5"))
@@ -365,7 +372,7 @@ def test_sorting_keeps_history(tmp_path: Path) -> None:
     assert not np.array_equal(local_order(tmp_path / "sorted"), ids), "no sorting happened"
     assert_invariant(sorted_run.trace, "sorted")
     assert_same_run(sorted_run, unsorted, "sort 10 vs no sort")
-    assert_positions_close(sorted_run, unsorted, ROUND_OFF, "sort 10 vs no sort")
+    assert_positions_close(sorted_run, unsorted, 3 * ROUND_OFF, "sort 10 vs no sort")
 
 
 def y_wraps(out: Output, workdir: Path) -> int:
