@@ -295,22 +295,14 @@ def test_velocities_continuous_across_flips(tmp_path: Path, pair: str, correctio
 def assert_continuous_across_flips(out: GasRun, correction: bool) -> None:
     """The checks of :func:`test_velocities_continuous_across_flips` on a gas run.
 
-    With ``correction``: 5 flips, at least one atom corrected, velocity jumps
+    With ``correction``: 5 flips, at least 3 atoms corrected, velocity jumps
     relative to the flow below 0.3 erate L_y and temperature jumps below 1 %
     at every flip; without: a jump above 0.75 erate L_y (the lost shift).
-
-    How many atoms are outside the box at the five flip steps depends on the
-    collision history of the hot gas, which is chaotic: a different round-off
-    of the pair forces (e.g. the newton-on list of ``hertz/capillary``, or
-    ``F / r`` as ``F * (1 / r)``) changes positions by 1e-13 after 100 steps
-    and by O(1) after 1000, and the count by a few (1-2 corrected atoms
-    seen with the style's present kernel, 3 and more before).  One atom
-    suffices to show that the case is reached and corrected.
     """
     assert flip_count(out.trace) == 5
     jumps = out.peculiar_jump()
     if correction:
-        assert out.trace["nwrap"][-1] >= 1, "no atom outside the box at flips"
+        assert out.trace["nwrap"][-1] >= 3, "too few atoms outside the box at flips"
         assert jumps.max() < 0.3 * REMAP, f"velocity jumps {jumps} at flips {FLIP_STEPS}"
         temp = out.trace["temp"]
         k = np.searchsorted(out.trace["step"], FLIP_STEPS)

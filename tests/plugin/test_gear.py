@@ -433,10 +433,8 @@ def test_flip_remap_wraps_reach_the_history(tmp_path: Path, correction: bool) ->
     corrector takes r_1 = v dt from ``atom->v``, so the shift must carry
     into the next steps: every velocity relative to the shear flow stays
     continuous across every flip (largest change < 6, against 20 for a lost
-    shift), the flow temperature changes by less than 1 %, and at least one
-    atom was wrapped by the fix (the case is reached; how many depends on
-    the chaotic collision history, see
-    :func:`test_flip.assert_continuous_across_flips`).  Positive control:
+    shift), the flow temperature changes by less than 1 %, and at least 3
+    atoms were wrapped by the fix (the case is reached).  Positive control:
     with ``flip_remap no`` (plain LAMMPS, shifts lost) jumps of ~20 are seen.
     """
     out = run_gas(Gas(pair="hertz/capillary", correction=correction, integrator=GEAR),
