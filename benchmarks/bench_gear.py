@@ -2,7 +2,8 @@
 
 The same sheared 2D bidisperse packing at phi = 0.8 with bridges as
 ``bench_pair.py`` (its packing, pre-shear, deck and log parsing are reused):
-``pair_style hertz/capillary exponent 1.5``, C = 1000, Fc = 1, eps = 0.01,
+``pair_style hertz/capillary exponent 1.5``, C = ``bench_pair.HARDNESS`` (1e4;
+1000 before issue 7, section 5, when ``gear_results.json`` was measured), Fc = 1, eps = 0.01,
 ``neighbor 0.3 bin``, ``neigh_modify every 1 delay 0 check yes``, Lees-Edwards
 shear at rate 0.01 with ``fix deform ... remap v flip yes``, ``fix enforce2d``,
 dt = 0.002.  Only the time-integration fix differs.  Every measurement is a
