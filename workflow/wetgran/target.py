@@ -1,0 +1,1381 @@
+"""Target-precision mode: measure sigma_y to a requested relative error at least cost.
+
+Three parts, all driven by the measured error model of the speed-against-accuracy
+study (:class:`ErrorModel`, package data ``wetgran/data/error_model.json``):
+
+* :func:`plan` chooses everything the user did not fix (contact model: integrator,
+  ``dt``, ``C``, ``n``; box length; the rate ladder; the seeds) and predicts the
+  error split and the cost;
+* :func:`measure_to_target` (one point) and :func:`sweep_to_target` (several points
+  in lockstep rounds, sharing one call of the worker pool per round) run the plan
+  adaptively, round after round, until the total error is below the target;
+* the record of every measurement, ``targets/<point key>`` in the results file and
+  :meth:`TargetResult.to_json`, says which error terms were measured and which
+  were estimated.
+
+The error budget
+----------------
+The total relative error of sigma_y is the quadrature sum of four terms
+(each relative to sigma_y):
+
+``total = statistics (+) extrapolation (+) model (+) finite size``
+
+* **model**: the bias of the contact model (integrator, dt, C, n) against the
+  error model's reference, combined with the noise of that bias,
+  ``sqrt(bias^2 + noise^2)``, where it was measured at this point; elsewhere it
+  is *estimated* as the largest ``|bias| + noise`` over the model's calibrated
+  points (:meth:`ErrorModel.model_term`);
+* **finite size**: the bias of box length L against a larger box, the same rule
+  (:meth:`ErrorModel.finite_size_term`); at a length without an entry, the
+  nearest calibrated length below it (the finite-size bias shrinks with L);
+* **statistics**: the bootstrap error over seeds that :func:`wetgran.measure.aggregate`
+  reports (never below the fit's own error), predicted before the run from the
+  error model's seed scatter as ``rel_sd / sqrt(seeds)``;
+* **extrapolation**: ``|sigma_y(all rates) - sigma_y(without the lowest rate)| / sigma_y``,
+  the change of the offsets when the slowest rung is dropped: as long as the
+  slowest rung still moves the result, the ladder has not reached its plateau.
+
+The planner chooses the cheapest model whose model term is at most
+:data:`MODEL_SHARE` of the target, and a box whose finite-size term is at most
+:data:`FINITE_SIZE_SHARE` of it.  What is left, ``R = sqrt(target^2 - model^2 -
+finite^2)``, is split equally between statistics and extrapolation
+(``R / sqrt(2)`` each).
+
+The adaptive rounds
+-------------------
+Every round is a pure function of what is stored (run ids are stable, LAMMPS is
+deterministic, the bootstrap has a fixed seed, and the budget counts the stored
+runs' ``cpu_time``), so rerunning the same command after a kill replays the
+finished rounds from the file and continues where the measurement stopped.
+After each round the measurement is aggregated and
+
+1. a failed (unstable) run stops it: no sigma_y, the run guard's flag;
+2. a total error at or below the target stops it: ``target_met``;
+3. if a component has no plateau, or the extrapolation term is above its share,
+   every seed is extended by the next lower rate (``ratio`` times the lowest;
+   :func:`wetgran.measure.extend_runs`) and seeds added later run the longer
+   ladder; once the next rate would be below the ``floor``, the measurement stops
+   with ``target_not_met: ...`` (unless more seeds are still needed, which also
+   reduce the noise of the extrapolation term);
+4. if the statistical term is above its share, seeds are added: the number
+   predicted from ``error ~ 1/sqrt(seeds)``, at most twice the seeds so far;
+5. before a round runs, its cost is predicted (the error model's CPU time per
+   atom-step, scaled by the ratio of measured to predicted CPU time of the
+   stored runs); a round that would take the CPU time used beyond
+   ``max_cpu_hours`` is not started: ``target_not_met: budget ...``.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import json
+import math
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import fitting
+from .measure import Measurement, StatePoint, aggregate, run_all
+from .params import (
+    IntegrationParams,
+    LadderParams,
+    ModelParams,
+    RunParams,
+    SystemParams,
+    n_particles,
+    preset,
+)
+from .storage import ResultsFile
+from .stress import COMPONENTS, yield_stress
+from .versions import versions
+
+__all__ = [
+    "ERROR_MODEL_FORMAT",
+    "ContactModel",
+    "ErrorModel",
+    "ErrorTerm",
+    "LadderRule",
+    "Plan",
+    "Round",
+    "TargetResult",
+    "load_error_model",
+    "measure_to_target",
+    "plan",
+    "sweep_to_target",
+]
+
+ERROR_MODEL_FORMAT = "wetgran-error-model"
+ERROR_MODEL_VERSION = 1
+MODEL_SHARE = 0.5
+"""The model term may take at most this fraction of the target."""
+FINITE_SIZE_SHARE = 0.5
+"""The finite-size term may take at most this fraction of the target."""
+MIN_SEEDS = 3
+"""Fewest seeds of a target measurement: a bootstrap over seeds needs at least 3."""
+MIN_RATES = 3
+"""Fewest rates: the extrapolation term drops the lowest and still needs a fit of 2."""
+MAX_ROUNDS = 16
+"""Safety stop of the adaptive loop (each round doubles the seeds or adds a rate)."""
+RATE_TOLERANCE = 0.05
+"""A ladder rate within this fraction of ``initial_lowest`` or ``floor`` counts as reaching it
+(rates are rounded to 3 significant digits)."""
+TARGET_FIXABLE = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent", "skin",
+                  "length", "seeds", "first_seed", "rates", "strain_per_rate",
+                  "transient_strain", "sample_every", "preset")
+"""Settings a user may fix in target mode (``fixed`` of :func:`plan`)."""
+TERMS = ("statistics", "extrapolation", "model", "finite_size")
+"""The error terms, in the order they are reported."""
+
+
+def _close(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _quadrature(*terms: float) -> float:
+    return math.sqrt(sum(t * t for t in terms))
+
+
+def _round3(x: float) -> float:
+    """Round to 3 significant digits (stable rates, hence stable run ids)."""
+    return float(f"{x:.3g}")
+
+
+# ------------------------------------------------------------------ error model
+
+
+@dataclass(frozen=True)
+class ErrorTerm:
+    """One relative error term of sigma_y and where its number comes from.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`TERMS`.
+    value : float
+        The relative error (fraction of sigma_y) counted in the total.
+    bias, noise : float
+        The measured (or estimated) bias and the noise of that number (NaN for
+        statistics and extrapolation).
+    status : str
+        ``"measured"`` (at this point; for statistics and extrapolation: by this
+        measurement), ``"estimated"`` (from other points or models; rule in
+        ``source``), or ``"predicted"`` (a planner's prediction before any run).
+    source : str
+        Where the number comes from, or the rule that estimated it.
+    """
+
+    name: str
+    value: float
+    status: str
+    source: str
+    bias: float = math.nan
+    noise: float = math.nan
+
+    @property
+    def measured(self) -> bool:
+        """Whether the number was measured (not estimated or predicted)."""
+        return self.status == "measured"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible form (NaN as ``None``)."""
+        out: dict[str, Any] = {"value": self.value, "status": self.status,
+                               "measured": self.measured, "source": self.source}
+        if math.isfinite(self.bias):
+            out.update(bias=self.bias, noise=self.noise)
+        return out
+
+
+@dataclass(frozen=True)
+class BiasEntry:
+    """A bias measured at one state point (relative, fraction of sigma_y)."""
+
+    phi: float
+    eps: float
+    length: float
+    value: float
+    noise: float
+    seeds: int = 0
+    against: float = math.nan
+    measured: bool = True
+
+    def at(self, phi: float, eps: float, length: float) -> bool:
+        """Whether the entry was measured at ``(phi, eps, length)``."""
+        return _close(self.phi, phi) and _close(self.eps, eps) and _close(self.length, length)
+
+    @property
+    def combined(self) -> float:
+        """``sqrt(value^2 + noise^2)``: the bias together with the noise of its measurement."""
+        return _quadrature(self.value, self.noise)
+
+    @property
+    def bound(self) -> float:
+        """``|value| + noise``: the conservative estimate used away from this point."""
+        return abs(self.value) + self.noise
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """A contact model with its cost and its calibrated bias.
+
+    Attributes
+    ----------
+    name : str
+    integrator, dt, C, exponent, dt_rate, dt_exponent
+        The settings (:class:`~wetgran.params.IntegrationParams`,
+        :class:`~wetgran.params.ModelParams`).
+    cpu_per_atom_step : float
+        CPU seconds per atom and time step.
+    bias : tuple of BiasEntry
+        Calibrated points (empty for a model the user fixed that is not calibrated).
+    """
+
+    name: str
+    integrator: str
+    dt: float
+    C: float
+    exponent: float
+    cpu_per_atom_step: float
+    bias: tuple[BiasEntry, ...] = ()
+    dt_rate: float = 0.0
+    dt_exponent: float = 0.5
+    measured: bool = True
+
+    SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent")
+
+    def matches(self, fixed: Mapping[str, Any]) -> bool:
+        """Whether every contact setting in ``fixed`` has this model's value."""
+        for key in self.SETTINGS:
+            if key in fixed:
+                mine, theirs = getattr(self, key), fixed[key]
+                same = mine == theirs if isinstance(mine, str) else _close(mine, float(theirs))
+                if not same:
+                    return False
+        return True
+
+    @property
+    def cost_per_atom_time(self) -> float:
+        """CPU seconds per atom and unit of simulated time (``cpu_per_atom_step / dt``)."""
+        return self.cpu_per_atom_step / self.dt
+
+    def describe(self) -> str:
+        """E.g. ``verlet dt 0.002, C 100, n 0.5``."""
+        scaled = (f" x (rate/{self.dt_rate:g})^{self.dt_exponent:g} below {self.dt_rate:g}"
+                  if self.dt_rate > 0 else "")
+        return (f"{self.integrator} dt {self.dt:g}{scaled}, C {self.C:g}, "
+                f"n {self.exponent:g}")
+
+    def integration(self, skin: float | None = None) -> IntegrationParams:
+        """The :class:`IntegrationParams` of this model."""
+        extra = {} if skin is None else {"skin": skin}
+        return IntegrationParams(integrator=self.integrator, dt=self.dt, dt_rate=self.dt_rate,
+                                 dt_exponent=self.dt_exponent, **extra)
+
+    def model_params(self) -> ModelParams:
+        """The :class:`ModelParams` of this model (``eps`` is set per point)."""
+        return ModelParams(C=self.C, exponent=self.exponent)
+
+
+@dataclass(frozen=True)
+class LadderRule:
+    """How the planner builds and extends the rate ladder.
+
+    Rates are ``fast * ratio^k`` (3 significant digits) from ``fast`` down to
+    ``initial_lowest``; an extension appends ``ratio`` times the lowest rate while
+    it is not below ``floor``.  Each rung runs at least ``strain_min``, extends in
+    chunks of ``strain_chunk`` up to ``strain_max`` while its block error is above
+    the planned ``block_error``, and discards ``transient`` (strain) first.
+    Samples are taken every ``sample_time`` (tau), rounded to whole steps.
+    """
+
+    fast: float
+    ratio: float
+    initial_lowest: float
+    floor: float
+    strain_min: float
+    transient: float
+    strain_chunk: float
+    strain_max: float
+    sample_time: float = 0.1
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("fast", self.fast > 0, "(0, inf)"),
+            ("ratio", 0 < self.ratio < 1, "(0, 1)"),
+            ("initial_lowest", 0 < self.initial_lowest <= self.fast, "(0, fast]"),
+            ("floor", 0 < self.floor <= self.initial_lowest, "(0, initial_lowest]"),
+            ("strain_min", self.strain_min > self.transient, "(transient, inf)"),
+            ("transient", self.transient >= 0, "[0, inf)"),
+            ("strain_chunk", self.strain_chunk > 0, "(0, inf)"),
+            ("strain_max", self.strain_max >= self.strain_min, "[strain_min, inf)"),
+            ("sample_time", self.sample_time > 0, "(0, inf)"),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"error model ladder.{name} = {getattr(self, name)!r} is "
+                                 f"outside {allowed}: fix the error model file")
+
+    def rates(self) -> tuple[float, ...]:
+        """The initial ladder, fast to slow."""
+        out: list[float] = []
+        k = 0
+        while True:
+            r = _round3(self.fast * self.ratio**k)
+            if r < self.initial_lowest * (1 - RATE_TOLERANCE):
+                break
+            out.append(r)
+            k += 1
+        return tuple(out)
+
+    def next_rate(self, lowest: float) -> float | None:
+        """The rate below ``lowest``, or ``None`` when it would be below the floor."""
+        r = _round3(lowest * self.ratio)
+        return r if r >= self.floor * (1 - RATE_TOLERANCE) else None
+
+    def sample_every(self, dt: float) -> int:
+        """Time steps between samples at time step ``dt``."""
+        return max(1, round(self.sample_time / dt))
+
+
+@dataclass(frozen=True)
+class ErrorModel:
+    """The measured error model (schema in ``docs/target.md``).
+
+    Attributes
+    ----------
+    source : str
+        How it was measured.
+    reference : dict
+        The reference the biases are measured against; ``reference["length"]`` is
+        the default box length of the planner.
+    models : tuple of ContactModel
+    finite_size : tuple of BiasEntry
+        Bias of ``length`` against ``against``.
+    seed_scatter : tuple of dict
+        ``{"phi", "eps", "length", "strain_per_rate", "rel_sd"}``: relative
+        statistical error of sigma_y from one seed (``sqrt(n)`` times the
+        relative bootstrap error of an ``n``-seed measurement).
+    ladder : LadderRule
+    measured : bool
+        ``False`` for placeholder numbers: every term from them is *estimated*.
+    path : str
+        Where the model was read from.
+    """
+
+    source: str
+    reference: Mapping[str, Any]
+    models: tuple[ContactModel, ...]
+    finite_size: tuple[BiasEntry, ...]
+    seed_scatter: tuple[Mapping[str, float], ...]
+    ladder: LadderRule
+    measured: bool = True
+    path: str = ""
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], path: str = "") -> ErrorModel:
+        """Build the model from its JSON form.
+
+        Raises
+        ------
+        ValueError
+            For a wrong format, missing keys or invalid values (one line naming them).
+        """
+        where = f"error model {path or '(dict)'}"
+        if not isinstance(data, Mapping) or data.get("format") != ERROR_MODEL_FORMAT:
+            raise ValueError(f"{where} is not a {ERROR_MODEL_FORMAT!r} file (key 'format'): "
+                             "pass the file written by the calibration study")
+        if data.get("format_version") != ERROR_MODEL_VERSION:
+            raise ValueError(f"{where} has format_version {data.get('format_version')!r}; "
+                             f"this wetgran reads {ERROR_MODEL_VERSION}")
+        try:
+            top = bool(data.get("measured", True))
+
+            def entry(d: Mapping[str, Any]) -> BiasEntry:
+                return BiasEntry(phi=float(d["phi"]), eps=float(d["eps"]),
+                                 length=float(d["length"]), value=float(d["value"]),
+                                 noise=abs(float(d["noise"])), seeds=int(d.get("seeds", 0)),
+                                 against=float(d.get("against", math.nan)),
+                                 measured=top and bool(d.get("measured", True)))
+
+            models = tuple(
+                ContactModel(name=str(m["name"]), integrator=str(m["integrator"]),
+                             dt=float(m["dt"]), C=float(m["C"]),
+                             exponent=float(m["exponent"]),
+                             cpu_per_atom_step=float(m["cpu_per_atom_step"]),
+                             dt_rate=float(m.get("dt_rate", 0.0)),
+                             dt_exponent=float(m.get("dt_exponent", 0.5)),
+                             measured=top and bool(m.get("measured", True)),
+                             bias=tuple(entry(b) for b in m.get("bias", ())))
+                for m in data["models"])
+            finite = tuple(entry(e) for e in data.get("finite_size", ()))
+            scatter = tuple({"phi": float(s["phi"]), "eps": float(s["eps"]),
+                             "length": float(s["length"]),
+                             "strain_per_rate": float(s["strain_per_rate"]),
+                             "rel_sd": float(s["rel_sd"]),
+                             "measured": float(top and bool(s.get("measured", True)))}
+                            for s in data.get("seed_scatter", ()))
+            ladder = LadderRule(**{k: float(v) for k, v in data["ladder"].items()})
+            reference = dict(data.get("reference", {}))
+        except KeyError as exc:
+            raise ValueError(f"{where} lacks the key {exc.args[0]!r}: see docs/target.md for "
+                             "the schema") from None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {str(exc).splitlines()[0]}") from None
+        if not models:
+            raise ValueError(f"{where} has no models: calibrate at least one")
+        if not scatter:
+            raise ValueError(f"{where} has no seed_scatter entries: the planner needs one to "
+                             "predict the statistical error")
+        return cls(source=str(data.get("source", "")), reference=reference, models=models,
+                   finite_size=finite, seed_scatter=scatter, ladder=ladder, measured=top,
+                   path=path)
+
+    @property
+    def default_length(self) -> float:
+        """The box length the planner chooses when the user does not (reference, else 20)."""
+        return float(self.reference.get("length", 20.0))
+
+    def _label(self, measured: bool, what: str) -> tuple[str, str]:
+        if measured:
+            return "measured", f"{what} ({self.source})"
+        return "estimated", f"{what}; placeholder number, not measured ({self.source})"
+
+    def model_term(self, model: ContactModel, phi: float, eps: float,
+                   length: float) -> ErrorTerm | None:
+        """The model error of ``model`` at a point, or ``None`` when it cannot be estimated.
+
+        Measured at a calibrated point (``sqrt(bias^2 + noise^2)``); elsewhere the
+        largest ``|bias| + noise`` over the model's points; for a model without
+        points (fixed by the user) the same bound of the nearest calibrated model
+        with the same exponent (distance ``|log dt| + |log C|``, another integrator
+        counting as a factor e); ``None`` if no model has that exponent.
+        """
+        if model.bias:
+            for e in model.bias:
+                if e.at(phi, eps, length):
+                    status, src = self._label(e.measured, f"model {model.name} measured at "
+                                              f"phi {phi:g}, eps {eps:g}, L {length:g}, "
+                                              f"{e.seeds} seeds")
+                    return ErrorTerm("model", e.combined, status, src, e.value, e.noise)
+            worst = max(model.bias, key=lambda e: e.bound)
+            return ErrorTerm("model", worst.bound, "estimated",
+                             f"estimated: largest |bias| + noise of model {model.name} over "
+                             f"its {len(model.bias)} calibrated point(s) (phi {worst.phi:g}, "
+                             f"eps {worst.eps:g}, L {worst.length:g}){self._placeholder(worst)}",
+                             worst.value, worst.noise)
+        near = [m for m in self.models if m.bias and _close(m.exponent, model.exponent)]
+        if not near:
+            return None
+
+        def distance(m: ContactModel) -> float:
+            return (abs(math.log(m.dt / model.dt)) + abs(math.log(m.C / model.C))
+                    + (m.integrator != model.integrator) + abs(m.dt_rate - model.dt_rate))
+
+        nearest = min(near, key=distance)
+        worst = max(nearest.bias, key=lambda e: e.bound)
+        return ErrorTerm("model", worst.bound, "estimated",
+                         f"estimated: {model.describe()} is not calibrated; largest |bias| + "
+                         f"noise of the nearest calibrated model {nearest.name} "
+                         f"({nearest.describe()}){self._placeholder(worst)}",
+                         worst.value, worst.noise)
+
+    @staticmethod
+    def _placeholder(e: BiasEntry) -> str:
+        return "" if e.measured else " (placeholder number, not measured)"
+
+    def finite_size_term(self, phi: float, eps: float, length: float) -> ErrorTerm | None:
+        """The finite-size error of box ``length`` at a point, or ``None`` if unknown.
+
+        Measured at a calibrated ``(phi, eps, length)``; at a calibrated length, the
+        largest ``|bias| + noise`` over its points; else that of the nearest
+        calibrated length below ``length``; ``None`` below every calibrated length.
+        """
+        below = [e for e in self.finite_size if e.length <= length * (1 + 1e-9)]
+        if not below:
+            return None
+        for e in below:
+            if e.at(phi, eps, length):
+                status, src = self._label(e.measured, f"L {length:g} against L {e.against:g} "
+                                          f"measured at phi {phi:g}, eps {eps:g}")
+                return ErrorTerm("finite_size", e.combined, status, src, e.value, e.noise)
+        nearest = max(e.length for e in below)
+        group = [e for e in below if _close(e.length, nearest)]
+        worst = max(group, key=lambda e: e.bound)
+        rule = ("at this length" if _close(nearest, length)
+                else f"at the nearest calibrated length below, L {nearest:g}")
+        return ErrorTerm("finite_size", worst.bound, "estimated",
+                         f"estimated: largest |bias| + noise over the {len(group)} "
+                         f"calibrated point(s) {rule} (against L {worst.against:g})"
+                         f"{self._placeholder(worst)}", worst.value, worst.noise)
+
+    def seed_scatter_at(self, phi: float, eps: float, length: float,
+                        strain: float) -> tuple[float, str]:
+        """Predicted relative error of sigma_y from one seed, and how it was obtained.
+
+        The entry at the point if there is one, else the largest over all entries;
+        scaled by ``L_entry / L`` (an average over ``N ~ L^2`` disks) and by
+        ``sqrt(strain_entry / strain)`` (a longer average).
+        """
+        exact = [s for s in self.seed_scatter
+                 if _close(s["phi"], phi) and _close(s["eps"], eps)
+                 and _close(s["length"], length)]
+        s = exact[0] if exact else max(self.seed_scatter, key=lambda s: s["rel_sd"])
+        value = (s["rel_sd"] * s["length"] / length
+                 * math.sqrt(s["strain_per_rate"] / strain))
+        how = ("seed scatter measured at this point" if exact else
+               f"largest seed scatter of the error model (phi {s['phi']:g}, eps {s['eps']:g},"
+               f" L {s['length']:g})")
+        return value, f"{how}, scaled to strain {strain:g} per rate as 1/sqrt(strain)"
+
+
+def load_error_model(path: str | Path | None = None) -> ErrorModel:
+    """Read the error model (default: the one shipped in the package).
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read or is not a valid error model.
+    """
+    if path is None:
+        resource = importlib.resources.files("wetgran") / "data" / "error_model.json"
+        text, name = resource.read_text(), "wetgran/data/error_model.json"
+    else:
+        try:
+            text, name = Path(path).read_text(), str(path)
+        except OSError as exc:
+            raise ValueError(f"cannot read the error model '{path}': {exc.strerror}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"error model '{name}' is not valid JSON: {exc}") from None
+    return ErrorModel.from_dict(data, path=name)
+
+
+# ---------------------------------------------------------------------- planner
+
+
+def _check_target(target: float) -> float:
+    if isinstance(target, bool) or not isinstance(target, int | float) \
+            or not math.isfinite(target) or not 0 < target < 1:
+        raise ValueError(f"target_error = {target!r} is outside (0, 1): the target is the "
+                         "relative error of sigma_y (0.05 for +-5 %); choose e.g. "
+                         "--target-error 0.05")
+    return float(target)
+
+
+def _check_budget(hours: float | None) -> float | None:
+    if hours is None:
+        return None
+    if isinstance(hours, bool) or not isinstance(hours, int | float) \
+            or not math.isfinite(hours) or hours <= 0:
+        raise ValueError(f"max_cpu_hours = {hours!r} is outside (0, inf): the CPU budget must "
+                         "be positive; choose e.g. --max-cpu-hours 2 (or leave it out: no limit)")
+    return float(hours)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Settings chosen for a target measurement, the predicted error split and the cost.
+
+    Attributes
+    ----------
+    phi, eps, target
+        The point and the target (relative error of sigma_y).
+    contact : ContactModel
+        The chosen (or fixed) contact model.
+    length : float
+    ladder : LadderParams
+        The initial ladder of every seed.
+    rule : LadderRule
+        How the ladder is extended.
+    seeds : tuple of int
+        The initial seeds.
+    seed_cap : int or None
+        Most seeds the budget allows (``None``: no budget).
+    fixed : tuple of str
+        The settings the user fixed (keys of :data:`TARGET_FIXABLE`).
+    terms : dict of str to ErrorTerm
+        Predicted terms (:data:`TERMS`).
+    shares : dict of str to float
+        Largest value each term may take.
+    extend_rates, add_seeds : bool
+        Whether the controller may add rates (ladder not fixed) and seeds (not fixed).
+    cpu_seconds : float
+        Predicted CPU seconds of the first round.
+    cpu_seconds_per_seed, cpu_seconds_per_seed_max : float
+        One seed's initial ladder at ``strain_min`` per rung, and at ``strain_max``.
+    jobs : int
+    max_cpu_hours : float or None
+    integration : IntegrationParams
+    model : ModelParams
+    """
+
+    phi: float
+    eps: float
+    target: float
+    contact: ContactModel
+    length: float
+    ladder: LadderParams
+    rule: LadderRule
+    seeds: tuple[int, ...]
+    seed_cap: int | None
+    fixed: tuple[str, ...]
+    terms: Mapping[str, ErrorTerm]
+    shares: Mapping[str, float]
+    extend_rates: bool
+    add_seeds: bool
+    cpu_seconds: float
+    cpu_seconds_per_seed: float
+    cpu_seconds_per_seed_max: float
+    jobs: int
+    max_cpu_hours: float | None
+    integration: IntegrationParams
+    model: ModelParams
+    error_model_path: str = ""
+
+    @property
+    def point(self) -> StatePoint:
+        """The state point with the chosen box length."""
+        return StatePoint(self.phi, self.eps, self.length)
+
+    @property
+    def n_particles(self) -> int:
+        """Disks in the box."""
+        return n_particles(self.phi, self.length, self.model.size_ratio,
+                           self.model.mean_diameter)
+
+    @property
+    def predicted_total(self) -> float:
+        """Quadrature sum of the predicted terms."""
+        return _quadrature(*(self.terms[t].value for t in TERMS))
+
+    @property
+    def wall_seconds(self) -> float:
+        """Predicted wall time of the first round at :attr:`jobs` parallel runs."""
+        return math.ceil(len(self.seeds) / self.jobs) * self.cpu_seconds_per_seed
+
+    def run_params(self, seed: int, ladder: LadderParams | None = None) -> RunParams:
+        """The run of ``seed`` on ``ladder`` (default the initial one)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # low phi is flagged per measurement
+            return RunParams(model=replace(self.model, eps=self.eps),
+                             system=SystemParams(phi=self.phi, length=self.length, seed=seed),
+                             integration=self.integration, ladder=ladder or self.ladder)
+
+    def seed_cost(self, ladder: LadderParams, strain: str = "min") -> float:
+        """Predicted CPU seconds of one seed running all of ``ladder``."""
+        return sum(self.rung_cost(ladder, r, strain) for r in ladder.rates)
+
+    def rung_cost(self, ladder: LadderParams, rate: float, strain: str = "min") -> float:
+        """Predicted CPU seconds of one rung: ``cpu_per_atom_step x N x steps``.
+
+        ``strain="max"`` prices the rung extended to the largest strain it may run.
+        """
+        dt = self.integration.dt_at(rate)
+        steps = ladder.steps_at(rate, dt)
+        if strain == "max":
+            most = getattr(ladder, "max_strain_per_rate", 0.0) or 0.0
+            if most > ladder.strain_at(rate):
+                steps = steps * most / ladder.strain_at(rate)
+        return self.contact.cpu_per_atom_step * self.n_particles * steps
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible record: settings, what was fixed, predicted split and cost."""
+        lad = self.ladder
+        return _json_safe({
+            "target": self.target,
+            "settings": {
+                "contact_model": self.contact.name, "integrator": self.integration.integrator,
+                "dt": self.integration.dt, "dt_rate": self.integration.dt_rate,
+                "C": self.model.C, "exponent": self.model.exponent, "length": self.length,
+                "n_particles": self.n_particles, "rates": list(lad.rates),
+                "strain_per_rate": list(lad.strain_per_rate),
+                "transient_strain": lad.transient_strain, "sample_every": lad.sample_every,
+                "block_error": float(getattr(lad, "block_error", 0.0)),
+                "strain_chunk": float(getattr(lad, "strain_chunk", 0.0)),
+                "max_strain_per_rate": float(getattr(lad, "max_strain_per_rate", 0.0)),
+                "floor": self.rule.floor, "ratio": self.rule.ratio,
+                "seeds": list(self.seeds), "seed_cap": self.seed_cap,
+                "extend_rates": self.extend_rates, "add_seeds": self.add_seeds,
+            },
+            "fixed": list(self.fixed),
+            "shares": dict(self.shares),
+            "predicted": {**{t: self.terms[t].to_dict() for t in TERMS},
+                          "total": self.predicted_total},
+            "cost": {"cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
+                     "cpu_seconds_per_seed": self.cpu_seconds_per_seed,
+                     "cpu_seconds_per_seed_max": self.cpu_seconds_per_seed_max,
+                     "wall_seconds": self.wall_seconds, "jobs": self.jobs,
+                     "max_cpu_hours": self.max_cpu_hours},
+            "error_model": self.error_model_path,
+        })
+
+    def describe(self) -> str:
+        """The text printed by ``--dry-run``."""
+        lad = self.ladder
+        fixed = set(self.fixed)
+
+        def mark(*keys: str) -> str:
+            return " (fixed)" if fixed & set(keys) else ""
+
+        block = float(getattr(lad, "block_error", 0.0))
+        strain = (f"{lad.strain_per_rate[0]:g} per rate" if block == 0 else
+                  f"{lad.strain_per_rate[0]:g} per rate, extended in chunks of "
+                  f"{getattr(lad, 'strain_chunk', 0.0):g} up to "
+                  f"{getattr(lad, 'max_strain_per_rate', 0.0):g} while the block error is "
+                  f"above {100 * block:.2g} %")
+        lines = [
+            f"target: sigma_y to +-{100 * self.target:.3g} % at phi {self.phi:g}, "
+            f"eps {self.eps:g}",
+            f"  contact model: {self.contact.describe()}"
+            f"{mark('integrator', 'dt', 'C', 'exponent', 'dt_rate')}",
+            f"  box: L {self.length:g} (N = {self.n_particles}){mark('length')}",
+            f"  ladder: {len(lad.rates)} rates {lad.rates[0]:g} -> {lad.rates[-1]:g}"
+            f"{mark('rates', 'preset')}; "
+            + (f"extended by x{self.rule.ratio:g} down to {self.rule.floor:g} while "
+               "the slowest rate moves sigma_y" if self.extend_rates else "not extended"),
+            f"  strain: {strain}{mark('strain_per_rate', 'preset')}, transient "
+            f"{lad.transient_strain:g}{mark('transient_strain', 'preset')}",
+            f"  seeds: {len(self.seeds)} to start{mark('seeds')}"
+            + (f", added while the statistics are above their share (at most "
+               f"{self.seed_cap} within the budget)" if self.add_seeds and self.seed_cap
+               else ", added while the statistics are above their share" if self.add_seeds
+               else ""),
+            "predicted error split (relative; share allowed):",
+        ]
+        for t in TERMS:
+            term = self.terms[t]
+            lines.append(f"  {t:<14s} {100 * term.value:6.2f} %  (<= "
+                         f"{100 * self.shares[t]:.2f} %)  {term.status}: {term.source}")
+        lines.append(f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  "
+                     f"(target {100 * self.target:.3g} %)")
+        budget = ("no limit" if self.max_cpu_hours is None
+                  else f"limit {self.max_cpu_hours:g} CPU-h")
+        lines.append(
+            f"cost of the first round: {self.cpu_seconds / 3600:.3g} CPU-h "
+            f"({self.cpu_seconds:.3g} CPU-s; {self.cpu_seconds_per_seed:.3g} per seed, up to "
+            f"{self.cpu_seconds_per_seed_max:.3g} if every rung runs its largest strain), "
+            f"wall time {_duration(self.wall_seconds)} at --jobs {self.jobs}; budget: {budget}")
+        return "\n".join(lines)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _json_safe(obj: Any) -> Any:
+    """NaN and infinities as ``None``; tuples as lists."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _json_safe(obj.item())
+    return obj
+
+
+def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: float,
+                    eps: float, length: float, limit: float
+                    ) -> tuple[ContactModel, ErrorTerm]:
+    """The cheapest candidate whose model term is within ``limit``, else the most accurate."""
+    scored = []
+    for m in candidates:
+        term = em.model_term(m, phi, eps, length)
+        if term is not None:
+            scored.append((m, term))
+    if not scored:
+        m = candidates[0]
+        raise ValueError(f"exponent = {m.exponent:g} is not calibrated in the error model "
+                         f"(calibrated: {sorted({c.exponent for c in em.models})}): the model "
+                         "error cannot be estimated; leave --exponent out with --target-error")
+    within = [(m, t) for m, t in scored if t.value <= limit]
+    if within:
+        return min(within, key=lambda mt: (mt[0].cost_per_atom_time, mt[1].value))
+    return min(scored, key=lambda mt: (mt[1].value, mt[0].cost_per_atom_time))
+
+
+def _contact_candidates(em: ErrorModel, fixed: Mapping[str, Any]) -> list[ContactModel]:
+    """Calibrated models that agree with the fixed settings, else one built from them."""
+    matching = [m for m in em.models if m.matches(fixed)]
+    if matching:
+        return matching
+    # an uncalibrated combination: the fixed values over the cheapest calibrated model
+    # of the same integrator (if fixed), for its cost per step
+    same = [m for m in em.models if m.integrator == fixed.get("integrator", m.integrator)]
+    base = min(same or em.models, key=lambda m: m.cost_per_atom_time)
+    changes = {k: (str(fixed[k]) if k == "integrator" else float(fixed[k]))
+               for k in ContactModel.SETTINGS if k in fixed}
+    return [replace(base, name="custom", bias=(), **changes)]
+
+
+def plan(point: StatePoint | tuple[float, float], target: float, *,
+         fixed: Mapping[str, Any] | None = None, error_model: ErrorModel | None = None,
+         jobs: int = 1, max_cpu_hours: float | None = None) -> Plan:
+    """Choose the settings of a target measurement and predict its error and cost.
+
+    Parameters
+    ----------
+    point
+        ``(phi, eps)``, or a :class:`~wetgran.measure.StatePoint` (its length then
+        counts as fixed).
+    target
+        Relative error of sigma_y to reach, in (0, 1).
+    fixed
+        Settings the user fixed, keys of :data:`TARGET_FIXABLE` (``seeds`` is a
+        number of seeds, ``rates`` a tuple, ``preset`` a preset name that fixes the
+        ladder).  They are kept; their error terms are still reported.
+    error_model
+        Default :func:`load_error_model` (the shipped one).
+    jobs
+        Parallel runs (for the wall-time estimate).
+    max_cpu_hours
+        CPU budget; caps the seeds.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    ValueError
+        For an invalid target or budget, unknown fixed keys, or fixed settings that
+        make the target unreachable (one line naming the value and the fix).
+    """
+    target = _check_target(target)
+    budget = _check_budget(max_cpu_hours)
+    em = error_model or load_error_model()
+    fixed = dict(fixed or {})
+    if isinstance(point, StatePoint):
+        phi, eps = point.phi, point.eps
+        fixed.setdefault("length", point.length)
+    else:
+        phi, eps = (float(v) for v in point)
+    unknown = sorted(set(fixed) - set(TARGET_FIXABLE))
+    if unknown:
+        raise ValueError(f"cannot fix {', '.join(unknown)} in target mode; allowed: "
+                         f"{', '.join(TARGET_FIXABLE)}")
+
+    length = float(fixed.get("length", em.default_length))
+    fs_limit = FINITE_SIZE_SHARE * target
+    fs = em.finite_size_term(phi, eps, length)
+    if "length" not in fixed and (fs is None or fs.value > fs_limit):
+        # a larger calibrated box whose finite-size term fits its share
+        for cand in sorted({e.length for e in em.finite_size}):
+            term = em.finite_size_term(phi, eps, cand)
+            if cand > length and term is not None and term.value <= fs_limit:
+                length, fs = cand, term
+                break
+    if fs is None:
+        lengths = sorted({e.length for e in em.finite_size})
+        raise ValueError(f"length = {length:g} is below every box length calibrated in the "
+                         f"error model ({', '.join(f'{v:g}' for v in lengths) or 'none'}): "
+                         "the finite-size error cannot be estimated; choose --length "
+                         f"{lengths[0] if lengths else 20:g} or leave it out")
+
+    contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
+                                          MODEL_SHARE * target)
+    _check_reachable(target, model_term, fs, fixed)
+    rest = math.sqrt(target**2 - model_term.value**2 - fs.value**2)
+    shares = {"statistics": rest / math.sqrt(2), "extrapolation": rest / math.sqrt(2),
+              "model": model_term.value if model_term.value > MODEL_SHARE * target
+              else MODEL_SHARE * target,
+              "finite_size": max(fs.value, fs_limit)}
+
+    integration = contact.integration(fixed.get("skin"))
+    model = replace(contact.model_params(), eps=eps)
+    ladder_fixed = bool({"rates", "preset"} & set(fixed))
+    strain_fixed = bool({"strain_per_rate", "preset"} & set(fixed))
+    rule = em.ladder
+    base = preset(str(fixed["preset"])) if "preset" in fixed else None
+    rates = tuple(float(r) for r in fixed["rates"]) if "rates" in fixed else (
+        base.rates if base else rule.rates())
+    if len(rates) < MIN_RATES:
+        raise ValueError(f"rates = {rates!r} has {len(rates)} value(s): the target mode drops "
+                         f"the lowest rate to judge the plateau and needs at least "
+                         f"{MIN_RATES}; give more --rates or leave them out")
+    strain = float(fixed.get("strain_per_rate", base.strain_per_rate[-1] if base
+                             else rule.strain_min))
+    transient = float(fixed.get("transient_strain", base.transient_strain if base
+                                else rule.transient))
+    sample_every = int(fixed.get("sample_every", base.sample_every if base
+                                 else rule.sample_every(integration.dt)))
+
+    stat1, stat_src = em.seed_scatter_at(phi, eps, length, strain)
+    if "seeds" in fixed:
+        n0 = int(fixed["seeds"])
+        if n0 < MIN_SEEDS:
+            raise ValueError(f"seeds = {n0} is below {MIN_SEEDS}: the target mode needs a "
+                             f"bootstrap error over at least {MIN_SEEDS} seeds; choose "
+                             f"--seeds {MIN_SEEDS} or leave it out")
+    else:
+        n0 = max(MIN_SEEDS, math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
+    # the block error each seed's rung means may keep: their share of the statistics
+    # (half of it, so that the seed scatter, not the averaging, sets the error)
+    block_error = 0.0 if strain_fixed else shares["statistics"] * math.sqrt(n0) / 2
+    ladder = _make_ladder(rates, strain, transient, sample_every, block_error, rule)
+
+    draft = Plan(phi=phi, eps=eps, target=target, contact=contact, length=length,
+                 ladder=ladder, rule=rule, seeds=(), seed_cap=None,
+                 fixed=tuple(k for k in TARGET_FIXABLE if k in fixed), terms={},
+                 shares=shares, extend_rates=not ladder_fixed, add_seeds="seeds" not in fixed,
+                 cpu_seconds=0.0, cpu_seconds_per_seed=0.0, cpu_seconds_per_seed_max=0.0,
+                 jobs=max(1, int(jobs)), max_cpu_hours=budget, integration=integration,
+                 model=model, error_model_path=em.path)
+    draft.run_params(int(fixed.get("first_seed", 1)))  # validates the fixed settings
+    per_seed = draft.seed_cost(ladder)
+    cap = None
+    if budget is not None:
+        cap = int(budget * 3600 // per_seed)
+        if cap < max(MIN_SEEDS, n0 if "seeds" in fixed else MIN_SEEDS):
+            need = max(MIN_SEEDS, n0 if "seeds" in fixed else MIN_SEEDS)
+            raise ValueError(f"max_cpu_hours = {budget:g} allows {cap} seed(s) of "
+                             f"{per_seed / 3600:.3g} CPU-h each, but {need} are needed: raise "
+                             f"--max-cpu-hours to at least {need * per_seed / 3600:.2g}")
+        n0 = min(n0, cap)
+    first = int(fixed.get("first_seed", 1))
+    seeds = tuple(range(first, first + n0))
+    terms = {
+        "statistics": ErrorTerm("statistics", stat1 / math.sqrt(n0), "predicted",
+                                f"{stat_src}, over {n0} seeds as 1/sqrt(seeds)"),
+        "extrapolation": ErrorTerm("extrapolation", shares["extrapolation"] if not ladder_fixed
+                                   else shares["extrapolation"], "predicted",
+                                   "not known before the runs: the controller extends the "
+                                   "ladder until it is within its share" if not ladder_fixed
+                                   else "not known before the runs (ladder fixed: not "
+                                   "controlled)"),
+        "model": model_term,
+        "finite_size": fs,
+    }
+    return replace(draft, seeds=seeds, seed_cap=cap, terms=terms,
+                   cpu_seconds=per_seed * n0, cpu_seconds_per_seed=per_seed,
+                   cpu_seconds_per_seed_max=draft.seed_cost(ladder, "max"))
+
+
+def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
+                     fixed: Mapping[str, Any]) -> None:
+    """Refuse a target below the fixed error terms (one line, naming the fix)."""
+    floor = _quadrature(model.value, fs.value)
+    if floor < target:
+        return
+    causes = []
+    if set(ContactModel.SETTINGS) & set(fixed) or model.value >= fs.value:
+        causes.append(f"model error {100 * model.value:.2g} % ({model.status})")
+    if "length" in fixed or fs.value > model.value:
+        causes.append(f"finite-size error {100 * fs.value:.2g} % at L "
+                      f"{float(fixed.get('length', 0)) or 'chosen'} ({fs.status})")
+    fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length") if k in fixed]
+    advice = (f"leave out {' '.join(fix)} or raise --target-error above {floor:.2g}" if fix
+              else f"raise --target-error above {floor:.2g}")
+    raise ValueError(f"target_error = {target:g} is unreachable: the "
+                     f"{' and '.join(causes) or 'fixed error terms'} alone reach "
+                     f"{100 * floor:.2g} %; {advice}")
+
+
+def _make_ladder(rates: Sequence[float], strain: float, transient: float, sample_every: int,
+                 block_error: float, rule: LadderRule) -> LadderParams:
+    """A ladder with the run-level extension fields of the rungs (when this LadderParams has
+    them)."""
+    values: dict[str, Any] = {"rates": tuple(rates), "strain_per_rate": strain,
+                              "sample_every": sample_every, "transient_strain": transient}
+    adaptive = {"block_error": block_error, "strain_chunk": rule.strain_chunk,
+                "max_strain_per_rate": max(rule.strain_max, strain)}
+    if block_error > 0:
+        values.update({k: v for k, v in adaptive.items()
+                       if k in LadderParams.__dataclass_fields__})
+    return LadderParams(**values)
+
+
+def _extended(ladder: LadderParams, rate: float) -> LadderParams:
+    """``ladder`` with ``rate`` appended (the strain of its last rung)."""
+    if hasattr(ladder, "extended"):
+        return ladder.extended((rate,))
+    return replace(ladder, rates=(*ladder.rates, rate),
+                   strain_per_rate=(*ladder.strain_per_rate, ladder.strain_per_rate[-1]))
+
+
+# ------------------------------------------------------------------- controller
+
+
+@dataclass(frozen=True)
+class Round:
+    """One round of the adaptive loop: what ran, what came out, what was decided."""
+
+    index: int
+    rates: tuple[float, ...]
+    seeds: tuple[int, ...]
+    sigma_y: float
+    errors: Mapping[str, float]
+    cpu_seconds: float
+    decision: str
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible form."""
+        return _json_safe({"index": self.index, "n_rates": len(self.rates),
+                           "lowest_rate": self.rates[-1], "n_seeds": len(self.seeds),
+                           "sigma_y": self.sigma_y, "errors": dict(self.errors),
+                           "cpu_seconds": self.cpu_seconds, "decision": self.decision,
+                           "reason": self.reason})
+
+
+@dataclass(frozen=True)
+class TargetResult:
+    """Outcome of a target measurement.
+
+    Attributes
+    ----------
+    plan : Plan
+    measurement : Measurement
+        The final aggregate over every seed's longest run (its ``sigma_y_err`` is
+        the statistical part only; use :attr:`sigma_y_err`).
+    sigma_y, sigma_y_err : float
+        sigma_y and its **total** error (statistics, extrapolation, model and finite
+        size in quadrature); NaN when there is no sigma_y.
+    stat_err : float
+        The statistical part (absolute).
+    split : dict of str to ErrorTerm
+        The achieved terms (relative).
+    rounds : tuple of Round
+    met : bool
+        Whether the total error is at or below the target.
+    flags : tuple of str
+        The measurement's flags plus ``target_not_met: <why>`` when not met.
+    cpu_seconds : float
+        CPU seconds of every stored run the measurement used.
+    """
+
+    plan: Plan
+    measurement: Measurement
+    sigma_y: float
+    sigma_y_err: float
+    stat_err: float
+    split: Mapping[str, ErrorTerm]
+    rounds: tuple[Round, ...]
+    met: bool
+    flags: tuple[str, ...]
+    cpu_seconds: float
+    run_ids: tuple[str, ...] = ()
+
+    @property
+    def point(self) -> StatePoint:
+        """The measured state point (with the chosen box length)."""
+        return self.plan.point
+
+    @property
+    def total(self) -> float:
+        """The achieved total relative error."""
+        return _quadrature(*(self.split[t].value for t in TERMS))
+
+    def record(self) -> dict[str, Any]:
+        """The ``target`` object of ``--json`` and of ``targets/<key>``."""
+        planned = self.plan.to_dict()
+        return _json_safe({
+            "target": self.plan.target, "met": self.met,
+            "settings": planned["settings"], "fixed": planned["fixed"],
+            "shares": planned["shares"],
+            "predicted": planned["predicted"],
+            "achieved": {**{t: self.split[t].to_dict() for t in TERMS}, "total": self.total},
+            "rounds": [r.to_dict() for r in self.rounds],
+            "cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
+            "predicted_cost": planned["cost"],
+            "flags": [f for f in self.flags if f.startswith("target_not_met")],
+            "error_model": self.plan.error_model_path,
+        })
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON of ``wetgran measure --target-error ... --json``.
+
+        The measurement's object with ``sigma_y_err`` the total error,
+        ``sigma_y_stat_err`` the statistical part and the ``target`` record.
+        """
+        out = self.measurement.to_json()
+        out.update(sigma_y=self.sigma_y, sigma_y_err=self.sigma_y_err,
+                   sigma_y_stat_err=self.stat_err, flags=list(self.flags),
+                   run_ids=list(self.run_ids), target=self.record())
+        return _json_safe(out)
+
+    def to_tree(self) -> dict[str, Any]:
+        """Layout of ``/targets/<key>`` in the results file."""
+        return {"record": json.dumps(self.record(), allow_nan=False),
+                "sigma_y": self.sigma_y, "sigma_y_err": self.sigma_y_err,
+                "sigma_y_stat_err": self.stat_err, "target": self.plan.target,
+                "met": self.met, "cpu_seconds": self.cpu_seconds,
+                "run_ids": json.dumps(list(self.run_ids)),
+                "flags": json.dumps(list(self.flags)),
+                "versions": json.dumps(versions())}
+
+
+def extrapolation_error(m: Measurement) -> float:
+    """``|sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y`` of a measurement.
+
+    Both from offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`);
+    infinite when a fit fails or sigma_y is not positive.
+    """
+    rates = np.asarray(m.rates, dtype=float)
+    if rates.size < MIN_RATES or not m.fits:
+        return math.inf
+    try:
+        full = {c: (m.fits[c].offset, 0.0) for c in COMPONENTS}
+        cut = {}
+        for c in COMPONENTS:
+            mean, err = m.curves[c]
+            cut[c] = (fitting.fit_offset(rates[:-1], mean[:-1], err[:-1]).offset, 0.0)
+        s_full, s_cut = yield_stress(full).sigma_y, yield_stress(cut).sigma_y
+    except (RuntimeError, ValueError):
+        return math.inf
+    if not (math.isfinite(s_full) and math.isfinite(s_cut)) or s_full <= 0:
+        return math.inf
+    return abs(s_full - s_cut) / s_full
+
+
+@dataclass
+class _Track:
+    """The evolving state of one point's target measurement (internal)."""
+
+    plan: Plan
+    ladder: LadderParams
+    runs: dict[int, RunParams]
+    used: set[str] = field(default_factory=set)
+    rounds: list[Round] = field(default_factory=list)
+    new_seeds: list[int] = field(default_factory=list)
+    new_rate: float | None = None
+    measurement: Measurement | None = None
+    stop: str | None = None
+    flag: str | None = None
+    split: dict[str, ErrorTerm] = field(default_factory=dict)
+
+
+def _cpu_used(results: ResultsFile, run_ids: Iterable[str]) -> float:
+    meta = results.run_metadata()
+    return float(sum(float(meta[r]["attrs"].get("cpu_time", 0.0) or 0.0)
+                     for r in run_ids if r in meta))
+
+
+def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
+    sigma = m.yield_stress.sigma_y
+    stat = (m.yield_stress.sigma_y_err / sigma if math.isfinite(sigma) and sigma > 0
+            else math.inf)
+    n = len(m.seeds)
+    return {
+        "statistics": ErrorTerm("statistics", stat, "measured",
+                                f"bootstrap over {n} seeds (never below the fit's error)"),
+        "extrapolation": ErrorTerm("extrapolation", extrapolation_error(m), "measured",
+                                   f"|sigma_y(all {len(m.rates)} rates) - sigma_y(without "
+                                   f"{m.rates[-1]:g})| / sigma_y"),
+        "model": track.plan.terms["model"],
+        "finite_size": track.plan.terms["finite_size"],
+    }
+
+
+def _decide(track: _Track, results: ResultsFile) -> None:
+    """Set the next round's actions of ``track`` (or its stop) from its measurement."""
+    p, m = track.plan, track.measurement
+    assert m is not None
+    track.new_seeds, track.new_rate = [], None
+    split = _split(track, m)
+    track.split = split
+    total = _quadrature(*(split[t].value for t in TERMS))
+    errors = {t: split[t].value for t in TERMS} | {"total": total}
+    used = _cpu_used(results, track.used)
+    record = Round(index=len(track.rounds), rates=tuple(track.ladder.rates),
+                   seeds=tuple(sorted(track.runs)), sigma_y=m.yield_stress.sigma_y,
+                   errors=errors, cpu_seconds=used, decision="", reason="")
+
+    def stop(decision: str, reason: str, flag: str | None = None) -> None:
+        track.stop, track.flag = decision, flag
+        track.rounds.append(replace(record, decision=decision, reason=reason))
+
+    if m.failed_runs:
+        return stop("stop", "a run guard stopped a run: no sigma_y", None)
+    if "shear_banding" in m.flags:
+        return stop("stop", "shear bands: no single yield stress",
+                    "target_not_met: shear banding")
+    no_plateau = [f for f in m.flags if f.endswith(":no_plateau")]
+    if total <= p.target and not no_plateau:
+        return stop("stop", f"total error {100 * total:.3g} % <= target "
+                    f"{100 * p.target:.3g} %")
+    if len(track.rounds) + 1 >= MAX_ROUNDS:
+        return stop("stop", f"{MAX_ROUNDS} rounds", f"target_not_met: {MAX_ROUNDS} rounds")
+
+    reasons: list[str] = []
+    needs_rate = bool(no_plateau) or split["extrapolation"].value > p.shares["extrapolation"]
+    stat, share = split["statistics"].value, p.shares["statistics"]
+    needs_seeds = stat > share
+    why_rate = (f"no plateau ({', '.join(no_plateau)})" if no_plateau else
+                f"extrapolation {100 * split['extrapolation'].value:.3g} % > "
+                f"{100 * p.shares['extrapolation']:.3g} %")
+    if needs_rate:
+        nxt = p.rule.next_rate(track.ladder.rates[-1]) if p.extend_rates else None
+        if nxt is not None:
+            track.new_rate = nxt
+            reasons.append(f"{why_rate}: add rate {nxt:g}")
+        elif not (needs_seeds and p.add_seeds and math.isfinite(stat)):
+            where = (f"the floor {p.rule.floor:g}" if p.extend_rates
+                     else "the end of the fixed ladder")
+            return stop("stop", f"{why_rate} at {where}",
+                        f"target_not_met: {why_rate} at {where}")
+    n = len(track.runs)
+    if needs_seeds and math.isfinite(stat):
+        if not p.add_seeds:
+            if track.new_rate is None:
+                return stop("stop", f"statistics {100 * stat:.3g} % > {100 * share:.3g} % "
+                            f"with the fixed {n} seeds",
+                            f"target_not_met: statistics {100 * stat:.3g} % above "
+                            f"{100 * share:.3g} % with the fixed --seeds {n}")
+        else:
+            want = min(2 * n, math.ceil(n * (stat / share) ** 2 - 1e-9))
+            if p.seed_cap is not None:
+                want = min(want, p.seed_cap)
+            if want <= n and track.new_rate is None:
+                return stop("stop", f"seed cap {p.seed_cap} reached",
+                            f"target_not_met: statistics {100 * stat:.3g} % above "
+                            f"{100 * share:.3g} % at the {n} seeds the budget allows")
+            first = max(track.runs) + 1
+            track.new_seeds = list(range(first, first + max(0, want - n)))
+            if track.new_seeds:
+                reasons.append(f"statistics {100 * stat:.3g} % > {100 * share:.3g} %: "
+                               f"{n} -> {want} seeds")
+    if not reasons:  # total above target with each term within its share: more seeds
+        if p.add_seeds and (p.seed_cap is None or n < p.seed_cap):
+            want = min(2 * n, math.ceil(n * (total / p.target) ** 2 - 1e-9), p.seed_cap or 2 * n)
+            want = max(want, n + 1)
+            track.new_seeds = list(range(max(track.runs) + 1, max(track.runs) + 1 + want - n))
+            reasons.append(f"total {100 * total:.3g} % > target: {n} -> {want} seeds")
+        else:
+            return stop("stop", f"total {100 * total:.3g} % above the target, nothing left "
+                        "to add", f"target_not_met: total {100 * total:.3g} % above "
+                        f"{100 * p.target:.3g} %")
+    if p.max_cpu_hours is not None:
+        cost = _next_cost(track, results, used)
+        if used + cost > p.max_cpu_hours * 3600:
+            return stop("stop", f"next round ({cost / 3600:.3g} CPU-h) would exceed the budget",
+                        f"target_not_met: budget: the next round ({cost / 3600:.2g} CPU-h) "
+                        f"would take the {used / 3600:.2g} CPU-h used beyond --max-cpu-hours "
+                        f"{p.max_cpu_hours:g}")
+    track.rounds.append(replace(record, decision=" + ".join(
+        d for d, on in (("extend", track.new_rate is not None),
+                        ("add_seeds", bool(track.new_seeds))) if on), reason="; ".join(reasons)))
+
+
+def _next_cost(track: _Track, results: ResultsFile, used: float) -> float:
+    """Predicted CPU seconds of the next round, scaled by measured / predicted so far."""
+    p = track.plan
+    predicted_so_far = sum(p.seed_cost(r.ladder) for r in track.runs.values())
+    scale = used / predicted_so_far if predicted_so_far > 0 and used > 0 else 1.0
+    ladder = _extended(track.ladder, track.new_rate) if track.new_rate else track.ladder
+    cost = len(track.new_seeds) * p.seed_cost(ladder)
+    if track.new_rate is not None:
+        cost += len(track.runs) * p.rung_cost(ladder, track.new_rate)
+    return cost * scale
+
+
+def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str | Path,
+                    target: float, *, fixed: Mapping[str, Any] | None = None,
+                    error_model: ErrorModel | None = None, jobs: int = 1,
+                    max_cpu_hours: float | None = None,
+                    progress: Callable[[int, int], None] | None = None,
+                    guard: Any = None, n_boot: int = 200,
+                    plans: Sequence[Plan] | None = None) -> list[TargetResult]:
+    """Measure every point to ``target``, all points in lockstep rounds.
+
+    Each round runs the new seeds of all points in one :func:`~wetgran.measure.run_all`
+    and the extensions in one :func:`~wetgran.measure.extend_runs` per new rate, so
+    the points share the pool of ``jobs`` workers.  ``max_cpu_hours`` is per point.
+    Other arguments as for :func:`plan`; ``plans`` (from :func:`plan`) skips planning.
+    Rerunning after an interruption resumes (module docstring).
+
+    Returns
+    -------
+    list of TargetResult
+        One per point, in order.
+    """
+    if plans is None:
+        plans = [plan(pt, target, fixed=fixed, error_model=error_model, jobs=jobs,
+                      max_cpu_hours=max_cpu_hours) for pt in points]
+    results = ResultsFile(out)
+    tracks = [_Track(plan=p, ladder=p.ladder, runs={}) for p in plans]
+    for t in tracks:
+        t.new_seeds = list(t.plan.seeds)
+    while any(t.stop is None for t in tracks):
+        active = [t for t in tracks if t.stop is None]
+        _extend(active, results, jobs=jobs, progress=progress, guard=guard)
+        fresh = []
+        for t in active:
+            for s in t.new_seeds:
+                t.runs[s] = t.plan.run_params(s, t.ladder)
+                fresh.append(t.runs[s])
+        run_all(fresh, results, jobs=jobs, progress=progress, guard=guard)
+        for t in active:
+            t.used |= {r.run_id for r in t.runs.values()}
+            t.measurement = aggregate(t.plan.point, [t.runs[s] for s in sorted(t.runs)],
+                                      results, n_boot=n_boot)
+            _decide(t, results)
+            _store(t, results)
+    return [_result(t, results) for t in tracks]
+
+
+def _extend(active: Sequence[_Track], results: ResultsFile, **kw: Any) -> None:
+    """Extend every seed of the tracks that add a rate, one call per new rate."""
+    from .measure import extend_runs
+
+    by_rate: dict[float, list[_Track]] = {}
+    for t in active:
+        if t.new_rate is not None:
+            by_rate.setdefault(t.new_rate, []).append(t)
+    for rate, group in by_rate.items():
+        parents = [t.runs[s] for t in group for s in sorted(t.runs)]
+        children = extend_runs(parents, (rate,), results, **kw)
+        it = iter(children)
+        for t in group:
+            for s in sorted(t.runs):
+                t.used.add(t.runs[s].run_id)
+                t.runs[s] = next(it)
+            t.ladder = _extended(t.ladder, rate)
+
+
+def _result(t: _Track, results: ResultsFile) -> TargetResult:
+    m = t.measurement
+    assert m is not None
+    sigma = m.yield_stress.sigma_y
+    total = _quadrature(*(t.split[k].value for k in TERMS)) if t.split else math.inf
+    valid = math.isfinite(sigma) and math.isfinite(total)
+    flags = tuple(m.flags) + ((t.flag,) if t.flag else ())
+    return TargetResult(plan=t.plan, measurement=m, sigma_y=sigma if valid else math.nan,
+                        sigma_y_err=total * sigma if valid else math.nan,
+                        stat_err=m.yield_stress.sigma_y_err if valid else math.nan,
+                        split=dict(t.split), rounds=tuple(t.rounds),
+                        met=valid and total <= t.plan.target and t.flag is None,
+                        flags=flags, cpu_seconds=_cpu_used(results, t.used),
+                        run_ids=tuple(t.runs[s].run_id for s in sorted(t.runs)))
+
+
+def _store(t: _Track, results: ResultsFile) -> None:
+    """Write ``measurements/<key>`` (total error) and ``targets/<key>`` after a round."""
+    res = _result(t, results)
+    tree = res.measurement.to_tree()
+    tree.update(sigma_y_err=res.sigma_y_err, sigma_y_stat_err=res.stat_err)
+    results.add_group(f"measurements/{res.point.key}", tree, overwrite=True)
+    results.add_group(f"targets/{res.point.key}", res.to_tree(), overwrite=True)
+
+
+def measure_to_target(point: StatePoint | tuple[float, float], out: str | Path,
+                      target: float, **kwargs: Any) -> TargetResult:
+    """Measure sigma_y at one point to the relative error ``target``, at least cost.
+
+    Keyword arguments as for :func:`sweep_to_target` (``fixed``, ``error_model``,
+    ``jobs``, ``max_cpu_hours``, ``progress``, ``guard``, ``n_boot``).
+
+    Returns
+    -------
+    TargetResult
+    """
+    return sweep_to_target([point], out, target, **kwargs)[0]
