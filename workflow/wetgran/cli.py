@@ -3,7 +3,10 @@
 Every command prints ``--help``; bad input ends with one readable line on
 stderr and exit status 2, never a traceback.  A measurement or sweep with a
 run stopped by a run guard prints its results, then one line on stderr naming
-the unstable runs, and ends with exit status 3.
+the unstable runs, and ends with exit status 3.  A target measurement
+(``--target-error``) that stops without meeting its target prints its results
+and the ``target_not_met`` flag, and ends with exit status 4; ``--dry-run``
+prints the plan and exits 0 without running.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ __all__ = ["main"]
 
 EXIT_USAGE = 2
 EXIT_UNSTABLE = 3
+EXIT_TARGET_NOT_MET = 4
 
 
 class CLIError(Exception):
@@ -124,6 +128,20 @@ def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _target_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--target-error", type=float, default=None, metavar="REL",
+                   help="target mode: measure sigma_y to this relative error (e.g. 0.05 for "
+                        "+-5 %%) at least cost; settings not given are chosen from the error "
+                        "model, given ones are kept")
+    p.add_argument("--max-cpu-hours", type=float, default=None, metavar="H",
+                   help="target mode: CPU budget per state point (default: no limit)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="target mode: print the chosen settings, the predicted error split "
+                        "and the cost, and exit without running")
+    p.add_argument("--error-model", type=Path, default=None, metavar="JSON",
+                   help="target mode: error model file (default: the one shipped with wetgran)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``wetgran`` command."""
     parser = _Parser(prog="wetgran", description="Direct measurement of the yield stress of wet "
@@ -131,13 +149,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("measure", help="one yield-stress measurement",
-                       description="Measure sigma_y at one (phi, eps, L), averaged over seeds.")
+                       description="Measure sigma_y at one (phi, eps, L), averaged over seeds; "
+                       "with --target-error, to a requested precision at least cost.")
     _run_options(p, lists=False)
+    _target_options(p)
 
     p = sub.add_parser("sweep", help="a grid of measurements and the phase diagram",
                        description="Measure sigma_y on a grid of phi and eps; fit Eqs. 6 and 7. "
                        "Rerunning the same command skips finished runs.")
     _run_options(p, lists=True)
+    _target_options(p)
     p.add_argument("--config", type=Path, default=None,
                    help="TOML (.toml) or JSON (.json) file with the same options "
                    "(command line wins)")
@@ -167,6 +188,7 @@ CONFIG_KEYS = {
     "dt_rate", "dt_exponent",
     "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
     *GuardParams.__dataclass_fields__, "retry_failed",
+    "target_error", "max_cpu_hours", "dry_run", "error_model",
 }
 
 
@@ -283,8 +305,110 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
     return diagram, out
 
 
+TARGET_ONLY = ("max_cpu_hours", "dry_run", "error_model")
+"""Options that need --target-error."""
+NOT_WITH_TARGET = ("dask_scheduler", "retry_failed")
+"""Options the target mode does not take."""
+
+
+def _flag(key: str) -> str:
+    return "--" + key.replace("_", "-")
+
+
+def _target_mode(opts: dict[str, Any]) -> bool:
+    """Whether the options ask for the target mode; refuses options that do not fit."""
+    if "target_error" not in opts:
+        given = [_flag(k) for k in TARGET_ONLY if opts.get(k)]
+        if given:
+            raise CLIError(f"{', '.join(given)} needs --target-error: give e.g. "
+                           "--target-error 0.05")
+        return False
+    clash = [_flag(k) for k in NOT_WITH_TARGET if opts.get(k)]
+    if clash:
+        raise CLIError(f"{', '.join(clash)} is not supported with --target-error: leave it out")
+    return True
+
+
+def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
+                epss: Sequence[float], default_out: str) -> int:
+    """``measure`` or ``sweep`` with ``--target-error``: plan, then run or print the plan."""
+    from .target import TARGET_FIXABLE, load_error_model, plan, sweep_to_target
+
+    model_file = opts.get("error_model")
+    em = load_error_model(model_file)
+    fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}
+    if "rates" in fixed:
+        fixed["rates"] = tuple(float(r) for r in fixed["rates"])
+    jobs = int(opts.get("jobs", 1))
+    plans = [plan((float(phi), float(eps)), opts["target_error"], fixed=fixed,
+                  error_model=em, jobs=jobs, max_cpu_hours=opts.get("max_cpu_hours"))
+             for phi in phis for eps in epss]
+    if opts.get("dry_run"):
+        if opts.get("json"):
+            print(json.dumps({"plans": [p.to_dict() for p in plans]} if command == "sweep"
+                             else plans[0].to_dict(), allow_nan=False))
+        else:
+            print("\n\n".join(p.describe() for p in plans))
+            if len(plans) > 1:
+                cpu = sum(p.cpu_seconds for p in plans)
+                print(f"\nall {len(plans)} points, first round: {cpu / 3600:.3g} CPU-h")
+            print("dry run: nothing was run")
+        return 0
+    out = Path(opts.get("out", default_out))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    results = sweep_to_target([], out, opts["target_error"], plans=plans, jobs=jobs,
+                              progress=_progress(bool(opts.get("quiet"))), guard=_guard(opts),
+                              dump_frames=int(opts.get("dump_frames", 20)))
+    if opts.get("figures"):
+        from .report import make_report
+
+        make_report(out, opts["figures"])
+    if opts.get("json"):
+        print(json.dumps(results[0].to_json() if command == "measure" else
+                         {"measurements": [r.to_json() for r in results]}, allow_nan=False))
+    else:
+        for r in results:
+            print(_target_text(r))
+        print(f"results: {out}")
+    failed = [r.measurement for r in results if r.measurement.failed_runs]
+    if failed:
+        _report_unstable(command, failed, len(results), results[0].plan.integration.dt, out)
+        return EXIT_UNSTABLE
+    if not all(r.met for r in results):
+        return EXIT_TARGET_NOT_MET
+    return 0
+
+
+def _target_text(r: Any) -> str:
+    """Human-readable outcome of one target measurement."""
+    p = r.plan
+    lines = [f"phi = {p.phi:g}, eps = {p.eps:g}, L = {p.length:g}, "
+             f"{len(r.measurement.seeds)} seed(s), {len(r.measurement.rates)} rates down to "
+             f"{r.measurement.rates[-1]:g}, {p.contact.describe()}; target "
+             f"+-{100 * p.target:.3g} %"]
+    for rd in r.rounds:
+        lines.append(f"  round {rd.index}: {len(rd.seeds)} seeds, lowest rate "
+                     f"{rd.rates[-1]:g}: total {100 * rd.errors['total']:.3g} % -> "
+                     f"{rd.decision}: {rd.reason}")
+    if math.isfinite(r.sigma_y):
+        split = ", ".join(f"{t.replace('_', ' ')} {100 * r.split[t].value:.2g} % "
+                          f"({r.split[t].status})" for t in r.split)
+        lines.append(f"sigma_y = {r.sigma_y:.4g} +- {r.sigma_y_err:.2g}  (F_c/D; total error "
+                     f"{100 * r.total:.2g} %: {split}; statistical error alone "
+                     f"{r.stat_err:.2g})")
+    else:
+        lines.append("sigma_y not measured (see flags)")
+    lines.append(f"target {'met' if r.met else 'not met'}; CPU time {r.cpu_seconds / 3600:.3g} "
+                 f"CPU-h (predicted first round {p.cpu_seconds / 3600:.3g})")
+    if r.flags:
+        lines.append(f"flags: {', '.join(r.flags)}")
+    return "\n".join(lines)
+
+
 def _cmd_measure(args: argparse.Namespace) -> int:
     opts = _merged(args)
+    if _target_mode(opts):
+        return _cmd_target(opts, "measure", [opts["phi"]], [opts["eps"]], "wetgran-measure.h5")
     diagram, out = _measure_like(opts, [opts["phi"]], [opts["eps"]], "wetgran-measure.h5")
     m = diagram.measurements[0]
     if opts.get("json"):
@@ -337,6 +461,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for key in ("phi", "eps"):
         if key not in opts:
             raise CLIError(f"--{key} is required (on the command line or in --config)")
+    if _target_mode(opts):
+        return _cmd_target(opts, "sweep", opts["phi"], opts["eps"], "wetgran-sweep.h5")
     diagram, out = _measure_like(opts, opts["phi"], opts["eps"], "wetgran-sweep.h5")
     if opts.get("json"):
         print(json.dumps({"measurements": [m.to_json() for m in diagram.measurements],

@@ -440,8 +440,9 @@ class ErrorModel:
 
     def _label(self, measured: bool, what: str) -> tuple[str, str]:
         if measured:
-            return "measured", f"{what} ({self.source})"
-        return "estimated", f"{what}; placeholder number, not measured ({self.source})"
+            return "measured", f"{what} (error model)"
+        return "estimated", f"{what.replace('measured', 'calibrated')}; placeholder number, " \
+            "not measured"
 
     def model_term(self, model: ContactModel, phi: float, eps: float,
                    length: float) -> ErrorTerm | None:
@@ -675,11 +676,7 @@ class Plan:
         ``strain="max"`` prices the rung extended to the largest strain it may run.
         """
         dt = self.integration.dt_at(rate)
-        steps = ladder.steps_at(rate, dt)
-        if strain == "max":
-            most = getattr(ladder, "max_strain_per_rate", 0.0) or 0.0
-            if most > ladder.strain_at(rate):
-                steps = steps * most / ladder.strain_at(rate)
+        steps = ladder.max_steps_at(rate, dt) if strain == "max" else ladder.steps_at(rate, dt)
         return self.contact.cpu_per_atom_step * self.n_particles * steps
 
     def to_dict(self) -> dict[str, Any]:
@@ -694,9 +691,9 @@ class Plan:
                 "n_particles": self.n_particles, "rates": list(lad.rates),
                 "strain_per_rate": list(lad.strain_per_rate),
                 "transient_strain": lad.transient_strain, "sample_every": lad.sample_every,
-                "block_error": float(getattr(lad, "block_error", 0.0)),
-                "strain_chunk": float(getattr(lad, "strain_chunk", 0.0)),
-                "max_strain_per_rate": float(getattr(lad, "max_strain_per_rate", 0.0)),
+                "block_error": lad.block_error,
+                "strain_chunk": lad.strain_chunk,
+                "max_strain_per_rate": lad.max_strain_per_rate,
                 "floor": self.rule.floor, "ratio": self.rule.ratio,
                 "seeds": list(self.seeds), "seed_cap": self.seed_cap,
                 "extend_rates": self.extend_rates, "add_seeds": self.add_seeds,
@@ -721,12 +718,11 @@ class Plan:
         def mark(*keys: str) -> str:
             return " (fixed)" if fixed & set(keys) else ""
 
-        block = float(getattr(lad, "block_error", 0.0))
+        block = lad.block_error
         strain = (f"{lad.strain_per_rate[0]:g} per rate" if block == 0 else
                   f"{lad.strain_per_rate[0]:g} per rate, extended in chunks of "
-                  f"{getattr(lad, 'strain_chunk', 0.0):g} up to "
-                  f"{getattr(lad, 'max_strain_per_rate', 0.0):g} while the block error is "
-                  f"above {100 * block:.2g} %")
+                  f"{lad.strain_chunk:g} up to {lad.max_strain_per_rate:g} while the block "
+                  f"error is above {100 * block:.2g} %")
         lines = [
             f"target: sigma_y to +-{100 * self.target:.3g} % at phi {self.phi:g}, "
             f"eps {self.eps:g}",
@@ -970,8 +966,7 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
     if set(ContactModel.SETTINGS) & set(fixed) or model.value >= fs.value:
         causes.append(f"model error {100 * model.value:.2g} % ({model.status})")
     if "length" in fixed or fs.value > model.value:
-        causes.append(f"finite-size error {100 * fs.value:.2g} % at L "
-                      f"{float(fixed.get('length', 0)) or 'chosen'} ({fs.status})")
+        causes.append(f"finite-size error {100 * fs.value:.2g} % ({fs.status})")
     fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length") if k in fixed]
     advice = (f"leave out {' '.join(fix)} or raise --target-error above {floor:.2g}" if fix
               else f"raise --target-error above {floor:.2g}")
@@ -982,24 +977,12 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
 
 def _make_ladder(rates: Sequence[float], strain: float, transient: float, sample_every: int,
                  block_error: float, rule: LadderRule) -> LadderParams:
-    """A ladder with the run-level extension fields of the rungs (when this LadderParams has
-    them)."""
-    values: dict[str, Any] = {"rates": tuple(rates), "strain_per_rate": strain,
-                              "sample_every": sample_every, "transient_strain": transient}
-    adaptive = {"block_error": block_error, "strain_chunk": rule.strain_chunk,
-                "max_strain_per_rate": max(rule.strain_max, strain)}
-    if block_error > 0:
-        values.update({k: v for k, v in adaptive.items()
-                       if k in LadderParams.__dataclass_fields__})
-    return LadderParams(**values)
-
-
-def _extended(ladder: LadderParams, rate: float) -> LadderParams:
-    """``ladder`` with ``rate`` appended (the strain of its last rung)."""
-    if hasattr(ladder, "extended"):
-        return ladder.extended((rate,))
-    return replace(ladder, rates=(*ladder.rates, rate),
-                   strain_per_rate=(*ladder.strain_per_rate, ladder.strain_per_rate[-1]))
+    """The planned ladder; adaptive rungs (``block_error > 0``) with the rule's chunk and
+    largest strain."""
+    return LadderParams(rates=tuple(rates), strain_per_rate=strain, sample_every=sample_every,
+                        transient_strain=transient, block_error=block_error,
+                        strain_chunk=rule.strain_chunk,
+                        max_strain_per_rate=max(rule.strain_max, strain))
 
 
 # ------------------------------------------------------------------- controller
@@ -1144,7 +1127,6 @@ class _Track:
     plan: Plan
     ladder: LadderParams
     runs: dict[int, RunParams]
-    used: set[str] = field(default_factory=set)
     rounds: list[Round] = field(default_factory=list)
     new_seeds: list[int] = field(default_factory=list)
     new_rate: float | None = None
@@ -1154,10 +1136,13 @@ class _Track:
     split: dict[str, ErrorTerm] = field(default_factory=dict)
 
 
-def _cpu_used(results: ResultsFile, run_ids: Iterable[str]) -> float:
+def _cpu_used(results: ResultsFile, track: _Track) -> float:
+    """CPU seconds of the track's stored runs (a continued run's ``cpu_time`` includes its
+    parent's)."""
     meta = results.run_metadata()
+    ids = [r.run_id for r in track.runs.values()]
     return float(sum(float(meta[r]["attrs"].get("cpu_time", 0.0) or 0.0)
-                     for r in run_ids if r in meta))
+                     for r in ids if r in meta))
 
 
 def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
@@ -1185,7 +1170,7 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     track.split = split
     total = _quadrature(*(split[t].value for t in TERMS))
     errors = {t: split[t].value for t in TERMS} | {"total": total}
-    used = _cpu_used(results, track.used)
+    used = _cpu_used(results, track)
     record = Round(index=len(track.rounds), rates=tuple(track.ladder.rates),
                    seeds=tuple(sorted(track.runs)), sigma_y=m.yield_stress.sigma_y,
                    errors=errors, cpu_seconds=used, decision="", reason="")
@@ -1271,7 +1256,7 @@ def _next_cost(track: _Track, results: ResultsFile, used: float) -> float:
     p = track.plan
     predicted_so_far = sum(p.seed_cost(r.ladder) for r in track.runs.values())
     scale = used / predicted_so_far if predicted_so_far > 0 and used > 0 else 1.0
-    ladder = _extended(track.ladder, track.new_rate) if track.new_rate else track.ladder
+    ladder = track.ladder.extended((track.new_rate,)) if track.new_rate else track.ladder
     cost = len(track.new_seeds) * p.seed_cost(ladder)
     if track.new_rate is not None:
         cost += len(track.runs) * p.rung_cost(ladder, track.new_rate)
@@ -1283,14 +1268,17 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
                     error_model: ErrorModel | None = None, jobs: int = 1,
                     max_cpu_hours: float | None = None,
                     progress: Callable[[int, int], None] | None = None,
-                    guard: Any = None, n_boot: int = 200,
+                    guard: Any = None, n_boot: int = 200, dump_frames: int = 20,
                     plans: Sequence[Plan] | None = None) -> list[TargetResult]:
     """Measure every point to ``target``, all points in lockstep rounds.
 
     Each round runs the new seeds of all points in one :func:`~wetgran.measure.run_all`
     and the extensions in one :func:`~wetgran.measure.extend_runs` per new rate, so
     the points share the pool of ``jobs`` workers.  ``max_cpu_hours`` is per point.
-    Other arguments as for :func:`plan`; ``plans`` (from :func:`plan`) skips planning.
+    ``dump_frames`` trajectory frames per rate for the velocity profile (shear bands
+    are flagged from it; 0: none), ``guard`` the run guards, ``n_boot`` the bootstrap
+    replicas, as for :func:`wetgran.measure.sweep`.  Other arguments as for
+    :func:`plan`; ``plans`` (from :func:`plan`) skips planning.
     Rerunning after an interruption resumes (module docstring).
 
     Returns
@@ -1307,15 +1295,16 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
         t.new_seeds = list(t.plan.seeds)
     while any(t.stop is None for t in tracks):
         active = [t for t in tracks if t.stop is None]
-        _extend(active, results, jobs=jobs, progress=progress, guard=guard)
+        _extend(active, results, jobs=jobs, progress=progress, guard=guard,
+                dump_frames=dump_frames)
         fresh = []
         for t in active:
             for s in t.new_seeds:
                 t.runs[s] = t.plan.run_params(s, t.ladder)
                 fresh.append(t.runs[s])
-        run_all(fresh, results, jobs=jobs, progress=progress, guard=guard)
+        run_all(fresh, results, jobs=jobs, progress=progress, guard=guard,
+                dump_frames=dump_frames)
         for t in active:
-            t.used |= {r.run_id for r in t.runs.values()}
             t.measurement = aggregate(t.plan.point, [t.runs[s] for s in sorted(t.runs)],
                                       results, n_boot=n_boot)
             _decide(t, results)
@@ -1337,9 +1326,8 @@ def _extend(active: Sequence[_Track], results: ResultsFile, **kw: Any) -> None:
         it = iter(children)
         for t in group:
             for s in sorted(t.runs):
-                t.used.add(t.runs[s].run_id)
                 t.runs[s] = next(it)
-            t.ladder = _extended(t.ladder, rate)
+            t.ladder = t.ladder.extended((rate,))
 
 
 def _result(t: _Track, results: ResultsFile) -> TargetResult:
@@ -1354,7 +1342,7 @@ def _result(t: _Track, results: ResultsFile) -> TargetResult:
                         stat_err=m.yield_stress.sigma_y_err if valid else math.nan,
                         split=dict(t.split), rounds=tuple(t.rounds),
                         met=valid and total <= t.plan.target and t.flag is None,
-                        flags=flags, cpu_seconds=_cpu_used(results, t.used),
+                        flags=flags, cpu_seconds=_cpu_used(results, t),
                         run_ids=tuple(t.runs[s].run_id for s in sorted(t.runs)))
 
 
