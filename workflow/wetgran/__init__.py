@@ -14,7 +14,6 @@ shear rate and turns them into the von Mises yield stress.
 from __future__ import annotations
 
 import importlib.metadata
-
 from typing import Any
 
 from .engine import PluginNotFoundError, StalePluginWarning, launch, plugin_path

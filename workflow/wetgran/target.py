@@ -55,8 +55,8 @@ After each round the measurement is aggregated and
    every seed is extended by the next lower rate (``ratio`` times the lowest;
    :func:`wetgran.measure.extend_runs`) and seeds added later run the longer
    ladder; once the next rate would be below the ``floor``, the measurement stops
-   with ``target_not_met: ...`` (unless more seeds are still needed, which also
-   reduce the noise of the extrapolation term);
+   with ``target_not_met: ...`` (more seeds would only buy a better estimate of an
+   error that is already too large);
 4. if the statistical term is above its share, seeds are added: the number
    predicted from ``error ~ 1/sqrt(seeds)``, at most twice the seeds so far;
 5. before a round runs, its cost is predicted (the error model's CPU time per
@@ -1100,7 +1100,9 @@ class TargetResult:
 def extrapolation_error(m: Measurement) -> float:
     """``|sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y`` of a measurement.
 
-    Both from offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`);
+    Both from offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`),
+    the one without the lowest rate with the model selected on all rates (the linear
+    fallback when fewer than :data:`wetgran.fitting.MIN_POINTS` rates remain);
     infinite when a fit fails or sigma_y is not positive.
     """
     rates = np.asarray(m.rates, dtype=float)
@@ -1111,7 +1113,8 @@ def extrapolation_error(m: Measurement) -> float:
         cut = {}
         for c in COMPONENTS:
             mean, err = m.curves[c]
-            cut[c] = (fitting.fit_offset(rates[:-1], mean[:-1], err[:-1]).offset, 0.0)
+            cut[c] = (fitting.fit_offset(rates[:-1], mean[:-1], err[:-1],
+                                         models=[m.fits[c].model]).offset, 0.0)
         s_full, s_cut = yield_stress(full).sigma_y, yield_stress(cut).sigma_y
     except (RuntimeError, ValueError):
         return math.inf
@@ -1203,7 +1206,7 @@ def _decide(track: _Track, results: ResultsFile) -> None:
         if nxt is not None:
             track.new_rate = nxt
             reasons.append(f"{why_rate}: add rate {nxt:g}")
-        elif not (needs_seeds and p.add_seeds and math.isfinite(stat)):
+        else:
             where = (f"the floor {p.rule.floor:g}" if p.extend_rates
                      else "the end of the fixed ladder")
             return stop("stop", f"{why_rate} at {where}",

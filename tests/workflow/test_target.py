@@ -1,0 +1,379 @@
+"""Target-precision mode: planner, dry run, adaptive controller, resume, bad input.
+
+Every test uses its own small error model (``ERROR_MODEL``, L = 6, a ladder of three
+rates from 0.05 with one extension), never the shipped numbers; the controller tests
+run the real LAMMPS with the real plugin (a few seconds each).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from wetgran.cli import main
+from wetgran.params import GuardParams, n_particles
+from wetgran.storage import ResultsFile
+from wetgran.target import (
+    ErrorModel,
+    load_error_model,
+    measure_to_target,
+    plan,
+)
+
+POINT = (0.8, 0.01)
+KEY = "phi0.8_eps0.01_L6"
+
+ERROR_MODEL: dict[str, Any] = {
+    "format": "wetgran-error-model", "format_version": 1, "source": "test model",
+    "reference": {"integrator": "verlet", "dt": 0.0005, "C": 300, "exponent": 0.5,
+                  "ladder": "test", "length": 6},
+    "models": [
+        {"name": "cheap", "integrator": "verlet", "dt": 0.001, "C": 300, "exponent": 0.5,
+         "cpu_per_atom_step": 2e-7,
+         "bias": [{"phi": 0.8, "eps": 0.01, "length": 6, "value": 0.01, "noise": 0.01,
+                   "seeds": 8}]},
+        {"name": "sharp", "integrator": "gear", "dt": 0.001, "C": 300, "exponent": 0.5,
+         "cpu_per_atom_step": 3e-7,
+         "bias": [{"phi": 0.8, "eps": 0.01, "length": 6, "value": 0.002, "noise": 0.003,
+                   "seeds": 8}]},
+    ],
+    "finite_size": [{"phi": 0.8, "eps": 0.01, "length": 6, "against": 12, "value": 0.01,
+                     "noise": 0.01}],
+    "seed_scatter": [{"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.4,
+                      "rel_sd": 0.2}],
+    "ladder": {"fast": 0.05, "ratio": 0.5, "initial_lowest": 0.0125, "floor": 0.00625,
+               "strain_min": 0.4, "transient": 0.1, "strain_chunk": 0.2, "strain_max": 0.6,
+               "sample_time": 0.02},
+}
+"""A small error model for tests: L = 6 (N = 36), rates 0.05, 0.025, 0.0125 (+ 0.00625)."""
+
+RUN = {"dump_frames": 0, "n_boot": 50}
+"""Controller keywords of the fast runs (no trajectories, a short bootstrap)."""
+
+
+@pytest.fixture
+def em() -> ErrorModel:
+    return ErrorModel.from_dict(ERROR_MODEL)
+
+
+@pytest.fixture
+def em_file(tmp_path: Path) -> Path:
+    path = tmp_path / "em.json"
+    path.write_text(json.dumps(ERROR_MODEL))
+    return path
+
+
+# ---------------------------------------------------------------------- planner
+
+
+@pytest.mark.parametrize(("target", "model", "integrator"),
+                         [(0.2, "cheap", "verlet"), (0.02, "sharp", "gear")])
+def test_planner_takes_cheapest_model_within_half_the_target(em: ErrorModel, target: float,
+                                                            model: str,
+                                                            integrator: str) -> None:
+    """cheap: sqrt(0.01^2 + 0.01^2) = 1.4 % is <= 10 % but not <= 1 %; sharp: 0.36 %."""
+    p = plan(POINT, target, error_model=em)
+    assert p.contact.name == model and p.integration.integrator == integrator
+    assert p.terms["model"].value <= target / 2
+    assert p.terms["model"].measured and p.terms["finite_size"].measured
+    assert p.length == 6  # the error model's reference length
+
+
+def test_planner_cost_prediction(em: ErrorModel) -> None:
+    """CPU s = cpu_per_atom_step x N x sum of steps x seeds; wall time at --jobs."""
+    p = plan(POINT, 0.2, error_model=em, jobs=2)
+    # strain 0.4 at 0.05, 0.025, 0.0125 with dt 0.001: 8000 + 16000 + 32000 steps
+    steps = sum(round(0.4 / (rate * 0.001)) for rate in (0.05, 0.025, 0.0125))
+    assert p.ladder.rates == (0.05, 0.025, 0.0125)
+    assert p.ladder.sample_every == 20  # sample_time 0.02 / dt 0.001
+    per_seed = 2e-7 * n_particles(0.8, 6.0) * steps
+    assert p.cpu_seconds_per_seed == pytest.approx(per_seed, rel=1e-9)
+    assert p.cpu_seconds == pytest.approx(per_seed * len(p.seeds), rel=1e-9)
+    assert p.wall_seconds == pytest.approx(per_seed * math.ceil(len(p.seeds) / 2), rel=1e-9)
+    # adaptive rungs may run up to strain_max = 0.6
+    assert p.cpu_seconds_per_seed_max == pytest.approx(per_seed * 0.6 / 0.4, rel=1e-6)
+
+
+@pytest.mark.parametrize(("target", "seeds"), [(0.5, 3), (0.1, 9)])
+def test_planner_seeds_from_the_seed_scatter(em: ErrorModel, target: float,
+                                             seeds: int) -> None:
+    """Seeds = (rel_sd / share)^2, at least 3: at 10 % the share is
+    sqrt(0.1^2 - 2 x 0.0141^2) / sqrt(2) = 6.93 %, so (0.2 / 0.0693)^2 = 8.3 -> 9."""
+    p = plan(POINT, target, error_model=em)
+    assert p.seeds == tuple(range(1, seeds + 1))
+    assert p.terms["statistics"].value == pytest.approx(0.2 / math.sqrt(seeds))
+    assert p.predicted_total <= target * (1 + 1e-9)
+    # block error per rung: half the statistical share per seed
+    assert p.ladder.block_error == pytest.approx(p.shares["statistics"] * math.sqrt(seeds) / 2)
+
+
+def test_budget_caps_the_seeds(em: ErrorModel) -> None:
+    per_seed = plan(POINT, 0.1, error_model=em).cpu_seconds_per_seed
+    p = plan(POINT, 0.1, error_model=em, max_cpu_hours=5.5 * per_seed / 3600)
+    assert p.seed_cap == 5 and len(p.seeds) == 5
+
+
+def test_terms_away_from_the_calibrated_point_are_estimated(em: ErrorModel) -> None:
+    """Elsewhere the largest |bias| + noise: 0.01 + 0.01 = 2 % for model and box."""
+    p = plan((0.75, 0.01), 0.2, error_model=em)
+    for name in ("model", "finite_size"):
+        term = p.terms[name]
+        assert term.status == "estimated" and not term.measured
+        assert term.value == pytest.approx(0.02)
+        assert "estimated" in term.source
+
+
+def test_placeholder_numbers_are_never_measured() -> None:
+    data = copy.deepcopy(ERROR_MODEL)
+    data["measured"] = False
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data))
+    assert p.terms["model"].status == "estimated"
+    assert "placeholder" in p.terms["model"].source
+
+
+def test_fixed_settings_are_kept_and_their_terms_reported(em: ErrorModel) -> None:
+    """An uncalibrated C and dt: kept, the model term estimated from the nearest model."""
+    p = plan(POINT, 0.2, error_model=em, fixed={"C": 1000.0, "dt": 0.0005, "seeds": 4,
+                                                "strain_per_rate": 0.5})
+    assert (p.model.C, p.integration.dt) == (1000.0, 0.0005)
+    assert p.fixed == ("dt", "C", "seeds", "strain_per_rate")
+    assert p.terms["model"].status == "estimated"
+    assert "not calibrated" in p.terms["model"].source
+    assert p.seeds == (1, 2, 3, 4) and not p.add_seeds
+    assert p.ladder.block_error == 0.0 and p.ladder.strain_per_rate[0] == 0.5  # fixed strain
+
+
+def test_shipped_error_model_loads() -> None:
+    """The package data file is found through importlib.resources and is valid."""
+    em = load_error_model()
+    assert em.models and em.default_length == 20
+    p = plan(POINT, 0.05, error_model=em)
+    assert p.length == 20 and len(p.seeds) >= 3
+
+
+BAD_PLANS = [
+    ({"target": 0.0}, r"target_error = 0\.0 is outside \(0, 1\).*--target-error 0\.05"),
+    ({"target": 1.0}, r"target_error = 1\.0 is outside \(0, 1\)"),
+    ({"target": -0.05}, r"target_error = -0\.05 is outside"),
+    ({"max_cpu_hours": -1.0}, r"max_cpu_hours = -1\.0 is outside \(0, inf\).*--max-cpu-hours"),
+    ({"max_cpu_hours": 1e-9}, r"max_cpu_hours = 1e-09 allows 0 seed\(s\).*3 are needed"),
+    ({"fixed": {"seeds": 2}}, r"seeds = 2 is below 3.*--seeds 3"),
+    ({"fixed": {"rates": (0.05, 0.02)}}, r"rates = \(0\.05, 0\.02\) has 2 value.*at least 3"),
+    ({"fixed": {"exponent": 1.5}}, r"exponent = 1\.5 is not calibrated.*leave --exponent out"),
+    ({"fixed": {"length": 5.0}}, r"length = 5 is below every box length calibrated.*--length 6"),
+    ({"fixed": {"shape": "round"}}, r"cannot fix shape in target mode; allowed:"),
+    ({"target": 0.01, "fixed": {"integrator": "verlet"}},
+     r"target_error = 0\.01 is unreachable: the model error 1\.4 %.*--integrator"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "message"), BAD_PLANS)
+def test_planner_refuses_bad_input(em: ErrorModel, kwargs: dict[str, Any],
+                                   message: str) -> None:
+    args = {"target": 0.2, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        plan(POINT, args.pop("target"), error_model=em, **args)
+
+
+# -------------------------------------------------------------------------- CLI
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "wetgran.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+def test_dry_run_prints_the_plan(tmp_path: Path, em_file: Path, em: ErrorModel) -> None:
+    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.1",
+               "--error-model", str(em_file), "--jobs", "2", "--dry-run", "--out", "x.h5",
+               cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    expected = plan(POINT, 0.1, error_model=em, jobs=2)
+    out = res.stdout
+    assert "contact model: verlet dt 0.001, C 300" in out
+    assert "seeds: 9 to start" in out
+    assert f"{expected.cpu_seconds / 3600:.3g} CPU-h" in out
+    for term in ("statistics", "extrapolation", "model", "finite_size", "total"):
+        assert term in out
+    assert "at --jobs 2" in out and "dry run: nothing was run" in out
+    assert not (tmp_path / "x.h5").exists()
+
+    res = _cli("sweep", "--phi", "0.8,0.75", "--eps", "0.01", "--target-error", "0.1",
+               "--error-model", str(em_file), "--dry-run", "--json", "--C", "300",
+               cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    plans = json.loads(res.stdout)["plans"]
+    assert [p["settings"]["n_particles"] for p in plans] == [36, 34]
+    assert plans[0]["fixed"] == ["C"]
+    assert plans[0]["predicted"]["model"]["status"] == "measured"
+    assert plans[1]["predicted"]["model"]["status"] == "estimated"
+
+
+BAD_CLI = [
+    (["--target-error", "0"], r"target_error = 0\.0 is outside \(0, 1\)"),
+    (["--target-error", "1.5"], r"target_error = 1\.5 is outside \(0, 1\)"),
+    (["--target-error", "0.1", "--max-cpu-hours", "-2"], r"max_cpu_hours = -2\.0 is outside"),
+    (["--dry-run"], r"--dry-run, --error-model needs --target-error: give e\.g\."),
+    (["--target-error", "0.01", "--C", "300", "--integrator", "verlet"],
+     r"target_error = 0\.01 is unreachable.*leave out --integrator --C"),
+    (["--target-error", "0.1", "--dask-scheduler", "tcp://x:1"],
+     r"--dask-scheduler is not supported with --target-error"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_CLI)
+def test_cli_bad_target_input_one_line(tmp_path: Path, em_file: Path, args: list[str],
+                                       message: str, capsys: pytest.CaptureFixture[str],
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """In-process (the same ``main`` as the command; one subprocess case below)."""
+    monkeypatch.chdir(tmp_path)
+    code = main(["measure", "--phi", "0.8", "--eps", "0.01", "--error-model", str(em_file),
+                 *args])
+    assert code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("wetgran measure: error: ")
+    assert re.search(message, lines[0]), lines[0]
+    assert not list(tmp_path.glob("*.h5"))
+
+
+def test_cli_bad_target_exits_2_without_traceback(tmp_path: Path, em_file: Path) -> None:
+    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--error-model", str(em_file),
+               "--target-error", "1.5", cwd=tmp_path)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "wetgran measure: error: target_error = 1.5 is outside (0, 1): the target is the "
+        "relative error of sigma_y (0.05 for +-5 %); choose e.g. --target-error 0.05"]
+
+
+# ------------------------------------------------------------------- controller
+
+
+def test_target_met_after_extending_the_ladder(tmp_path: Path, em: ErrorModel) -> None:
+    """At +-50 %: the 3-rate ladder has not reached its plateau (dropping 0.0125 moves
+    sigma_y by far more than its share); one lower rate brings the total under 50 %."""
+    out = tmp_path / "t.h5"
+    r = measure_to_target(POINT, out, 0.5, error_model=em, **RUN)
+    assert r.met and not [f for f in r.flags if f.startswith("target_not_met")]
+    assert [rd.decision for rd in r.rounds] == ["extend", "stop"]
+    assert "add rate 0.00625" in r.rounds[0].reason
+    assert tuple(r.measurement.rates) == (0.05, 0.025, 0.0125, 0.00625)
+    assert r.total <= 0.5
+    assert r.sigma_y_err == pytest.approx(r.total * r.sigma_y)
+    assert r.sigma_y_err >= r.stat_err  # the total, never only the statistics
+    assert r.split["extrapolation"].measured and r.split["model"].measured
+    rf = ResultsFile(out)
+    # the runs' own cpu_time: the children include their parents'
+    cpu = sum(rf.read_run(rid)["data"]["cpu_time"] for rid in r.run_ids)
+    assert r.cpu_seconds == pytest.approx(cpu) and cpu > 0
+    stored = rf.read_group(f"targets/{KEY}")
+    record = json.loads(stored["record"])
+    assert stored["sigma_y_err"] == pytest.approx(r.sigma_y_err)
+    assert record["met"] and len(record["rounds"]) == 2
+    assert record["achieved"]["model"]["status"] == "measured"
+    assert record["predicted"]["statistics"]["status"] == "predicted"
+    assert rf.read_group(f"measurements/{KEY}")["sigma_y_err"] == pytest.approx(r.sigma_y_err)
+    js = r.to_json()
+    json.dumps(js, allow_nan=False)
+    assert js["sigma_y_err"] == pytest.approx(r.sigma_y_err)
+    assert js["sigma_y_stat_err"] == pytest.approx(r.stat_err)
+
+
+def test_no_plateau_above_the_floor_stops_with_a_flag(tmp_path: Path, em: ErrorModel) -> None:
+    """At +-15 % with 3 fixed seeds the extrapolation term stays above its share at the
+    floor 0.00625: stop there, flagged, the numbers still reported."""
+    r = measure_to_target(POINT, tmp_path / "t.h5", 0.15, error_model=em, fixed={"seeds": 3},
+                          **RUN)
+    assert not r.met
+    assert [rd.decision for rd in r.rounds] == ["extend", "stop"]
+    flag = [f for f in r.flags if f.startswith("target_not_met")]
+    assert len(flag) == 1 and "at the floor 0.00625" in flag[0]
+    assert r.split["extrapolation"].value > r.plan.shares["extrapolation"]
+
+
+def test_budget_stops_before_a_round_that_would_exceed_it(tmp_path: Path,
+                                                          em: ErrorModel) -> None:
+    """A budget of 3 seeds of the first round: the extension round is not started.
+
+    Ladder 0.05, 0.01, 0.002 (ratio 0.2): the extension to 0.0004 costs 4 x the whole
+    first ladder, and the prediction is scaled by the measured CPU time, so the round
+    is refused as long as the first round's CPU time is above 3.05 / 5 of its
+    prediction (it is about 1.5 x on this machine)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["ladder"].update(ratio=0.2, initial_lowest=0.002, floor=0.0004)
+    em = ErrorModel.from_dict(data)
+    per_seed = plan(POINT, 0.05, error_model=em).cpu_seconds_per_seed
+    r = measure_to_target(POINT, tmp_path / "t.h5", 0.05, error_model=em, fixed={"seeds": 3},
+                          max_cpu_hours=3.05 * per_seed / 3600, **RUN)
+    assert not r.met and len(r.rounds) == 1
+    flag = [f for f in r.flags if f.startswith("target_not_met")]
+    assert len(flag) == 1 and "budget" in flag[0] and "--max-cpu-hours" in flag[0]
+    assert r.rounds[0].decision == "stop" and "add rate 0.0004" not in r.rounds[0].reason
+    assert len(ResultsFile(tmp_path / "t.h5").finished_runs()) == 3  # nothing more ran
+
+
+def test_unstable_run_stops_without_sigma_y(tmp_path: Path, em: ErrorModel) -> None:
+    r = measure_to_target(POINT, tmp_path / "t.h5", 0.5, error_model=em,
+                          guard=GuardParams(guard_overlap=1e-4), **RUN)
+    assert not r.met and math.isnan(r.sigma_y) and math.isnan(r.sigma_y_err)
+    assert any(f.startswith("unstable:") for f in r.flags)
+    assert len(r.rounds) == 1 and "run guard" in r.rounds[0].reason
+    assert r.to_json()["sigma_y"] is None
+
+
+class _Interrupt(Exception):
+    pass
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """An uninterrupted target measurement at +-50 % (two rounds)."""
+    out = tmp_path_factory.mktemp("reference") / "ref.h5"
+    return measure_to_target(POINT, out, 0.5, error_model=ErrorModel.from_dict(ERROR_MODEL),
+                             **RUN)
+
+
+@pytest.mark.parametrize("stop_after", [1, 4], ids=["first-run", "first-extension"])
+def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: ErrorModel,
+                                                           stop_after: int,
+                                                           reference: Any) -> None:
+    """Interrupt once ``stop_after`` runs are stored (1: in round 0; 4: the first child of
+    the extension round), rerun the same call: the result equals an uninterrupted run in
+    another file to the last digit."""
+    out = tmp_path / "t.h5"
+
+    def interrupt(done: int, total: int) -> None:
+        if out.exists() and len(ResultsFile(out).finished_runs()) >= stop_after:
+            raise _Interrupt
+
+    with pytest.raises(_Interrupt):
+        measure_to_target(POINT, out, 0.5, error_model=em, progress=interrupt, **RUN)
+    assert len(ResultsFile(out).finished_runs()) == stop_after
+    resumed = measure_to_target(POINT, out, 0.5, error_model=em, **RUN)
+    assert resumed.sigma_y == reference.sigma_y
+    assert resumed.sigma_y_err == reference.sigma_y_err
+    assert resumed.run_ids == reference.run_ids
+    assert [r.to_dict()["decision"] for r in resumed.rounds] == \
+        [r.to_dict()["decision"] for r in reference.rounds]
+
+
+def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
+    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.5",
+               "--error-model", str(em_file), "--dump-frames", "0", "--quiet", "--json",
+               "--out", "t.h5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    target = out["target"]
+    assert target["met"] and target["target"] == 0.5
+    assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
+    assert set(target["achieved"]) == {"statistics", "extrapolation", "model", "finite_size",
+                                       "total"}
+    assert target["settings"]["contact_model"] == "cheap"
