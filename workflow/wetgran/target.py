@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .measure import Measurement, StatePoint, aggregate, run_all
+from .measure import Measurement, StatePoint, _json_safe, aggregate, run_all
 from .params import (
     IntegrationParams,
     LadderParams,
@@ -461,12 +461,9 @@ class ErrorModel:
                                               f"phi {phi:g}, eps {eps:g}, L {length:g}, "
                                               f"{e.seeds} seeds")
                     return ErrorTerm("model", e.combined, status, src, e.value, e.noise)
-            worst = max(model.bias, key=lambda e: e.bound)
-            return ErrorTerm("model", worst.bound, "estimated",
-                             f"estimated: largest |bias| + noise of model {model.name} over "
-                             f"its {len(model.bias)} calibrated point(s) (phi {worst.phi:g}, "
-                             f"eps {worst.eps:g}, L {worst.length:g}){self._placeholder(worst)}",
-                             worst.value, worst.noise)
+            return _bound_term("model", model.bias,
+                               f"largest |bias| + noise of model {model.name} over its "
+                               f"{len(model.bias)} calibrated point(s)")
         near = [m for m in self.models if m.bias and _close(m.exponent, model.exponent)]
         if not near:
             return None
@@ -476,16 +473,10 @@ class ErrorModel:
                     + (m.integrator != model.integrator) + abs(m.dt_rate - model.dt_rate))
 
         nearest = min(near, key=distance)
-        worst = max(nearest.bias, key=lambda e: e.bound)
-        return ErrorTerm("model", worst.bound, "estimated",
-                         f"estimated: {model.describe()} is not calibrated; largest |bias| + "
-                         f"noise of the nearest calibrated model {nearest.name} "
-                         f"({nearest.describe()}){self._placeholder(worst)}",
-                         worst.value, worst.noise)
-
-    @staticmethod
-    def _placeholder(e: BiasEntry) -> str:
-        return "" if e.measured else " (placeholder number, not measured)"
+        return _bound_term("model", nearest.bias,
+                           f"{model.describe()} is not calibrated; largest |bias| + noise of "
+                           f"the nearest calibrated model {nearest.name} "
+                           f"({nearest.describe()})")
 
     def finite_size_term(self, phi: float, eps: float, length: float) -> ErrorTerm | None:
         """The finite-size error of box ``length`` at a point, or ``None`` if unknown.
@@ -504,13 +495,10 @@ class ErrorModel:
                 return ErrorTerm("finite_size", e.combined, status, src, e.value, e.noise)
         nearest = max(e.length for e in below)
         group = [e for e in below if _close(e.length, nearest)]
-        worst = max(group, key=lambda e: e.bound)
         rule = ("at this length" if _close(nearest, length)
                 else f"at the nearest calibrated length below, L {nearest:g}")
-        return ErrorTerm("finite_size", worst.bound, "estimated",
-                         f"estimated: largest |bias| + noise over the {len(group)} "
-                         f"calibrated point(s) {rule} (against L {worst.against:g})"
-                         f"{self._placeholder(worst)}", worst.value, worst.noise)
+        return _bound_term("finite_size", group, f"largest |bias| + noise over the "
+                           f"{len(group)} calibrated point(s) {rule}")
 
     def seed_scatter_at(self, phi: float, eps: float, length: float,
                         strain: float) -> tuple[float, str]:
@@ -526,10 +514,22 @@ class ErrorModel:
         s = exact[0] if exact else max(self.seed_scatter, key=lambda s: s["rel_sd"])
         value = (s["rel_sd"] * s["length"] / length
                  * math.sqrt(s["strain_per_rate"] / strain))
-        how = ("seed scatter measured at this point" if exact else
+        how = (("seed scatter measured at this point" if s["measured"] else
+                "seed scatter calibrated at this point (placeholder number, not measured)")
+               if exact else
                f"largest seed scatter of the error model (phi {s['phi']:g}, eps {s['eps']:g},"
                f" L {s['length']:g})")
         return value, f"{how}, scaled to strain {strain:g} per rate as 1/sqrt(strain)"
+
+
+def _bound_term(name: str, entries: Sequence[BiasEntry], rule: str) -> ErrorTerm:
+    """The *estimated* term ``max(|bias| + noise)`` over ``entries``, with its rule."""
+    worst = max(entries, key=lambda e: e.bound)
+    against = f", against L {worst.against:g}" if math.isfinite(worst.against) else ""
+    placeholder = "" if worst.measured else " (placeholder number, not measured)"
+    return ErrorTerm(name, worst.bound, "estimated",
+                     f"estimated: {rule} (largest at phi {worst.phi:g}, eps {worst.eps:g}, "
+                     f"L {worst.length:g}{against}){placeholder}", worst.value, worst.noise)
 
 
 def load_error_model(path: str | Path | None = None) -> ErrorModel:
@@ -764,19 +764,6 @@ def _duration(seconds: float) -> str:
     if seconds < 7200:
         return f"{seconds / 60:.1f} min"
     return f"{seconds / 3600:.1f} h"
-
-
-def _json_safe(obj: Any) -> Any:
-    """NaN and infinities as ``None``; tuples as lists."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    return obj
 
 
 def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: float,
