@@ -51,7 +51,7 @@ ERROR_MODEL: dict[str, Any] = {
                       "rel_sd": 0.2}],
     "ladder": {"fast": 0.05, "ratio": 0.5, "initial_lowest": 0.0125, "floor": 0.00625,
                "strain_min": 0.4, "transient": 0.1, "strain_chunk": 0.2, "strain_max": 0.6,
-               "sample_time": 0.02},
+               "sample_time": 0.02, "min_rates": 3},
 }
 """A small error model for tests: L = 6 (N = 36), rates 0.05, 0.025, 0.0125 (+ 0.00625)."""
 
@@ -111,8 +111,9 @@ def test_planner_seeds_from_the_seed_scatter(em: ErrorModel, target: float,
     assert p.seeds == tuple(range(1, seeds + 1))
     assert p.terms["statistics"].value == pytest.approx(0.2 / math.sqrt(seeds))
     assert p.predicted_total <= target * (1 + 1e-9)
-    # block error per rung: half the statistical share per seed
-    assert p.ladder.block_error == pytest.approx(p.shares["statistics"] * math.sqrt(seeds) / 2)
+    # block error per rung: the statistical share per seed, at most 0.5
+    assert p.ladder.block_error == pytest.approx(
+        min(0.5, p.shares["statistics"] * math.sqrt(seeds)))
 
 
 def test_budget_caps_the_seeds(em: ErrorModel) -> None:
@@ -149,6 +150,14 @@ def test_fixed_settings_are_kept_and_their_terms_reported(em: ErrorModel) -> Non
     assert "not calibrated" in p.terms["model"].source
     assert p.seeds == (1, 2, 3, 4) and not p.add_seeds
     assert p.ladder.block_error == 0.0 and p.ladder.strain_per_rate[0] == 0.5  # fixed strain
+
+
+def test_initial_ladder_has_enough_rates_for_the_plateau_test(em: ErrorModel) -> None:
+    """min_rates continues the ladder below initial_lowest, never below the floor."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["ladder"].update(min_rates=6, floor=0.003)
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data))
+    assert p.ladder.rates == (0.05, 0.025, 0.0125, 0.00625, 0.00313)
 
 
 def test_shipped_error_model_loads() -> None:

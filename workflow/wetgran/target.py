@@ -285,10 +285,15 @@ class LadderRule:
 
     Rates are ``fast * ratio^k`` (3 significant digits) from ``fast`` down to
     ``initial_lowest``; an extension appends ``ratio`` times the lowest rate while
-    it is not below ``floor``.  Each rung runs at least ``strain_min``, extends in
-    chunks of ``strain_chunk`` up to ``strain_max`` while its block error is above
-    the planned ``block_error``, and discards ``transient`` (strain) first.
-    Samples are taken every ``sample_time`` (tau), rounded to whole steps.
+    it is not below ``floor``.  The initial ladder has at least ``min_rates`` rates
+    (continued below ``initial_lowest``, not below ``floor``): the plateau test refits
+    without the lowest rate, and below :data:`wetgran.fitting.MIN_POINTS` rates only
+    the linear fallback is fitted, so with fewer the two fits would not be alike.
+    Each rung runs at least ``strain_min``, extends in chunks of ``strain_chunk`` up
+    to ``strain_max`` while its block error is above the planned ``block_error``
+    (``block_factor x`` the statistical share per seed), and discards ``transient``
+    (strain) first.  Samples are taken every ``sample_time`` (tau), rounded to whole
+    steps.
     """
 
     fast: float
@@ -300,6 +305,8 @@ class LadderRule:
     strain_chunk: float
     strain_max: float
     sample_time: float = 0.1
+    min_rates: float = fitting.MIN_POINTS + 1
+    block_factor: float = 1.0
 
     def __post_init__(self) -> None:
         checks = [
@@ -312,6 +319,8 @@ class LadderRule:
             ("strain_chunk", self.strain_chunk > 0, "(0, inf)"),
             ("strain_max", self.strain_max >= self.strain_min, "[strain_min, inf)"),
             ("sample_time", self.sample_time > 0, "(0, inf)"),
+            ("min_rates", self.min_rates >= MIN_RATES, f"[{MIN_RATES}, inf)"),
+            ("block_factor", self.block_factor > 0, "(0, inf)"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -324,7 +333,8 @@ class LadderRule:
         k = 0
         while True:
             r = _round3(self.fast * self.ratio**k)
-            if r < self.initial_lowest * (1 - RATE_TOLERANCE):
+            short = len(out) < self.min_rates
+            if r < (self.floor if short else self.initial_lowest) * (1 - RATE_TOLERANCE):
                 break
             out.append(r)
             k += 1
@@ -901,9 +911,10 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                              f"--seeds {MIN_SEEDS} or leave it out")
     else:
         n0 = max(MIN_SEEDS, math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
-    # the block error each seed's rung means may keep: their share of the statistics
-    # (half of it, so that the seed scatter, not the averaging, sets the error)
-    block_error = 0.0 if strain_fixed else shares["statistics"] * math.sqrt(n0) / 2
+    # the relative block error each seed's rung means may keep: the statistical share
+    # per seed (the average of n0 seeds then meets the share), times block_factor
+    block_error = (0.0 if strain_fixed
+                   else min(0.5, rule.block_factor * shares["statistics"] * math.sqrt(n0)))
     ladder = _make_ladder(rates, strain, transient, sample_every, block_error, rule)
 
     draft = Plan(phi=phi, eps=eps, target=target, contact=contact, length=length,
