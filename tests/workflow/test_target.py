@@ -225,6 +225,13 @@ def test_dry_run_prints_the_plan(tmp_path: Path, em_file: Path, em: ErrorModel) 
     assert plans[0]["predicted"]["model"]["status"] == "measured"
     assert plans[1]["predicted"]["model"]["status"] == "estimated"
 
+    config = tmp_path / "sweep.toml"
+    config.write_text(f'phi = [0.8]\neps = [0.01]\ntarget_error = 0.1\ndry_run = true\n'
+                      f'error_model = "{em_file}"\nseeds = 5\n')
+    res = _cli("sweep", "--config", str(config), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "seeds: 5 to start (fixed)" in res.stdout
+
 
 BAD_CLI = [
     (["--target-error", "0"], r"target_error = 0\.0 is outside \(0, 1\)"),
@@ -376,6 +383,24 @@ def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: E
     assert resumed.run_ids == reference.run_ids
     assert [r.to_dict()["decision"] for r in resumed.rounds] == \
         [r.to_dict()["decision"] for r in reference.rounds]
+
+
+def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
+    """Two points, one results file: each gets its own record; the second point is
+    away from the calibration, so its model and box terms are estimated."""
+    from wetgran.target import sweep_to_target
+
+    out = tmp_path / "s.h5"
+    results = sweep_to_target([(0.8, 0.01), (0.75, 0.01)], out, 0.5, error_model=em, **RUN)
+    assert [r.point.key for r in results] == [KEY, "phi0.75_eps0.01_L6"]
+    rf = ResultsFile(out)
+    for r in results:
+        assert r.rounds[-1].decision == "stop"
+        assert set(r.run_ids) <= rf.finished_runs()
+        assert json.loads(rf.read_group(f"targets/{r.point.key}")["record"])["target"] == 0.5
+    assert results[0].split["model"].status == "measured"
+    assert results[1].split["model"].status == "estimated"
+    assert not set(results[0].run_ids) & set(results[1].run_ids)
 
 
 def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
