@@ -209,7 +209,9 @@ def test_dry_run_prints_the_plan(tmp_path: Path, em_file: Path, em: ErrorModel) 
     out = res.stdout
     assert "contact model: verlet dt 0.001, C 300" in out
     assert "seeds: 9 to start" in out
-    assert f"{expected.cpu_seconds / 3600:.3g} CPU-h" in out
+    most = expected.cpu_seconds * expected.cpu_seconds_per_seed_max \
+        / expected.cpu_seconds_per_seed
+    assert f"first round: {expected.cpu_seconds / 3600:.3g} to {most / 3600:.3g} CPU-h" in out
     for term in ("statistics", "extrapolation", "model", "finite_size", "total"):
         assert term in out
     assert "at --jobs 2" in out and "dry run: nothing was run" in out

@@ -760,11 +760,16 @@ class Plan:
                      f"(target {100 * self.target:.3g} %)")
         budget = ("no limit" if self.max_cpu_hours is None
                   else f"limit {self.max_cpu_hours:g} CPU-h")
+        most = self.cpu_seconds_per_seed_max / self.cpu_seconds_per_seed
+        spread = (f" to {most * self.cpu_seconds / 3600:.3g}" if most > 1 + 1e-9 else "")
+        wall = (f" to {_duration(most * self.wall_seconds)}" if spread else "")
         lines.append(
-            f"cost of the first round: {self.cpu_seconds / 3600:.3g} CPU-h "
-            f"({self.cpu_seconds:.3g} CPU-s; {self.cpu_seconds_per_seed:.3g} per seed, up to "
-            f"{self.cpu_seconds_per_seed_max:.3g} if every rung runs its largest strain), "
-            f"wall time {_duration(self.wall_seconds)} at --jobs {self.jobs}; budget: {budget}")
+            f"cost of the first round: {self.cpu_seconds / 3600:.3g}{spread} CPU-h "
+            f"({self.cpu_seconds_per_seed:.3g} CPU-s per seed at the minimum strain per rung"
+            + (f", {self.cpu_seconds_per_seed_max:.3g} if every rung runs its largest strain"
+               if spread else "")
+            + f"), wall time {_duration(self.wall_seconds)}{wall} at --jobs {self.jobs}; "
+            f"budget: {budget}")
         return "\n".join(lines)
 
 
