@@ -333,9 +333,9 @@ def test_budget_stops_before_a_round_that_would_exceed_it(tmp_path: Path,
     """A budget of 3 seeds of the first round: the extension round is not started.
 
     Ladder 0.05, 0.01, 0.002 (ratio 0.2): the extension to 0.0004 costs 4 x the whole
-    first ladder, and the prediction is scaled by the measured CPU time, so the round
-    is refused as long as the first round's CPU time is above 3.05 / 5 of its
-    prediction (it is about 1.5 x on this machine)."""
+    first round, and the prediction is scaled by measured / predicted CPU time, so
+    used + next = 5 x used exceeds the budget (1.02 x the predicted first round) as
+    long as the first round's CPU time is above 0.2 x its prediction (0.6 x here)."""
     data = copy.deepcopy(ERROR_MODEL)
     data["ladder"].update(ratio=0.2, initial_lowest=0.002, floor=0.0004)
     em = ErrorModel.from_dict(data)
