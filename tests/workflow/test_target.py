@@ -299,6 +299,12 @@ def test_target_met_stops_and_records(tmp_path: Path, em: ErrorModel) -> None:
     assert record["achieved"]["model"]["status"] == "measured"
     assert record["predicted"]["statistics"]["status"] == "predicted"
     assert rf.read_group(f"measurements/{KEY}")["sigma_y_err"] == pytest.approx(r.sigma_y_err)
+    # the exported point: the total error, and no fixed-strain command posing as its rerun
+    from wetgran.phase_data import export_phase_diagram
+
+    point = export_phase_diagram([out], tmp_path / "pd.json")["points"][0]
+    assert point["sigma_y_err"] == pytest.approx(r.sigma_y_err)
+    assert point["command"] is None and "adaptive" in point["command_note"]
     js = r.to_json()
     json.dumps(js, allow_nan=False)
     assert js["sigma_y_err"] == pytest.approx(r.sigma_y_err)

@@ -194,6 +194,9 @@ def _ladder_args(ladder: Mapping[str, Any]) -> tuple[list[str], str | None]:
     for name, factory in PRESETS.items():
         if factory().to_dict() == dict(ladder):
             return ["--preset", name], None
+    if float(ladder.get("block_error", 0.0)) > 0:
+        return [], ("the ladder's rungs are adaptive (block_error, e.g. of a target "
+                    "measurement), which the options of 'wetgran measure' cannot express")
     strains = {float(s) for s in ladder["strain_per_rate"]}
     if len(strains) != 1:
         return [], ("the ladder runs different strains per rate, which --strain-per-rate "
