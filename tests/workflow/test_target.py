@@ -116,6 +116,18 @@ def test_planner_seeds_from_the_seed_scatter(em: ErrorModel, target: float,
         min(0.5, p.shares["statistics"] * math.sqrt(seeds)))
 
 
+def test_seed_scatter_of_the_nearest_strain(em: ErrorModel) -> None:
+    """Two entries at the point: the one at the nearest strain, scaled as 1/sqrt(strain)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["seed_scatter"].append({"phi": 0.8, "eps": 0.01, "length": 6,
+                                 "strain_per_rate": 2.0, "rel_sd": 0.05})
+    em2 = ErrorModel.from_dict(data)
+    assert em2.seed_scatter_at(0.8, 0.01, 6.0, 0.5)[0] == pytest.approx(0.2 * math.sqrt(0.8))
+    assert em2.seed_scatter_at(0.8, 0.01, 6.0, 1.5)[0] == pytest.approx(0.05 * math.sqrt(2 / 1.5))
+    # elsewhere the largest entry, scaled to the box as L_entry / L
+    assert em2.seed_scatter_at(0.7, 0.05, 12.0, 0.4)[0] == pytest.approx(0.1)
+
+
 def test_budget_caps_the_seeds(em: ErrorModel) -> None:
     per_seed = plan(POINT, 0.1, error_model=em).cpu_seconds_per_seed
     p = plan(POINT, 0.1, error_model=em, max_cpu_hours=5.5 * per_seed / 3600)

@@ -514,14 +514,16 @@ class ErrorModel:
                         strain: float) -> tuple[float, str]:
         """Predicted relative error of sigma_y from one seed, and how it was obtained.
 
-        The entry at the point if there is one, else the largest over all entries;
+        The entry at the point (of the strain per rate nearest to ``strain``) if there
+        is one, else the largest over all entries;
         scaled by ``L_entry / L`` (an average over ``N ~ L^2`` disks) and by
         ``sqrt(strain_entry / strain)`` (a longer average).
         """
         exact = [s for s in self.seed_scatter
                  if _close(s["phi"], phi) and _close(s["eps"], eps)
                  and _close(s["length"], length)]
-        s = exact[0] if exact else max(self.seed_scatter, key=lambda s: s["rel_sd"])
+        s = (min(exact, key=lambda s: abs(math.log(s["strain_per_rate"] / strain))) if exact
+             else max(self.seed_scatter, key=lambda s: s["rel_sd"]))
         value = (s["rel_sd"] * s["length"] / length
                  * math.sqrt(s["strain_per_rate"] / strain))
         how = (("seed scatter measured at this point" if s["measured"] else
