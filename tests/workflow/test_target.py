@@ -172,6 +172,24 @@ def test_initial_ladder_has_enough_rates_for_the_plateau_test(em: ErrorModel) ->
     assert p.ladder.rates == (0.05, 0.025, 0.0125, 0.00625, 0.00313)
 
 
+def test_unstable_or_uncalibrated_models_are_never_chosen() -> None:
+    """A cheaper model marked unstable, and one without bias entries, are skipped;
+    fixing the unstable one is refused."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["models"] += [
+        {"name": "broken", "integrator": "verlet", "dt": 0.008, "C": 10, "exponent": 0.5,
+         "cpu_per_atom_step": 1e-8, "stable": False, "note": "lost atoms"},
+        {"name": "unknown", "integrator": "verlet", "dt": 0.004, "C": 30, "exponent": 0.5,
+         "cpu_per_atom_step": 1e-8}]
+    em = ErrorModel.from_dict(data)
+    assert plan(POINT, 0.2, error_model=em).contact.name == "cheap"
+    with pytest.raises(ValueError, match=r"verlet dt 0\.008, C 10, n 0\.5 is unstable in the "
+                                         r"error model \(lost atoms\)"):
+        plan(POINT, 0.2, error_model=em, fixed={"integrator": "verlet", "dt": 0.008, "C": 10})
+    fixed = plan(POINT, 0.2, error_model=em, fixed={"dt": 0.004, "C": 30})
+    assert fixed.contact.name == "custom" and fixed.terms["model"].status == "estimated"
+
+
 def test_shipped_error_model_loads() -> None:
     """The package data file is found through importlib.resources and is valid."""
     em = load_error_model()

@@ -243,6 +243,8 @@ class ContactModel:
     dt_rate: float = 0.0
     dt_exponent: float = 0.5
     measured: bool = True
+    stable: bool = True
+    note: str = ""
 
     SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent")
 
@@ -418,6 +420,7 @@ class ErrorModel:
                              dt_rate=float(m.get("dt_rate", 0.0)),
                              dt_exponent=float(m.get("dt_exponent", 0.5)),
                              measured=top and bool(m.get("measured", True)),
+                             stable=bool(m.get("stable", True)), note=str(m.get("note", "")),
                              bias=tuple(entry(b) for b in m.get("bias", ())))
                 for m in data["models"])
             finite = tuple(entry(e) for e in data.get("finite_size", ()))
@@ -474,7 +477,8 @@ class ErrorModel:
             return _bound_term("model", model.bias,
                                f"largest |bias| + noise of model {model.name} over its "
                                f"{len(model.bias)} calibrated point(s)")
-        near = [m for m in self.models if m.bias and _close(m.exponent, model.exponent)]
+        near = [m for m in self.models
+                if m.bias and m.stable and _close(m.exponent, model.exponent)]
         if not near:
             return None
 
@@ -804,14 +808,27 @@ def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: flo
 
 
 def _contact_candidates(em: ErrorModel, fixed: Mapping[str, Any]) -> list[ContactModel]:
-    """Calibrated models that agree with the fixed settings, else one built from them."""
-    matching = [m for m in em.models if m.matches(fixed)]
+    """Calibrated models that agree with the fixed settings, else one built from them.
+
+    A model the error model marks unstable (``"stable": false``) is never chosen, and
+    fixing its settings is refused; a model without bias entries is not a candidate
+    (its error is unknown) unless the user fixed its settings.
+    """
+    unstable = [m for m in em.models if not m.stable and m.matches(fixed)
+                and all(k in fixed for k in ("integrator", "dt", "C"))]
+    if unstable:
+        m = unstable[0]
+        why = m.note or "its calibration runs failed"
+        raise ValueError(f"{m.describe()} is unstable in the error model ({why}): choose a "
+                         "smaller --dt or a larger --C, or leave them out with --target-error")
+    matching = [m for m in em.models if m.matches(fixed) and m.stable and m.bias]
     if matching:
         return matching
     # an uncalibrated combination: the fixed values over the cheapest calibrated model
     # of the same integrator (if fixed), for its cost per step
-    same = [m for m in em.models if m.integrator == fixed.get("integrator", m.integrator)]
-    base = min(same or em.models, key=lambda m: m.cost_per_atom_time)
+    usable = [m for m in em.models if m.stable] or list(em.models)
+    same = [m for m in usable if m.integrator == fixed.get("integrator", m.integrator)]
+    base = min(same or usable, key=lambda m: m.cost_per_atom_time)
     changes = {k: (str(fixed[k]) if k == "integrator" else float(fixed[k]))
                for k in ContactModel.SETTINGS if k in fixed}
     return [replace(base, name="custom", bias=(), **changes)]
