@@ -144,6 +144,18 @@ def test_terms_away_from_the_calibrated_point_are_estimated(em: ErrorModel) -> N
         assert "estimated" in term.source
 
 
+def test_reference_distance_from_converged_is_folded_into_the_model_term() -> None:
+    """reference.converged adds in quadrature to the model term (same for every model,
+    so the choice is made without it) and makes it estimated when not measured."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["reference"]["converged"] = {"value": -0.03, "noise": 0.04, "measured": False}
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data))
+    assert p.contact.name == "cheap"  # 1.4 % against the reference is within 10 %
+    assert p.terms["model"].value == pytest.approx(math.sqrt(2e-4 + 0.03**2 + 0.04**2))
+    assert p.terms["model"].status == "estimated"
+    assert "converged model, -3 +- 4 % (estimated, not measured)" in p.terms["model"].source
+
+
 def test_placeholder_numbers_are_never_measured() -> None:
     data = copy.deepcopy(ERROR_MODEL)
     data["measured"] = False

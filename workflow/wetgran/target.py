@@ -24,7 +24,9 @@ The total relative error of sigma_y is the quadrature sum of four terms
   error model's reference, combined with the noise of that bias,
   ``sqrt(bias^2 + noise^2)``, where it was measured at this point; elsewhere it
   is *estimated* as the largest ``|bias| + noise`` over the model's calibrated
-  points (:meth:`ErrorModel.model_term`);
+  points (:meth:`ErrorModel.model_term`); the reference's own distance from a
+  converged model (``reference.converged``) is added in quadrature
+  (:meth:`ErrorModel.with_reference`);
 * **finite size**: the bias of box length L against a larger box, the same rule
   (:meth:`ErrorModel.finite_size_term`); at a length without an entry, the
   nearest calibrated length below it (the finite-size bias shrinks with L);
@@ -450,6 +452,27 @@ class ErrorModel:
     def default_length(self) -> float:
         """The box length the planner chooses when the user does not (reference, else 20)."""
         return float(self.reference.get("length", 20.0))
+
+    def with_reference(self, term: ErrorTerm) -> ErrorTerm:
+        """``term`` (a model's error against the reference) folded with the reference's
+        own distance from a converged model, ``reference["converged"]`` (if given):
+        ``sqrt(term^2 + value^2 + noise^2)``; *estimated* unless both are measured.
+
+        The reference's term is the same for every candidate model, so the planner
+        chooses the model on ``term`` alone and reports the folded one.
+        """
+        conv = self.reference.get("converged")
+        if not isinstance(conv, Mapping):
+            return term
+        value, noise = float(conv.get("value", 0.0)), abs(float(conv.get("noise", 0.0)))
+        measured = self.measured and bool(conv.get("measured", True)) and term.measured
+        extra = (f"; with the reference against a converged model, {100 * value:+.2g} +- "
+                 f"{100 * noise:.2g} % ("
+                 + ("measured" if conv.get("measured", True) else "estimated, not measured")
+                 + ")")
+        return ErrorTerm(term.name, _quadrature(term.value, value, noise),
+                         "measured" if measured else "estimated", term.source + extra,
+                         term.bias, term.noise)
 
     def _label(self, measured: bool, what: str) -> tuple[str, str]:
         if measured:
@@ -900,6 +923,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
     contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
                                           MODEL_SHARE * target)
+    model_term = em.with_reference(model_term)
     _check_reachable(target, model_term, fs, fixed)
     rest = math.sqrt(target**2 - model_term.value**2 - fs.value**2)
     shares = {"statistics": rest / math.sqrt(2), "extrapolation": rest / math.sqrt(2),
