@@ -1,0 +1,418 @@
+"""Calibration of the target mode's error model (issue 8): runs, reduction, error model.
+
+One command declares the L = 20 calibration study, runs what is not stored yet
+(through :func:`wetgran.measure.measure`, one measurement per study, resumable:
+stored runs are never recomputed) and reduces the stored runs to the error model
+of :mod:`wetgran.target` (schema in ``docs/target.md``)::
+
+    nice .venv/bin/python benchmarks/bench_calibration.py --jobs 2          # run + reduce
+    .venv/bin/python benchmarks/bench_calibration.py --reduce-only --out /tmp/cal.h5
+
+The studies (``STUDIES``; the names are those of the lead's ``cal.sh``, and the
+runs have the same ids as ``wetgran measure`` with the same options) at the
+points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
+
+* ``ref_quick``: the reference model, Gear dt 0.001, C 300, quick ladder, 16 seeds;
+* candidate models on the quick ladder: ``cheap_quick`` ("soft", Verlet C 100
+  dt 0.002, 16 seeds), ``default_quick`` (Verlet C 300 dt 0.001, 8 seeds),
+  ``soft30`` (C 30 dt 0.004, 8 seeds), ``soft10`` (C 10 dt 0.008, 8 seeds); a
+  model with a run stopped by a run guard at any point is not a candidate;
+* ``soft_s1``: the soft model on the target mode's first ladder (strain 1 per
+  rate, transient 0.25, a sample every 0.1 tau; 16 seeds), for the seed scatter
+  (``cal.sh``'s ``cheap_s1`` sampled every 0.2 tau and stopped: too few samples);
+* ``cheap_L40``: the soft model at L = 40 (4 seeds), for the finite-size term;
+* ``reflong``: the independent long reference (Gear C 300, rates 0.05 ... 0.0024,
+  strain 4 per rate, transient 1, 8 seeds), used by ``bench_target.py``.
+
+Reduction (every number with its seeds; relative numbers are fractions of sigma_y):
+
+* model bias: ``sigma_y(model) / sigma_y(ref_quick) - 1`` at each point, noise
+  ``sqrt((err/sigma_y)^2 + (err_ref/sigma_y_ref)^2)``, ``measured: true``;
+* ``cpu_per_atom_step``: sum of ``cpu_time`` over the model's finished L = 20
+  runs divided by the sum of atoms x time steps (``LadderParams.steps_at``);
+* finite size: ``sigma_y(L 20) / sigma_y(L 40) - 1`` with the soft model, the
+  same noise rule;
+* seed scatter: ``err x sqrt(n) / sigma_y`` of the soft model's ladders (the
+  target mode's ladder first: the planner uses the first entry at a point);
+* ``reference.converged``: the reference's own distance from the converged
+  contact model, **estimated** from the issue-8 leads (not run here).
+
+Writes ``workflow/wetgran/data/error_model.json`` (``--model-out``) and the table
+``benchmarks/calibration_results.json`` (every study: sigma_y, error, seeds,
+flags, CPU seconds), both atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
+from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, preset
+from wetgran.phase_data import write_json_atomic
+from wetgran.storage import ResultsFile
+from wetgran.target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ErrorModel
+from wetgran.versions import versions
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RUNS = HERE / "calibration_runs.h5"
+RESULTS = HERE / "calibration_results.json"
+MODEL_OUT = ROOT / "workflow" / "wetgran" / "data" / "error_model.json"
+
+POINTS = ((0.8, 0.01), (0.7, 0.05))
+LENGTH = 20.0
+QUICK = preset("quick")
+S1 = LadderParams(**{**QUICK.to_dict(), "strain_per_rate": 1.0, "transient_strain": 0.25,
+                     "sample_every": 50})
+"""The target mode's first ladder for the soft model: strain 1, transient 0.25, a sample
+every 0.1 tau (50 steps at dt 0.002).  ``cal.sh``'s ``cheap_s1`` kept the quick preset's
+100 steps: 25 samples after the transient at the fast rate, below the 32 the analysis
+needs, so it stopped with exit 2 and stored nothing."""
+LONG = LadderParams(**{**QUICK.to_dict(),
+                       "rates": (0.05, 0.0302, 0.0182, 0.011, 0.00663, 0.004, 0.0024),
+                       "strain_per_rate": 4.0, "transient_strain": 1.0, "sample_every": 200})
+
+
+@dataclass(frozen=True)
+class Model:
+    """A contact model of the study (``name`` as in the error model)."""
+
+    name: str
+    integrator: str
+    dt: float
+    C: float
+    exponent: float = 0.5
+
+    def integration(self) -> IntegrationParams:
+        """Its :class:`IntegrationParams`."""
+        return IntegrationParams(integrator=self.integrator, dt=self.dt)
+
+    def model(self) -> ModelParams:
+        """Its :class:`ModelParams` (``eps`` set per point)."""
+        return ModelParams(C=self.C, exponent=self.exponent)
+
+    def describe(self) -> dict[str, Any]:
+        """The settings, for the JSON files."""
+        return {"integrator": self.integrator, "dt": self.dt, "C": self.C,
+                "exponent": self.exponent}
+
+
+GEAR = Model("gear", "gear", 0.001, 300.0)
+SOFT = Model("soft", "verlet", 0.002, 100.0)
+DEFAULT = Model("default", "verlet", 0.001, 300.0)
+SOFT30 = Model("soft30", "verlet", 0.004, 30.0)
+SOFT10 = Model("soft10", "verlet", 0.008, 10.0)
+REFERENCE = GEAR
+CANDIDATES = (SOFT, DEFAULT, SOFT30, SOFT10)
+
+
+@dataclass(frozen=True)
+class Study:
+    """One measurement of the calibration: a model, a ladder, seeds at one point."""
+
+    prefix: str
+    phi: float
+    eps: float
+    model: Model
+    ladder: LadderParams
+    seeds: int
+    length: float = LENGTH
+
+    @property
+    def name(self) -> str:
+        """E.g. ``ref_quick_0.8_0.01`` (the names of ``cal.sh``)."""
+        return f"{self.prefix}_{self.phi:g}_{self.eps:g}"
+
+    @property
+    def point(self) -> StatePoint:
+        """The state point."""
+        return StatePoint(self.phi, self.eps, self.length)
+
+    def runs(self) -> list[RunParams]:
+        """The run parameters, seeds 1..n (the ids ``wetgran measure`` gives them)."""
+        return [_run_params(self.point, seed, self.ladder, self.model.model(),
+                            self.model.integration()) for seed in range(1, self.seeds + 1)]
+
+
+def studies() -> list[Study]:
+    """The calibration, in the order of ``cal.sh`` (the long references last)."""
+    out: list[Study] = []
+    for phi, eps in POINTS:
+        out += [Study("ref_quick", phi, eps, REFERENCE, QUICK, 16),
+                Study("cheap_quick", phi, eps, SOFT, QUICK, 16)]
+    for phi, eps in POINTS:
+        out += [Study("soft_s1", phi, eps, SOFT, S1, 16),
+                Study("default_quick", phi, eps, DEFAULT, QUICK, 8),
+                Study("cheap_L40", phi, eps, SOFT, QUICK, 4, length=40.0),
+                Study("soft30", phi, eps, SOFT30, QUICK, 8),
+                Study("soft10", phi, eps, SOFT10, QUICK, 8)]
+    for phi, eps in POINTS:
+        out.append(Study("reflong", phi, eps, REFERENCE, LONG, 8))
+    return out
+
+
+CONVERGED = {
+    "value": 0.1115 / 0.1131 - 1,
+    "noise": max(math.hypot(0.0017 / 0.1115, 0.0016 / 0.1131),
+                 math.hypot(0.0018 / 0.1115, 0.0016 / 0.1131)),
+    "measured": False,
+    "source": "estimated, not run by this calibration: issue-8 leads at phi 0.8, eps 0.01, "
+              "L 20, quick ladder, seeds 1-4, Verlet: C = 1000 (dt 0.0005) and C = 3000 "
+              "(dt 0.0002) give 0.1115 +- 0.0017 and 0.1115 +- 0.0018 against 0.1131 +- "
+              "0.0016 at C = 300; value 0.1115/0.1131 - 1, noise the larger "
+              "sqrt(sum of squared relative errors) (the same seeds: an upper bound); "
+              "nothing known at phi 0.7, eps 0.05",
+}
+"""The reference's own distance from the converged contact model (C -> infinity)."""
+
+LADDER_RULE = {"fast": 0.05, "ratio": 0.6, "initial_lowest": 0.00663, "floor": 0.001,
+               "strain_min": S1.strain_per_rate[0], "transient": S1.transient_strain,
+               "strain_chunk": 0.5, "strain_max": 4.0, "sample_time": 0.1}
+"""The target mode's ladder rule; its first rungs are the ``soft_s1`` ladder."""
+
+
+# ------------------------------------------------------------------ reduction
+
+
+def _steps(p: RunParams) -> int:
+    """Time steps of a fixed-strain run (every rung at its strain)."""
+    lad = p.ladder
+    return sum(lad.steps_at(r, p.integration.dt_at(r)) for r in lad.rates)
+
+
+class Runs:
+    """Stored runs read from several results files (the first that holds a run wins).
+
+    Quacks like the read side of :class:`~wetgran.storage.ResultsFile` for
+    :func:`wetgran.measure.aggregate` (``has_run``, ``read_run``).
+    """
+
+    def __init__(self, files: Sequence[ResultsFile]) -> None:
+        self.files = tuple(files)
+        self._ids = [f.finished_runs() | f.failed_runs() if f.exists() else set()
+                     for f in self.files]
+
+    @property
+    def names(self) -> list[str]:
+        """The file names, for the records."""
+        return [f.path.name for f in self.files]
+
+    def _file(self, run_id: str) -> ResultsFile | None:
+        return next((f for f, ids in zip(self.files, self._ids, strict=True) if run_id in ids),
+                    None)
+
+    def has_run(self, run_id: str) -> bool:
+        """Whether any file holds the run."""
+        return self._file(run_id) is not None
+
+    def read_run(self, run_id: str) -> dict[str, Any]:
+        """The run from the first file that holds it."""
+        f = self._file(run_id)
+        if f is None:
+            raise KeyError(f"run {run_id} is in none of {self.names}")
+        return f.read_run(run_id)
+
+
+def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
+    """The row of one study, or ``None`` while any of its runs is not stored.
+
+    CPU time counts the runs that stored ``cpu_time`` (runs copied from before it
+    was recorded have none); ``cpu_per_atom_step`` uses the finished ones among them.
+    """
+    runs = s.runs()
+    if not all(results.has_run(p.run_id) for p in runs):
+        return None
+    m: Measurement = aggregate(s.point, runs, results)  # type: ignore[arg-type]
+    cpu = cpu_ok = atom_steps = 0.0
+    failed = timed = 0
+    for p in runs:
+        data = results.read_run(p.run_id)["data"]
+        bad = data.get("status") == "failed"
+        failed += bad
+        if data.get("cpu_time") is None:
+            continue
+        timed += 1
+        cpu += float(data["cpu_time"])
+        if not bad:
+            cpu_ok += float(data["cpu_time"])
+            atom_steps += int(data["n_atoms"]) * _steps(p)
+    sy, err = m.yield_stress.sigma_y, m.yield_stress.sigma_y_err
+    n = len(runs)
+    row: dict[str, Any] = {
+        "name": s.name, "phi": s.phi, "eps": s.eps, "length": s.length,
+        "model": s.model.name, **s.model.describe(),
+        "rates": [float(r) for r in s.ladder.rates],
+        "strain_per_rate": s.ladder.strain_per_rate[0],
+        "transient_strain": s.ladder.transient_strain, "seeds": n,
+        "sigma_y": sy if math.isfinite(sy) else None,
+        "sigma_y_err": err if math.isfinite(err) else None,
+        "rel_err": err / sy if math.isfinite(sy) and sy > 0 else None,
+        "rel_sd_per_seed": err * math.sqrt(n) / sy if math.isfinite(sy) and sy > 0 else None,
+        "flags": list(m.flags), "failed_runs": failed, "timed_runs": timed, "cpu_s": cpu,
+        "cpu_s_finished": cpu_ok, "atom_steps_finished": atom_steps,
+        "cpu_per_atom_step": cpu_ok / atom_steps if atom_steps else None,
+        "run_ids": [p.run_id for p in runs],
+    }
+    return row
+
+
+def _usable(row: Mapping[str, Any] | None) -> bool:
+    return bool(row) and row["sigma_y"] is not None and row["failed_runs"] == 0
+
+
+def _bias(row: Mapping[str, Any], ref: Mapping[str, Any]) -> tuple[float, float]:
+    """``row / ref - 1`` and ``sqrt(rel_err^2 + rel_err_ref^2)``."""
+    return row["sigma_y"] / ref["sigma_y"] - 1, math.hypot(row["rel_err"], ref["rel_err"])
+
+
+def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> dict[str, Any]:
+    """The error model (``docs/target.md``) from the rows of :func:`reduce_study`."""
+    def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
+        return rows.get(f"{prefix}_{phi:g}_{eps:g}")
+
+    by_model = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
+                "soft30": "soft30", "soft10": "soft10"}
+    models = []
+    for mod in (SOFT, DEFAULT, SOFT30, SOFT10, GEAR):
+        mine = [r for r in rows.values() if r and r["model"] == mod.name and r["length"] == LENGTH]
+        atom_steps = sum(r["atom_steps_finished"] for r in mine)
+        if not mine or any(r["failed_runs"] for r in mine) or not atom_steps:
+            continue  # not calibrated yet, or unstable: not a candidate
+        bias = []
+        for phi, eps in POINTS:
+            ref, r = row("ref_quick", phi, eps), row(by_model[mod.name], phi, eps)
+            if not (_usable(ref) and _usable(r)):
+                continue
+            value, noise = (0.0, 0.0) if mod is REFERENCE else _bias(r, ref)
+            bias.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
+                         "noise": noise, "seeds": r["seeds"], "measured": True})
+        if not bias:
+            continue
+        models.append({"name": mod.name, **mod.describe(),
+                       "cpu_per_atom_step": sum(r["cpu_s_finished"] for r in mine) / atom_steps,
+                       "measured": True, "bias": bias,
+                       **({"note": "the reference itself (bias 0 by definition); its distance "
+                                   "from converged is reference.converged"}
+                          if mod is REFERENCE else {})})
+    finite, scatter = [], []
+    for phi, eps in POINTS:
+        small, big = row("cheap_quick", phi, eps), row("cheap_L40", phi, eps)
+        if _usable(small) and _usable(big):
+            value, noise = _bias(small, big)
+            finite.append({"phi": phi, "eps": eps, "length": LENGTH, "against": big["length"],
+                           "value": value, "noise": noise, "seeds": big["seeds"],
+                           "model": "soft", "measured": True})
+        for prefix in ("soft_s1", "cheap_quick"):  # the target ladder's scatter first
+            r = row(prefix, phi, eps)
+            if _usable(r):
+                scatter.append({"phi": phi, "eps": eps, "length": LENGTH,
+                                "strain_per_rate": r["strain_per_rate"],
+                                "transient_strain": r["transient_strain"],
+                                "rel_sd": r["rel_sd_per_seed"], "seeds": r["seeds"],
+                                "model": "soft", "study": r["name"], "measured": True})
+    return {
+        "format": ERROR_MODEL_FORMAT, "format_version": ERROR_MODEL_VERSION, "measured": True,
+        "source": source,
+        "reference": {**REFERENCE.describe(), "ladder": "quick preset (rates 0.05 ... 0.004, "
+                      "strain 2 per rate, transient 0.5), 16 seeds", "length": LENGTH,
+                      "converged": CONVERGED},
+        "models": models, "finite_size": finite, "seed_scatter": scatter,
+        "ladder": LADDER_RULE,
+    }
+
+
+def reduce(results: Runs, model_out: Path, results_out: Path) -> dict[str, Any]:
+    """Reduce the stored runs; write the error model and the table; return the rows."""
+    all_studies = studies()
+    rows = {s.name: reduce_study(s, results) for s in all_studies}
+    done = [n for n, r in rows.items() if r]
+    missing = [n for n, r in rows.items() if not r]
+    unstable = sorted({r["model"] for r in rows.values() if r and r["failed_runs"]})
+    date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    files = " --runs-from ".join(results.names)
+    source = (f"python benchmarks/bench_calibration.py --reduce-only --out {files} "
+              f"({date}, wetgran {versions().get('wetgran', '?')}): L = 20 calibration at "
+              f"phi 0.8, eps 0.01 and phi 0.7, eps 0.05 against Gear dt 0.001 C 300 (quick, "
+              f"16 seeds); {len(done)} of {len(all_studies)} studies reduced"
+              + (f"; not yet stored: {', '.join(missing)}" if missing else "")
+              + (f"; failed the run guards, not candidates: {', '.join(unstable)}"
+                 if unstable else "")
+              + "; reference.converged is estimated from the issue-8 leads")
+    doc = error_model(rows, source)
+    ErrorModel.from_dict(doc)  # the target mode must read it
+    write_json_atomic(doc, model_out)
+    table = {"source": source, "versions": versions(), "runs_files": results.names,
+             "studies": {n: ({k: v for k, v in r.items() if k != "run_ids"} if r else None)
+                         for n, r in rows.items()}}
+    write_json_atomic(table, results_out)
+    return rows
+
+
+def _print(rows: Mapping[str, Mapping[str, Any] | None]) -> None:
+    print(f"{'study':24s} {'sigma_y':>8s} {'err':>7s} {'rel':>6s} {'seeds':>5s} {'CPU s':>8s}"
+          "  flags")
+    for name, r in rows.items():
+        if not r:
+            print(f"{name:24s} (not stored yet)")
+            continue
+        sy = f"{r['sigma_y']:.4f}" if r["sigma_y"] is not None else "-"
+        e = f"{r['sigma_y_err']:.4f}" if r["sigma_y_err"] is not None else "-"
+        rel = f"{100 * r['rel_err']:.2f}%" if r["rel_err"] is not None else "-"
+        print(f"{name:24s} {sy:>8s} {e:>7s} {rel:>6s} {r['seeds']:5d} {r['cpu_s']:8.0f}  "
+              f"{','.join(r['flags'][:3])}")
+
+
+def run(out: Path, jobs: int, only: Sequence[str] = ()) -> None:
+    """Run every study not stored yet (stored runs are skipped by ``measure``)."""
+    for s in studies():
+        if only and s.prefix not in only and s.name not in only:
+            continue
+        print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
+        measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
+                model=s.model.model(), integration=s.model.integration(), jobs=jobs)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: see the module docstring."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RUNS,
+                    help=f"results file of the runs (default {RUNS.relative_to(ROOT)})")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel LAMMPS runs (default 2)")
+    ap.add_argument("--reduce-only", action="store_true",
+                    help="run nothing: reduce what is stored in --out")
+    ap.add_argument("--only", nargs="*", default=(), help="run only these studies (prefix or "
+                    "name, e.g. cheap_L40 or soft30_0.8_0.01)")
+    ap.add_argument("--runs-from", type=Path, nargs="*", default=(),
+                    help="more results files to read runs from (read only; e.g. a copy of "
+                    "the lead's cal.h5 next to an --out with runs it lacks)")
+    ap.add_argument("--model-out", type=Path, default=MODEL_OUT,
+                    help="error model to write (default the package's)")
+    ap.add_argument("--results-out", type=Path, default=RESULTS,
+                    help=f"table to write (default {RESULTS.relative_to(ROOT)})")
+    args = ap.parse_args(argv)
+    if args.jobs < 1:
+        print(f"bench_calibration: --jobs {args.jobs} is below 1: give --jobs 1 or more",
+              file=sys.stderr)
+        return 2
+    if args.reduce_only and not any(p.exists() for p in (args.out, *args.runs_from)):
+        print(f"bench_calibration: --out {args.out} does not exist: give the results file of "
+              "the calibration runs (or --runs-from)", file=sys.stderr)
+        return 2
+    if not args.reduce_only:
+        run(args.out, args.jobs, args.only)
+    runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from)])
+    rows = reduce(runs, args.model_out, args.results_out)
+    _print(rows)
+    print(f"wrote {args.model_out} and {args.results_out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
