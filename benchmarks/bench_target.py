@@ -1,0 +1,333 @@
+"""Issue 8 benchmark: the target mode against the cheapest fixed preset of the same error.
+
+For phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05 (L = 20) and the targets
++-5 % and +-2 %, :func:`wetgran.measure_to_target` runs in a fresh results file
+per case (``benchmarks/target_runs/<case>.h5``, not in git; rerunning resumes)
+with the shipped error model.  Recorded: CPU seconds of the runs used, sigma_y,
+its total error and split, seeds, rates, rounds, flags.  A target the planner
+refuses (the model and finite-size terms alone reach it) is recorded as refused.
+
+**The fixed preset.**  The quick preset with the default model (Verlet dt 0.001,
+C 300, L 20), seeds 1..n for n = 1, 2, 4, 8: subsets of the lead's 8-seed
+``default_quick`` runs of the calibration (``--cal``, a copy of ``cal.h5``),
+aggregated with :func:`wetgran.measure.aggregate`; cost = sum of the runs'
+``cpu_time``.  A setting **reaches +-x** when
+
+1. its error is at most ``x`` (relative), and
+2. ``|sigma_y - sigma_long| <= sqrt((x sigma_long)^2 + err_long^2)``: it agrees with
+   the independent long reference (``reflong``: Gear C 300, 7 rates down to
+   0.0024, strain 4 per rate, 8 seeds) within the target widened by the
+   reference's own error.
+
+"Its error" is taken two ways, both recorded: ``stat`` = the error ``aggregate``
+reports (statistics only, what a preset user sees) and ``budget`` = the target
+mode's total for the same runs (statistics (+) extrapolation (+) the error model's
+model term of the default model (+) finite size).  The speed-up is
+``cost(cheapest reaching preset) / cpu_seconds(target run)``, for each.  When no
+quick subset reaches +-x, the standard preset's cost per seed is *estimated* from
+the error model (``cpu_per_atom_step x N x steps``) with the seeds its scatter
+needs (``rel_sd`` scaled as ``1/sqrt(strain)``), and said to be estimated.
+
+**Achieved error.**  Each target run's ``sigma_y / sigma_long - 1`` with its noise
+``sqrt(stat^2 + (err_long/sigma_long)^2)``, against its reported total error.  The
+long reference is at L = 20 too: the finite-size term is not tested by it.
+
+    nice .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --jobs 2 [--targets 0.05]
+    .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --report   # no runs
+
+Writes ``benchmarks/target_results.json`` and ``docs/target_mode.md`` (the discussion
+at its end is ``docs/target_mode_notes.md``, appended as it is).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study
+
+from wetgran.measure import StatePoint, _json_safe, aggregate
+from wetgran.params import n_particles, preset
+from wetgran.phase_data import write_json_atomic
+from wetgran.storage import ResultsFile
+from wetgran.target import load_error_model, measure_to_target, plan
+from wetgran.versions import versions
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RUNS_DIR = HERE / "target_runs"
+RESULTS = HERE / "target_results.json"
+DOC = ROOT / "docs" / "target_mode.md"
+
+POINTS = ((0.8, 0.01), (0.7, 0.05))
+TARGETS = (0.05, 0.02)
+LENGTH = 20.0
+PRESET_SEEDS = (1, 2, 4, 8)
+GOAL = 3.0
+
+
+def case_name(phi: float, eps: float, target: float) -> str:
+    """E.g. ``phi0.8_eps0.01_t0.05``."""
+    return f"phi{phi:g}_eps{eps:g}_t{target:g}"
+
+
+def _rel(x: float, ref: float) -> float | None:
+    return x / ref if math.isfinite(x) and math.isfinite(ref) and ref > 0 else None
+
+
+def run_target(phi: float, eps: float, target: float, jobs: int) -> dict[str, Any]:
+    """One target measurement in its own results file (resumes if stored)."""
+    out = RUNS_DIR / f"{case_name(phi, eps, target)}.h5"
+    point = StatePoint(phi, eps, LENGTH)
+    try:
+        plan(point, target, jobs=jobs)
+    except ValueError as exc:
+        return {"phi": phi, "eps": eps, "target": target, "refused": str(exc)}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res = measure_to_target(point, out, target, jobs=jobs)
+    rec = res.record()
+    m = res.measurement
+    return {"phi": phi, "eps": eps, "target": target, "file": str(out.relative_to(ROOT)),
+            "met": res.met, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err,
+            "rel_total": res.total, "stat_err": res.stat_err,
+            "split": rec["achieved"], "predicted": rec["predicted"],
+            "settings": rec["settings"], "seeds": len(m.seeds),
+            "rates": [float(r) for r in m.rates], "rounds": rec["rounds"],
+            "cpu_seconds": res.cpu_seconds, "predicted_cost": rec["predicted_cost"],
+            "flags": list(res.flags)}
+
+
+def long_reference(phi: float, eps: float, cal: Runs) -> dict[str, Any] | None:
+    """The independent long reference at a point (``None`` while not stored)."""
+    s = Study("reflong", phi, eps, REFERENCE, LONG, 8)
+    runs = s.runs()
+    if not all(cal.has_run(p.run_id) for p in runs):
+        return None
+    m = aggregate(s.point, runs, cal)  # type: ignore[arg-type]
+    return {"sigma_y": m.yield_stress.sigma_y, "sigma_y_err": m.yield_stress.sigma_y_err,
+            "seeds": len(runs), "rates": list(LONG.rates),
+            "strain_per_rate": LONG.strain_per_rate[0], "flags": list(m.flags)}
+
+
+def _terms(phi: float, eps: float) -> tuple[float, float]:
+    """The error model's model term of the default model and the finite-size term."""
+    em = load_error_model()
+    contact = next((c for c in em.models if c.name == DEFAULT.name), None)
+    model = em.model_term(contact, phi, eps, LENGTH) if contact else None
+    finite = em.finite_size_term(phi, eps, LENGTH)
+    return (model.value if model else math.nan), (finite.value if finite else math.nan)
+
+
+def presets(phi: float, eps: float, cal: Runs) -> list[dict[str, Any]]:
+    """The quick preset with the default model over the first n of the 8 stored seeds."""
+    from wetgran.target import extrapolation_error
+
+    study = Study("default_quick", phi, eps, DEFAULT, QUICK, max(PRESET_SEEDS))
+    runs = study.runs()
+    if not all(cal.has_run(p.run_id) for p in runs):
+        return []
+    model, finite = _terms(phi, eps)
+    rows = []
+    for n in PRESET_SEEDS:
+        sub = runs[:n]
+        m = aggregate(study.point, sub, cal)  # type: ignore[arg-type]
+        sy, err = m.yield_stress.sigma_y, m.yield_stress.sigma_y_err
+        stat = _rel(err, sy)
+        extra = extrapolation_error(m)
+        budget = (math.sqrt(stat**2 + extra**2 + model**2 + finite**2)
+                  if stat is not None else None)
+        cpu = sum(float(cal.read_run(p.run_id)["data"].get("cpu_time") or math.nan)
+                  for p in sub)
+        rows.append({"seeds": n, "sigma_y": sy, "sigma_y_err": err, "rel_stat": stat,
+                     "rel_extrapolation": extra, "rel_model": model, "rel_finite_size": finite,
+                     "rel_budget": budget, "cpu_seconds": cpu, "flags": list(m.flags)})
+    return rows
+
+
+def reaches(sigma: float, rel_err: float | None, x: float, ref: Mapping[str, Any]) -> bool:
+    """The rule of the module docstring: error <= x and agreement with the long reference."""
+    if rel_err is None or not math.isfinite(rel_err) or not math.isfinite(sigma):
+        return False
+    sl, el = ref["sigma_y"], ref["sigma_y_err"]
+    return rel_err <= x and abs(sigma - sl) <= math.hypot(x * sl, el)
+
+
+def standard_estimate(phi: float, eps: float, x: float) -> dict[str, Any]:
+    """Estimated cost of the standard preset (default model) reaching +-x: seeds from the
+    seed scatter scaled as 1/sqrt(strain), CPU from the error model's cost per atom-step."""
+    em = load_error_model()
+    contact = next(c for c in em.models if c.name == DEFAULT.name)
+    std = preset("standard")
+    steps = sum(std.steps_at(r, DEFAULT.dt) for r in std.rates)
+    per_seed = contact.cpu_per_atom_step * n_particles(phi, LENGTH) * steps
+    rel_sd, how = em.seed_scatter_at(phi, eps, LENGTH, std.strain_per_rate[0])
+    model, finite = _terms(phi, eps)
+    room = x**2 - model**2 - finite**2
+    seeds = max(3, math.ceil(rel_sd**2 / room)) if room > 0 else None
+    return {"estimated": True, "cpu_seconds_per_seed": per_seed, "seeds": seeds,
+            "cpu_seconds": per_seed * seeds if seeds else None,
+            "rule": f"{how}; seeds = ceil(rel_sd^2 / (x^2 - model^2 - finite^2)), at least 3; "
+                    "CPU = cpu_per_atom_step x N x steps of the standard ladder at dt 0.001"}
+
+
+def compare(case: Mapping[str, Any], fixed: Sequence[Mapping[str, Any]],
+            ref: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Cheapest reaching preset, the speed-ups and the achieved error of one case."""
+    x = case["target"]
+    out: dict[str, Any] = {}
+    if ref is None:
+        return {"note": "long reference not stored yet"}
+    sl, el = ref["sigma_y"], ref["sigma_y_err"]
+    if "refused" not in case and math.isfinite(case.get("sigma_y") or math.nan):
+        dev = case["sigma_y"] / sl - 1
+        noise = math.hypot(case["stat_err"] / case["sigma_y"], el / sl)
+        out["achieved"] = {"deviation": dev, "noise": noise, "reported_total": case["rel_total"],
+                           "within_reported": abs(dev) <= math.hypot(case["rel_total"], el / sl),
+                           "reaches": reaches(case["sigma_y"], case["rel_total"], x, ref)}
+    for kind in ("stat", "budget"):
+        ok = [r for r in fixed if reaches(r["sigma_y"], r[f"rel_{kind}"], x, ref)]
+        best = min(ok, key=lambda r: r["cpu_seconds"]) if ok else None
+        entry: dict[str, Any] = {"cheapest": best and {"seeds": best["seeds"],
+                                                       "cpu_seconds": best["cpu_seconds"]}}
+        if best is None:
+            entry["standard_estimate"] = standard_estimate(case["phi"], case["eps"], x)
+        cost = best["cpu_seconds"] if best else entry["standard_estimate"]["cpu_seconds"]
+        if cost and case.get("cpu_seconds") and case.get("met"):
+            entry["speedup"] = cost / case["cpu_seconds"]
+            entry["speedup_estimated"] = best is None
+        out[kind] = entry
+    return out
+
+
+def _pct(x: Any, digits: int = 2) -> str:
+    return f"{100 * x:.{digits}f} %" if isinstance(x, int | float) and math.isfinite(x) else "-"
+
+
+def markdown(doc: Mapping[str, Any]) -> str:
+    """``docs/target_mode.md`` from the results."""
+    lines = ["# Target mode against the fixed presets (issue 8 benchmark)", "",
+             f"Generated by `benchmarks/bench_target.py` ({doc['date']}; do not edit: the "
+             "discussion at the end is `docs/target_mode_notes.md`); numbers in "
+             "`benchmarks/target_results.json`; error model: "
+             "`workflow/wetgran/data/error_model.json` (regenerated by "
+             "`benchmarks/bench_calibration.py`).  Command:", "",
+             f"    {doc['command']}", "",
+             "Rules (module docstring of `bench_target.py`): a setting *reaches* +-x when its "
+             "relative error is <= x and `|sigma_y - sigma_long| <= sqrt((x sigma_long)^2 + "
+             "err_long^2)` against the independent long reference (Gear C 300, L 20, rates "
+             "0.05 ... 0.0024, strain 4, 8 seeds).  For the presets the error is taken two "
+             "ways: `stat` = the error `aggregate` reports (statistics only), `budget` = the "
+             "target mode's total for the same runs (statistics, extrapolation, the error "
+             "model's model and finite-size terms).  Preset = quick ladder, Verlet dt 0.001 "
+             "C 300, L 20, the first n of the calibration's 8 `default_quick` seeds; cost = "
+             "their `cpu_time`.  The long reference is at L 20: the finite-size term is not "
+             "checked by it.", ""]
+    for key, point in doc["points"].items():
+        ref = point["long_reference"]
+        lines += [f"## {key}", ""]
+        lines.append("Long reference: " + (f"sigma_y = {ref['sigma_y']:.4f} +- "
+                                           f"{ref['sigma_y_err']:.4f}" if ref else
+                                           "not stored yet"))
+        lines += ["", "| preset seeds | sigma_y | stat | budget | CPU s | flags |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for r in point["presets"]:
+            lines.append(f"| {r['seeds']} | {r['sigma_y']:.4f} +- {r['sigma_y_err']:.4f} | "
+                         f"{_pct(r['rel_stat'])} | {_pct(r['rel_budget'])} | "
+                         f"{r['cpu_seconds']:.0f} | {', '.join(r['flags'][:2])} |")
+        lines += ["", "| target | result | sigma_y | total (stat, extr, model, L) | seeds | "
+                  "rates | rounds | CPU s | vs long ref | cheapest preset (stat / budget) | "
+                  "speed-up (stat / budget) |", "| --- |" + " --- |" * 10]
+        for c in point["cases"]:
+            if "refused" in c:
+                lines.append(f"| {_pct(c['target'], 0)} | refused: {c['refused']} |"
+                             + " |" * 9)
+                continue
+            sp = c["split"]
+            cmp_ = c.get("compare", {})
+            ach = cmp_.get("achieved", {})
+
+            def cheap(kind: str, cmp_: Mapping[str, Any] = cmp_) -> str:
+                e = cmp_.get(kind, {})
+                if e.get("cheapest"):
+                    return f"{e['cheapest']['seeds']} seeds, {e['cheapest']['cpu_seconds']:.0f} s"
+                est = e.get("standard_estimate")
+                if est and est.get("cpu_seconds"):
+                    return f"none; standard ~{est['cpu_seconds']:.0f} s (estimated)"
+                return "none"
+
+            def speed(kind: str, cmp_: Mapping[str, Any] = cmp_) -> str:
+                e = cmp_.get(kind, {})
+                if "speedup" not in e:
+                    return "-"
+                return f"{e['speedup']:.1f}x" + (" (est.)" if e["speedup_estimated"] else "")
+
+            lines.append(
+                f"| {_pct(c['target'], 0)} | {'met' if c['met'] else 'not met'} | "
+                f"{c['sigma_y']:.4f} | {_pct(c['rel_total'])} ({_pct(sp['statistics']['value'])}, "
+                f"{_pct(sp['extrapolation']['value'])}, {_pct(sp['model']['value'])}, "
+                f"{_pct(sp['finite_size']['value'])}) | {c['seeds']} | {len(c['rates'])} | "
+                f"{len(c['rounds'])} | {c['cpu_seconds']:.0f} | "
+                f"{_pct(ach.get('deviation'))} +- {_pct(ach.get('noise'))} | "
+                f"{cheap('stat')} / {cheap('budget')} | {speed('stat')} / {speed('budget')} |")
+        lines.append("")
+    notes = DOC.with_name("target_mode_notes.md")
+    if notes.exists():
+        lines += [notes.read_text().rstrip(), ""]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: see the module docstring."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cal", type=Path, required=True,
+                    help="the calibration's results file (a copy of cal.h5): presets and "
+                    "long references")
+    ap.add_argument("--cal-extra", type=Path, nargs="*", default=(),
+                    help="more results files to read calibration runs from")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--targets", type=float, nargs="*", default=TARGETS)
+    ap.add_argument("--report", action="store_true",
+                    help="run nothing: rebuild the JSON and the page from stored results")
+    args = ap.parse_args(argv)
+    if not args.cal.exists():
+        print(f"bench_target: --cal {args.cal} does not exist: give a copy of the "
+              "calibration's cal.h5", file=sys.stderr)
+        return 2
+    cal = Runs([ResultsFile(p) for p in (args.cal, *args.cal_extra)])
+    old = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"points": {}}
+    doc: dict[str, Any] = {
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "command": "nice .venv/bin/python benchmarks/bench_target.py --cal <copy of cal.h5> "
+                   f"--jobs {args.jobs}", "versions": versions(),
+        "error_model_source": load_error_model().source, "goal_speedup": GOAL,
+        "points": {}}
+    for phi, eps in POINTS:
+        key = f"phi {phi:g}, eps {eps:g}, L {LENGTH:g}"
+        fixed, ref = presets(phi, eps, cal), long_reference(phi, eps, cal)
+        cases = []
+        stored = {c["target"]: c for c in old["points"].get(key, {}).get("cases", [])}
+        for x in TARGETS:
+            if x in args.targets and not args.report:
+                print(f"{case_name(phi, eps, x)} ...", file=sys.stderr, flush=True)
+                case = run_target(phi, eps, x, args.jobs)
+            elif x in stored:
+                case = {k: v for k, v in stored[x].items() if k != "compare"}
+            else:
+                continue
+            case["compare"] = compare(case, fixed, ref)
+            cases.append(case)
+        doc["points"][key] = {"presets": fixed, "long_reference": ref, "cases": cases}
+    write_json_atomic(_json_safe(doc), RESULTS)
+    DOC.write_text(markdown(doc))
+    print(markdown(doc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
