@@ -244,13 +244,7 @@ def markdown(doc: Mapping[str, Any]) -> str:
                   "rates | rounds | CPU s | vs long ref | cheapest preset (stat / budget) | "
                   "speed-up (stat / budget) |", "| --- |" + " --- |" * 10]
         for c in point["cases"]:
-            if "refused" in c:
-                lines.append(f"| {_pct(c['target'], 0)} | refused: {c['refused']} |"
-                             + " |" * 9)
-                continue
-            sp = c["split"]
             cmp_ = c.get("compare", {})
-            ach = cmp_.get("achieved", {})
 
             def cheap(kind: str, cmp_: Mapping[str, Any] = cmp_) -> str:
                 e = cmp_.get(kind, {})
@@ -267,6 +261,11 @@ def markdown(doc: Mapping[str, Any]) -> str:
                     return "-"
                 return f"{e['speedup']:.1f}x" + (" (est.)" if e["speedup_estimated"] else "")
 
+            if "refused" in c:
+                lines.append(f"| {_pct(c['target'], 0)} | refused: {c['refused']} |"
+                             + " |" * 7 + f" {cheap('stat')} / {cheap('budget')} | - |")
+                continue
+            sp, ach = c["split"], cmp_.get("achieved", {})
             lines.append(
                 f"| {_pct(c['target'], 0)} | {'met' if c['met'] else 'not met'} | "
                 f"{c['sigma_y']:.4f} | {_pct(c['rel_total'])} ({_pct(sp['statistics']['value'])}, "
