@@ -279,12 +279,16 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
 
     by_model = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
                 "soft30": "soft30", "soft10": "soft10"}
-    models = []
+    models: list[dict[str, Any]] = []
+    unstable: list[tuple[Model, list[Mapping[str, Any]]]] = []
     for mod in (SOFT, DEFAULT, SOFT30, SOFT10, GEAR):
         mine = [r for r in rows.values() if r and r["model"] == mod.name and r["length"] == LENGTH]
         atom_steps = sum(r["atom_steps_finished"] for r in mine)
-        if not mine or any(r["failed_runs"] for r in mine) or not atom_steps:
-            continue  # not calibrated yet, or unstable: not a candidate
+        if mine and any(r["failed_runs"] for r in mine):
+            unstable.append((mod, mine))
+            continue
+        if not mine or not atom_steps:
+            continue  # not calibrated yet
         bias = []
         for phi, eps in POINTS:
             ref, r = row("ref_quick", phi, eps), row(by_model[mod.name], phi, eps)
@@ -301,6 +305,15 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                        **({"note": "the reference itself (bias 0 by definition); its distance "
                                    "from converged is reference.converged"}
                           if mod is REFERENCE else {})})
+    same = {m["integrator"]: m["cpu_per_atom_step"] for m in models if m["dt"] == DEFAULT.dt}
+    for mod, mine in unstable:  # recorded so that the planner refuses them (stable: false)
+        failed = "; ".join(f"{r['failed_runs']} of {r['seeds']} seeds at phi {r['phi']:g}, "
+                           f"eps {r['eps']:g} ({r['flags'][0]})" for r in mine if r["failed_runs"])
+        models.append({"name": mod.name, **mod.describe(), "stable": False, "measured": True,
+                       "cpu_per_atom_step": same.get(mod.integrator, math.nan),
+                       "note": f"fails the run guards: {failed}; cpu_per_atom_step is that of "
+                               f"the {mod.integrator} model at dt {DEFAULT.dt:g} (estimated)",
+                       "bias": []})
     finite, scatter = [], []
     for phi, eps in POINTS:
         small, big = row("cheap_quick", phi, eps), row("cheap_L40", phi, eps)

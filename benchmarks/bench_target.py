@@ -23,7 +23,9 @@ aggregated with :func:`wetgran.measure.aggregate`; cost = sum of the runs'
 reports (statistics only, what a preset user sees) and ``budget`` = the target
 mode's total for the same runs (statistics (+) extrapolation (+) the error model's
 model term of the default model (+) finite size).  The speed-up is
-``cost(cheapest reaching preset) / cpu_seconds(target run)``, for each.  When no
+``cost(cheapest reaching preset) / cpu_seconds(target run)``, for each, and for
+``stat`` also among the presets of at least 3 seeds (``stat_3seeds``: with 1 or 2
+seeds there is no bootstrap over seeds, and ``aggregate`` reports the fit's error).  When no
 quick subset reaches +-x, the standard preset's cost per seed is *estimated* from
 the error model (``cpu_per_atom_step x N x steps``) with the seeds its scatter
 needs (``rel_sd`` scaled as ``1/sqrt(strain)``), and said to be estimated.
@@ -56,7 +58,7 @@ from wetgran.measure import StatePoint, _json_safe, aggregate
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
-from wetgran.target import load_error_model, measure_to_target, plan
+from wetgran.target import MIN_SEEDS, load_error_model, measure_to_target, plan
 from wetgran.versions import versions
 
 HERE = Path(__file__).resolve().parent
@@ -190,8 +192,10 @@ def compare(case: Mapping[str, Any], fixed: Sequence[Mapping[str, Any]],
         out["achieved"] = {"deviation": dev, "noise": noise, "reported_total": case["rel_total"],
                            "within_reported": abs(dev) <= math.hypot(case["rel_total"], el / sl),
                            "reaches": reaches(case["sigma_y"], case["rel_total"], x, ref)}
-    for kind in ("stat", "budget"):
-        ok = [r for r in fixed if reaches(r["sigma_y"], r[f"rel_{kind}"], x, ref)]
+    for kind in ("stat", "budget", "stat_3seeds"):
+        rel = f"rel_{kind.split('_')[0]}"
+        ok = [r for r in fixed if reaches(r["sigma_y"], r[rel], x, ref)
+              and (kind != "stat_3seeds" or r["seeds"] >= MIN_SEEDS)]
         best = min(ok, key=lambda r: r["cpu_seconds"]) if ok else None
         entry: dict[str, Any] = {"cheapest": best and {"seeds": best["seeds"],
                                                        "cpu_seconds": best["cpu_seconds"]}}
@@ -241,8 +245,8 @@ def markdown(doc: Mapping[str, Any]) -> str:
                          f"{_pct(r['rel_stat'])} | {_pct(r['rel_budget'])} | "
                          f"{r['cpu_seconds']:.0f} | {', '.join(r['flags'][:2])} |")
         lines += ["", "| target | result | sigma_y | total (stat, extr, model, L) | seeds | "
-                  "rates | rounds | CPU s | vs long ref | cheapest preset (stat / budget) | "
-                  "speed-up (stat / budget) |", "| --- |" + " --- |" * 10]
+                  "rates | rounds | CPU s | vs long ref | cheapest preset (stat / stat, "
+                  ">= 3 seeds / budget) | speed-up (same order) |", "| --- |" + " --- |" * 10]
         for c in point["cases"]:
             cmp_ = c.get("compare", {})
 
@@ -263,7 +267,8 @@ def markdown(doc: Mapping[str, Any]) -> str:
 
             if "refused" in c:
                 lines.append(f"| {_pct(c['target'], 0)} | refused: {c['refused']} |"
-                             + " |" * 7 + f" {cheap('stat')} / {cheap('budget')} | - |")
+                             + " |" * 7 + f" {cheap('stat')} / {cheap('stat_3seeds')} / "
+                             f"{cheap('budget')} | - |")
                 continue
             sp, ach = c["split"], cmp_.get("achieved", {})
             lines.append(
@@ -273,7 +278,8 @@ def markdown(doc: Mapping[str, Any]) -> str:
                 f"{_pct(sp['finite_size']['value'])}) | {c['seeds']} | {len(c['rates'])} | "
                 f"{len(c['rounds'])} | {c['cpu_seconds']:.0f} | "
                 f"{_pct(ach.get('deviation'))} +- {_pct(ach.get('noise'))} | "
-                f"{cheap('stat')} / {cheap('budget')} | {speed('stat')} / {speed('budget')} |")
+                f"{cheap('stat')} / {cheap('stat_3seeds')} / {cheap('budget')} | "
+                f"{speed('stat')} / {speed('stat_3seeds')} / {speed('budget')} |")
         lines.append("")
     notes = DOC.with_name("target_mode_notes.md")
     if notes.exists():
