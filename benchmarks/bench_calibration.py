@@ -53,6 +53,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
@@ -232,8 +234,10 @@ def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
     m: Measurement = aggregate(s.point, runs, results)  # type: ignore[arg-type]
     cpu = cpu_ok = atom_steps = 0.0
     failed = timed = 0
+    block: list[float] = []
     for p in runs:
         data = results.read_run(p.run_id)["data"]
+        block += _block_errors(data["summary"]) if data.get("status") != "failed" else []
         bad = data.get("status") == "failed"
         failed += bad
         if data.get("cpu_time") is None:
@@ -258,9 +262,22 @@ def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
         "flags": list(m.flags), "failed_runs": failed, "timed_runs": timed, "cpu_s": cpu,
         "cpu_s_finished": cpu_ok, "atom_steps_finished": atom_steps,
         "cpu_per_atom_step": cpu_ok / atom_steps if atom_steps else None,
+        "rung_block_error": float(np.median(block)) if block else None,
         "run_ids": [p.run_id for p in runs],
     }
     return row
+
+
+def _block_errors(summary: Mapping[str, Any]) -> list[float]:
+    """Per rung: the larger relative blocking error of the ``Sxy`` and pressure means
+    (the quantity the adaptive rungs test; the pressure's as the mean of the
+    ``Sxx`` and ``Syy`` errors, which are strongly correlated)."""
+    sxy = np.abs(np.asarray(summary["Sxy"], dtype=float))
+    p = (np.asarray(summary["Sxx"], dtype=float) + np.asarray(summary["Syy"], dtype=float)) / 2
+    e_p = (np.asarray(summary["Sxx_err"], dtype=float)
+           + np.asarray(summary["Syy_err"], dtype=float)) / 2
+    out = np.maximum(np.asarray(summary["Sxy_err"], dtype=float) / sxy, e_p / np.abs(p))
+    return [float(x) for x in out if np.isfinite(x)]
 
 
 def _usable(row: Mapping[str, Any] | None) -> bool:
@@ -330,6 +347,13 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                                 "transient_strain": r["transient_strain"],
                                 "rel_sd": r["rel_sd_per_seed"], "seeds": r["seeds"],
                                 "model": "soft", "study": r["name"], "measured": True})
+    # block_factor: the rungs' blocking error at strain_min over one seed's relative
+    # error of sigma_y at the same strain (target ladder, soft model); the smallest over
+    # the points, so that a rung stops at strain_min only where a seed is as precise as
+    # the planner predicts
+    ratios = [r["rung_block_error"] / r["rel_sd_per_seed"] for phi, eps in POINTS
+              if _usable(r := row("soft_s1", phi, eps)) and r["rung_block_error"]]
+    ladder = {**LADDER_RULE, **({"block_factor": round(min(ratios), 2)} if ratios else {})}
     return {
         "format": ERROR_MODEL_FORMAT, "format_version": ERROR_MODEL_VERSION, "measured": True,
         "source": source,
@@ -337,7 +361,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                       "strain 2 per rate, transient 0.5), 16 seeds", "length": LENGTH,
                       "converged": CONVERGED},
         "models": models, "finite_size": finite, "seed_scatter": scatter,
-        "ladder": LADDER_RULE,
+        "ladder": ladder,
     }
 
 
