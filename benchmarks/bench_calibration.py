@@ -34,6 +34,12 @@ Reduction (every number with its seeds; relative numbers are fractions of sigma_
   same noise rule;
 * seed scatter: ``err x sqrt(n) / sigma_y`` of the soft model's ladders (the
   target mode's ladder first: the planner uses the first entry at a point);
+* a model with a run stopped by a run guard is written with ``"stable": false``
+  and no bias (the planner never chooses it and refuses it when fixed);
+* ``ladder.block_factor``: the median blocking error of a rung at ``strain_min``
+  (the larger of the ``Sxy`` and pressure means, what the adaptive rungs test)
+  over one seed's relative error of sigma_y on the same ladder (``soft_s1``), the
+  smaller of the two points;
 * ``reference.converged``: the reference's own distance from the converged
   contact model, **estimated** from the issue-8 leads (not run here).
 

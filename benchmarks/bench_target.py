@@ -253,7 +253,7 @@ def markdown(doc: Mapping[str, Any]) -> str:
             def cheap(kind: str, cmp_: Mapping[str, Any] = cmp_) -> str:
                 e = cmp_.get(kind, {})
                 if e.get("cheapest"):
-                    return f"{e['cheapest']['seeds']} seeds, {e['cheapest']['cpu_seconds']:.0f} s"
+                    return f"{e['cheapest']['seeds']} seed(s), {e['cheapest']['cpu_seconds']:.0f} s"
                 est = e.get("standard_estimate")
                 if est and est.get("cpu_seconds"):
                     return f"none; standard ~{est['cpu_seconds']:.0f} s (estimated)"
