@@ -118,10 +118,12 @@ def long_reference(phi: float, eps: float, cal: Runs) -> dict[str, Any] | None:
 
 
 def _terms(phi: float, eps: float) -> tuple[float, float]:
-    """The error model's model term of the default model and the finite-size term."""
+    """The error model's model term of the default model (with the reference's own
+    distance from converged, as the target mode counts it) and the finite-size term."""
     em = load_error_model()
     contact = next((c for c in em.models if c.name == DEFAULT.name), None)
     model = em.model_term(contact, phi, eps, LENGTH) if contact else None
+    model = em.with_reference(model) if model else None  # as the planner reports it
     finite = em.finite_size_term(phi, eps, LENGTH)
     return (model.value if model else math.nan), (finite.value if finite else math.nan)
 
