@@ -463,5 +463,10 @@ def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
     assert target["met"] and target["target"] == 0.5
     assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
     assert set(target["achieved"]) == {"statistics", "extrapolation", "model", "finite_size",
-                                       "total"}
+                                       "counted", "systematic", "total"}
+    # --systematics count (the default): the error bounded is the total of all four
+    assert out["systematics"] == target["systematics"] == "count"
+    assert out["sigma_y_total_err"] == pytest.approx(out["sigma_y_err"])
+    assert out["sigma_y_sys_err"] == pytest.approx(
+        target["achieved"]["systematic"] * out["sigma_y"])
     assert target["settings"]["contact_model"] == "cheap"

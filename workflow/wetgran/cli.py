@@ -140,6 +140,13 @@ def _target_options(p: argparse.ArgumentParser) -> None:
                         "and the cost, and exit without running")
     p.add_argument("--error-model", type=Path, default=None, metavar="JSON",
                    help="target mode: error model file (default: the one shipped with wetgran)")
+    p.add_argument("--min-seeds", type=int, default=None, metavar="N",
+                   help="target mode: the first round runs at least N >= 3 seeds; more may be "
+                        "added (not with --seeds, which fixes the number)")
+    p.add_argument("--systematics", choices=("count", "report"), default=None,
+                   help="target mode: 'count' (default) puts the model and finite-size errors "
+                        "into the target; 'report' bounds statistics + extrapolation only and "
+                        "reports the model and finite-size errors beside it")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -188,7 +195,7 @@ CONFIG_KEYS = {
     "dt_rate", "dt_exponent",
     "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
     *GuardParams.__dataclass_fields__, "retry_failed",
-    "target_error", "max_cpu_hours", "dry_run", "error_model",
+    "target_error", "max_cpu_hours", "dry_run", "error_model", "min_seeds", "systematics",
 }
 
 
@@ -305,7 +312,7 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
     return diagram, out
 
 
-TARGET_ONLY = ("max_cpu_hours", "dry_run", "error_model")
+TARGET_ONLY = ("max_cpu_hours", "dry_run", "error_model", "min_seeds", "systematics")
 """Options that need --target-error."""
 NOT_WITH_TARGET = ("dask_scheduler", "retry_failed")
 """Options the target mode does not take."""
@@ -329,20 +336,30 @@ def _target_mode(opts: dict[str, Any]) -> bool:
     return True
 
 
-def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
-                epss: Sequence[float], default_out: str) -> int:
-    """``measure`` or ``sweep`` with ``--target-error``: plan, then run or print the plan."""
-    from .target import TARGET_FIXABLE, load_error_model, plan, sweep_to_target
+def target_plans(opts: dict[str, Any], phis: Sequence[float],
+                 epss: Sequence[float]) -> list[Any]:
+    """The :class:`wetgran.target.Plan` of every point of target-mode options ``opts``
+    (the merged options of ``measure`` or ``sweep``)."""
+    from .target import TARGET_FIXABLE, load_error_model, plan
 
-    model_file = opts.get("error_model")
-    em = load_error_model(model_file)
+    em = load_error_model(opts.get("error_model"))
     fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}
     if "rates" in fixed:
         fixed["rates"] = tuple(float(r) for r in fixed["rates"])
+    return [plan((float(phi), float(eps)), opts["target_error"], fixed=fixed,
+                 error_model=em, jobs=int(opts.get("jobs", 1)),
+                 max_cpu_hours=opts.get("max_cpu_hours"), min_seeds=opts.get("min_seeds"),
+                 systematics=str(opts.get("systematics", "count")))
+            for phi in phis for eps in epss]
+
+
+def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
+                epss: Sequence[float], default_out: str) -> int:
+    """``measure`` or ``sweep`` with ``--target-error``: plan, then run or print the plan."""
+    from .target import sweep_to_target
+
     jobs = int(opts.get("jobs", 1))
-    plans = [plan((float(phi), float(eps)), opts["target_error"], fixed=fixed,
-                  error_model=em, jobs=jobs, max_cpu_hours=opts.get("max_cpu_hours"))
-             for phi in phis for eps in epss]
+    plans = target_plans(opts, phis, epss)
     if opts.get("dry_run"):
         if opts.get("json"):
             print(json.dumps({"plans": [p.to_dict() for p in plans]} if command == "sweep"
@@ -388,14 +405,21 @@ def _target_text(r: Any) -> str:
              f"+-{100 * p.target:.3g} %"]
     for rd in r.rounds:
         lines.append(f"  round {rd.index}: {len(rd.seeds)} seeds, lowest rate "
-                     f"{rd.rates[-1]:g}: total {100 * rd.errors['total']:.3g} % -> "
+                     f"{rd.rates[-1]:g}: {'total' if p.systematics == 'count' else 'precision'} "
+                     f"{100 * rd.errors['counted']:.3g} % -> "
                      f"{rd.decision}: {rd.reason}")
     if math.isfinite(r.sigma_y):
         split = ", ".join(f"{t.replace('_', ' ')} {100 * r.split[t].value:.2g} % "
                           f"({r.split[t].status})" for t in r.split)
-        lines.append(f"sigma_y = {r.sigma_y:.4g} +- {r.sigma_y_err:.2g}  (F_c/D; total error "
-                     f"{100 * r.total:.2g} %: {split}; statistical error alone "
-                     f"{r.stat_err:.2g})")
+        if p.systematics == "count":
+            lines.append(f"sigma_y = {r.sigma_y:.4g} +- {r.sigma_y_err:.2g}  (F_c/D; total "
+                         f"error {100 * r.total:.2g} %: {split}; statistical error alone "
+                         f"{r.stat_err:.2g})")
+        else:
+            lines.append(f"sigma_y = {r.sigma_y:.4g} +- {r.sigma_y_err:.2g} (statistics + "
+                         f"extrapolation, {100 * r.counted:.2g} %) +- {r.sys_err:.2g} "
+                         f"(systematic: model + finite size, {100 * r.systematic:.2g} %)  "
+                         f"(F_c/D; total {r.total_err:.2g}, {100 * r.total:.2g} %: {split})")
     else:
         lines.append("sigma_y not measured (see flags)")
     lines.append(f"target {'met' if r.met else 'not met'}; CPU time {r.cpu_seconds / 3600:.3g} "

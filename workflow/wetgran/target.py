@@ -131,6 +131,12 @@ TARGET_FIXABLE = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent",
 """Settings a user may fix in target mode (``fixed`` of :func:`plan`)."""
 TERMS = ("statistics", "extrapolation", "model", "finite_size")
 """The error terms, in the order they are reported."""
+PRECISION_TERMS = ("statistics", "extrapolation")
+"""The terms of the measurement's precision (for its box and contact model)."""
+SYSTEMATIC_TERMS = ("model", "finite_size")
+"""The systematic terms (contact model and box against the reference)."""
+SYSTEMATICS = ("count", "report")
+"""How the systematic terms enter: ``count`` (in the target) or ``report`` (beside it)."""
 
 
 def _close(a: float, b: float) -> bool:
@@ -606,6 +612,25 @@ def _check_target(target: float) -> float:
     return float(target)
 
 
+def _check_systematics(systematics: str, min_seeds: int | None,
+                       fixed: Mapping[str, Any]) -> None:
+    """Refuse an unknown ``systematics``, ``min_seeds`` below 3 or together with ``seeds``."""
+    if systematics not in SYSTEMATICS:
+        raise ValueError(f"systematics = {systematics!r} is not one of {', '.join(SYSTEMATICS)}: "
+                         "'count' puts the model and finite-size errors into the target, "
+                         "'report' only reports them; choose --systematics count or report")
+    if min_seeds is None:
+        return
+    if isinstance(min_seeds, bool) or not isinstance(min_seeds, int) or min_seeds < MIN_SEEDS:
+        raise ValueError(f"min_seeds = {min_seeds!r} is below {MIN_SEEDS}: the target mode "
+                         f"needs a bootstrap error over at least {MIN_SEEDS} seeds; choose "
+                         f"--min-seeds {MIN_SEEDS} or more")
+    if "seeds" in fixed:
+        raise ValueError(f"min_seeds = {min_seeds} and seeds = {fixed['seeds']} are both given: "
+                         "--seeds fixes the number of seeds (never increased), --min-seeds is "
+                         "the least of the first round (more may be added); give only one")
+
+
 def _check_budget(hours: float | None) -> float | None:
     if hours is None:
         return None
@@ -651,6 +676,15 @@ class Plan:
     max_cpu_hours : float or None
     integration : IntegrationParams
     model : ModelParams
+    error_model_path : str
+    systematics : str
+        ``"count"``: the target bounds all four terms; ``"report"``: it bounds
+        statistics (+) extrapolation only, the model and finite-size terms are
+        reported beside it (:data:`SYSTEMATICS`).
+    min_seeds : int or None
+        The least number of seeds of the first round (``None``: the planner's 3).
+    fixed_values : dict
+        The values of the fixed settings, as given.
     """
 
     phi: float
@@ -675,11 +709,20 @@ class Plan:
     integration: IntegrationParams
     model: ModelParams
     error_model_path: str = ""
+    systematics: str = "count"
+    min_seeds: int | None = None
+    fixed_values: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def point(self) -> StatePoint:
         """The state point with the chosen box length."""
         return StatePoint(self.phi, self.eps, self.length)
+
+    @property
+    def counted(self) -> tuple[str, ...]:
+        """The terms counted toward the target (all four with ``count``, statistics and
+        extrapolation with ``report``)."""
+        return TERMS if self.systematics == "count" else PRECISION_TERMS
 
     @property
     def n_particles(self) -> int:
@@ -689,8 +732,18 @@ class Plan:
 
     @property
     def predicted_total(self) -> float:
-        """Quadrature sum of the predicted terms."""
+        """Quadrature sum of all four predicted terms."""
         return _quadrature(*(self.terms[t].value for t in TERMS))
+
+    @property
+    def predicted_counted(self) -> float:
+        """Quadrature sum of the predicted terms counted toward the target."""
+        return _quadrature(*(self.terms[t].value for t in self.counted))
+
+    @property
+    def predicted_systematic(self) -> float:
+        """Quadrature sum of the predicted model and finite-size terms."""
+        return _quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def wall_seconds(self) -> float:
@@ -735,12 +788,17 @@ class Plan:
                 "max_strain_per_rate": lad.max_strain_per_rate,
                 "floor": self.rule.floor, "ratio": self.rule.ratio,
                 "seeds": list(self.seeds), "seed_cap": self.seed_cap,
+                "min_seeds": self.min_seeds,
                 "extend_rates": self.extend_rates, "add_seeds": self.add_seeds,
             },
+            "systematics": self.systematics,
+            "counted": list(self.counted),
             "fixed": list(self.fixed),
+            "fixed_values": dict(self.fixed_values),
             "shares": dict(self.shares),
             "predicted": {**{t: self.terms[t].to_dict() for t in TERMS},
-                          "total": self.predicted_total},
+                          **_totals(self.predicted_counted, self.predicted_systematic,
+                                    self.predicted_total)},
             "cost": {"cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
                      "cpu_seconds_per_seed": self.cpu_seconds_per_seed,
                      "cpu_seconds_per_seed_max": self.cpu_seconds_per_seed_max,
@@ -783,10 +841,20 @@ class Plan:
         ]
         for t in TERMS:
             term = self.terms[t]
-            lines.append(f"  {t:<14s} {100 * term.value:6.2f} %  (<= "
-                         f"{100 * self.shares[t]:.2f} %)  {term.status}: {term.source}")
-        lines.append(f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  "
-                     f"(target {100 * self.target:.3g} %)")
+            allowed = (f"(<= {100 * self.shares[t]:.2f} %)" if t in self.counted
+                       else "(reported, not counted)")
+            lines.append(f"  {t:<14s} {100 * term.value:6.2f} %  {allowed}  "
+                         f"{term.status}: {term.source}")
+        if self.systematics == "report":
+            lines += [f"  {'precision':<14s} {100 * self.predicted_counted:6.2f} %  (target "
+                      f"{100 * self.target:.3g} %: statistics (+) extrapolation; "
+                      "--systematics report)",
+                      f"  {'systematic':<14s} {100 * self.predicted_systematic:6.2f} %  "
+                      "(model (+) finite size, reported beside the target)",
+                      f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  (all four)"]
+        else:
+            lines.append(f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  "
+                         f"(target {100 * self.target:.3g} %: all four; --systematics count)")
         budget = ("no limit" if self.max_cpu_hours is None
                   else f"limit {self.max_cpu_hours:g} CPU-h")
         most = self.cpu_seconds_per_seed_max / self.cpu_seconds_per_seed
@@ -800,6 +868,12 @@ class Plan:
             + f"), wall time {_duration(self.wall_seconds)}{wall} at --jobs {self.jobs}; "
             f"budget: {budget}")
         return "\n".join(lines)
+
+
+def _totals(counted: float, systematic: float, total: float) -> dict[str, float]:
+    """The sums of a split: ``counted`` (against the target), ``systematic`` (model (+)
+    finite size) and ``total`` (all four)."""
+    return {"counted": counted, "systematic": systematic, "total": total}
 
 
 def _duration(seconds: float) -> str:
@@ -859,7 +933,8 @@ def _contact_candidates(em: ErrorModel, fixed: Mapping[str, Any]) -> list[Contac
 
 def plan(point: StatePoint | tuple[float, float], target: float, *,
          fixed: Mapping[str, Any] | None = None, error_model: ErrorModel | None = None,
-         jobs: int = 1, max_cpu_hours: float | None = None) -> Plan:
+         jobs: int = 1, max_cpu_hours: float | None = None, min_seeds: int | None = None,
+         systematics: str = "count") -> Plan:
     """Choose the settings of a target measurement and predict its error and cost.
 
     Parameters
@@ -879,6 +954,16 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         Parallel runs (for the wall-time estimate).
     max_cpu_hours
         CPU budget; caps the seeds.
+    min_seeds
+        The first round runs at least this many seeds (>= 3; not with a fixed
+        ``seeds``); the controller may add more.
+    systematics
+        ``"count"`` (default): the target bounds the total of all four terms;
+        ``"report"``: it bounds statistics (+) extrapolation only, and the model and
+        finite-size terms are computed and reported but neither counted nor chosen
+        against: fixed settings are kept whatever their systematic error, unfixed
+        ones are chosen by the ``count`` rule (cheapest model within half the target,
+        the reference box unless its term is above half the target).
 
     Returns
     -------
@@ -903,6 +988,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     if unknown:
         raise ValueError(f"cannot fix {', '.join(unknown)} in target mode; allowed: "
                          f"{', '.join(TARGET_FIXABLE)}")
+    _check_systematics(systematics, min_seeds, fixed)
 
     length = float(fixed.get("length", em.default_length))
     fs_limit = FINITE_SIZE_SHARE * target
@@ -924,12 +1010,15 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
                                           MODEL_SHARE * target)
     model_term = em.with_reference(model_term)
-    _check_reachable(target, model_term, fs, fixed)
-    rest = math.sqrt(target**2 - model_term.value**2 - fs.value**2)
+    if systematics == "count":
+        _check_reachable(target, model_term, fs, fixed)
+        rest = math.sqrt(target**2 - model_term.value**2 - fs.value**2)
+        sys_shares = {"model": max(model_term.value, MODEL_SHARE * target),
+                      "finite_size": max(fs.value, fs_limit)}
+    else:  # reported beside the target: no share of it
+        rest, sys_shares = target, {"model": math.nan, "finite_size": math.nan}
     shares = {"statistics": rest / math.sqrt(2), "extrapolation": rest / math.sqrt(2),
-              "model": model_term.value if model_term.value > MODEL_SHARE * target
-              else MODEL_SHARE * target,
-              "finite_size": max(fs.value, fs_limit)}
+              **sys_shares}
 
     integration = contact.integration(fixed.get("skin"))
     model = replace(contact.model_params(), eps=eps)
@@ -958,7 +1047,8 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                              f"bootstrap error over at least {MIN_SEEDS} seeds; choose "
                              f"--seeds {MIN_SEEDS} or leave it out")
     else:
-        n0 = max(MIN_SEEDS, math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
+        n0 = max(min_seeds or MIN_SEEDS,
+                 math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
     # the relative block error each seed's rung means may keep: the statistical share
     # per seed (the average of n0 seeds then meets the share), times block_factor
     block_error = (0.0 if strain_fixed
@@ -971,14 +1061,15 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                  shares=shares, extend_rates=not ladder_fixed, add_seeds="seeds" not in fixed,
                  cpu_seconds=0.0, cpu_seconds_per_seed=0.0, cpu_seconds_per_seed_max=0.0,
                  jobs=max(1, int(jobs)), max_cpu_hours=budget, integration=integration,
-                 model=model, error_model_path=em.path)
+                 model=model, error_model_path=em.path, systematics=systematics,
+                 min_seeds=min_seeds, fixed_values=dict(fixed))
     draft.run_params(int(fixed.get("first_seed", 1)))  # validates the fixed settings
     per_seed = draft.seed_cost(ladder)
     cap = None
     if budget is not None:
         cap = int(budget * 3600 // per_seed)
-        if cap < max(MIN_SEEDS, n0 if "seeds" in fixed else MIN_SEEDS):
-            need = max(MIN_SEEDS, n0 if "seeds" in fixed else MIN_SEEDS)
+        need = max(MIN_SEEDS, n0 if "seeds" in fixed else (min_seeds or MIN_SEEDS))
+        if cap < need:
             raise ValueError(f"max_cpu_hours = {budget:g} allows {cap} seed(s) of "
                              f"{per_seed / 3600:.3g} CPU-h each, but {need} are needed: raise "
                              f"--max-cpu-hours to at least {need * per_seed / 3600:.2g}")
@@ -1067,8 +1158,10 @@ class TargetResult:
         The final aggregate over every seed's longest run (its ``sigma_y_err`` is
         the statistical part only; use :attr:`sigma_y_err`).
     sigma_y, sigma_y_err : float
-        sigma_y and its **total** error (statistics, extrapolation, model and finite
-        size in quadrature); NaN when there is no sigma_y.
+        sigma_y and the error the target bounds (:attr:`counted`): with
+        ``systematics="count"`` the **total** (statistics, extrapolation, model and
+        finite size in quadrature), with ``"report"`` statistics (+) extrapolation
+        (:attr:`sys_err`, :attr:`total_err` give the rest); NaN when there is no sigma_y.
     stat_err : float
         The statistical part (absolute).
     split : dict of str to ErrorTerm
@@ -1101,18 +1194,56 @@ class TargetResult:
 
     @property
     def total(self) -> float:
-        """The achieved total relative error."""
+        """The achieved total relative error (all four terms)."""
         return _quadrature(*(self.split[t].value for t in TERMS))
+
+    @property
+    def counted(self) -> float:
+        """The achieved relative error counted toward the target (:attr:`Plan.counted`):
+        the total with ``systematics="count"``, statistics (+) extrapolation with
+        ``"report"``; ``sigma_y_err = counted x sigma_y``."""
+        return _quadrature(*(self.split[t].value for t in self.plan.counted))
+
+    @property
+    def systematic(self) -> float:
+        """The achieved model (+) finite-size relative error."""
+        return _quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
+
+    @property
+    def sys_err(self) -> float:
+        """``sigma_y_sys_err``: model (+) finite size, absolute (NaN without sigma_y)."""
+        return self.systematic * self.sigma_y
+
+    @property
+    def total_err(self) -> float:
+        """``sigma_y_total_err``: all four terms, absolute (NaN without sigma_y)."""
+        return self.total * self.sigma_y
+
+    def errors_json(self) -> dict[str, Any]:
+        """``sigma_y_err`` (what the target bounds), ``sigma_y_stat_err``,
+        ``sigma_y_sys_err``, ``sigma_y_total_err`` and ``systematics``."""
+        return {"sigma_y_err": self.sigma_y_err, "sigma_y_stat_err": self.stat_err,
+                "sigma_y_sys_err": self.sys_err, "sigma_y_total_err": self.total_err,
+                "systematics": self.plan.systematics}
 
     def record(self) -> dict[str, Any]:
         """The ``target`` object of ``--json`` and of ``targets/<key>``."""
         planned = self.plan.to_dict()
         return _json_safe({
             "target": self.plan.target, "met": self.met,
+            "systematics": self.plan.systematics, "counted": planned["counted"],
+            "sigma_y_err_is": ("total: statistics (+) extrapolation (+) model (+) finite size"
+                               if self.plan.systematics == "count" else
+                               "statistics (+) extrapolation; model (+) finite size in "
+                               "sigma_y_sys_err, all four in sigma_y_total_err"),
             "settings": planned["settings"], "fixed": planned["fixed"],
+            "fixed_values": planned["fixed_values"],
+            "max_cpu_hours": self.plan.max_cpu_hours,
             "shares": planned["shares"],
             "predicted": planned["predicted"],
-            "achieved": {**{t: self.split[t].to_dict() for t in TERMS}, "total": self.total},
+            "achieved": {**{t: self.split[t].to_dict() for t in TERMS},
+                         **_totals(self.counted, self.systematic, self.total)},
+            **{k: v for k, v in self.errors_json().items() if k != "systematics"},
             "rounds": [r.to_dict() for r in self.rounds],
             "cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
             "predicted_cost": planned["cost"],
@@ -1127,16 +1258,14 @@ class TargetResult:
         ``sigma_y_stat_err`` the statistical part and the ``target`` record.
         """
         out = self.measurement.to_json()
-        out.update(sigma_y=self.sigma_y, sigma_y_err=self.sigma_y_err,
-                   sigma_y_stat_err=self.stat_err, flags=list(self.flags),
+        out.update(sigma_y=self.sigma_y, **self.errors_json(), flags=list(self.flags),
                    run_ids=list(self.run_ids), target=self.record())
         return _json_safe(out)
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/targets/<key>`` in the results file."""
         return {"record": json.dumps(self.record(), allow_nan=False),
-                "sigma_y": self.sigma_y, "sigma_y_err": self.sigma_y_err,
-                "sigma_y_stat_err": self.stat_err, "target": self.plan.target,
+                "sigma_y": self.sigma_y, **self.errors_json(), "target": self.plan.target,
                 "met": self.met, "cpu_seconds": self.cpu_seconds,
                 "run_ids": json.dumps(list(self.run_ids)),
                 "flags": json.dumps(list(self.flags)),
@@ -1217,8 +1346,10 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     track.new_seeds, track.new_rate = [], None
     split = _split(track, m)
     track.split = split
-    total = _quadrature(*(split[t].value for t in TERMS))
-    errors = {t: split[t].value for t in TERMS} | {"total": total}
+    total = _quadrature(*(split[t].value for t in p.counted))  # against the target
+    errors = {t: split[t].value for t in TERMS} | _totals(
+        total, _quadrature(*(split[t].value for t in SYSTEMATIC_TERMS)),
+        _quadrature(*(split[t].value for t in TERMS)))
     used = _cpu_used(results, track)
     record = Round(index=len(track.rounds), rates=tuple(track.ladder.rates),
                    seeds=tuple(sorted(track.runs)), sigma_y=m.yield_stress.sigma_y,
@@ -1234,8 +1365,10 @@ def _decide(track: _Track, results: ResultsFile) -> None:
         return stop("stop", "shear bands: no single yield stress",
                     "target_not_met: shear banding")
     no_plateau = [f for f in m.flags if f.endswith(":no_plateau")]
+    what = "total error" if p.systematics == "count" else \
+        "statistics (+) extrapolation"
     if total <= p.target and not no_plateau:
-        return stop("stop", f"total error {100 * total:.3g} % <= target "
+        return stop("stop", f"{what} {100 * total:.3g} % <= target "
                     f"{100 * p.target:.3g} %")
     if len(track.rounds) + 1 >= MAX_ROUNDS:
         return stop("stop", f"{MAX_ROUNDS} rounds", f"target_not_met: {MAX_ROUNDS} rounds")
@@ -1315,7 +1448,8 @@ def _next_cost(track: _Track, results: ResultsFile, used: float) -> float:
 def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str | Path,
                     target: float, *, fixed: Mapping[str, Any] | None = None,
                     error_model: ErrorModel | None = None, jobs: int = 1,
-                    max_cpu_hours: float | None = None,
+                    max_cpu_hours: float | None = None, min_seeds: int | None = None,
+                    systematics: str = "count",
                     progress: Callable[[int, int], None] | None = None,
                     guard: Any = None, n_boot: int = 200, dump_frames: int = 20,
                     plans: Sequence[Plan] | None = None) -> list[TargetResult]:
@@ -1337,7 +1471,8 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
     """
     if plans is None:
         plans = [plan(pt, target, fixed=fixed, error_model=error_model, jobs=jobs,
-                      max_cpu_hours=max_cpu_hours) for pt in points]
+                      max_cpu_hours=max_cpu_hours, min_seeds=min_seeds,
+                      systematics=systematics) for pt in points]
     results = ResultsFile(out)
     tracks = [_Track(plan=p, ladder=p.ladder, runs={}) for p in plans]
     for t in tracks:
@@ -1383,7 +1518,7 @@ def _result(t: _Track, results: ResultsFile) -> TargetResult:
     m = t.measurement
     assert m is not None
     sigma = m.yield_stress.sigma_y
-    total = _quadrature(*(t.split[k].value for k in TERMS)) if t.split else math.inf
+    total = _quadrature(*(t.split[k].value for k in t.plan.counted)) if t.split else math.inf
     valid = math.isfinite(sigma) and math.isfinite(total)
     flags = tuple(m.flags) + ((t.flag,) if t.flag else ())
     return TargetResult(plan=t.plan, measurement=m, sigma_y=sigma if valid else math.nan,
@@ -1399,7 +1534,7 @@ def _store(t: _Track, results: ResultsFile) -> None:
     """Write ``measurements/<key>`` (total error) and ``targets/<key>`` after a round."""
     res = _result(t, results)
     tree = res.measurement.to_tree()
-    tree.update(sigma_y_err=res.sigma_y_err, sigma_y_stat_err=res.stat_err)
+    tree.update(res.errors_json())
     results.add_group(f"measurements/{res.point.key}", tree, overwrite=True)
     results.add_group(f"targets/{res.point.key}", res.to_tree(), overwrite=True)
 
@@ -1409,7 +1544,8 @@ def measure_to_target(point: StatePoint | tuple[float, float], out: str | Path,
     """Measure sigma_y at one point to the relative error ``target``, at least cost.
 
     Keyword arguments as for :func:`sweep_to_target` (``fixed``, ``error_model``,
-    ``jobs``, ``max_cpu_hours``, ``progress``, ``guard``, ``n_boot``).
+    ``jobs``, ``max_cpu_hours``, ``min_seeds``, ``systematics``, ``progress``,
+    ``guard``, ``n_boot``).
 
     Returns
     -------
