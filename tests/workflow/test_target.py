@@ -202,6 +202,40 @@ def test_unstable_or_uncalibrated_models_are_never_chosen() -> None:
     assert fixed.contact.name == "custom" and fixed.terms["model"].status == "estimated"
 
 
+def test_min_seeds_is_the_least_of_the_first_round(em: ErrorModel) -> None:
+    """--min-seeds raises the first round (3 -> 7 at +-50 %) but never lowers the planner's
+    number (9 at +-10 %); seeds may still be added, unlike a fixed --seeds."""
+    p = plan(POINT, 0.5, error_model=em, min_seeds=7)
+    assert p.seeds == tuple(range(1, 8)) and p.add_seeds and "seeds" not in p.fixed
+    assert p.to_dict()["settings"]["min_seeds"] == 7
+    assert plan(POINT, 0.1, error_model=em, min_seeds=4).seeds == tuple(range(1, 10))
+    assert plan(POINT, 0.5, error_model=em).to_dict()["settings"]["min_seeds"] is None
+    per_seed = p.cpu_seconds_per_seed
+    with pytest.raises(ValueError, match=r"allows 6 seed\(s\).*but 7 are needed"):
+        plan(POINT, 0.5, error_model=em, min_seeds=7, max_cpu_hours=6.5 * per_seed / 3600)
+
+
+def test_systematics_report_bounds_the_precision_only(em: ErrorModel) -> None:
+    """At +-1 % with verlet fixed, `count` is refused (the model term alone is 1.4 %);
+    `report` keeps it: statistics and extrapolation share the whole target, the model and
+    finite-size terms are reported (measured) but get no share."""
+    with pytest.raises(ValueError, match=r"target_error = 0\.01 is unreachable"):
+        plan(POINT, 0.01, error_model=em, fixed={"integrator": "verlet"})
+    p = plan(POINT, 0.01, error_model=em, fixed={"integrator": "verlet"}, systematics="report")
+    assert p.contact.name == "cheap" and p.counted == ("statistics", "extrapolation")
+    assert p.shares["statistics"] == pytest.approx(0.01 / math.sqrt(2))
+    assert p.terms["model"].value == pytest.approx(math.hypot(0.01, 0.01))
+    assert p.terms["model"].measured and p.terms["finite_size"].measured
+    assert p.predicted_counted <= 0.01 * (1 + 1e-9) < p.predicted_total
+    d = p.to_dict()
+    assert d["systematics"] == "report" and d["shares"]["model"] is None
+    assert d["predicted"]["systematic"] == pytest.approx(p.predicted_systematic)
+    assert "(reported, not counted)" in p.describe()
+    assert "statistics (+) extrapolation; --systematics report" in p.describe()
+    # unfixed settings: chosen by the count rule (the sharp model within half the target)
+    assert plan(POINT, 0.02, error_model=em, systematics="report").contact.name == "sharp"
+
+
 def test_shipped_error_model_loads() -> None:
     """The package data file is found through importlib.resources and is valid."""
     em = load_error_model()
@@ -223,6 +257,10 @@ BAD_PLANS = [
     ({"fixed": {"shape": "round"}}, r"cannot fix shape in target mode; allowed:"),
     ({"target": 0.01, "fixed": {"integrator": "verlet"}},
      r"target_error = 0\.01 is unreachable: the model error 1\.4 %.*--integrator"),
+    ({"min_seeds": 2}, r"min_seeds = 2 is below 3.*--min-seeds 3 or more"),
+    ({"min_seeds": 4, "fixed": {"seeds": 5}},
+     r"min_seeds = 4 and seeds = 5 are both given.*give only one"),
+    ({"systematics": "ignore"}, r"systematics = 'ignore' is not one of count, report"),
 ]
 
 
@@ -286,6 +324,11 @@ BAD_CLI = [
      r"target_error = 0\.01 is unreachable.*leave out --integrator --C"),
     (["--target-error", "0.1", "--dask-scheduler", "tcp://x:1"],
      r"--dask-scheduler is not supported with --target-error"),
+    (["--target-error", "0.1", "--min-seeds", "2"], r"min_seeds = 2 is below 3"),
+    (["--target-error", "0.1", "--min-seeds", "4", "--seeds", "5"],
+     r"min_seeds = 4 and seeds = 5 are both given"),
+    (["--min-seeds", "4", "--systematics", "report"],
+     r"--min-seeds, --systematics needs --target-error"),
 ]
 
 
@@ -346,7 +389,8 @@ def test_target_met_stops_and_records(tmp_path: Path, em: ErrorModel) -> None:
 
     point = export_phase_diagram([out], tmp_path / "pd.json")["points"][0]
     assert point["sigma_y_err"] == pytest.approx(r.sigma_y_err)
-    assert point["command"] is None and "adaptive" in point["command_note"]
+    assert point["command"] is None and "error model was passed as an object" in \
+        point["command_note"]
     js = r.to_json()
     json.dumps(js, allow_nan=False)
     assert js["sigma_y_err"] == pytest.approx(r.sigma_y_err)
@@ -470,3 +514,63 @@ def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
     assert out["sigma_y_sys_err"] == pytest.approx(
         target["achieved"]["systematic"] * out["sigma_y"])
     assert target["settings"]["contact_model"] == "cheap"
+
+
+def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """A target run with --systematics report and --min-seeds: the record says which error
+    is which; the export carries the split and a command that, parsed by the CLI, gives
+    the stored plan; `wetgran report` reads the exported file."""
+    import shlex
+
+    from wetgran.cli import _merged, build_parser, target_plans
+    from wetgran.phase_data import export_phase_diagram
+
+    monkeypatch.chdir(tmp_path)
+    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.5",
+               "--systematics", "report", "--min-seeds", "4", "--C", "300",
+               "--error-model", str(em_file), "--dump-frames", "0", "--quiet", "--json",
+               "--jobs", "2", "--out", "t.h5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    rec = out["target"]
+    achieved = rec["achieved"]
+    assert rec["systematics"] == out["systematics"] == "report" and rec["met"]
+    assert rec["rounds"][0]["n_seeds"] == 4  # the first round: at least --min-seeds
+    assert out["sigma_y_err"] == pytest.approx(achieved["counted"] * out["sigma_y"])
+    assert achieved["counted"] == pytest.approx(math.hypot(achieved["statistics"]["value"],
+                                                           achieved["extrapolation"]["value"]))
+    assert out["sigma_y_sys_err"] == pytest.approx(achieved["systematic"] * out["sigma_y"])
+    assert out["sigma_y_total_err"] == pytest.approx(math.hypot(out["sigma_y_err"],
+                                                                out["sigma_y_sys_err"]))
+    assert "statistics (+) extrapolation" in rec["sigma_y_err_is"]
+
+    doc = export_phase_diagram([tmp_path / "t.h5"], tmp_path / "pd.json")
+    point = doc["points"][0]
+    for name in ("phi", "eps", "length", "seeds", "sigma_y", "sigma_y_err", "offsets",
+                 "principal", "energy_balance", "flags", "cpu_seconds", "command"):
+        assert name in point, name
+    assert point["sigma_y_err"] == pytest.approx(out["sigma_y_err"])
+    assert point["sigma_y_sys_err"] == pytest.approx(out["sigma_y_sys_err"])
+    assert point["sigma_y_total_err"] == pytest.approx(out["sigma_y_total_err"])
+    split = point["target"]["split"]
+    assert set(split) == {"statistics", "extrapolation", "model", "finite_size"}
+    assert split["model"]["status"] == "measured" and split["statistics"]["measured"]
+    assert point["target"]["systematics"] == "report"
+
+    cmd = shlex.split(point["command"])
+    assert cmd[:2] == ["wetgran", "measure"] and cmd[-2:] == ["--out", f"{KEY}.h5"]
+    for option in ("--target-error", "--systematics", "--min-seeds", "--first-seed", "--C",
+                   "--error-model"):
+        assert option in cmd, option
+    opts = _merged(build_parser().parse_args(cmd[1:]))
+    first = target_plans(opts, [opts["phi"]], [opts["eps"]])[0]
+    again = first.to_dict()
+    for key in ("target", "settings", "systematics", "shares", "predicted", "error_model"):
+        assert again[key] == rec[key], key
+    assert set(again["fixed"]) == set(rec["fixed"]) | {"first_seed"}
+    assert {first.run_params(s).run_id for s in first.seeds} <= \
+        ResultsFile(tmp_path / "t.h5").finished_runs()
+
+    assert main(["report", str(tmp_path / "pd.json"), "--outdir", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "report.md").exists()

@@ -23,7 +23,12 @@ document, atomically (temporary file in the same directory, fsync, rename):
     runs: each run is one serial LAMMPS process, so this is the core time it used,
     including waits on a shared core); ``command`` (the ``wetgran measure`` line
     that reproduces the point from scratch, built from the stored parameters of its
-    runs; null with ``command_note`` if the CLI cannot express them); ``curves``
+    runs; for a target measurement the ``wetgran measure --target-error ...`` line
+    of :func:`target_command`; null with ``command_note`` if the CLI cannot express
+    them); for a target measurement also ``target`` (target, met, systematics, the
+    achieved split: statistics, extrapolation, model, finite size, each with its
+    measured/estimated status, and the sums ``counted``, ``systematic``, ``total``)
+    and ``sigma_y_stat_err``, ``sigma_y_sys_err``, ``sigma_y_total_err``; ``curves``
     (seed-averaged ``Sxx, Syy, Sxy, T_G, z_bridge`` with errors per rate) and
     ``fits`` (the offset fit per component: model, parameters, flags) -- all that
     :mod:`wetgran.report` needs to redraw the figures; ``runs`` (id, seed, finish
@@ -75,9 +80,12 @@ __all__ = [
     "load_phase_json",
     "measure_command",
     "scaling_fits",
+    "target_command",
     "write_json_atomic",
 ]
 
+TARGETS = "targets"
+"""Group of the target records (:mod:`wetgran.target`)."""
 FORMAT = "wetgran-phase-diagram"
 FORMAT_VERSION = 1
 FLAG_SHEAR_BANDING = "shear_banding"
@@ -273,6 +281,87 @@ def measure_command(params: Sequence[Mapping[str, Any]],
     return shlex.join(args), None
 
 
+SHIPPED_ERROR_MODEL = "wetgran/data/error_model.json"
+"""How a target record names the error model shipped in the package."""
+
+
+def _option_value(key: str, value: Any) -> str:
+    if key == "rates":
+        return ",".join(_arg(r) for r in value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
+    return _arg(value)
+
+
+def target_command(record: Mapping[str, Any], phi: float, eps: float,
+                   out: str | None = None) -> tuple[str | None, str | None]:
+    """The ``wetgran measure --target-error ...`` line that reruns a target measurement.
+
+    The controller is deterministic (module :mod:`wetgran.target`), so the same
+    options give the same plan, rounds and runs: ``--phi``, ``--eps``,
+    ``--target-error``, every fixed setting as given, ``--first-seed``,
+    ``--min-seeds``, ``--systematics``, ``--max-cpu-hours`` and the error model
+    (``--error-model`` unless it is the one shipped with this wetgran version).
+
+    Parameters
+    ----------
+    record
+        The ``targets/<key>`` record (:meth:`wetgran.target.TargetResult.record`).
+    phi, eps
+        The state point.
+    out
+        Results file of the command (default ``<key>.h5``).
+
+    Returns
+    -------
+    command, note : str or None
+        The command, or None and the reason it cannot be written.
+    """
+    from .measure import measurement_key
+    from .target import TARGET_FIXABLE
+
+    if "fixed_values" not in record:
+        return None, ("the target record predates fixed_values (the values of the fixed "
+                      "settings): rerun it with this wetgran to record them")
+    model_file = str(record.get("error_model") or "")
+    if not model_file:
+        return None, ("the target measurement's error model was passed as an object, not a "
+                      "file: no command line can name it")
+    settings, fixed = record["settings"], record["fixed_values"]
+    args = ["wetgran", "measure", "--phi", _arg(phi), "--eps", _arg(eps),
+            "--target-error", _arg(record["target"])]
+    for key in TARGET_FIXABLE:
+        if key in fixed and key != "first_seed":
+            args += ["--" + key.replace("_", "-"), _option_value(key, fixed[key])]
+    args += ["--first-seed", str(int(settings["seeds"][0]))]
+    if settings.get("min_seeds") is not None:
+        args += ["--min-seeds", str(int(settings["min_seeds"]))]
+    args += ["--systematics", str(record.get("systematics", "count"))]
+    if record.get("max_cpu_hours") is not None:
+        args += ["--max-cpu-hours", _arg(record["max_cpu_hours"])]
+    if model_file != SHIPPED_ERROR_MODEL:
+        args += ["--error-model", model_file]
+    key = measurement_key(phi, eps, float(settings["length"]))
+    args += ["--out", out or f"{key}.h5"]
+    return shlex.join(args), None
+
+
+def _target_fields(record: Mapping[str, Any]) -> dict[str, Any]:
+    """The export's ``target`` of a target point: target, met, systematics, the achieved
+    error split (each term's value and measured/estimated status) and its sums."""
+    achieved = record["achieved"]
+    terms = ("statistics", "extrapolation", "model", "finite_size")
+    return {"target": record["target"], "met": record["met"],
+            "systematics": record.get("systematics", "count"),
+            "sigma_y_err_is": record.get("sigma_y_err_is", "total"),
+            "split": {t: {k: achieved[t].get(k) for k in ("value", "status", "measured",
+                                                          "source")} for t in terms},
+            **{k: achieved.get(k) for k in ("counted", "systematic", "total")},
+            "flags": record.get("flags", []), "n_rounds": len(record.get("rounds", []))}
+
+
 # --------------------------------------------------------------------------------------
 # scaling fits (Eqs. 6 and 7)
 # --------------------------------------------------------------------------------------
@@ -389,7 +478,8 @@ def _energy_balance(tree: Any) -> Any:
 
 
 def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, Any]],
-           version_index: dict[str, int], source: Path) -> dict[str, Any]:
+           version_index: dict[str, int], source: Path,
+           target: Mapping[str, Any] | None = None) -> dict[str, Any]:
     where = f"/{MEASUREMENTS}/{key}"
     for name in ("phi", "eps", "length", "rate", "sigma_y"):
         if name not in tree:
@@ -424,7 +514,11 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         if name in tree:
             curves[name] = np.asarray(tree[name], dtype=float)
             curves[f"{name}_err"] = np.asarray(tree.get(f"{name}_err", np.nan), dtype=float)
-    command, note = measure_command([r["params"] for r in runs])
+    record = _json_field(target["record"]) if target is not None else None
+    if isinstance(record, Mapping):
+        command, note = target_command(record, float(tree["phi"]), float(tree["eps"]))
+    else:
+        command, note = measure_command([r["params"] for r in runs])
     seeds = _json_field(tree.get("seeds")) if "seeds" in tree else \
         [int(r["params"]["system"]["seed"]) for r in runs]
     attrs0 = runs[0]["attrs"] if runs else {}
@@ -453,6 +547,10 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
     }
     if note is not None:
         entry["command_note"] = note
+    if isinstance(record, Mapping):
+        entry["target"] = _target_fields(record)
+        for name in ("sigma_y_stat_err", "sigma_y_sys_err", "sigma_y_total_err"):
+            entry[name] = math.nan if banded else _number(record.get(name))
     if banded:
         entry["withheld"] = "sigma_y and the principal stresses: shear banding"
     return entry
@@ -484,6 +582,10 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
         except ResultsFileError:
             groups = {}
         groups = {k: v for k, v in groups.items() if isinstance(v, Mapping)}
+        try:
+            targets = rf.read_group(TARGETS)
+        except ResultsFileError:
+            targets = {}
         used = {r for g in groups.values() for r in _json_field(g.get("run_ids", "[]"))}
         for rid in sorted(used & set(meta)):
             text = json.dumps(meta[rid]["versions"], sort_keys=True)
@@ -493,7 +595,9 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
                 version_counts.append(0)
             version_counts[version_index[text]] += 1
         for key, tree in groups.items():
-            entry = _point(key, tree, meta, version_index, path)
+            tgt = targets.get(key)
+            entry = _point(key, tree, meta, version_index, path,
+                           tgt if isinstance(tgt, Mapping) else None)
             if key in points:
                 raise ValueError(f"state point {key} is in both '{points[key]['source']}' and "
                                  f"'{path}': export them separately or remove one")
