@@ -563,6 +563,7 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
     for option in ("--target-error", "--systematics", "--min-seeds", "--first-seed", "--C",
                    "--error-model"):
         assert option in cmd, option
+    assert cmd[cmd.index("--dump-frames") + 1] == "0"  # as run: the banding flag needs them
     opts = _merged(build_parser().parse_args(cmd[1:]))
     first = target_plans(opts, [opts["phi"]], [opts["eps"]])[0]
     again = first.to_dict()

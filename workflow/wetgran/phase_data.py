@@ -302,7 +302,8 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
     The controller is deterministic (module :mod:`wetgran.target`), so the same
     options give the same plan, rounds and runs: ``--phi``, ``--eps``,
     ``--target-error``, every fixed setting as given, ``--first-seed``,
-    ``--min-seeds``, ``--systematics``, ``--max-cpu-hours`` and the error model
+    ``--min-seeds``, ``--systematics``, ``--max-cpu-hours``, ``--dump-frames`` and
+    the error model
     (``--error-model`` unless it is the one shipped with this wetgran version).
 
     Parameters
@@ -341,6 +342,8 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
     args += ["--systematics", str(record.get("systematics", "count"))]
     if record.get("max_cpu_hours") is not None:
         args += ["--max-cpu-hours", _arg(record["max_cpu_hours"])]
+    if "dump_frames" in record:  # the shear-banding flag (a stop) depends on them
+        args += ["--dump-frames", str(int(record["dump_frames"]))]
     if model_file != SHIPPED_ERROR_MODEL:
         args += ["--error-model", model_file]
     key = measurement_key(phi, eps, float(settings["length"]))

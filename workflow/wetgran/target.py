@@ -1173,6 +1173,10 @@ class TargetResult:
         The measurement's flags plus ``target_not_met: <why>`` when not met.
     cpu_seconds : float
         CPU seconds of every stored run the measurement used.
+    run_ids : tuple of str
+    dump_frames : int
+        Trajectory frames per rate (the shear-banding flag, hence the stop, depends
+        on them).
     """
 
     plan: Plan
@@ -1186,6 +1190,7 @@ class TargetResult:
     flags: tuple[str, ...]
     cpu_seconds: float
     run_ids: tuple[str, ...] = ()
+    dump_frames: int = 20
 
     @property
     def point(self) -> StatePoint:
@@ -1238,7 +1243,7 @@ class TargetResult:
                                "sigma_y_sys_err, all four in sigma_y_total_err"),
             "settings": planned["settings"], "fixed": planned["fixed"],
             "fixed_values": planned["fixed_values"],
-            "max_cpu_hours": self.plan.max_cpu_hours,
+            "max_cpu_hours": self.plan.max_cpu_hours, "dump_frames": self.dump_frames,
             "shares": planned["shares"],
             "predicted": planned["predicted"],
             "achieved": {**{t: self.split[t].to_dict() for t in TERMS},
@@ -1312,6 +1317,7 @@ class _Track:
     stop: str | None = None
     flag: str | None = None
     split: dict[str, ErrorTerm] = field(default_factory=dict)
+    dump_frames: int = 20
 
 
 def _cpu_used(results: ResultsFile, track: _Track) -> float:
@@ -1474,7 +1480,8 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
                       max_cpu_hours=max_cpu_hours, min_seeds=min_seeds,
                       systematics=systematics) for pt in points]
     results = ResultsFile(out)
-    tracks = [_Track(plan=p, ladder=p.ladder, runs={}) for p in plans]
+    tracks = [_Track(plan=p, ladder=p.ladder, runs={}, dump_frames=int(dump_frames))
+              for p in plans]
     for t in tracks:
         t.new_seeds = list(t.plan.seeds)
     while any(t.stop is None for t in tracks):
@@ -1527,7 +1534,8 @@ def _result(t: _Track, results: ResultsFile) -> TargetResult:
                         split=dict(t.split), rounds=tuple(t.rounds),
                         met=valid and total <= t.plan.target and t.flag is None,
                         flags=flags, cpu_seconds=_cpu_used(results, t),
-                        run_ids=tuple(t.runs[s].run_id for s in sorted(t.runs)))
+                        run_ids=tuple(t.runs[s].run_id for s in sorted(t.runs)),
+                        dump_frames=t.dump_frames)
 
 
 def _store(t: _Track, results: ResultsFile) -> None:
