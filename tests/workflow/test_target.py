@@ -202,6 +202,20 @@ def test_unstable_or_uncalibrated_models_are_never_chosen() -> None:
     assert fixed.contact.name == "custom" and fixed.terms["model"].status == "estimated"
 
 
+def test_uncalibrated_point_starts_at_the_least_seeds(em: ErrorModel) -> None:
+    """Without a seed scatter measured at the point, the first round runs the least number
+    of seeds (3, or --min-seeds) and the controller adds more from the measured bootstrap;
+    the predicted statistics still use the largest scatter of the model (20 %)."""
+    p = plan((0.7, 0.05), 0.1, error_model=em, systematics="report")
+    assert p.seeds == (1, 2, 3) and p.add_seeds
+    assert p.terms["statistics"].value == pytest.approx(0.2 / math.sqrt(3))
+    assert "largest seed scatter" in p.terms["statistics"].source
+    assert plan((0.7, 0.05), 0.1, error_model=em, systematics="report",
+                min_seeds=5).seeds == tuple(range(1, 6))
+    # where it is measured the planner predicts the number (9 at +-10 %, as above)
+    assert len(plan(POINT, 0.1, error_model=em).seeds) == 9
+
+
 def test_min_seeds_is_the_least_of_the_first_round(em: ErrorModel) -> None:
     """--min-seeds raises the first round (3 -> 7 at +-50 %) but never lowers the planner's
     number (9 at +-10 %); seeds may still be added, unlike a fixed --seeds."""

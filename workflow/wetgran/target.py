@@ -543,6 +543,12 @@ class ErrorModel:
         return _bound_term("finite_size", group, f"largest |bias| + noise over the "
                            f"{len(group)} calibrated point(s) {rule}")
 
+    def seed_scatter_measured_at(self, phi: float, eps: float, length: float) -> bool:
+        """Whether the error model has a measured seed scatter at this point and box."""
+        return any(_close(s["phi"], phi) and _close(s["eps"], eps)
+                   and _close(s["length"], length) and s["measured"]
+                   for s in self.seed_scatter)
+
     def seed_scatter_at(self, phi: float, eps: float, length: float,
                         strain: float) -> tuple[float, str]:
         """Predicted relative error of sigma_y from one seed, and how it was obtained.
@@ -1046,9 +1052,15 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
             raise ValueError(f"seeds = {n0} is below {MIN_SEEDS}: the target mode needs a "
                              f"bootstrap error over at least {MIN_SEEDS} seeds; choose "
                              f"--seeds {MIN_SEEDS} or leave it out")
-    else:
+    elif em.seed_scatter_measured_at(phi, eps, length):
         n0 = max(min_seeds or MIN_SEEDS,
                  math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
+    else:
+        # not calibrated here: the largest scatter of the model only bounds the cost; the
+        # first round starts at the least number of seeds and the controller adds seeds
+        # from the measured bootstrap error (a conservative start would cost up to the
+        # whole budget at points that need a few seeds)
+        n0 = min_seeds or MIN_SEEDS
     # the relative block error each seed's rung means may keep: the statistical share
     # per seed (the average of n0 seeds then meets the share), times block_factor
     block_error = (0.0 if strain_fixed
