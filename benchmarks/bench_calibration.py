@@ -12,15 +12,16 @@ The studies (``STUDIES``; the names are those of the lead's ``cal.sh``, and the
 runs have the same ids as ``wetgran measure`` with the same options) at the
 points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
 
-* ``ref_quick``: the reference model, Gear dt 0.001, C 300, quick ladder, 16 seeds;
+* ``ref_quick``: the reference model, Gear dt 0.001, C 300, quick ladder, 16 seeds
+  (32 at phi 0.7, see SEEDS);
 * candidate models on the quick ladder: ``cheap_quick`` ("soft", Verlet C 100
-  dt 0.002, 16 seeds), ``default_quick`` (Verlet C 300 dt 0.001, 8 seeds),
+  dt 0.002, 16 seeds; 48 at phi 0.7), ``default_quick`` (Verlet C 300 dt 0.001, 8 seeds),
   ``soft30`` (C 30 dt 0.004, 8 seeds), ``soft10`` (C 10 dt 0.008, 8 seeds); a
   model with a run stopped by a run guard at any point is not a candidate;
 * ``soft_s1``: the soft model on the target mode's first ladder (strain 1 per
   rate, transient 0.25, a sample every 0.1 tau; 16 seeds), for the seed scatter
   (``cal.sh``'s ``cheap_s1`` sampled every 0.2 tau and stopped: too few samples);
-* ``cheap_L40``: the soft model at L = 40 (4 seeds), for the finite-size term;
+* ``cheap_L40``: the soft model at L = 40 (4 seeds; 16 at phi 0.7), for the finite-size term;
 * ``reflong``: the independent long reference (Gear C 300, rates 0.05 ... 0.0024,
   strain 4 per rate, transient 1, 8 seeds), used by ``bench_target.py``.
 
@@ -149,16 +150,24 @@ class Study:
                             self.model.integration()) for seed in range(1, self.seeds + 1)]
 
 
+SEEDS = {(0.8, 0.01): (16, 16, 4), (0.7, 0.05): (32, 48, 16)}
+"""Seeds of ref_quick, cheap_quick and cheap_L40 per point: phi 0.7, eps 0.05 has a
+seed scatter of about 19 % per seed (quick ladder), so 16 seeds left the soft model's
+bias (-5.1 +- 4.8 %) and the finite-size term (+10 +- 16 %) unresolved; the lead's
+``cal2.sh`` added seeds there (ids as ``wetgran measure --seeds N`` gives them)."""
+
+
 def studies() -> list[Study]:
     """The calibration, in the order of ``cal.sh`` (the long references last)."""
     out: list[Study] = []
     for phi, eps in POINTS:
-        out += [Study("ref_quick", phi, eps, REFERENCE, QUICK, 16),
-                Study("cheap_quick", phi, eps, SOFT, QUICK, 16)]
+        n_ref, n_soft, _ = SEEDS[(phi, eps)]
+        out += [Study("ref_quick", phi, eps, REFERENCE, QUICK, n_ref),
+                Study("cheap_quick", phi, eps, SOFT, QUICK, n_soft)]
     for phi, eps in POINTS:
         out += [Study("soft_s1", phi, eps, SOFT, S1, 16),
                 Study("default_quick", phi, eps, DEFAULT, QUICK, 8),
-                Study("cheap_L40", phi, eps, SOFT, QUICK, 4, length=40.0),
+                Study("cheap_L40", phi, eps, SOFT, QUICK, SEEDS[(phi, eps)][2], length=40.0),
                 Study("soft30", phi, eps, SOFT30, QUICK, 8),
                 Study("soft10", phi, eps, SOFT10, QUICK, 8)]
     for phi, eps in POINTS:
@@ -364,7 +373,8 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         "format": ERROR_MODEL_FORMAT, "format_version": ERROR_MODEL_VERSION, "measured": True,
         "source": source,
         "reference": {**REFERENCE.describe(), "ladder": "quick preset (rates 0.05 ... 0.004, "
-                      "strain 2 per rate, transient 0.5), 16 seeds", "length": LENGTH,
+                      "strain 2 per rate, transient 0.5), 16 seeds (32 at phi 0.7)",
+                      "length": LENGTH,
                       "converged": CONVERGED},
         "models": models, "finite_size": finite, "seed_scatter": scatter,
         "ladder": ladder,
@@ -383,7 +393,7 @@ def reduce(results: Runs, model_out: Path, results_out: Path) -> dict[str, Any]:
     source = (f"python benchmarks/bench_calibration.py --reduce-only --out {files} "
               f"({date}, wetgran {versions().get('wetgran', '?')}): L = 20 calibration at "
               f"phi 0.8, eps 0.01 and phi 0.7, eps 0.05 against Gear dt 0.001 C 300 (quick, "
-              f"16 seeds); {len(done)} of {len(all_studies)} studies reduced"
+              f"16 and 32 seeds); {len(done)} of {len(all_studies)} studies reduced"
               + (f"; not yet stored: {', '.join(missing)}" if missing else "")
               + (f"; failed the run guards, not candidates: {', '.join(unstable)}"
                  if unstable else "")
