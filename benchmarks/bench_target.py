@@ -58,7 +58,14 @@ from wetgran.measure import StatePoint, _json_safe, aggregate
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
-from wetgran.target import MIN_SEEDS, load_error_model, measure_to_target, plan
+from wetgran.target import (
+    MIN_SEEDS,
+    SYSTEMATICS,
+    extrapolation_error,
+    load_error_model,
+    measure_to_target,
+    plan,
+)
 from wetgran.versions import versions
 
 HERE = Path(__file__).resolve().parent
@@ -70,34 +77,38 @@ DOC = ROOT / "docs" / "target_mode.md"
 POINTS = ((0.8, 0.01), (0.7, 0.05))
 TARGETS = (0.05, 0.02)
 LENGTH = 20.0
-PRESET_SEEDS = (1, 2, 4, 8)
+PRESET_SEEDS = (1, 2, 3, 4, 8)
 GOAL = 3.0
 
 
-def case_name(phi: float, eps: float, target: float) -> str:
-    """E.g. ``phi0.8_eps0.01_t0.05``."""
-    return f"phi{phi:g}_eps{eps:g}_t{target:g}"
+def case_name(phi: float, eps: float, target: float, systematics: str = "count") -> str:
+    """E.g. ``phi0.8_eps0.01_t0.05`` (``_report`` appended with ``--systematics report``)."""
+    return f"phi{phi:g}_eps{eps:g}_t{target:g}" + ("" if systematics == "count" else
+                                                    f"_{systematics}")
 
 
 def _rel(x: float, ref: float) -> float | None:
     return x / ref if math.isfinite(x) and math.isfinite(ref) and ref > 0 else None
 
 
-def run_target(phi: float, eps: float, target: float, jobs: int) -> dict[str, Any]:
+def run_target(phi: float, eps: float, target: float, jobs: int,
+               systematics: str = "count") -> dict[str, Any]:
     """One target measurement in its own results file (resumes if stored)."""
-    out = RUNS_DIR / f"{case_name(phi, eps, target)}.h5"
+    out = RUNS_DIR / f"{case_name(phi, eps, target, systematics)}.h5"
     point = StatePoint(phi, eps, LENGTH)
+    head = {"phi": phi, "eps": eps, "target": target, "systematics": systematics}
     try:
-        plan(point, target, jobs=jobs)
+        plan(point, target, jobs=jobs, systematics=systematics)
     except ValueError as exc:
-        return {"phi": phi, "eps": eps, "target": target, "refused": str(exc)}
+        return {**head, "refused": str(exc)}
     out.parent.mkdir(parents=True, exist_ok=True)
-    res = measure_to_target(point, out, target, jobs=jobs)
+    res = measure_to_target(point, out, target, jobs=jobs, systematics=systematics)
     rec = res.record()
     m = res.measurement
-    return {"phi": phi, "eps": eps, "target": target, "file": str(out.relative_to(ROOT)),
+    return {**head, "file": str(out.relative_to(ROOT)),
             "met": res.met, "sigma_y": res.sigma_y, "sigma_y_err": res.sigma_y_err,
-            "rel_total": res.total, "stat_err": res.stat_err,
+            "rel_total": res.total, "rel_counted": res.counted, "stat_err": res.stat_err,
+            "ladder_options": res.plan.to_dict()["ladder_options"],
             "split": rec["achieved"], "predicted": rec["predicted"],
             "settings": rec["settings"], "seeds": len(m.seeds),
             "rates": [float(r) for r in m.rates], "rounds": rec["rounds"],
@@ -130,8 +141,6 @@ def _terms(phi: float, eps: float) -> tuple[float, float]:
 
 def presets(phi: float, eps: float, cal: Runs) -> list[dict[str, Any]]:
     """The quick preset with the default model over the first n of the 8 stored seeds."""
-    from wetgran.target import extrapolation_error
-
     study = Study("default_quick", phi, eps, DEFAULT, QUICK, max(PRESET_SEEDS))
     runs = study.runs()
     if not all(cal.has_run(p.run_id) for p in runs):
@@ -146,11 +155,13 @@ def presets(phi: float, eps: float, cal: Runs) -> list[dict[str, Any]]:
         extra = extrapolation_error(m)
         budget = (math.sqrt(stat**2 + extra**2 + model**2 + finite**2)
                   if stat is not None else None)
+        precision = math.hypot(stat, extra) if stat is not None else None
         cpu = sum(float(cal.read_run(p.run_id)["data"].get("cpu_time") or math.nan)
                   for p in sub)
         rows.append({"seeds": n, "sigma_y": sy, "sigma_y_err": err, "rel_stat": stat,
                      "rel_extrapolation": extra, "rel_model": model, "rel_finite_size": finite,
-                     "rel_budget": budget, "cpu_seconds": cpu, "flags": list(m.flags)})
+                     "rel_budget": budget, "rel_precision": precision, "cpu_seconds": cpu,
+                     "flags": list(m.flags)})
     return rows
 
 
@@ -162,7 +173,8 @@ def reaches(sigma: float, rel_err: float | None, x: float, ref: Mapping[str, Any
     return rel_err <= x and abs(sigma - sl) <= math.hypot(x * sl, el)
 
 
-def standard_estimate(phi: float, eps: float, x: float) -> dict[str, Any]:
+def standard_estimate(phi: float, eps: float, x: float,
+                      systematics: str = "count") -> dict[str, Any]:
     """Estimated cost of the standard preset (default model) reaching +-x: seeds from the
     seed scatter scaled as 1/sqrt(strain), CPU from the error model's cost per atom-step."""
     em = load_error_model()
@@ -172,11 +184,12 @@ def standard_estimate(phi: float, eps: float, x: float) -> dict[str, Any]:
     per_seed = contact.cpu_per_atom_step * n_particles(phi, LENGTH) * steps
     rel_sd, how = em.seed_scatter_at(phi, eps, LENGTH, std.strain_per_rate[0])
     model, finite = _terms(phi, eps)
-    room = x**2 - model**2 - finite**2
+    room = x**2 - (model**2 + finite**2 if systematics == "count" else 0.0)
     seeds = max(3, math.ceil(rel_sd**2 / room)) if room > 0 else None
     return {"estimated": True, "cpu_seconds_per_seed": per_seed, "seeds": seeds,
             "cpu_seconds": per_seed * seeds if seeds else None,
-            "rule": f"{how}; seeds = ceil(rel_sd^2 / (x^2 - model^2 - finite^2)), at least 3; "
+            "rule": f"{how}; seeds = ceil(rel_sd^2 / (x^2 - model^2 - finite^2)) (report: "
+                    "x^2 alone), at least 3; "
                     "CPU = cpu_per_atom_step x N x steps of the standard ladder at dt 0.001"}
 
 
@@ -191,10 +204,14 @@ def compare(case: Mapping[str, Any], fixed: Sequence[Mapping[str, Any]],
     if "refused" not in case and math.isfinite(case.get("sigma_y") or math.nan):
         dev = case["sigma_y"] / sl - 1
         noise = math.hypot(case["stat_err"] / case["sigma_y"], el / sl)
+        counted = case.get("rel_counted", case["rel_total"])
         out["achieved"] = {"deviation": dev, "noise": noise, "reported_total": case["rel_total"],
                            "within_reported": abs(dev) <= math.hypot(case["rel_total"], el / sl),
-                           "reaches": reaches(case["sigma_y"], case["rel_total"], x, ref)}
-    for kind in ("stat", "budget", "stat_3seeds"):
+                           "reaches": reaches(case["sigma_y"], counted, x, ref)}
+    # presets are judged by the rule of the case: the budget (all four terms) with
+    # --systematics count, the precision (statistics (+) extrapolation) with report
+    judged = "budget" if case.get("systematics", "count") == "count" else "precision"
+    for kind in ("stat", judged, "stat_3seeds"):
         rel = f"rel_{kind.split('_')[0]}"
         ok = [r for r in fixed if reaches(r["sigma_y"], r[rel], x, ref)
               and (kind != "stat_3seeds" or r["seeds"] >= MIN_SEEDS)]
@@ -202,7 +219,8 @@ def compare(case: Mapping[str, Any], fixed: Sequence[Mapping[str, Any]],
         entry: dict[str, Any] = {"cheapest": best and {"seeds": best["seeds"],
                                                        "cpu_seconds": best["cpu_seconds"]}}
         if best is None:
-            entry["standard_estimate"] = standard_estimate(case["phi"], case["eps"], x)
+            entry["standard_estimate"] = standard_estimate(case["phi"], case["eps"], x,
+                                                           case.get("systematics", "count"))
         cost = best["cpu_seconds"] if best else entry["standard_estimate"]["cpu_seconds"]
         if cost and case.get("cpu_seconds") and case.get("met"):
             entry["speedup"] = cost / case["cpu_seconds"]
@@ -299,6 +317,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="more results files to read calibration runs from")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--targets", type=float, nargs="*", default=TARGETS)
+    ap.add_argument("--systematics", nargs="*", choices=SYSTEMATICS, default=SYSTEMATICS,
+                    help="the target mode's --systematics of the cases to run: count (the "
+                    "target bounds all four terms; presets judged by the same budget) and/or "
+                    "report (precision only: statistics (+) extrapolation; presets judged by "
+                    "their precision); separate rows")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: rebuild the JSON and the page from stored results")
     args = ap.parse_args(argv)
@@ -311,20 +334,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     doc: dict[str, Any] = {
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "command": "nice .venv/bin/python benchmarks/bench_target.py --cal <copy of cal.h5> "
-                   f"--jobs {args.jobs}", "versions": versions(),
+                   f"--jobs {args.jobs} --systematics {' '.join(args.systematics)}",
+        "versions": versions(),
         "error_model_source": load_error_model().source, "goal_speedup": GOAL,
         "points": {}}
     for phi, eps in POINTS:
         key = f"phi {phi:g}, eps {eps:g}, L {LENGTH:g}"
         fixed, ref = presets(phi, eps, cal), long_reference(phi, eps, cal)
         cases = []
-        stored = {c["target"]: c for c in old["points"].get(key, {}).get("cases", [])}
-        for x in TARGETS:
-            if x in args.targets and not args.report:
-                print(f"{case_name(phi, eps, x)} ...", file=sys.stderr, flush=True)
-                case = run_target(phi, eps, x, args.jobs)
-            elif x in stored:
-                case = {k: v for k, v in stored[x].items() if k != "compare"}
+        stored = {(c["target"], c.get("systematics", "count")): c
+                  for c in old["points"].get(key, {}).get("cases", [])}
+        for mode, x in ((m, x) for m in SYSTEMATICS for x in TARGETS):
+            if x in args.targets and mode in args.systematics and not args.report:
+                print(f"{case_name(phi, eps, x, mode)} ...", file=sys.stderr, flush=True)
+                case = run_target(phi, eps, x, args.jobs, mode)
+            elif (x, mode) in stored:
+                case = {k: v for k, v in stored[(x, mode)].items() if k != "compare"}
             else:
                 continue
             case["compare"] = compare(case, fixed, ref)

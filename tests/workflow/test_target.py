@@ -23,6 +23,7 @@ from wetgran.params import GuardParams, n_particles
 from wetgran.storage import ResultsFile
 from wetgran.target import (
     ErrorModel,
+    extrapolation_action,
     load_error_model,
     measure_to_target,
     plan,
@@ -126,6 +127,45 @@ def test_seed_scatter_of_the_nearest_strain(em: ErrorModel) -> None:
     assert em2.seed_scatter_at(0.8, 0.01, 6.0, 1.5)[0] == pytest.approx(0.05 * math.sqrt(2 / 1.5))
     # elsewhere the largest entry, scaled to the box as L_entry / L
     assert em2.seed_scatter_at(0.7, 0.05, 12.0, 0.4)[0] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(("target", "strain", "adaptive", "seeds"),
+                         [(0.2, 0.4, True, 3), (0.05, 0.8, False, 10)])
+def test_planner_takes_the_cheapest_strain_per_rung(target: float, strain: float,
+                                                    adaptive: bool, seeds: int) -> None:
+    """A second measured scatter entry (strain 0.8, transient 0.2, 10 % per seed) is a
+    fixed-strain option: at +-20 % both need the least 3 seeds and the adaptive rungs
+    from 0.4 cost half; at +-5 % (share 3.24 %) strain 0.4 needs (0.2 / 0.0324)^2 -> 39
+    seeds, strain 0.8 (0.1 / 0.0324)^2 -> 10 at twice the cost per seed: 20 against 39."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["seed_scatter"].append({"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.8,
+                                 "transient_strain": 0.2, "rel_sd": 0.1})
+    p = plan(POINT, target, error_model=ErrorModel.from_dict(data))
+    assert len(p.seeds) == seeds and p.ladder.strain_per_rate[0] == pytest.approx(strain)
+    assert (p.ladder.block_error > 0) is adaptive
+    assert p.ladder.transient_strain == pytest.approx(0.1 if adaptive else 0.2)
+    options = p.to_dict()["ladder_options"]
+    assert [(o["strain_per_rate"], o["adaptive"]) for o in options] == [(0.4, True),
+                                                                        (0.8, False)]
+    chosen = [o for o in options if o["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["cpu_seconds"] == pytest.approx(p.cpu_seconds)
+    assert p.cpu_seconds == pytest.approx(min(o["cpu_seconds"] for o in options))
+    # an entry without its transient (the test model's own) is no fixed option
+    assert len(plan(POINT, target, error_model=ErrorModel.from_dict(ERROR_MODEL))
+               .ladder_options) == 1
+
+
+@pytest.mark.parametrize(("change", "noise", "no_plateau", "action"), [
+    (0.01, 0.005, False, None),        # within the 2 % share: nothing
+    (0.05, 0.01, False, "rate"),       # above the share, well beyond its noise: a rate
+    (0.03, 0.04, False, "seeds"),      # above the share but within its noise: seeds
+    (0.001, 0.001, True, "rate"),      # no plateau: a rate, whatever the numbers
+    (math.inf, math.inf, False, "rate"),  # a failed fit: a rate
+])
+def test_extrapolation_within_its_noise_asks_for_seeds(change: float, noise: float,
+                                                       no_plateau: bool,
+                                                       action: str | None) -> None:
+    assert extrapolation_action(change, noise, 0.02, no_plateau) == action
 
 
 def test_budget_caps_the_seeds(em: ErrorModel) -> None:
@@ -432,6 +472,9 @@ def test_extension_to_the_floor_then_a_flag(reference: Any) -> None:
     assert len(flag) == 1
     assert "at the floor 0.00625" in flag[0] or "fixed --seeds 3" in flag[0]
     assert r.split["extrapolation"].measured and math.isfinite(r.sigma_y)
+    # the extrapolation term is the change with its noise, never below the noise
+    ext = r.split["extrapolation"]
+    assert ext.value == pytest.approx(math.hypot(ext.bias, ext.noise)) and ext.noise > 0
 
 
 def test_budget_stops_before_a_round_that_would_exceed_it(tmp_path: Path,

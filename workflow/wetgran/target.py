@@ -100,6 +100,7 @@ __all__ = [
     "ContactModel",
     "ErrorModel",
     "ErrorTerm",
+    "LadderOption",
     "LadderRule",
     "Plan",
     "Round",
@@ -120,6 +121,9 @@ MIN_SEEDS = 3
 """Fewest seeds of a target measurement: a bootstrap over seeds needs at least 3."""
 MIN_RATES = 3
 """Fewest rates: the extrapolation term drops the lowest and still needs a fit of 2."""
+COST_TIE = 0.01
+"""Ladder options whose predicted costs differ by less than this fraction cost the same
+(the smaller predicted statistical error then decides, then the adaptive rungs)."""
 MAX_ROUNDS = 16
 """Safety stop of the adaptive loop (each round doubles the seeds or adds a rate)."""
 RATE_TOLERANCE = 0.05
@@ -436,6 +440,7 @@ class ErrorModel:
                              "length": float(s["length"]),
                              "strain_per_rate": float(s["strain_per_rate"]),
                              "rel_sd": float(s["rel_sd"]),
+                             "transient_strain": float(s.get("transient_strain", math.nan)),
                              "measured": float(top and bool(s.get("measured", True)))}
                             for s in data.get("seed_scatter", ()))
             ladder = LadderRule(**{k: float(v) for k, v in data["ladder"].items()})
@@ -548,6 +553,13 @@ class ErrorModel:
         return any(_close(s["phi"], phi) and _close(s["eps"], eps)
                    and _close(s["length"], length) and s["measured"]
                    for s in self.seed_scatter)
+
+    def seed_scatter_at_point(self, phi: float, eps: float,
+                              length: float) -> tuple[Mapping[str, float], ...]:
+        """The measured seed-scatter entries at this point and box (one per strain)."""
+        return tuple(s for s in self.seed_scatter
+                     if _close(s["phi"], phi) and _close(s["eps"], eps)
+                     and _close(s["length"], length) and s["measured"])
 
     def seed_scatter_at(self, phi: float, eps: float, length: float,
                         strain: float) -> tuple[float, str]:
@@ -691,6 +703,11 @@ class Plan:
         The least number of seeds of the first round (``None``: the planner's 3).
     fixed_values : dict
         The values of the fixed settings, as given.
+    ladder_options : tuple of dict
+        The strains per rung the planner compared (:class:`LadderOption`): adaptive
+        rungs from ``strain_min`` and each fixed strain whose seed scatter is measured at
+        the point, with their seeds, predicted statistics and cost; ``chosen`` marks the
+        one taken.
     """
 
     phi: float
@@ -718,6 +735,7 @@ class Plan:
     systematics: str = "count"
     min_seeds: int | None = None
     fixed_values: Mapping[str, Any] = field(default_factory=dict)
+    ladder_options: tuple[Mapping[str, Any], ...] = ()
 
     @property
     def point(self) -> StatePoint:
@@ -810,6 +828,7 @@ class Plan:
                      "cpu_seconds_per_seed_max": self.cpu_seconds_per_seed_max,
                      "wall_seconds": self.wall_seconds, "jobs": self.jobs,
                      "max_cpu_hours": self.max_cpu_hours},
+            "ladder_options": [dict(o) for o in self.ladder_options],
             "error_model": self.error_model_path,
         })
 
@@ -888,6 +907,47 @@ def _duration(seconds: float) -> str:
     if seconds < 7200:
         return f"{seconds / 60:.1f} min"
     return f"{seconds / 3600:.1f} h"
+
+
+@dataclass(frozen=True)
+class LadderOption:
+    """One strain per rung the planner prices: its seeds, ladder and predicted statistics.
+
+    ``adaptive``: rungs of at least ``strain`` extended in chunks while their block error
+    is above the planned one (the cost is then a lower bound); else every rung runs
+    ``strain``.  ``seeds`` from the seed scatter ``rel_sd`` at ``strain`` (``source``);
+    ``cpu_seconds`` the predicted cost of those seeds on ``ladder``.
+    """
+
+    strain: float
+    transient: float
+    adaptive: bool
+    seeds: int
+    ladder: LadderParams
+    rel_sd: float
+    source: str
+    cpu_seconds: float = math.nan
+
+    @property
+    def statistics(self) -> float:
+        """Predicted statistical term, ``rel_sd / sqrt(seeds)``."""
+        return self.rel_sd / math.sqrt(self.seeds)
+
+    def to_dict(self, chosen: bool = False) -> dict[str, Any]:
+        """JSON-compatible summary (``Plan.ladder_options``)."""
+        return {"strain_per_rate": self.strain, "transient_strain": self.transient,
+                "adaptive": self.adaptive, "seeds": self.seeds,
+                "statistics": self.statistics, "cpu_seconds": self.cpu_seconds,
+                "chosen": chosen}
+
+
+def _cheapest_option(options: Sequence[LadderOption]) -> LadderOption:
+    """The option of the least predicted cost; options within :data:`COST_TIE` of it
+    cost the same, and the smaller predicted statistical error, then the adaptive rungs
+    (which only add strain where a rung asks for it), decide."""
+    least = min(o.cpu_seconds for o in options)
+    same = [o for o in options if o.cpu_seconds <= least * (1 + COST_TIE)]
+    return min(same, key=lambda o: (round(o.statistics, 12), not o.adaptive))
 
 
 def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: float,
@@ -1045,36 +1105,56 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     sample_every = int(fixed.get("sample_every", base.sample_every if base
                                  else rule.sample_every(integration.dt)))
 
-    stat1, stat_src = em.seed_scatter_at(phi, eps, length, strain)
     if "seeds" in fixed:
-        n0 = int(fixed["seeds"])
-        if n0 < MIN_SEEDS:
-            raise ValueError(f"seeds = {n0} is below {MIN_SEEDS}: the target mode needs a "
+        n_fixed = int(fixed["seeds"])
+        if n_fixed < MIN_SEEDS:
+            raise ValueError(f"seeds = {n_fixed} is below {MIN_SEEDS}: the target mode needs a "
                              f"bootstrap error over at least {MIN_SEEDS} seeds; choose "
                              f"--seeds {MIN_SEEDS} or leave it out")
-    elif em.seed_scatter_measured_at(phi, eps, length):
-        n0 = max(min_seeds or MIN_SEEDS,
-                 math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
-    else:
-        # not calibrated here: the largest scatter of the model only bounds the cost; the
-        # first round starts at the least number of seeds and the controller adds seeds
-        # from the measured bootstrap error (a conservative start would cost up to the
-        # whole budget at points that need a few seeds)
-        n0 = min_seeds or MIN_SEEDS
-    # the relative block error each seed's rung means may keep: the statistical share
-    # per seed (the average of n0 seeds then meets the share), times block_factor
-    block_error = (0.0 if strain_fixed
-                   else min(0.5, rule.block_factor * shares["statistics"] * math.sqrt(n0)))
-    ladder = _make_ladder(rates, strain, transient, sample_every, block_error, rule)
+    measured_here = em.seed_scatter_measured_at(phi, eps, length)
+
+    def option(strain: float, transient: float, adaptive: bool) -> LadderOption:
+        """Seeds, ladder and predicted statistics of one strain per rung."""
+        stat1, src = em.seed_scatter_at(phi, eps, length, strain)
+        if "seeds" in fixed:
+            n = int(fixed["seeds"])
+        elif measured_here:
+            n = max(min_seeds or MIN_SEEDS,
+                    math.ceil((stat1 / shares["statistics"]) ** 2 - 1e-9))
+        else:
+            # not calibrated here: the largest scatter of the model only bounds the cost;
+            # the first round starts at the least number of seeds and the controller adds
+            # seeds from the measured bootstrap error (a conservative start would cost up
+            # to the whole budget at points that need a few seeds)
+            n = min_seeds or MIN_SEEDS
+        # the relative block error each seed's rung means may keep: the statistical share
+        # per seed (the average of n seeds then meets the share), times block_factor
+        block = (min(0.5, rule.block_factor * shares["statistics"] * math.sqrt(n))
+                 if adaptive else 0.0)
+        lad = _make_ladder(rates, strain, transient, sample_every, block, rule)
+        return LadderOption(strain, transient, adaptive, n, lad, stat1, src)
+
+    options = [option(strain, transient, not strain_fixed)]
+    if not strain_fixed and measured_here and "transient_strain" not in fixed:
+        # the fixed strains per rung whose seed scatter is measured at this point
+        options += [option(float(s["strain_per_rate"]), float(s["transient_strain"]), False)
+                    for s in em.seed_scatter_at_point(phi, eps, length)
+                    if math.isfinite(s["transient_strain"])
+                    and not _close(s["strain_per_rate"], strain)]
 
     draft = Plan(phi=phi, eps=eps, target=target, contact=contact, length=length,
-                 ladder=ladder, rule=rule, seeds=(), seed_cap=None,
+                 ladder=options[0].ladder, rule=rule, seeds=(), seed_cap=None,
                  fixed=tuple(k for k in TARGET_FIXABLE if k in fixed), terms={},
                  shares=shares, extend_rates=not ladder_fixed, add_seeds="seeds" not in fixed,
                  cpu_seconds=0.0, cpu_seconds_per_seed=0.0, cpu_seconds_per_seed_max=0.0,
                  jobs=max(1, int(jobs)), max_cpu_hours=budget, integration=integration,
                  model=model, error_model_path=em.path, systematics=systematics,
                  min_seeds=min_seeds, fixed_values=dict(fixed))
+    options = [replace(o, cpu_seconds=o.seeds * draft.seed_cost(o.ladder)) for o in options]
+    chosen = _cheapest_option(options)
+    ladder, n0, stat1, stat_src = chosen.ladder, chosen.seeds, chosen.rel_sd, chosen.source
+    draft = replace(draft, ladder=ladder,
+                    ladder_options=tuple(o.to_dict(o is chosen) for o in options))
     draft.run_params(int(fixed.get("first_seed", 1)))  # validates the fixed settings
     per_seed = draft.seed_cost(ladder)
     cap = None
@@ -1289,30 +1369,47 @@ class TargetResult:
                 "versions": json.dumps(versions())}
 
 
-def extrapolation_error(m: Measurement) -> float:
-    """``|sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y`` of a measurement.
+def extrapolation_change(m: Measurement) -> tuple[float, float]:
+    """The change of sigma_y when the lowest rate is dropped, and the noise of that change.
 
-    Both from offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`),
-    the one without the lowest rate with the model selected on all rates (the linear
-    fallback when fewer than :data:`wetgran.fitting.MIN_POINTS` rates remain);
-    infinite when a fit fails or sigma_y is not positive.
+    ``change = |sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y``, both from
+    offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`), the one
+    without the lowest rate with the model selected on all rates (the linear fallback
+    when fewer than :data:`wetgran.fitting.MIN_POINTS` rates remain).  ``noise``: per
+    component ``sqrt(err_cut^2 - err_all^2)`` of the two fits' offset errors (the fit
+    without a point is the fit with it plus an independent part, so the variance of the
+    difference is the difference of the variances), propagated to sigma_y like the
+    offsets (:func:`wetgran.stress.yield_stress`), relative.  Both infinite when a fit
+    fails or sigma_y is not positive.
     """
     rates = np.asarray(m.rates, dtype=float)
     if rates.size < MIN_RATES or not m.fits:
-        return math.inf
+        return math.inf, math.inf
     try:
         full = {c: (m.fits[c].offset, 0.0) for c in COMPONENTS}
         cut = {}
         for c in COMPONENTS:
             mean, err = m.curves[c]
-            cut[c] = (fitting.fit_offset(rates[:-1], mean[:-1], err[:-1],
-                                         models=[m.fits[c].model]).offset, 0.0)
-        s_full, s_cut = yield_stress(full).sigma_y, yield_stress(cut).sigma_y
+            fit = fitting.fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
+            extra = fit.offset_err**2 - m.fits[c].offset_err**2
+            cut[c] = (fit.offset, math.sqrt(max(extra, 0.0)) if math.isfinite(extra)
+                      else math.inf)
+        s_full = yield_stress(full).sigma_y
+        s_cut = yield_stress(cut) if all(math.isfinite(v[1]) for v in cut.values()) else None
     except (RuntimeError, ValueError):
-        return math.inf
-    if not (math.isfinite(s_full) and math.isfinite(s_cut)) or s_full <= 0:
-        return math.inf
-    return abs(s_full - s_cut) / s_full
+        return math.inf, math.inf
+    if s_cut is None:
+        return math.inf, math.inf
+    if not (math.isfinite(s_full) and math.isfinite(s_cut.sigma_y)) or s_full <= 0:
+        return math.inf, math.inf
+    return abs(s_full - s_cut.sigma_y) / s_full, s_cut.sigma_y_err / s_full
+
+
+def extrapolation_error(m: Measurement) -> float:
+    """The extrapolation term of a measurement: ``sqrt(change^2 + noise^2)`` of
+    :func:`extrapolation_change` (the change with the noise of its measurement, the rule
+    of the model and finite-size terms: never more precise than measured)."""
+    return _quadrature(*extrapolation_change(m))
 
 
 @dataclass
@@ -1346,12 +1443,15 @@ def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
     stat = (m.yield_stress.sigma_y_err / sigma if math.isfinite(sigma) and sigma > 0
             else math.inf)
     n = len(m.seeds)
+    change, noise = extrapolation_change(m)
     return {
         "statistics": ErrorTerm("statistics", stat, "measured",
                                 f"bootstrap over {n} seeds (never below the fit's error)"),
-        "extrapolation": ErrorTerm("extrapolation", extrapolation_error(m), "measured",
+        "extrapolation": ErrorTerm("extrapolation", _quadrature(change, noise), "measured",
                                    f"|sigma_y(all {len(m.rates)} rates) - sigma_y(without "
-                                   f"{m.rates[-1]:g})| / sigma_y"),
+                                   f"{m.rates[-1]:g})| / sigma_y = {100 * change:.2g} % with "
+                                   f"its noise {100 * noise:.2g} % in quadrature",
+                                   change, noise),
         "model": track.plan.terms["model"],
         "finite_size": track.plan.terms["finite_size"],
     }
@@ -1392,12 +1492,20 @@ def _decide(track: _Track, results: ResultsFile) -> None:
         return stop("stop", f"{MAX_ROUNDS} rounds", f"target_not_met: {MAX_ROUNDS} rounds")
 
     reasons: list[str] = []
-    needs_rate = bool(no_plateau) or split["extrapolation"].value > p.shares["extrapolation"]
-    stat, share = split["statistics"].value, p.shares["statistics"]
+    ext, ext_share = split["extrapolation"], p.shares["extrapolation"]
+    action = extrapolation_action(ext.bias, ext.noise, ext_share, bool(no_plateau))
+    if action == "seeds" and not (p.add_seeds and (p.seed_cap is None
+                                                   or len(track.runs) < p.seed_cap)):
+        action = "rate"  # no seed can be added: a lower rate (one more point for both fits)
+    needs_rate = action == "rate"
+    stat, share, what_seeds = split["statistics"].value, p.shares["statistics"], "statistics"
+    if action == "seeds" and ext.value / ext_share > stat / share:
+        # the term is its own noise: seeds shrink it as 1/sqrt(seeds), a rate would not
+        stat, share, what_seeds = ext.value, ext_share, "extrapolation (within its noise)"
     needs_seeds = stat > share
     why_rate = (f"no plateau ({', '.join(no_plateau)})" if no_plateau else
-                f"extrapolation {100 * split['extrapolation'].value:.3g} % > "
-                f"{100 * p.shares['extrapolation']:.3g} %")
+                f"extrapolation {100 * ext.value:.3g} % > {100 * ext_share:.3g} % "
+                f"(change {100 * ext.bias:.2g} % above its noise {100 * ext.noise:.2g} %)")
     if needs_rate:
         nxt = p.rule.next_rate(track.ladder.rates[-1]) if p.extend_rates else None
         if nxt is not None:
@@ -1412,9 +1520,9 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     if needs_seeds and math.isfinite(stat):
         if not p.add_seeds:
             if track.new_rate is None:
-                return stop("stop", f"statistics {100 * stat:.3g} % > {100 * share:.3g} % "
+                return stop("stop", f"{what_seeds} {100 * stat:.3g} % > {100 * share:.3g} % "
                             f"with the fixed {n} seeds",
-                            f"target_not_met: statistics {100 * stat:.3g} % above "
+                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
                             f"{100 * share:.3g} % with the fixed --seeds {n}")
         else:
             want = min(2 * n, math.ceil(n * (stat / share) ** 2 - 1e-9))
@@ -1422,12 +1530,12 @@ def _decide(track: _Track, results: ResultsFile) -> None:
                 want = min(want, p.seed_cap)
             if want <= n and track.new_rate is None:
                 return stop("stop", f"seed cap {p.seed_cap} reached",
-                            f"target_not_met: statistics {100 * stat:.3g} % above "
+                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
                             f"{100 * share:.3g} % at the {n} seeds the budget allows")
             first = max(track.runs) + 1
             track.new_seeds = list(range(first, first + max(0, want - n)))
             if track.new_seeds:
-                reasons.append(f"statistics {100 * stat:.3g} % > {100 * share:.3g} %: "
+                reasons.append(f"{what_seeds} {100 * stat:.3g} % > {100 * share:.3g} %: "
                                f"{n} -> {want} seeds")
     if not reasons:  # total above target with each term within its share: more seeds
         if p.add_seeds and (p.seed_cap is None or n < p.seed_cap):
@@ -1449,6 +1557,25 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     track.rounds.append(replace(record, decision=" + ".join(
         d for d, on in (("extend", track.new_rate is not None),
                         ("add_seeds", bool(track.new_seeds))) if on), reason="; ".join(reasons)))
+
+
+def extrapolation_action(change: float, noise: float, share: float,
+                         no_plateau: bool = False) -> str | None:
+    """What the controller does about the extrapolation term ``sqrt(change^2 + noise^2)``.
+
+    ``"rate"`` (add the next lower rate) when a component has no plateau, or when the
+    term is above its ``share`` and the change is larger than its noise (the slowest
+    rung moves sigma_y by more than chance); ``"seeds"`` when the term is above its
+    share but the change is within its noise: a lower rate would not resolve a change
+    that is noise, more seeds shrink both as ``1/sqrt(seeds)`` (the controller still adds
+    the rate when no seed can be added: fixed ``--seeds`` or the budget's cap); ``None``
+    within the share.
+    """
+    if no_plateau or not math.isfinite(change):
+        return "rate"
+    if _quadrature(change, noise) <= share:
+        return None
+    return "rate" if change > noise else "seeds"
 
 
 def _next_cost(track: _Track, results: ResultsFile, used: float) -> float:
