@@ -258,15 +258,18 @@ def markdown(doc: Mapping[str, Any]) -> str:
         lines.append("Long reference: " + (f"sigma_y = {ref['sigma_y']:.4f} +- "
                                            f"{ref['sigma_y_err']:.4f}" if ref else
                                            "not stored yet"))
-        lines += ["", "| preset seeds | sigma_y | stat | budget | CPU s | flags |",
-                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += ["", "| preset seeds | sigma_y | stat | precision (stat (+) extr) | budget | "
+                  "CPU s | flags |", "| --- | --- | --- | --- | --- | --- | --- |"]
         for r in point["presets"]:
             lines.append(f"| {r['seeds']} | {r['sigma_y']:.4f} +- {r['sigma_y_err']:.4f} | "
-                         f"{_pct(r['rel_stat'])} | {_pct(r['rel_budget'])} | "
+                         f"{_pct(r['rel_stat'])} | {_pct(r.get('rel_precision'))} | "
+                         f"{_pct(r['rel_budget'])} | "
                          f"{r['cpu_seconds']:.0f} | {', '.join(r['flags'][:2])} |")
-        lines += ["", "| target | result | sigma_y | total (stat, extr, model, L) | seeds | "
+        lines += ["", "| target (systematics) | result | sigma_y | counted: total (stat, extr, "
+                  "model, L) or precision (stat, extr) | seeds, strain per rung | "
                   "rates | rounds | CPU s | vs long ref | cheapest preset (stat / stat, "
-                  ">= 3 seeds / budget) | speed-up (same order) |", "| --- |" + " --- |" * 10]
+                  ">= 3 seeds / same rule: budget or precision) | speed-up (same order) |",
+                  "| --- |" + " --- |" * 10]
         for c in point["cases"]:
             cmp_ = c.get("compare", {})
 
@@ -285,21 +288,31 @@ def markdown(doc: Mapping[str, Any]) -> str:
                     return "-"
                 return f"{e['speedup']:.1f}x" + (" (est.)" if e["speedup_estimated"] else "")
 
+            mode = c.get("systematics", "count")
+            rule = "budget" if mode == "count" else "precision"
+            label = f"{_pct(c['target'], 0)} ({mode})"
             if "refused" in c:
-                lines.append(f"| {_pct(c['target'], 0)} | refused: {c['refused']} |"
+                lines.append(f"| {label} | refused: {c['refused']} |"
                              + " |" * 7 + f" {cheap('stat')} / {cheap('stat_3seeds')} / "
-                             f"{cheap('budget')} | - |")
+                             f"{cheap(rule)} | - |")
                 continue
             sp, ach = c["split"], cmp_.get("achieved", {})
+            terms = (f"{_pct(c['rel_total'])} ({_pct(sp['statistics']['value'])}, "
+                     f"{_pct(sp['extrapolation']['value'])}, {_pct(sp['model']['value'])}, "
+                     f"{_pct(sp['finite_size']['value'])})" if mode == "count" else
+                     f"{_pct(c.get('rel_counted'))} ({_pct(sp['statistics']['value'])}, "
+                     f"{_pct(sp['extrapolation']['value'])}); model {_pct(sp['model']['value'])}"
+                     f", L {_pct(sp['finite_size']['value'])} reported")
+            strain = c["settings"]["strain_per_rate"][0]
+            how = ("adaptive from " if c["settings"].get("block_error") else "fixed ") + \
+                f"{strain:g}"
             lines.append(
-                f"| {_pct(c['target'], 0)} | {'met' if c['met'] else 'not met'} | "
-                f"{c['sigma_y']:.4f} | {_pct(c['rel_total'])} ({_pct(sp['statistics']['value'])}, "
-                f"{_pct(sp['extrapolation']['value'])}, {_pct(sp['model']['value'])}, "
-                f"{_pct(sp['finite_size']['value'])}) | {c['seeds']} | {len(c['rates'])} | "
+                f"| {label} | {'met' if c['met'] else 'not met'} | "
+                f"{c['sigma_y']:.4f} | {terms} | {c['seeds']}, {how} | {len(c['rates'])} | "
                 f"{len(c['rounds'])} | {c['cpu_seconds']:.0f} | "
                 f"{_pct(ach.get('deviation'))} +- {_pct(ach.get('noise'))} | "
-                f"{cheap('stat')} / {cheap('stat_3seeds')} / {cheap('budget')} | "
-                f"{speed('stat')} / {speed('stat_3seeds')} / {speed('budget')} |")
+                f"{cheap('stat')} / {cheap('stat_3seeds')} / {cheap(rule)} | "
+                f"{speed('stat')} / {speed('stat_3seeds')} / {speed(rule)} |")
         lines.append("")
     notes = DOC.with_name("target_mode_notes.md")
     if notes.exists():

@@ -150,6 +150,7 @@ def test_planner_takes_the_cheapest_strain_per_rung(target: float, strain: float
     chosen = [o for o in options if o["chosen"]]
     assert len(chosen) == 1 and chosen[0]["cpu_seconds"] == pytest.approx(p.cpu_seconds)
     assert p.cpu_seconds == pytest.approx(min(o["cpu_seconds"] for o in options))
+    assert "strain per rung, by predicted cost" in p.describe() and "(chosen)" in p.describe()
     # an entry without its transient (the test model's own) is no fixed option
     assert len(plan(POINT, target, error_model=ErrorModel.from_dict(ERROR_MODEL))
                .ladder_options) == 1

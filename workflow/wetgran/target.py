@@ -34,8 +34,9 @@ The total relative error of sigma_y is the quadrature sum of four terms
   reports (never below the fit's own error), predicted before the run from the
   error model's seed scatter as ``rel_sd / sqrt(seeds)``;
 * **extrapolation**: ``|sigma_y(all rates) - sigma_y(without the lowest rate)| / sigma_y``,
-  the change of the offsets when the slowest rung is dropped: as long as the
-  slowest rung still moves the result, the ladder has not reached its plateau.
+  the change of the offsets when the slowest rung is dropped (as long as the
+  slowest rung still moves the result, the ladder has not reached its plateau),
+  with the noise of that change in quadrature (:func:`extrapolation_change`).
 
 The planner chooses the cheapest model whose model term is at most
 :data:`MODEL_SHARE` of the target, and a box whose finite-size term is at most
@@ -53,9 +54,11 @@ After each round the measurement is aggregated and
 
 1. a failed (unstable) run stops it: no sigma_y, the run guard's flag;
 2. a total error at or below the target stops it: ``target_met``;
-3. if a component has no plateau, or the extrapolation term is above its share,
-   every seed is extended by the next lower rate (``ratio`` times the lowest;
-   :func:`wetgran.measure.extend_runs`) and seeds added later run the longer
+3. if a component has no plateau, or the extrapolation term is above its share and
+   its change is larger than its noise (:func:`extrapolation_action`; a change within
+   its noise asks for seeds, as in 4), every seed is extended by the next lower rate
+   (``ratio`` times the lowest; :func:`wetgran.measure.extend_runs`) and seeds added
+   later run the longer
    ladder; once the next rate would be below the ``floor``, the measurement stops
    with ``target_not_met: ...`` (more seeds would only buy a better estimate of an
    error that is already too large);
@@ -862,8 +865,14 @@ class Plan:
                f"{self.seed_cap} within the budget)" if self.add_seeds and self.seed_cap
                else ", added while the statistics are above their share" if self.add_seeds
                else ""),
-            "predicted error split (relative; share allowed):",
         ]
+        if len(self.ladder_options) > 1:
+            lines.append("  strain per rung, by predicted cost: " + "; ".join(
+                f"{'adaptive from ' if o['adaptive'] else 'fixed '}{o['strain_per_rate']:g}: "
+                f"{o['seeds']} seeds, statistics {100 * o['statistics']:.3g} %, "
+                f"{o['cpu_seconds']:.3g} CPU-s" + (" (chosen)" if o["chosen"] else "")
+                for o in self.ladder_options))
+        lines.append("predicted error split (relative; share allowed):")
         for t in TERMS:
             term = self.terms[t]
             allowed = (f"(<= {100 * self.shares[t]:.2f} %)" if t in self.counted
