@@ -1353,6 +1353,7 @@ class TargetResult:
             "rounds": [r.to_dict() for r in self.rounds],
             "cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
             "predicted_cost": planned["cost"],
+            "ladder_options": planned["ladder_options"],
             "flags": [f for f in self.flags if f.startswith("target_not_met")],
             "error_model": self.plan.error_model_path,
         })
