@@ -156,6 +156,21 @@ def test_planner_takes_the_cheapest_strain_per_rung(target: float, strain: float
                .ladder_options) == 1
 
 
+def test_fixed_strain_wins_a_tie_with_the_adaptive_rungs() -> None:
+    """The entry at strain_min with its transient: a fixed strain 0.4 predicts the same
+    error as the adaptive rungs from 0.4 at the same (for the adaptive: the least) cost."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["seed_scatter"][0]["transient_strain"] = 0.1
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data))
+    assert [(o["adaptive"], o["chosen"]) for o in p.ladder_options] == [(True, False),
+                                                                       (False, True)]
+    assert p.ladder.block_error == 0.0 and p.ladder.strain_per_rate[0] == pytest.approx(0.4)
+    # a fixed --strain-per-rate leaves one option
+    fixed = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data),
+                 fixed={"strain_per_rate": 0.8})
+    assert len(fixed.ladder_options) == 1
+
+
 @pytest.mark.parametrize(("change", "noise", "no_plateau", "action"), [
     (0.01, 0.005, False, None),        # within the 2 % share: nothing
     (0.05, 0.01, False, "rate"),       # above the share, well beyond its noise: a rate

@@ -126,7 +126,7 @@ MIN_RATES = 3
 """Fewest rates: the extrapolation term drops the lowest and still needs a fit of 2."""
 COST_TIE = 0.01
 """Ladder options whose predicted costs differ by less than this fraction cost the same
-(the smaller predicted statistical error then decides, then the adaptive rungs)."""
+(the smaller predicted statistical error then decides, then the fixed strain)."""
 MAX_ROUNDS = 16
 """Safety stop of the adaptive loop (each round doubles the seeds or adds a rate)."""
 RATE_TOLERANCE = 0.05
@@ -952,11 +952,13 @@ class LadderOption:
 
 def _cheapest_option(options: Sequence[LadderOption]) -> LadderOption:
     """The option of the least predicted cost; options within :data:`COST_TIE` of it
-    cost the same, and the smaller predicted statistical error, then the adaptive rungs
-    (which only add strain where a rung asks for it), decide."""
+    cost the same, and the smaller predicted statistical error, then the fixed strain,
+    decide: the seed scatter was measured on fixed-strain rungs, so at the same strain
+    the fixed ladder predicts the same error at its exact cost, while the adaptive
+    rungs' cost is only a lower bound (at phi 0.7 they ran 4x their prediction)."""
     least = min(o.cpu_seconds for o in options)
     same = [o for o in options if o.cpu_seconds <= least * (1 + COST_TIE)]
-    return min(same, key=lambda o: (round(o.statistics, 12), not o.adaptive))
+    return min(same, key=lambda o: (round(o.statistics, 12), o.adaptive))
 
 
 def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: float,
@@ -1148,8 +1150,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         # the fixed strains per rung whose seed scatter is measured at this point
         options += [option(float(s["strain_per_rate"]), float(s["transient_strain"]), False)
                     for s in em.seed_scatter_at_point(phi, eps, length)
-                    if math.isfinite(s["transient_strain"])
-                    and not _close(s["strain_per_rate"], strain)]
+                    if math.isfinite(s["transient_strain"])]
 
     draft = Plan(phi=phi, eps=eps, target=target, contact=contact, length=length,
                  ladder=options[0].ladder, rule=rule, seeds=(), seed_cap=None,
