@@ -34,7 +34,14 @@ needs (``rel_sd`` scaled as ``1/sqrt(strain)``), and said to be estimated.
 ``sqrt(stat^2 + (err_long/sigma_long)^2)``, against its reported total error.  The
 long reference is at L = 20 too: the finite-size term is not tested by it.
 
-    nice .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --jobs 2 [--targets 0.05]
+With ``--systematics report`` (a separate row per target) the target bounds the
+precision only (statistics (+) extrapolation) and the presets are judged by their
+precision (``rel_precision``); with ``count`` by the whole budget.  The presets are the
+first 1, 2, 3, 4 and 8 seeds.
+
+    nice .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 \
+        --cal-extra benchmarks/calibration_runs.h5 --jobs 2 [--targets 0.05] \
+        [--systematics count report]
     .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --report   # no runs
 
 Writes ``benchmarks/target_results.json`` and ``docs/target_mode.md`` (the discussion
@@ -229,6 +236,10 @@ def compare(case: Mapping[str, Any], fixed: Sequence[Mapping[str, Any]],
     return out
 
 
+def _num(x: Any) -> str:
+    return f"{x:.4f}" if isinstance(x, int | float) and math.isfinite(x) else "-"
+
+
 def _pct(x: Any, digits: int = 2) -> str:
     return f"{100 * x:.{digits}f} %" if isinstance(x, int | float) and math.isfinite(x) else "-"
 
@@ -308,7 +319,7 @@ def markdown(doc: Mapping[str, Any]) -> str:
                 f"{strain:g}"
             lines.append(
                 f"| {label} | {'met' if c['met'] else 'not met'} | "
-                f"{c['sigma_y']:.4f} | {terms} | {c['seeds']}, {how} | {len(c['rates'])} | "
+                f"{_num(c['sigma_y'])} | {terms} | {c['seeds']}, {how} | {len(c['rates'])} | "
                 f"{len(c['rounds'])} | {c['cpu_seconds']:.0f} | "
                 f"{_pct(ach.get('deviation'))} +- {_pct(ach.get('noise'))} | "
                 f"{cheap('stat')} / {cheap('stat_3seeds')} / {cheap(rule)} | "
