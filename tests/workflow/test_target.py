@@ -431,15 +431,17 @@ def test_cli_bad_target_exits_2_without_traceback(tmp_path: Path, em_file: Path)
 
 
 def test_target_met_stops_and_records(tmp_path: Path, em: ErrorModel) -> None:
-    """At +-50 % the total error is under the target after at most a few rounds: stop,
-    met, and the stored record and JSON carry the total error and the split."""
+    """At +-90 % the total error is under the target after a few rounds: stop, met, and
+    the stored record and JSON carry the total error and the split.  (The 36 disks of the
+    test box on a 3-rate ladder: dropping the slowest rate moves sigma_y by about 50 %,
+    with a noise of about as much, so +-50 % is not reached once that noise is counted.)"""
     out = tmp_path / "t.h5"
-    r = measure_to_target(POINT, out, 0.5, error_model=em, **RUN)
+    r = measure_to_target(POINT, out, 0.9, error_model=em, **RUN)
     assert r.met and not [f for f in r.flags if f.startswith("target_not_met")]
-    assert r.rounds[-1].decision == "stop" and "<= target 50 %" in r.rounds[-1].reason
+    assert r.rounds[-1].decision == "stop" and "<= target 90 %" in r.rounds[-1].reason
     extends = sum("extend" in rd.decision for rd in r.rounds[:-1])
     assert len(r.measurement.rates) == 3 + extends
-    assert r.total <= 0.5
+    assert r.total <= 0.9
     assert r.sigma_y_err == pytest.approx(r.total * r.sigma_y)
     assert r.sigma_y_err >= r.stat_err  # the total, never only the statistics
     assert r.split["extrapolation"].measured and r.split["model"].measured
@@ -571,13 +573,14 @@ def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
 
 
 def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
-    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.5",
+    """A met run (+-90 %, as in test_target_met_stops_and_records) through the CLI."""
+    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.9",
                "--error-model", str(em_file), "--dump-frames", "0", "--quiet", "--json",
                "--out", "t.h5", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     target = out["target"]
-    assert target["met"] and target["target"] == 0.5
+    assert target["met"] and target["target"] == 0.9
     assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
     assert set(target["achieved"]) == {"statistics", "extrapolation", "model", "finite_size",
                                        "counted", "systematic", "total"}
