@@ -33,6 +33,12 @@ Reduction (every number with its seeds; relative numbers are fractions of sigma_
   runs divided by the sum of atoms x time steps (``LadderParams.steps_at``);
 * finite size: ``sigma_y(L 20) / sigma_y(L 40) - 1`` with the soft model, the
   same noise rule;
+* ladder (protocol) bias, ``ladder_bias``: per point and per calibrated ladder other
+  than the reference ladder (``reference.strain_per_rate``, ``transient_strain``: the
+  quick preset's 2 and 0.5), ``sigma_y(ladder) / sigma_y(quick ladder) - 1`` with the
+  same model (``soft_s1`` against ``cheap_quick``), the same noise rule; a ladder of
+  other rates (``reflong``: down to 0.0024) is no entry: its difference mixes the
+  extrapolation with the protocol, and it is ``bench_target.py``'s independent check;
 * seed scatter: ``err x sqrt(n) / sigma_y`` of the soft model's ladders (the
   target mode's ladder first: the planner uses the first entry at a point);
 * a model with a run stopped by a run guard is written with ``"stable": false``
@@ -362,6 +368,29 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                                 "transient_strain": r["transient_strain"],
                                 "rel_sd": r["rel_sd_per_seed"], "seeds": r["seeds"],
                                 "model": "soft", "study": r["name"], "measured": True})
+    # the ladder (protocol) bias: a ladder of the quick rates with another strain per
+    # rate or transient against the quick ladder of the same model, point and box
+    ref_ladder = (QUICK.strain_per_rate[0], QUICK.transient_strain)
+    ladder_bias = []
+    for r in rows.values():
+        if not (_usable(r) and r["length"] == LENGTH and r["rates"] == list(QUICK.rates)):
+            continue
+        if (r["strain_per_rate"], r["transient_strain"]) == ref_ladder:
+            continue
+        quick = [q for q in rows.values() if _usable(q) and q["model"] == r["model"]
+                 and (q["phi"], q["eps"], q["length"]) == (r["phi"], r["eps"], r["length"])
+                 and q["rates"] == r["rates"]
+                 and (q["strain_per_rate"], q["transient_strain"]) == ref_ladder]
+        if not quick:
+            continue
+        value, noise = _bias(r, quick[0])
+        ladder_bias.append({"phi": r["phi"], "eps": r["eps"], "length": LENGTH,
+                            "strain_per_rate": r["strain_per_rate"],
+                            "transient_strain": r["transient_strain"], "value": value,
+                            "noise": noise, "seeds": r["seeds"],
+                            "against_seeds": quick[0]["seeds"], "model": r["model"],
+                            "study": r["name"], "against_study": quick[0]["name"],
+                            "measured": True})
     # block_factor: the rungs' blocking error at strain_min over one seed's relative
     # error of sigma_y at the same strain (target ladder, soft model); the smallest over
     # the points, so that a rung stops at strain_min only where a seed is as precise as
@@ -375,8 +404,10 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         "reference": {**REFERENCE.describe(), "ladder": "quick preset (rates 0.05 ... 0.004, "
                       "strain 2 per rate, transient 0.5), 16 seeds (32 at phi 0.7)",
                       "length": LENGTH,
-                      "converged": CONVERGED},
+                      "converged": CONVERGED,
+                      "strain_per_rate": ref_ladder[0], "transient_strain": ref_ladder[1]},
         "models": models, "finite_size": finite, "seed_scatter": scatter,
+        "ladder_bias": ladder_bias,
         "ladder": ladder,
     }
 

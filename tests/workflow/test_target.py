@@ -35,7 +35,8 @@ KEY = "phi0.8_eps0.01_L6"
 ERROR_MODEL: dict[str, Any] = {
     "format": "wetgran-error-model", "format_version": 1, "source": "test model",
     "reference": {"integrator": "verlet", "dt": 0.0005, "C": 300, "exponent": 0.5,
-                  "ladder": "test", "length": 6},
+                  "ladder": "test", "length": 6, "strain_per_rate": 0.4,
+                  "transient_strain": 0.1},
     "models": [
         {"name": "cheap", "integrator": "verlet", "dt": 0.001, "C": 300, "exponent": 0.5,
          "cpu_per_atom_step": 2e-7,
@@ -50,11 +51,17 @@ ERROR_MODEL: dict[str, Any] = {
                      "noise": 0.01}],
     "seed_scatter": [{"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.4,
                       "rel_sd": 0.2}],
+    "ladder_bias": [{"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.8,
+                     "transient_strain": 0.2, "value": 0.005, "noise": 0.005, "seeds": 8},
+                    {"phi": 0.7, "eps": 0.05, "length": 6, "strain_per_rate": 0.8,
+                     "transient_strain": 0.2, "value": -0.02, "noise": 0.01, "seeds": 8}],
     "ladder": {"fast": 0.05, "ratio": 0.5, "initial_lowest": 0.0125, "floor": 0.00625,
                "strain_min": 0.4, "transient": 0.1, "strain_chunk": 0.2, "strain_max": 0.6,
                "sample_time": 0.02, "min_rates": 3},
 }
-"""A small error model for tests: L = 6 (N = 36), rates 0.05, 0.025, 0.0125 (+ 0.00625)."""
+"""A small error model for tests: L = 6 (N = 36), rates 0.05, 0.025, 0.0125 (+ 0.00625);
+the reference ladder is the planner's (strain 0.4, transient 0.1: protocol term zero), and
+strain 0.8, transient 0.2 has a small ladder bias."""
 
 RUN = {"dump_frames": 0, "n_boot": 50}
 """Controller keywords of the fast runs (no trajectories, a short bootstrap)."""
@@ -218,6 +225,9 @@ def test_placeholder_numbers_are_never_measured() -> None:
     p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data))
     assert p.terms["model"].status == "estimated"
     assert "placeholder" in p.terms["model"].source
+    prot = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data),
+                fixed={"strain_per_rate": 0.8, "transient_strain": 0.2}).terms["protocol"]
+    assert prot.status == "estimated" and "placeholder" in prot.source
 
 
 def test_fixed_settings_are_kept_and_their_terms_reported(em: ErrorModel) -> None:
@@ -306,6 +316,116 @@ def test_systematics_report_bounds_the_precision_only(em: ErrorModel) -> None:
     assert plan(POINT, 0.02, error_model=em, systematics="report").contact.name == "sharp"
 
 
+@pytest.mark.parametrize(("strain", "transient", "point", "adaptive", "value", "status", "rule"), [
+    (0.4, 0.1, POINT, False, 0.0, "measured", "zero by definition"),
+    (0.8, 0.2, POINT, False, math.hypot(0.005, 0.005), "measured", "measured at phi 0.8"),
+    # another point: the largest |bias| + noise of the ladder (0.02 + 0.01 at phi 0.7)
+    (0.8, 0.2, (0.75, 0.01), False, 0.03, "estimated", "largest |bias| + noise"),
+    # no entry of the ladder: the nearest calibrated strain (0.8; 0.4 is the reference)
+    (1.0, 0.2, POINT, False, 0.03, "estimated", "nearest calibrated strain, 0.8"),
+    (0.5, 0.1, POINT, False, 0.0, "estimated", "nearest calibrated strain, 0.4"),
+    # adaptive rungs: the fixed ladder's term at their least strain, never measured
+    (0.8, 0.2, POINT, True, math.hypot(0.005, 0.005), "estimated", "adaptive rungs"),
+])
+def test_protocol_term_measured_estimated_or_zero(em: ErrorModel, strain: float,
+                                                  transient: float,
+                                                  point: tuple[float, float], adaptive: bool,
+                                                  value: float, status: str,
+                                                  rule: str) -> None:
+    term = em.protocol_term(strain, transient, *point, 6.0, adaptive)
+    assert term.name == "protocol" and term.value == pytest.approx(value)
+    assert term.status == status and rule in term.source
+
+
+def test_protocol_term_counted_or_reported(em: ErrorModel) -> None:
+    """A fixed strain 0.8, transient 0.2 (protocol 0.71 %, measured): with `count` it
+    takes its part of the target (the statistical share shrinks); with `report` it is
+    reported beside the target, in the systematic sum, without a share."""
+    fixed = {"strain_per_rate": 0.8, "transient_strain": 0.2}
+    prot = math.hypot(0.005, 0.005)
+    p = plan(POINT, 0.2, error_model=em, fixed=fixed)
+    assert p.terms["protocol"].measured and p.terms["protocol"].value == pytest.approx(prot)
+    assert "protocol" in p.counted and p.shares["protocol"] == pytest.approx(0.1)
+    assert p.shares["statistics"] == pytest.approx(
+        math.sqrt(0.2**2 - 2 * 2e-4 - prot**2) / math.sqrt(2))
+    assert p.predicted_total == pytest.approx(math.sqrt(
+        sum(p.terms[t].value ** 2 for t in ("statistics", "extrapolation")) + 4e-4 + prot**2))
+    d = p.to_dict()
+    assert d["predicted"]["protocol"]["status"] == "measured"
+    r = plan(POINT, 0.2, error_model=em, fixed=fixed, systematics="report")
+    assert "protocol" not in r.counted and r.to_dict()["shares"]["protocol"] is None
+    assert r.shares["statistics"] == pytest.approx(0.2 / math.sqrt(2))
+    assert r.predicted_systematic == pytest.approx(math.sqrt(4e-4 + prot**2))
+    line = [x for x in r.describe().splitlines() if x.startswith("  protocol")]
+    assert len(line) == 1 and "(reported, not counted)" in line[0] and "measured" in line[0]
+
+
+def test_fixed_ladder_whose_protocol_term_reaches_the_target_is_refused() -> None:
+    """A ladder bias of 20 % at the fixed strain: `count` refuses +-10 % naming the ladder
+    options; `report` keeps the ladder and reports the term."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["ladder_bias"][0]["value"] = 0.2
+    em = ErrorModel.from_dict(data)
+    fixed = {"strain_per_rate": 0.8, "transient_strain": 0.2}
+    with pytest.raises(ValueError, match=r"target_error = 0\.1 is unreachable: the protocol "
+                                         r"error 20 % \(measured\).*leave out "
+                                         r"--strain-per-rate --transient-strain"):
+        plan(POINT, 0.1, error_model=em, fixed=fixed)
+    r = plan(POINT, 0.1, error_model=em, fixed=fixed, systematics="report")
+    assert r.terms["protocol"].value == pytest.approx(math.hypot(0.2, 0.005))
+
+
+def _two_ladders(bias: float, scatter_of_both: bool = True) -> ErrorModel:
+    """The reference ladder at strain 0.8 (transient 0.2, 10 % per seed) and the cheaper
+    strain 0.4 (transient 0.1, 20 % per seed) with a ladder bias of ``bias`` +- 1 %."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["reference"].update(strain_per_rate=0.8, transient_strain=0.2)
+    data["ladder_bias"] = [{"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.4,
+                            "transient_strain": 0.1, "value": bias, "noise": 0.01}]
+    if scatter_of_both:
+        data["seed_scatter"] = [
+            {"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.4,
+             "transient_strain": 0.1, "rel_sd": 0.2},
+            {"phi": 0.8, "eps": 0.01, "length": 6, "strain_per_rate": 0.8,
+             "transient_strain": 0.2, "rel_sd": 0.1}]
+    return ErrorModel.from_dict(data)
+
+
+def test_planner_prefers_the_reference_ladder_when_the_cheaper_is_biased() -> None:
+    """At +-20 % both ladders need the least 3 seeds, so strain 0.4 costs half; with a
+    ladder bias of 0.1 % it is chosen (its term counted, measured), with 20 % (above its
+    share of 10 %) it is not: the reference ladder, at twice the cost."""
+    small = plan(POINT, 0.2, error_model=_two_ladders(0.001))
+    assert small.ladder.strain_per_rate[0] == pytest.approx(0.4)
+    assert small.terms["protocol"].value == pytest.approx(math.hypot(0.001, 0.01))
+    assert small.terms["protocol"].measured
+    big = plan(POINT, 0.2, error_model=_two_ladders(0.2))
+    assert big.ladder.strain_per_rate[0] == pytest.approx(0.8)
+    assert big.ladder.transient_strain == pytest.approx(0.2)
+    assert big.terms["protocol"].value == 0 and "zero by definition" in \
+        big.terms["protocol"].source
+    options = big.to_dict()["ladder_options"]
+    assert [(o["strain_per_rate"], o["adaptive"], o["chosen"]) for o in options] == [
+        (0.4, True, False), (0.4, False, False), (0.8, False, True)]
+    assert options[1]["protocol"] == pytest.approx(math.hypot(0.2, 0.01))
+    assert big.cpu_seconds == pytest.approx(2 * options[1]["cpu_seconds"])
+    assert "protocol 20 % (measured)" in big.describe()
+    # report mode chooses the ladder by the same rule (the term is only reported)
+    assert plan(POINT, 0.2, error_model=_two_ladders(0.2),
+                systematics="report").ladder.strain_per_rate[0] == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("point", [POINT, (0.75, 0.01)], ids=["calibrated", "elsewhere"])
+def test_reference_ladder_is_the_fallback(point: tuple[float, float]) -> None:
+    """Only the adaptive rungs are priced (no seed scatter with a transient): their
+    protocol term (20 % at the point, 21 % elsewhere) breaks its share, so the planner
+    adds the reference ladder and takes it."""
+    p = plan(point, 0.2, error_model=_two_ladders(0.2, scatter_of_both=False))
+    assert [(o["strain_per_rate"], o["adaptive"], o["chosen"]) for o in p.ladder_options] == [
+        (0.4, True, False), (0.8, False, True)]
+    assert p.ladder.block_error == 0 and p.terms["protocol"].value == 0
+
+
 def test_shipped_error_model_loads() -> None:
     """The package data file is found through importlib.resources and is valid."""
     em = load_error_model()
@@ -362,7 +482,7 @@ def test_dry_run_prints_the_plan(tmp_path: Path, em_file: Path, em: ErrorModel) 
     most = expected.cpu_seconds * expected.cpu_seconds_per_seed_max \
         / expected.cpu_seconds_per_seed
     assert f"first round: {expected.cpu_seconds / 3600:.3g} to {most / 3600:.3g} CPU-h" in out
-    for term in ("statistics", "extrapolation", "model", "finite_size", "total"):
+    for term in ("statistics", "extrapolation", "model", "finite_size", "protocol", "total"):
         assert term in out
     assert "at --jobs 2" in out and "dry run: nothing was run" in out
     assert not (tmp_path / "x.h5").exists()
@@ -454,6 +574,7 @@ def test_target_met_stops_and_records(tmp_path: Path, em: ErrorModel) -> None:
     assert stored["sigma_y_err"] == pytest.approx(r.sigma_y_err)
     assert record["met"] and len(record["rounds"]) == len(r.rounds)
     assert record["achieved"]["model"]["status"] == "measured"
+    assert set(record["achieved"]["protocol"]) >= {"value", "status", "source"}
     assert record["predicted"]["statistics"]["status"] == "predicted"
     assert rf.read_group(f"measurements/{KEY}")["sigma_y_err"] == pytest.approx(r.sigma_y_err)
     # the exported point: the total error, and no fixed-strain command posing as its rerun
@@ -583,7 +704,7 @@ def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
     assert target["met"] and target["target"] == 0.9
     assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
     assert set(target["achieved"]) == {"statistics", "extrapolation", "model", "finite_size",
-                                       "counted", "systematic", "total"}
+                                       "protocol", "counted", "systematic", "total"}
     # --systematics count (the default): the error bounded is the total of all four
     assert out["systematics"] == target["systematics"] == "count"
     assert out["sigma_y_total_err"] == pytest.approx(out["sigma_y_err"])
@@ -630,8 +751,10 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
     assert point["sigma_y_sys_err"] == pytest.approx(out["sigma_y_sys_err"])
     assert point["sigma_y_total_err"] == pytest.approx(out["sigma_y_total_err"])
     split = point["target"]["split"]
-    assert set(split) == {"statistics", "extrapolation", "model", "finite_size"}
+    assert set(split) == {"statistics", "extrapolation", "model", "finite_size", "protocol"}
     assert split["model"]["status"] == "measured" and split["statistics"]["measured"]
+    # the adaptive rungs on the reference ladder's strain and transient: zero, estimated
+    assert split["protocol"]["value"] == 0 and split["protocol"]["status"] == "estimated"
     assert point["target"]["systematics"] == "report"
 
     cmd = shlex.split(point["command"])

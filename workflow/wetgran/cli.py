@@ -418,7 +418,8 @@ def _target_text(r: Any) -> str:
         else:
             lines.append(f"sigma_y = {r.sigma_y:.4g} +- {r.sigma_y_err:.2g} (statistics + "
                          f"extrapolation, {100 * r.counted:.2g} %) +- {r.sys_err:.2g} "
-                         f"(systematic: model + finite size, {100 * r.systematic:.2g} %)  "
+                         f"(systematic: model + finite size + protocol, "
+                         f"{100 * r.systematic:.2g} %)  "
                          f"(F_c/D; total {r.total_err:.2g}, {100 * r.total:.2g} %: {split})")
     else:
         lines.append("sigma_y not measured (see flags)")

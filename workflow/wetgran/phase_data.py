@@ -354,8 +354,10 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
 def _target_fields(record: Mapping[str, Any]) -> dict[str, Any]:
     """The export's ``target`` of a target point: target, met, systematics, the achieved
     error split (each term's value and measured/estimated status) and its sums."""
+    from .target import TERMS
+
     achieved = record["achieved"]
-    terms = ("statistics", "extrapolation", "model", "finite_size")
+    terms = [t for t in TERMS if t in achieved]  # a record before the protocol term: four
     return {"target": record["target"], "met": record["met"],
             "systematics": record.get("systematics", "count"),
             "sigma_y_err_is": record.get("sigma_y_err_is", "total"),

@@ -15,10 +15,10 @@ study (:class:`ErrorModel`, package data ``wetgran/data/error_model.json``):
 
 The error budget
 ----------------
-The total relative error of sigma_y is the quadrature sum of four terms
+The total relative error of sigma_y is the quadrature sum of five terms
 (each relative to sigma_y):
 
-``total = statistics (+) extrapolation (+) model (+) finite size``
+``total = statistics (+) extrapolation (+) model (+) finite size (+) protocol``
 
 * **model**: the bias of the contact model (integrator, dt, C, n) against the
   error model's reference, combined with the noise of that bias,
@@ -30,6 +30,10 @@ The total relative error of sigma_y is the quadrature sum of four terms
 * **finite size**: the bias of box length L against a larger box, the same rule
   (:meth:`ErrorModel.finite_size_term`); at a length without an entry, the
   nearest calibrated length below it (the finite-size bias shrinks with L);
+* **protocol**: the bias of the ladder (strain per rate, transient) against the
+  reference ladder on which the model biases are measured (the quick preset's),
+  the same rule (:meth:`ErrorModel.protocol_term`): zero on the reference ladder; at
+  a ladder without any entry, the term of the nearest calibrated strain;
 * **statistics**: the bootstrap error over seeds that :func:`wetgran.measure.aggregate`
   reports (never below the fit's own error), predicted before the run from the
   error model's seed scatter as ``rel_sd / sqrt(seeds)``;
@@ -41,8 +45,9 @@ The total relative error of sigma_y is the quadrature sum of four terms
 The planner chooses the cheapest model whose model term is at most
 :data:`MODEL_SHARE` of the target, and a box whose finite-size term is at most
 :data:`FINITE_SIZE_SHARE` of it.  What is left, ``R = sqrt(target^2 - model^2 -
-finite^2)``, is split equally between statistics and extrapolation
-(``R / sqrt(2)`` each).
+finite^2 - protocol^2)``, is split equally between statistics and extrapolation
+(``R / sqrt(2)`` each).  A ladder whose protocol term is above :data:`PROTOCOL_SHARE`
+of the target is not chosen (the reference ladder is the fallback).
 
 The adaptive rounds
 -------------------
@@ -120,6 +125,8 @@ MODEL_SHARE = 0.5
 """The model term may take at most this fraction of the target."""
 FINITE_SIZE_SHARE = 0.5
 """The finite-size term may take at most this fraction of the target."""
+PROTOCOL_SHARE = 0.5
+"""The protocol (ladder) term may take at most this fraction of the target."""
 MIN_SEEDS = 3
 """Fewest seeds of a target measurement: a bootstrap over seeds needs at least 3."""
 MIN_RATES = 3
@@ -136,12 +143,12 @@ TARGET_FIXABLE = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent",
                   "length", "seeds", "first_seed", "rates", "strain_per_rate",
                   "transient_strain", "sample_every", "preset")
 """Settings a user may fix in target mode (``fixed`` of :func:`plan`)."""
-TERMS = ("statistics", "extrapolation", "model", "finite_size")
+TERMS = ("statistics", "extrapolation", "model", "finite_size", "protocol")
 """The error terms, in the order they are reported."""
 PRECISION_TERMS = ("statistics", "extrapolation")
 """The terms of the measurement's precision (for its box and contact model)."""
-SYSTEMATIC_TERMS = ("model", "finite_size")
-"""The systematic terms (contact model and box against the reference)."""
+SYSTEMATIC_TERMS = ("model", "finite_size", "protocol")
+"""The systematic terms (contact model, box and ladder against the reference)."""
 SYSTEMATICS = ("count", "report")
 """How the systematic terms enter: ``count`` (in the target) or ``report`` (beside it)."""
 
@@ -216,10 +223,17 @@ class BiasEntry:
     seeds: int = 0
     against: float = math.nan
     measured: bool = True
+    strain_per_rate: float = math.nan
+    transient_strain: float = math.nan
 
     def at(self, phi: float, eps: float, length: float) -> bool:
         """Whether the entry was measured at ``(phi, eps, length)``."""
         return _close(self.phi, phi) and _close(self.eps, eps) and _close(self.length, length)
+
+    def on_ladder(self, strain: float, transient: float) -> bool:
+        """Whether the entry (of ``ladder_bias``) was measured on this strain per rate and
+        transient."""
+        return _close(self.strain_per_rate, strain) and _close(self.transient_strain, transient)
 
     @property
     def combined(self) -> float:
@@ -386,6 +400,9 @@ class ErrorModel:
         statistical error of sigma_y from one seed (``sqrt(n)`` times the
         relative bootstrap error of an ``n``-seed measurement).
     ladder : LadderRule
+    ladder_bias : tuple of BiasEntry
+        Bias of a ladder (``strain_per_rate``, ``transient_strain``) against the
+        reference ladder (:attr:`reference_ladder`), same model, point and box.
     measured : bool
         ``False`` for placeholder numbers: every term from them is *estimated*.
     path : str
@@ -400,6 +417,7 @@ class ErrorModel:
     ladder: LadderRule
     measured: bool = True
     path: str = ""
+    ladder_bias: tuple[BiasEntry, ...] = ()
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], path: str = "") -> ErrorModel:
@@ -425,7 +443,9 @@ class ErrorModel:
                                  length=float(d["length"]), value=float(d["value"]),
                                  noise=abs(float(d["noise"])), seeds=int(d.get("seeds", 0)),
                                  against=float(d.get("against", math.nan)),
-                                 measured=top and bool(d.get("measured", True)))
+                                 measured=top and bool(d.get("measured", True)),
+                                 strain_per_rate=float(d.get("strain_per_rate", math.nan)),
+                                 transient_strain=float(d.get("transient_strain", math.nan)))
 
             models = tuple(
                 ContactModel(name=str(m["name"]), integrator=str(m["integrator"]),
@@ -439,6 +459,12 @@ class ErrorModel:
                              bias=tuple(entry(b) for b in m.get("bias", ())))
                 for m in data["models"])
             finite = tuple(entry(e) for e in data.get("finite_size", ()))
+            ladder_bias = tuple(entry(e) for e in data.get("ladder_bias", ()))
+            for e in ladder_bias:
+                if not (math.isfinite(e.strain_per_rate) and math.isfinite(e.transient_strain)):
+                    raise ValueError("a ladder_bias entry lacks strain_per_rate or "
+                                     "transient_strain: each names the ladder it was "
+                                     "measured on")
             scatter = tuple({"phi": float(s["phi"]), "eps": float(s["eps"]),
                              "length": float(s["length"]),
                              "strain_per_rate": float(s["strain_per_rate"]),
@@ -460,7 +486,16 @@ class ErrorModel:
                              "predict the statistical error")
         return cls(source=str(data.get("source", "")), reference=reference, models=models,
                    finite_size=finite, seed_scatter=scatter, ladder=ladder, measured=top,
-                   path=path)
+                   path=path, ladder_bias=ladder_bias)
+
+    @property
+    def reference_ladder(self) -> tuple[float, float]:
+        """Strain per rate and transient of the ladder the model biases are measured on
+        (``reference.strain_per_rate``, ``transient_strain``; default the quick preset's,
+        2 and 0.5): its protocol term is zero by definition."""
+        quick = preset("quick")
+        return (float(self.reference.get("strain_per_rate", quick.strain_per_rate[0])),
+                float(self.reference.get("transient_strain", quick.transient_strain)))
 
     @property
     def default_length(self) -> float:
@@ -550,6 +585,54 @@ class ErrorModel:
                 else f"at the nearest calibrated length below, L {nearest:g}")
         return _bound_term("finite_size", group, f"largest |bias| + noise over the "
                            f"{len(group)} calibrated point(s) {rule}")
+
+    def protocol_term(self, strain: float, transient: float, phi: float, eps: float,
+                      length: float, adaptive: bool = False) -> ErrorTerm:
+        """The protocol (ladder) error of rungs of ``strain`` after ``transient`` at a point.
+
+        Zero on the reference ladder (:attr:`reference_ladder`, by definition: the model
+        biases are measured on it); measured where ``ladder_bias`` has an entry of this
+        ladder at the point (``sqrt(bias^2 + noise^2)``); elsewhere the largest
+        ``|bias| + noise`` over the ladder's calibrated points; a ladder without any
+        entry takes the term of the calibrated ladder (the reference included) of the
+        nearest strain (``|ln strain ratio|``; on a tie the shorter strain, then the
+        nearer transient).  ``adaptive`` rungs (at least ``strain``, extended while
+        their block error is high) take the term of the fixed ladder at ``strain``,
+        *estimated* (they are not calibrated as such).
+        """
+        ref = self.reference_ladder
+        if adaptive:
+            fixed = self.protocol_term(strain, transient, phi, eps, length)
+            return replace(fixed, status="estimated",
+                           source=f"estimated: adaptive rungs of at least strain {strain:g}: "
+                                  f"the term of the fixed ladder ({fixed.source})")
+        if _close(strain, ref[0]) and _close(transient, ref[1]):
+            return ErrorTerm("protocol", 0.0, "measured",
+                             f"the reference ladder (strain {strain:g} per rate, transient "
+                             f"{transient:g}): zero by definition, the error model's biases "
+                             "are measured on it", 0.0, 0.0)
+        mine = [e for e in self.ladder_bias if e.on_ladder(strain, transient)]
+        for e in mine:
+            if e.at(phi, eps, length):
+                status, src = self._label(e.measured, f"ladder strain {strain:g}, transient "
+                                          f"{transient:g} against strain {ref[0]:g}, "
+                                          f"transient {ref[1]:g} measured at phi {phi:g}, "
+                                          f"eps {eps:g}, L {length:g}, {e.seeds} seeds")
+                return ErrorTerm("protocol", e.combined, status, src, e.value, e.noise)
+        what = f"ladder strain {strain:g}, transient {transient:g}"
+        if mine:
+            return _bound_term("protocol", mine, f"largest |bias| + noise of the {what} over "
+                               f"its {len(mine)} calibrated point(s)")
+        ladders = {(e.strain_per_rate, e.transient_strain) for e in self.ladder_bias} | {ref}
+        s, t = min(ladders, key=lambda lt: (round(abs(math.log(lt[0] / strain)), 9), lt[0],
+                                            abs(lt[1] - transient)))
+        near = self.protocol_term(s, t, phi, eps, length) if (s, t) == ref else \
+            _bound_term("protocol", [e for e in self.ladder_bias if e.on_ladder(s, t)],
+                        f"largest |bias| + noise of the ladder strain {s:g}, transient {t:g}")
+        return replace(near, status="estimated",
+                       source=f"estimated: the {what} is not calibrated; the term of the "
+                              f"nearest calibrated strain, {s:g} (transient {t:g}): "
+                              f"{near.source}")
 
     def seed_scatter_measured_at(self, phi: float, eps: float, length: float) -> bool:
         """Whether the error model has a measured seed scatter at this point and box."""
@@ -699,7 +782,7 @@ class Plan:
     model : ModelParams
     error_model_path : str
     systematics : str
-        ``"count"``: the target bounds all four terms; ``"report"``: it bounds
+        ``"count"``: the target bounds all five terms; ``"report"``: it bounds
         statistics (+) extrapolation only, the model and finite-size terms are
         reported beside it (:data:`SYSTEMATICS`).
     min_seeds : int or None
@@ -747,7 +830,7 @@ class Plan:
 
     @property
     def counted(self) -> tuple[str, ...]:
-        """The terms counted toward the target (all four with ``count``, statistics and
+        """The terms counted toward the target (all five with ``count``, statistics and
         extrapolation with ``report``)."""
         return TERMS if self.systematics == "count" else PRECISION_TERMS
 
@@ -759,7 +842,7 @@ class Plan:
 
     @property
     def predicted_total(self) -> float:
-        """Quadrature sum of all four predicted terms."""
+        """Quadrature sum of all five predicted terms."""
         return _quadrature(*(self.terms[t].value for t in TERMS))
 
     @property
@@ -769,7 +852,7 @@ class Plan:
 
     @property
     def predicted_systematic(self) -> float:
-        """Quadrature sum of the predicted model and finite-size terms."""
+        """Quadrature sum of the predicted model, finite-size and protocol terms."""
         return _quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
 
     @property
@@ -869,7 +952,8 @@ class Plan:
         if len(self.ladder_options) > 1:
             lines.append("  strain per rung, by predicted cost: " + "; ".join(
                 f"{'adaptive from ' if o['adaptive'] else 'fixed '}{o['strain_per_rate']:g}: "
-                f"{o['seeds']} seeds, statistics {100 * o['statistics']:.3g} %, "
+                f"{o['seeds']} seeds, statistics {100 * o['statistics']:.3g} %, protocol "
+                f"{100 * o['protocol']:.3g} % ({o['protocol_status']}), "
                 f"{o['cpu_seconds']:.3g} CPU-s" + (" (chosen)" if o["chosen"] else "")
                 for o in self.ladder_options))
         lines.append("predicted error split (relative; share allowed):")
@@ -884,11 +968,11 @@ class Plan:
                       f"{100 * self.target:.3g} %: statistics (+) extrapolation; "
                       "--systematics report)",
                       f"  {'systematic':<14s} {100 * self.predicted_systematic:6.2f} %  "
-                      "(model (+) finite size, reported beside the target)",
-                      f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  (all four)"]
+                      "(model (+) finite size (+) protocol, reported beside the target)",
+                      f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  (all five)"]
         else:
             lines.append(f"  {'total':<14s} {100 * self.predicted_total:6.2f} %  "
-                         f"(target {100 * self.target:.3g} %: all four; --systematics count)")
+                         f"(target {100 * self.target:.3g} %: all five; --systematics count)")
         budget = ("no limit" if self.max_cpu_hours is None
                   else f"limit {self.max_cpu_hours:g} CPU-h")
         most = self.cpu_seconds_per_seed_max / self.cpu_seconds_per_seed
@@ -906,7 +990,7 @@ class Plan:
 
 def _totals(counted: float, systematic: float, total: float) -> dict[str, float]:
     """The sums of a split: ``counted`` (against the target), ``systematic`` (model (+)
-    finite size) and ``total`` (all four)."""
+    finite size (+) protocol) and ``total`` (all five)."""
     return {"counted": counted, "systematic": systematic, "total": total}
 
 
@@ -936,6 +1020,9 @@ class LadderOption:
     rel_sd: float
     source: str
     cpu_seconds: float = math.nan
+    protocol: ErrorTerm = field(default_factory=lambda: ErrorTerm("protocol", 0.0,
+                                                                  "estimated", ""))
+    shares: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def statistics(self) -> float:
@@ -946,16 +1033,24 @@ class LadderOption:
         """JSON-compatible summary (``Plan.ladder_options``)."""
         return {"strain_per_rate": self.strain, "transient_strain": self.transient,
                 "adaptive": self.adaptive, "seeds": self.seeds,
-                "statistics": self.statistics, "cpu_seconds": self.cpu_seconds,
+                "statistics": self.statistics, "protocol": self.protocol.value,
+                "protocol_status": self.protocol.status, "cpu_seconds": self.cpu_seconds,
                 "chosen": chosen}
 
 
-def _cheapest_option(options: Sequence[LadderOption]) -> LadderOption:
-    """The option of the least predicted cost; options within :data:`COST_TIE` of it
-    cost the same, and the smaller predicted statistical error, then the fixed strain,
-    decide: the seed scatter was measured on fixed-strain rungs, so at the same strain
-    the fixed ladder predicts the same error at its exact cost, while the adaptive
-    rungs' cost is only a lower bound (at phi 0.7 they ran 4x their prediction)."""
+def _cheapest_option(options: Sequence[LadderOption], protocol_limit: float = math.inf
+                     ) -> LadderOption:
+    """The option of the least predicted cost among those whose protocol term is within
+    ``protocol_limit`` (if none is: the smallest protocol term, then the cost); options
+    within :data:`COST_TIE` of the least cost cost the same, and the smaller predicted
+    statistical error, then the fixed strain, decide: the seed scatter was measured on
+    fixed-strain rungs, so at the same strain the fixed ladder predicts the same error at
+    its exact cost, while the adaptive rungs' cost is only a lower bound (at phi 0.7 they
+    ran 4x their prediction)."""
+    within = [o for o in options if o.protocol.value <= protocol_limit * (1 + 1e-9)]
+    if not within:
+        return min(options, key=lambda o: (o.protocol.value, o.cpu_seconds))
+    options = within
     least = min(o.cpu_seconds for o in options)
     same = [o for o in options if o.cpu_seconds <= least * (1 + COST_TIE)]
     return min(same, key=lambda o: (round(o.statistics, 12), o.adaptive))
@@ -1035,7 +1130,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         The first round runs at least this many seeds (>= 3; not with a fixed
         ``seeds``); the controller may add more.
     systematics
-        ``"count"`` (default): the target bounds the total of all four terms;
+        ``"count"`` (default): the target bounds the total of all five terms;
         ``"report"``: it bounds statistics (+) extrapolation only, and the model and
         finite-size terms are computed and reported but neither counted nor chosen
         against: fixed settings are kept whatever their systematic error, unfixed
@@ -1089,13 +1184,18 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     model_term = em.with_reference(model_term)
     if systematics == "count":
         _check_reachable(target, model_term, fs, fixed)
-        rest = math.sqrt(target**2 - model_term.value**2 - fs.value**2)
-        sys_shares = {"model": max(model_term.value, MODEL_SHARE * target),
-                      "finite_size": max(fs.value, fs_limit)}
-    else:  # reported beside the target: no share of it
-        rest, sys_shares = target, {"model": math.nan, "finite_size": math.nan}
-    shares = {"statistics": rest / math.sqrt(2), "extrapolation": rest / math.sqrt(2),
-              **sys_shares}
+
+    def shares_with(protocol: ErrorTerm) -> dict[str, float]:
+        """The shares of every term with a ladder of this protocol term."""
+        if systematics == "report":  # reported beside the target: no share of it
+            return {"statistics": target / math.sqrt(2), "extrapolation": target / math.sqrt(2),
+                    "model": math.nan, "finite_size": math.nan, "protocol": math.nan}
+        room = target**2 - model_term.value**2 - fs.value**2 - protocol.value**2
+        rest = math.sqrt(room) if room > 0 else 0.0
+        return {"statistics": rest / math.sqrt(2), "extrapolation": rest / math.sqrt(2),
+                "model": max(model_term.value, MODEL_SHARE * target),
+                "finite_size": max(fs.value, fs_limit),
+                "protocol": max(protocol.value, PROTOCOL_SHARE * target)}
 
     integration = contact.integration(fixed.get("skin"))
     model = replace(contact.model_params(), eps=eps)
@@ -1125,9 +1225,13 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     measured_here = em.seed_scatter_measured_at(phi, eps, length)
 
     def option(strain: float, transient: float, adaptive: bool) -> LadderOption:
-        """Seeds, ladder and predicted statistics of one strain per rung."""
+        """Seeds, ladder, protocol term and predicted statistics of one strain per rung."""
         stat1, src = em.seed_scatter_at(phi, eps, length, strain)
-        if "seeds" in fixed:
+        protocol = em.protocol_term(strain, transient, phi, eps, length, adaptive)
+        shares = shares_with(protocol)
+        if shares["statistics"] <= 0:  # the systematic terms alone reach the target
+            n = int(fixed.get("seeds", min_seeds or MIN_SEEDS))
+        elif "seeds" in fixed:
             n = int(fixed["seeds"])
         elif measured_here:
             n = max(min_seeds or MIN_SEEDS,
@@ -1143,7 +1247,8 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         block = (min(0.5, rule.block_factor * shares["statistics"] * math.sqrt(n))
                  if adaptive else 0.0)
         lad = _make_ladder(rates, strain, transient, sample_every, block, rule)
-        return LadderOption(strain, transient, adaptive, n, lad, stat1, src)
+        return LadderOption(strain, transient, adaptive, n, lad, stat1, src, protocol=protocol,
+                            shares=shares)
 
     options = [option(strain, transient, not strain_fixed)]
     if not strain_fixed and measured_here and "transient_strain" not in fixed:
@@ -1151,19 +1256,30 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         options += [option(float(s["strain_per_rate"]), float(s["transient_strain"]), False)
                     for s in em.seed_scatter_at_point(phi, eps, length)
                     if math.isfinite(s["transient_strain"])]
+    protocol_limit = PROTOCOL_SHARE * target
+    if not strain_fixed and "transient_strain" not in fixed \
+            and all(o.protocol.value > protocol_limit for o in options) \
+            and not any(not o.adaptive and _close(o.strain, em.reference_ladder[0])
+                        and _close(o.transient, em.reference_ladder[1]) for o in options):
+        # every ladder breaks its protocol share: the reference ladder (protocol zero)
+        options.append(option(*em.reference_ladder, False))
 
     draft = Plan(phi=phi, eps=eps, target=target, contact=contact, length=length,
                  ladder=options[0].ladder, rule=rule, seeds=(), seed_cap=None,
                  fixed=tuple(k for k in TARGET_FIXABLE if k in fixed), terms={},
-                 shares=shares, extend_rates=not ladder_fixed, add_seeds="seeds" not in fixed,
+                 shares=options[0].shares, extend_rates=not ladder_fixed,
+                 add_seeds="seeds" not in fixed,
                  cpu_seconds=0.0, cpu_seconds_per_seed=0.0, cpu_seconds_per_seed_max=0.0,
                  jobs=max(1, int(jobs)), max_cpu_hours=budget, integration=integration,
                  model=model, error_model_path=em.path, systematics=systematics,
                  min_seeds=min_seeds, fixed_values=dict(fixed))
     options = [replace(o, cpu_seconds=o.seeds * draft.seed_cost(o.ladder)) for o in options]
-    chosen = _cheapest_option(options)
+    chosen = _cheapest_option(options, protocol_limit)
+    if systematics == "count":
+        _check_reachable(target, model_term, fs, fixed, chosen.protocol)
     ladder, n0, stat1, stat_src = chosen.ladder, chosen.seeds, chosen.rel_sd, chosen.source
-    draft = replace(draft, ladder=ladder,
+    shares = chosen.shares
+    draft = replace(draft, ladder=ladder, shares=shares,
                     ladder_options=tuple(o.to_dict(o is chosen) for o in options))
     draft.run_params(int(fixed.get("first_seed", 1)))  # validates the fixed settings
     per_seed = draft.seed_cost(ladder)
@@ -1189,6 +1305,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                                    "controlled)"),
         "model": model_term,
         "finite_size": fs,
+        "protocol": chosen.protocol,
     }
     return replace(draft, seeds=seeds, seed_cap=cap, terms=terms,
                    cpu_seconds=per_seed * n0, cpu_seconds_per_seed=per_seed,
@@ -1196,17 +1313,23 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
 
 def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
-                     fixed: Mapping[str, Any]) -> None:
+                     fixed: Mapping[str, Any], protocol: ErrorTerm | None = None) -> None:
     """Refuse a target below the fixed error terms (one line, naming the fix)."""
-    floor = _quadrature(model.value, fs.value)
+    prot = protocol.value if protocol is not None else 0.0
+    floor = _quadrature(model.value, fs.value, prot)
     if floor < target:
         return
     causes = []
-    if set(ContactModel.SETTINGS) & set(fixed) or model.value >= fs.value:
+    if set(ContactModel.SETTINGS) & set(fixed) or model.value >= max(fs.value, prot):
         causes.append(f"model error {100 * model.value:.2g} % ({model.status})")
-    if "length" in fixed or fs.value > model.value:
+    if "length" in fixed or fs.value > max(model.value, prot):
         causes.append(f"finite-size error {100 * fs.value:.2g} % ({fs.status})")
-    fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length") if k in fixed]
+    if protocol is not None and ({"strain_per_rate", "transient_strain", "preset"} & set(fixed)
+                                 or prot > max(model.value, fs.value)):
+        causes.append(f"protocol error {100 * prot:.2g} % ({protocol.status})")
+    fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length",
+                                                "strain_per_rate", "transient_strain",
+                                                "preset") if k in fixed]
     advice = (f"leave out {' '.join(fix)} or raise --target-error above {floor:.2g}" if fix
               else f"raise --target-error above {floor:.2g}")
     raise ValueError(f"target_error = {target:g} is unreachable: the "
@@ -1261,8 +1384,8 @@ class TargetResult:
         the statistical part only; use :attr:`sigma_y_err`).
     sigma_y, sigma_y_err : float
         sigma_y and the error the target bounds (:attr:`counted`): with
-        ``systematics="count"`` the **total** (statistics, extrapolation, model and
-        finite size in quadrature), with ``"report"`` statistics (+) extrapolation
+        ``systematics="count"`` the **total** (statistics, extrapolation, model,
+        finite size and protocol in quadrature), with ``"report"`` statistics (+) extrapolation
         (:attr:`sys_err`, :attr:`total_err` give the rest); NaN when there is no sigma_y.
     stat_err : float
         The statistical part (absolute).
@@ -1301,7 +1424,7 @@ class TargetResult:
 
     @property
     def total(self) -> float:
-        """The achieved total relative error (all four terms)."""
+        """The achieved total relative error (all five terms)."""
         return _quadrature(*(self.split[t].value for t in TERMS))
 
     @property
@@ -1313,17 +1436,18 @@ class TargetResult:
 
     @property
     def systematic(self) -> float:
-        """The achieved model (+) finite-size relative error."""
+        """The achieved model (+) finite-size (+) protocol relative error."""
         return _quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def sys_err(self) -> float:
-        """``sigma_y_sys_err``: model (+) finite size, absolute (NaN without sigma_y)."""
+        """``sigma_y_sys_err``: model (+) finite size (+) protocol, absolute (NaN without
+        sigma_y)."""
         return self.systematic * self.sigma_y
 
     @property
     def total_err(self) -> float:
-        """``sigma_y_total_err``: all four terms, absolute (NaN without sigma_y)."""
+        """``sigma_y_total_err``: all five terms, absolute (NaN without sigma_y)."""
         return self.total * self.sigma_y
 
     def errors_json(self) -> dict[str, Any]:
@@ -1339,10 +1463,12 @@ class TargetResult:
         return _json_safe({
             "target": self.plan.target, "met": self.met,
             "systematics": self.plan.systematics, "counted": planned["counted"],
-            "sigma_y_err_is": ("total: statistics (+) extrapolation (+) model (+) finite size"
+            "sigma_y_err_is": ("total: statistics (+) extrapolation (+) model (+) finite size "
+                               "(+) protocol"
                                if self.plan.systematics == "count" else
-                               "statistics (+) extrapolation; model (+) finite size in "
-                               "sigma_y_sys_err, all four in sigma_y_total_err"),
+                               "statistics (+) extrapolation; model (+) finite size (+) "
+                               "protocol in "
+                               "sigma_y_sys_err, all five in sigma_y_total_err"),
             "settings": planned["settings"], "fixed": planned["fixed"],
             "fixed_values": planned["fixed_values"],
             "max_cpu_hours": self.plan.max_cpu_hours, "dump_frames": self.dump_frames,
@@ -1465,6 +1591,7 @@ def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
                                    change, noise),
         "model": track.plan.terms["model"],
         "finite_size": track.plan.terms["finite_size"],
+        "protocol": track.plan.terms["protocol"],
     }
 
 
