@@ -605,7 +605,8 @@ class ErrorModel:
             fixed = self.protocol_term(strain, transient, phi, eps, length)
             return replace(fixed, status="estimated",
                            source=f"estimated: adaptive rungs of at least strain {strain:g}: "
-                                  f"the term of the fixed ladder ({fixed.source})")
+                                  "the term of the fixed ladder ("
+                                  f"{fixed.source.removeprefix('estimated: ')})")
         if _close(strain, ref[0]) and _close(transient, ref[1]):
             return ErrorTerm("protocol", 0.0, "measured",
                              f"the reference ladder (strain {strain:g} per rate, transient "
@@ -632,7 +633,7 @@ class ErrorModel:
         return replace(near, status="estimated",
                        source=f"estimated: the {what} is not calibrated; the term of the "
                               f"nearest calibrated strain, {s:g} (transient {t:g}): "
-                              f"{near.source}")
+                              f"{near.source.removeprefix('estimated: ')}")
 
     def seed_scatter_measured_at(self, phi: float, eps: float, length: float) -> bool:
         """Whether the error model has a measured seed scatter at this point and box."""
