@@ -69,10 +69,10 @@ from typing import Any
 import numpy as np
 
 from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
-from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, preset
+from wetgran.params import LadderParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
-from wetgran.target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ErrorModel
+from wetgran.target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ContactModel, ErrorModel
 from wetgran.versions import versions
 
 HERE = Path(__file__).resolve().parent
@@ -95,35 +95,22 @@ LONG = LadderParams(**{**QUICK.to_dict(),
                        "strain_per_rate": 4.0, "transient_strain": 1.0, "sample_every": 200})
 
 
-@dataclass(frozen=True)
-class Model:
-    """A contact model of the study (``name`` as in the error model)."""
-
-    name: str
-    integrator: str
-    dt: float
-    C: float
-    exponent: float = 0.5
-
-    def integration(self) -> IntegrationParams:
-        """Its :class:`IntegrationParams`."""
-        return IntegrationParams(integrator=self.integrator, dt=self.dt)
-
-    def model(self) -> ModelParams:
-        """Its :class:`ModelParams` (``eps`` set per point)."""
-        return ModelParams(C=self.C, exponent=self.exponent)
-
-    def describe(self) -> dict[str, Any]:
-        """The settings, for the JSON files."""
-        return {"integrator": self.integrator, "dt": self.dt, "C": self.C,
-                "exponent": self.exponent}
+def _model(name: str, integrator: str, dt: float, C: float) -> ContactModel:
+    """A contact model of the study (``name`` as in the error model), n = 1/2; its cost
+    per atom-step is what the study measures, so it is NaN here."""
+    return ContactModel(name, integrator, dt, C, 0.5, cpu_per_atom_step=math.nan)
 
 
-GEAR = Model("gear", "gear", 0.001, 300.0)
-SOFT = Model("soft", "verlet", 0.002, 100.0)
-DEFAULT = Model("default", "verlet", 0.001, 300.0)
-SOFT30 = Model("soft30", "verlet", 0.004, 30.0)
-SOFT10 = Model("soft10", "verlet", 0.008, 10.0)
+def _settings(m: ContactModel) -> dict[str, Any]:
+    """The settings of a model, for the JSON files."""
+    return {"integrator": m.integrator, "dt": m.dt, "C": m.C, "exponent": m.exponent}
+
+
+GEAR = _model("gear", "gear", 0.001, 300.0)
+SOFT = _model("soft", "verlet", 0.002, 100.0)
+DEFAULT = _model("default", "verlet", 0.001, 300.0)
+SOFT30 = _model("soft30", "verlet", 0.004, 30.0)
+SOFT10 = _model("soft10", "verlet", 0.008, 10.0)
 REFERENCE = GEAR
 CANDIDATES = (SOFT, DEFAULT, SOFT30, SOFT10)
 
@@ -135,7 +122,7 @@ class Study:
     prefix: str
     phi: float
     eps: float
-    model: Model
+    model: ContactModel
     ladder: LadderParams
     seeds: int
     length: float = LENGTH
@@ -152,7 +139,7 @@ class Study:
 
     def runs(self) -> list[RunParams]:
         """The run parameters, seeds 1..n (the ids ``wetgran measure`` gives them)."""
-        return [_run_params(self.point, seed, self.ladder, self.model.model(),
+        return [_run_params(self.point, seed, self.ladder, self.model.model_params(),
                             self.model.integration()) for seed in range(1, self.seeds + 1)]
 
 
@@ -272,7 +259,7 @@ def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
     n = len(runs)
     row: dict[str, Any] = {
         "name": s.name, "phi": s.phi, "eps": s.eps, "length": s.length,
-        "model": s.model.name, **s.model.describe(),
+        "model": s.model.name, **_settings(s.model),
         "rates": [float(r) for r in s.ladder.rates],
         "strain_per_rate": s.ladder.strain_per_rate[0],
         "transient_strain": s.ladder.transient_strain, "seeds": n,
@@ -318,7 +305,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
     by_model = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
                 "soft30": "soft30", "soft10": "soft10"}
     models: list[dict[str, Any]] = []
-    unstable: list[tuple[Model, list[Mapping[str, Any]]]] = []
+    unstable: list[tuple[ContactModel, list[Mapping[str, Any]]]] = []
     for mod in (SOFT, DEFAULT, SOFT30, SOFT10, GEAR):
         mine = [r for r in rows.values() if r and r["model"] == mod.name and r["length"] == LENGTH]
         atom_steps = sum(r["atom_steps_finished"] for r in mine)
@@ -337,7 +324,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                          "noise": noise, "seeds": r["seeds"], "measured": True})
         if not bias:
             continue
-        models.append({"name": mod.name, **mod.describe(),
+        models.append({"name": mod.name, **_settings(mod),
                        "cpu_per_atom_step": sum(r["cpu_s_finished"] for r in mine) / atom_steps,
                        "measured": True, "bias": bias,
                        **({"note": "the reference itself (bias 0 by definition); its distance "
@@ -347,7 +334,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
     for mod, mine in unstable:  # recorded so that the planner refuses them (stable: false)
         failed = "; ".join(f"{r['failed_runs']} of {r['seeds']} seeds at phi {r['phi']:g}, "
                            f"eps {r['eps']:g} ({r['flags'][0]})" for r in mine if r["failed_runs"])
-        models.append({"name": mod.name, **mod.describe(), "stable": False, "measured": True,
+        models.append({"name": mod.name, **_settings(mod), "stable": False, "measured": True,
                        "cpu_per_atom_step": same.get(mod.integrator, math.nan),
                        "note": f"fails the run guards: {failed}; cpu_per_atom_step is that of "
                                f"the {mod.integrator} model at dt {DEFAULT.dt:g} (estimated)",
@@ -401,7 +388,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
     return {
         "format": ERROR_MODEL_FORMAT, "format_version": ERROR_MODEL_VERSION, "measured": True,
         "source": source,
-        "reference": {**REFERENCE.describe(), "ladder": "quick preset (rates 0.05 ... 0.004, "
+        "reference": {**_settings(REFERENCE), "ladder": "quick preset (rates 0.05 ... 0.004, "
                       "strain 2 per rate, transient 0.5), 16 seeds (32 at phi 0.7)",
                       "length": LENGTH,
                       "converged": CONVERGED,
@@ -460,7 +447,7 @@ def run(out: Path, jobs: int, only: Sequence[str] = ()) -> None:
             continue
         print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
         measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
-                model=s.model.model(), integration=s.model.integration(), jobs=jobs)
+                model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
