@@ -23,7 +23,22 @@ points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
   (``cal.sh``'s ``cheap_s1`` sampled every 0.2 tau and stopped: too few samples);
 * ``cheap_L40``: the soft model at L = 40 (4 seeds; 16 at phi 0.7), for the finite-size term;
 * ``reflong``: the independent long reference (Gear C 300, rates 0.05 ... 0.0024,
-  strain 4 per rate, transient 1, 8 seeds), used by ``bench_target.py``.
+  strain 4 per rate, transient 1, 8 seeds), used by ``bench_target.py``;
+* at the phase diagram's 14 other points with a yield stress (``GRID_SOFT``,
+  ``GRID_DEFAULT``): ``ref_quick`` (8 seeds), the point's own model on the quick
+  ladder (``cheap_quick`` or ``default_quick``, 20 seeds: the very runs of the
+  point's exported command, same ids) and the same at L = 40 (``cheap_L40`` or
+  ``default_L40``, 4 seeds);
+* ``stiff_quick``: C 1000 at dt 0.0005 (Verlet, 8 seeds) at ``CONVERGED_POINTS``,
+  for the reference's own distance from a converged model.
+
+The runs files of the first calibration (the first two points) are gone; their rows
+are in ``benchmarks/calibration_results.json``, and ``--rows-from`` carries them into
+a new reduction (a study is taken from the table only when its runs are not all in the
+given runs files and the table's row has its seeds and settings)::
+
+    .venv/bin/python benchmarks/bench_calibration.py --reduce-only --out grid_0.62_0.01.h5 \
+        --runs-from grid_*.h5 stiff.h5 --rows-from benchmarks/calibration_results.json
 
 Reduction (every number with its seeds; relative numbers are fractions of sigma_y):
 
@@ -48,7 +63,8 @@ Reduction (every number with its seeds; relative numbers are fractions of sigma_
   over one seed's relative error of sigma_y on the same ladder (``soft_s1``), the
   smaller of the two points;
 * ``reference.converged``: the reference's own distance from the converged
-  contact model, **estimated** from the issue-8 leads (not run here).
+  contact model, ``stiff_quick / ref_quick - 1`` per point (the model-bias noise
+  rule); **estimated** from the issue-8 leads while no ``stiff_quick`` is stored.
 
 Writes ``workflow/wetgran/data/error_model.json`` (``--model-out``) and the table
 ``benchmarks/calibration_results.json`` (every study: sigma_y, error, seeds,
@@ -82,7 +98,21 @@ RESULTS = HERE / "calibration_results.json"
 MODEL_OUT = ROOT / "workflow" / "wetgran" / "data" / "error_model.json"
 
 POINTS = ((0.8, 0.01), (0.7, 0.05))
+"""The points of the first calibration (every study of it, see :func:`studies`)."""
 LENGTH = 20.0
+GRID_SOFT = ((0.62, 0.01), (0.66, 0.01), (0.7, 0.01), (0.74, 0.01), (0.74, 0.05),
+             (0.74, 0.1), (0.78, 0.01), (0.78, 0.05), (0.78, 0.1), (0.8, 0.05), (0.82, 0.01))
+GRID_DEFAULT = ((0.8, 0.1), (0.82, 0.05), (0.82, 0.1))
+"""The other points of the phase diagram (issue 9, ``docs/data/phase_diagram.json``) that
+have a yield stress, by the contact model they were measured with: the soft model, and
+the default model (C 300 dt 0.001: C 100 breaks the overlap guard at the three densest
+wet points).  Each gets the grid studies of :func:`studies`."""
+GRID_SEEDS = {"ref": 8, "model": 20, "large": 4}
+"""Seeds of the grid studies: the reference (Gear), the point's own model (the 20 seeds
+of the phase diagram's runs: the same run ids, see ``grid_model_seeds``) and L = 40."""
+GRID_MODEL_SEEDS = {(0.74, 0.1): 8}
+"""Where the phase diagram's runs are not on the quick ladder (phi 0.74, eps 0.1 ran on
+the target mode's extendable ladder), the model study has its own 8 seeds."""
 QUICK = preset("quick")
 S1 = LadderParams(**{**QUICK.to_dict(), "strain_per_rate": 1.0, "transient_strain": 0.25,
                      "sample_every": 50})
@@ -111,8 +141,13 @@ SOFT = _model("soft", "verlet", 0.002, 100.0)
 DEFAULT = _model("default", "verlet", 0.001, 300.0)
 SOFT30 = _model("soft30", "verlet", 0.004, 30.0)
 SOFT10 = _model("soft10", "verlet", 0.008, 10.0)
+STIFF = _model("stiff", "verlet", 0.0005, 1000.0)
+"""The converged model's stand-in: C 1000 at dt 0.0005 (the issue-8 leads: C 3000 at dt
+0.0002 gives the same sigma_y at phi 0.8, eps 0.01), for ``reference.converged``."""
 REFERENCE = GEAR
 CANDIDATES = (SOFT, DEFAULT, SOFT30, SOFT10)
+MODEL_PREFIX = {"soft": ("cheap_quick", "cheap_L40"), "default": ("default_quick", "default_L40")}
+"""Study prefixes of a model on the quick ladder at L = 20 and at L = 40."""
 
 
 @dataclass(frozen=True)
@@ -165,7 +200,28 @@ def studies() -> list[Study]:
                 Study("soft10", phi, eps, SOFT10, QUICK, 8)]
     for phi, eps in POINTS:
         out.append(Study("reflong", phi, eps, REFERENCE, LONG, 8))
+    for model, grid in ((SOFT, GRID_SOFT), (DEFAULT, GRID_DEFAULT)):
+        own, large = MODEL_PREFIX[model.name]
+        for phi, eps in grid:
+            n_model = GRID_MODEL_SEEDS.get((phi, eps), GRID_SEEDS["model"])
+            out += [Study("ref_quick", phi, eps, REFERENCE, QUICK, GRID_SEEDS["ref"]),
+                    Study(own, phi, eps, model, QUICK, n_model),
+                    Study(large, phi, eps, model, QUICK, GRID_SEEDS["large"], length=40.0)]
+    for phi, eps in CONVERGED_POINTS:
+        out.append(Study("stiff_quick", phi, eps, STIFF, QUICK, CONVERGED_SEEDS))
     return out
+
+
+CONVERGED_POINTS = ((0.66, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1))
+"""Where the reference's distance from the converged model is measured (``stiff_quick``
+against ``ref_quick``, 8 seeds): the lowest and the highest pressure of the phase
+diagram's points with a yield stress, a middle one and the first calibration's point."""
+CONVERGED_SEEDS = 8
+
+
+def calibrated_points() -> list[tuple[float, float]]:
+    """Every point of the calibration, the first two and the grid's."""
+    return [*POINTS, *GRID_SOFT, *GRID_DEFAULT]
 
 
 CONVERGED = {
@@ -297,6 +353,30 @@ def _bias(row: Mapping[str, Any], ref: Mapping[str, Any]) -> tuple[float, float]
     return row["sigma_y"] / ref["sigma_y"] - 1, math.hypot(row["rel_err"], ref["rel_err"])
 
 
+def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
+    """``reference.converged``: ``stiff_quick / ref_quick - 1`` at each point where both are
+    stored (the same noise rule as a model bias), or the estimate :data:`CONVERGED` while
+    none is."""
+    points = []
+    for phi, eps in CONVERGED_POINTS:
+        ref = rows.get(f"ref_quick_{phi:g}_{eps:g}")
+        stiff = rows.get(f"stiff_quick_{phi:g}_{eps:g}")
+        if _usable(ref) and _usable(stiff):
+            value, noise = _bias(stiff, ref)
+            points.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
+                           "noise": noise, "seeds": stiff["seeds"],
+                           "against_seeds": ref["seeds"], "measured": True})
+    if not points:
+        return CONVERGED
+    return {"model": {**_settings(STIFF), "name": STIFF.name}, "measured": True,
+            "points": points,
+            "source": f"measured: sigma_y of {STIFF.describe()} over sigma_y of the reference "
+                      f"- 1, quick ladder, {CONVERGED_SEEDS} seeds, at {len(points)} point(s); "
+                      "elsewhere the largest |bias| + noise over them (estimated); the issue-8 "
+                      "leads give C 3000 (dt 0.0002) = C 1000 (dt 0.0005) within 1.6 % at phi "
+                      "0.8, eps 0.01"}
+
+
 def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> dict[str, Any]:
     """The error model (``docs/target.md``) from the rows of :func:`reduce_study`."""
     def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
@@ -315,7 +395,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         if not mine or not atom_steps:
             continue  # not calibrated yet
         bias = []
-        for phi, eps in POINTS:
+        for phi, eps in calibrated_points():
             ref, r = row("ref_quick", phi, eps), row(by_model[mod.name], phi, eps)
             if not (_usable(ref) and _usable(r)):
                 continue
@@ -340,13 +420,15 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                                f"the {mod.integrator} model at dt {DEFAULT.dt:g} (estimated)",
                        "bias": []})
     finite, scatter = [], []
-    for phi, eps in POINTS:
-        small, big = row("cheap_quick", phi, eps), row("cheap_L40", phi, eps)
-        if _usable(small) and _usable(big):
-            value, noise = _bias(small, big)
-            finite.append({"phi": phi, "eps": eps, "length": LENGTH, "against": big["length"],
-                           "value": value, "noise": noise, "seeds": big["seeds"],
-                           "model": "soft", "measured": True})
+    for phi, eps in calibrated_points():
+        for name, (own, large) in MODEL_PREFIX.items():
+            small, big = row(own, phi, eps), row(large, phi, eps)
+            if _usable(small) and _usable(big):
+                value, noise = _bias(small, big)
+                finite.append({"phi": phi, "eps": eps, "length": LENGTH,
+                               "against": big["length"], "value": value, "noise": noise,
+                               "seeds": big["seeds"], "model": name, "measured": True})
+    for phi, eps in POINTS:  # the seed scatter of the first calibration only
         for prefix in ("soft_s1", "cheap_quick"):  # the target ladder's scatter first
             r = row(prefix, phi, eps)
             if _usable(r):
@@ -391,7 +473,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         "reference": {**_settings(REFERENCE), "ladder": "quick preset (rates 0.05 ... 0.004, "
                       "strain 2 per rate, transient 0.5), 16 seeds (32 at phi 0.7)",
                       "length": LENGTH,
-                      "converged": CONVERGED,
+                      "converged": converged(rows),
                       "strain_per_rate": ref_ladder[0], "transient_strain": ref_ladder[1]},
         "models": models, "finite_size": finite, "seed_scatter": scatter,
         "ladder_bias": ladder_bias,
@@ -399,23 +481,53 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
     }
 
 
-def reduce(results: Runs, model_out: Path, results_out: Path) -> dict[str, Any]:
-    """Reduce the stored runs; write the error model and the table; return the rows."""
+def table_rows(path: Path | None) -> dict[str, dict[str, Any]]:
+    """The study rows of an earlier table (``--rows-from``), by study name."""
+    if path is None:
+        return {}
+    import json
+
+    doc = json.loads(path.read_text())
+    return {n: dict(r) for n, r in doc.get("studies", {}).items() if r}
+
+
+def reduce(results: Runs, model_out: Path, results_out: Path,
+           earlier: Mapping[str, Mapping[str, Any]] | None = None,
+           earlier_name: str = "") -> dict[str, Any]:
+    """Reduce the stored runs; write the error model and the table; return the rows.
+
+    A study whose runs are not all stored takes its row from ``earlier`` (the table of an
+    earlier reduction, ``--rows-from``) when that row has the study's seeds and settings:
+    the runs files of the first calibration are gone, its table is what is left of them.
+    """
     all_studies = studies()
     rows = {s.name: reduce_study(s, results) for s in all_studies}
+    carried = []
+    for s in all_studies:
+        old = (earlier or {}).get(s.name)
+        if rows[s.name] is None and old and old["seeds"] == s.seeds and \
+                old["length"] == s.length and old["dt"] == s.model.dt and old["C"] == s.model.C:
+            rows[s.name] = {**old, "from_table": earlier_name}
+            carried.append(s.name)
     done = [n for n, r in rows.items() if r]
     missing = [n for n, r in rows.items() if not r]
     unstable = sorted({r["model"] for r in rows.values() if r and r["failed_runs"]})
     date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     files = " --runs-from ".join(results.names)
     source = (f"python benchmarks/bench_calibration.py --reduce-only --out {files} "
-              f"({date}, wetgran {versions().get('wetgran', '?')}): L = 20 calibration at "
-              f"phi 0.8, eps 0.01 and phi 0.7, eps 0.05 against Gear dt 0.001 C 300 (quick, "
-              f"16 and 32 seeds); {len(done)} of {len(all_studies)} studies reduced"
+              + (f" --rows-from {earlier_name}" if earlier_name else "")
+              + f" ({date}, wetgran {versions().get('wetgran', '?')}): L = 20 calibration at "
+              f"{len(calibrated_points())} points against Gear dt 0.001 C 300 (quick ladder; "
+              f"16 and 32 seeds at phi 0.8, eps 0.01 and phi 0.7, eps 0.05, "
+              f"{GRID_SEEDS['ref']} at the phase diagram's other points); {len(done)} of "
+              f"{len(all_studies)} studies reduced"
+              + (f"; {len(carried)} from the table {earlier_name} (their runs files are "
+                 f"gone): {', '.join(carried)}" if carried else "")
               + (f"; not yet stored: {', '.join(missing)}" if missing else "")
               + (f"; failed the run guards, not candidates: {', '.join(unstable)}"
                  if unstable else "")
-              + "; reference.converged is estimated from the issue-8 leads")
+              + ("; reference.converged is estimated from the issue-8 leads"
+                 if converged(rows) is CONVERGED else "; reference.converged measured"))
     doc = error_model(rows, source)
     ErrorModel.from_dict(doc)  # the target mode must read it
     write_json_atomic(doc, model_out)
@@ -463,6 +575,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--runs-from", type=Path, nargs="*", default=(),
                     help="more results files to read runs from (read only; e.g. a copy of "
                     "the lead's cal.h5 next to an --out with runs it lacks)")
+    ap.add_argument("--rows-from", type=Path, default=None,
+                    help="table of an earlier reduction (e.g. a copy of "
+                    "benchmarks/calibration_results.json): the rows of studies whose runs "
+                    "are in no runs file are taken from it")
     ap.add_argument("--model-out", type=Path, default=MODEL_OUT,
                     help="error model to write (default the package's)")
     ap.add_argument("--results-out", type=Path, default=RESULTS,
@@ -472,6 +588,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bench_calibration: --jobs {args.jobs} is below 1: give --jobs 1 or more",
               file=sys.stderr)
         return 2
+    if args.rows_from is not None and not args.rows_from.is_file():
+        print(f"bench_calibration: --rows-from {args.rows_from} is not a file: give the table "
+              "of an earlier reduction", file=sys.stderr)
+        return 2
     if args.reduce_only and not any(p.exists() for p in (args.out, *args.runs_from)):
         print(f"bench_calibration: --out {args.out} does not exist: give the results file of "
               "the calibration runs (or --runs-from)", file=sys.stderr)
@@ -479,7 +599,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.reduce_only:
         run(args.out, args.jobs, args.only)
     runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from)])
-    rows = reduce(runs, args.model_out, args.results_out)
+    rows = reduce(runs, args.model_out, args.results_out, table_rows(args.rows_from),
+                  str(args.rows_from) if args.rows_from else "")
     _print(rows)
     print(f"wrote {args.model_out} and {args.results_out}", file=sys.stderr)
     return 0

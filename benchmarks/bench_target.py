@@ -141,7 +141,7 @@ def _terms(phi: float, eps: float) -> tuple[float, float]:
     em = load_error_model()
     contact = next((c for c in em.models if c.name == DEFAULT.name), None)
     model = em.model_term(contact, phi, eps, LENGTH) if contact else None
-    model = em.with_reference(model) if model else None  # as the planner reports it
+    model = em.with_reference(model, phi, eps, LENGTH) if model else None  # as planned
     finite = em.finite_size_term(phi, eps, LENGTH)
     return (model.value if model else math.nan), (finite.value if finite else math.nan)
 

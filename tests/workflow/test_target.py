@@ -219,6 +219,38 @@ def test_reference_distance_from_converged_is_folded_into_the_model_term() -> No
     assert "converged model, -3 +- 4 % (estimated, not measured)" in p.terms["model"].source
 
 
+CONVERGED_POINTS = {"measured": True, "points": [
+    {"phi": 0.8, "eps": 0.01, "length": 6, "value": -0.01, "noise": 0.02, "seeds": 8},
+    {"phi": 0.7, "eps": 0.05, "length": 6, "value": 0.03, "noise": 0.01, "seeds": 8}]}
+"""reference.converged measured at two points (the per-point schema)."""
+
+
+@pytest.mark.parametrize(("point", "status", "ref_value", "ref_noise", "how"), [
+    (POINT, "measured", -0.01, 0.02, "measured here, 8 seeds"),
+    ((0.75, 0.01), "estimated", 0.04, 0.0, "largest |bias| + noise over its 2 calibrated"),
+])
+def test_converged_per_point_is_measured_there_and_bounded_elsewhere(
+        point: tuple[float, float], status: str, ref_value: float, ref_noise: float,
+        how: str) -> None:
+    """Per-point reference.converged: its entry at a calibrated point (measured when the
+    model's bias is too), elsewhere the largest |value| + noise, 3 + 1 = 4 % (estimated)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["reference"]["converged"] = copy.deepcopy(CONVERGED_POINTS)
+    p = plan(point, 0.2, error_model=ErrorModel.from_dict(data))
+    model = p.terms["model"]
+    own = 0.01 * math.sqrt(2) if point == POINT else 0.02  # the model's own term
+    assert model.value == pytest.approx(math.sqrt(own**2 + ref_value**2 + ref_noise**2))
+    assert model.status == status
+    assert how in model.source
+
+
+def test_converged_points_must_not_be_empty() -> None:
+    data = copy.deepcopy(ERROR_MODEL)
+    data["reference"]["converged"] = {"measured": True, "points": []}
+    with pytest.raises(ValueError, match="reference.converged.points is empty"):
+        ErrorModel.from_dict(data)
+
+
 def test_placeholder_numbers_are_never_measured() -> None:
     data = copy.deepcopy(ERROR_MODEL)
     data["measured"] = False

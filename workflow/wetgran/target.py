@@ -474,6 +474,15 @@ class ErrorModel:
                             for s in data.get("seed_scatter", ()))
             ladder = LadderRule(**{k: float(v) for k, v in data["ladder"].items()})
             reference = dict(data.get("reference", {}))
+            conv = reference.get("converged")
+            if isinstance(conv, Mapping) and "points" in conv:
+                conv_top = top and bool(conv.get("measured", True))
+                points = tuple(entry({**e, "measured": conv_top and e.get("measured", True)})
+                               for e in conv["points"])
+                if not points:
+                    raise ValueError("reference.converged.points is empty: give at least one "
+                                     "point or the single value of the older schema")
+                reference["converged"] = {**conv, "points": points}
         except KeyError as exc:
             raise ValueError(f"{where} lacks the key {exc.args[0]!r}: see docs/target.md for "
                              "the schema") from None
@@ -502,10 +511,17 @@ class ErrorModel:
         """The box length the planner chooses when the user does not (reference, else 20)."""
         return float(self.reference.get("length", 20.0))
 
-    def with_reference(self, term: ErrorTerm) -> ErrorTerm:
+    def with_reference(self, term: ErrorTerm, phi: float | None = None,
+                       eps: float | None = None, length: float | None = None) -> ErrorTerm:
         """``term`` (a model's error against the reference) folded with the reference's
-        own distance from a converged model, ``reference["converged"]`` (if given):
-        ``sqrt(term^2 + value^2 + noise^2)``; *estimated* unless both are measured.
+        own distance from a converged model, ``reference["converged"]`` (if given).
+
+        ``converged`` is either one number (``value``, ``noise``, ``measured``: the older
+        schema, the same everywhere) or a list of ``points`` (bias entries, as a model's
+        ``bias``): measured at a calibrated ``(phi, eps, length)``
+        (``sqrt(term^2 + value^2 + noise^2)``), elsewhere the largest ``|value| + noise``
+        over the points, *estimated*.  The folded term is *estimated* unless both parts
+        are measured at this point.
 
         The reference's term is the same for every candidate model, so the planner
         chooses the model on ``term`` alone and reports the folded one.
@@ -513,12 +529,29 @@ class ErrorModel:
         conv = self.reference.get("converged")
         if not isinstance(conv, Mapping):
             return term
-        value, noise = float(conv.get("value", 0.0)), abs(float(conv.get("noise", 0.0)))
-        measured = self.measured and bool(conv.get("measured", True)) and term.measured
-        extra = (f"; with the reference against a converged model, {100 * value:+.2g} +- "
-                 f"{100 * noise:.2g} % ("
-                 + ("measured" if conv.get("measured", True) else "estimated, not measured")
-                 + ")")
+        points = conv.get("points")
+        if points:
+            here = None
+            if phi is not None and eps is not None and length is not None:
+                here = next((e for e in points if e.at(phi, eps, length)), None)
+            if here is not None:
+                value, noise, ref_measured = here.value, here.noise, here.measured
+                how = (f"measured here, {here.seeds} seeds" if here.measured
+                       else "placeholder number, not measured")
+            else:
+                worst = max(points, key=lambda e: e.bound)
+                value, noise, ref_measured = worst.bound, 0.0, False
+                how = (f"estimated: the largest |bias| + noise over its {len(points)} "
+                       f"calibrated point(s), at phi {worst.phi:g}, eps {worst.eps:g}")
+            extra = (f"; with the reference against a converged model, {100 * value:+.2g} "
+                     f"+- {100 * noise:.2g} % ({how})")
+        else:
+            value, noise = float(conv.get("value", 0.0)), abs(float(conv.get("noise", 0.0)))
+            ref_measured = bool(conv.get("measured", True))
+            extra = (f"; with the reference against a converged model, {100 * value:+.2g} +- "
+                     f"{100 * noise:.2g} % ("
+                     + ("measured" if ref_measured else "estimated, not measured") + ")")
+        measured = self.measured and ref_measured and term.measured
         return ErrorTerm(term.name, _quadrature(term.value, value, noise),
                          "measured" if measured else "estimated", term.source + extra,
                          term.bias, term.noise)
@@ -1182,7 +1215,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
     contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
                                           MODEL_SHARE * target)
-    model_term = em.with_reference(model_term)
+    model_term = em.with_reference(model_term, phi, eps, length)
     if systematics == "count":
         _check_reachable(target, model_term, fs, fixed)
 
