@@ -84,6 +84,7 @@ from typing import Any
 
 import numpy as np
 
+from wetgran import fitting
 from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
 from wetgran.params import LadderParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
@@ -595,6 +596,7 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
         stiff, big = row("stiff_quick", phi, eps), row(large, phi, eps)
         lines.append(f"| {phi:g} | {eps:g} | {name} | {sy(m)} | {sy(ref)} | {rel(m, ref)} | "
                      f"{sy(stiff)} | {rel(stiff, ref)} | {sy(big)} | {rel(m, big)} |")
+    lines += ["", *b_table(rows)]
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
              and (r["phi"], r["eps"]) in POINTS]
     if extra:
@@ -605,6 +607,61 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
             lines.append(f"* phi {r['phi']:g}, eps {r['eps']:g}: {sy(r)}, bias "
                          f"{rel(r, ref)}")
     return "\n".join(lines) + "\n"
+
+
+def b_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
+    """Eq. 7's B and the free exponents of the same points measured three ways: the
+    point's own model at L 20 (the phase diagram's), the reference at L 20, the point's
+    model at L 40; only points where all three are stored."""
+    sets: dict[str, list[Mapping[str, Any]]] = {"own model, L 20": [], "reference, L 20": [],
+                                                "own model, L 40": []}
+    for phi, eps in calibrated_points():
+        name = "default" if (phi, eps) in set(GRID_DEFAULT) else "soft"
+        own, large = MODEL_PREFIX[name]
+        trio = [rows.get(f"{p}_{phi:g}_{eps:g}") for p in (own, "ref_quick", large)]
+        if all(_usable(r) for r in trio):
+            for key, r in zip(sets, trio, strict=True):
+                sets[key].append(r)
+    out: dict[str, Any] = {}
+    for key, sel in sets.items():
+        if len(sel) < 4:
+            continue
+        a = ([r["phi"] for r in sel], [r["eps"] for r in sel], [r["sigma_y"] for r in sel],
+             [r["sigma_y_err"] for r in sel])
+        b = fitting.fit_eq7(*a)
+        free = fitting.fit_eq7_free(*a)
+        out[key] = {"points": len(sel), "B": b.prefactor, "B_err": b.scaled_error("prefactor"),
+                    "reduced_chi2": b.reduced_chi2,
+                    **{n: free.params[n] for n in ("eps_exponent", "phi_exponent")},
+                    **{f"{n}_err": free.scaled_error(n)
+                       for n in ("eps_exponent", "phi_exponent")}}
+    return out
+
+
+def b_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
+    """The Markdown of :func:`b_fits`."""
+    fits = b_fits(rows)
+    if not fits:
+        return ["B of Eq. 7 per set: fewer than 4 points with all three sets stored."]
+    first = next(iter(fits.values()))
+    lines = [f"**B of Eq. 7 on the same {first['points']} points, three ways** (errors "
+             "scaled by sqrt(chi2/dof) where above 1; free exponents of eps and of "
+             "phi/(phi_rcp - phi), phi_rcp 0.84):", "",
+             "| set | B | chi2/dof | B / B(own model, L 20) | eps exponent | phi exponent |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    base = fits.get("own model, L 20")
+    for key, f in fits.items():
+        ratio = "-"
+        if base:
+            r = f["B"] / base["B"]
+            rel = math.hypot(f["B_err"] / f["B"], base["B_err"] / base["B"])
+            ratio = f"{r:.3f} +- {r * rel:.3f}"
+        lines.append(f"| {key} | {f['B']:.4f} +- {f['B_err']:.4f} | {f['reduced_chi2']:.1f} | "
+                     f"{ratio} | {f['eps_exponent']:.3f} +- {f['eps_exponent_err']:.3f} | "
+                     f"{f['phi_exponent']:.3f} +- {f['phi_exponent_err']:.3f} |")
+    lines += ["", "The ratio's error treats the sets as independent; they share packings "
+              "and seeds 1 ... n, so it is probably an overestimate."]
+    return lines
 
 
 def _print(rows: Mapping[str, Mapping[str, Any] | None]) -> None:
