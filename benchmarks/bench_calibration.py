@@ -144,6 +144,9 @@ DEFAULT = _model("default", "verlet", 0.001, 300.0)
 SOFT30 = _model("soft30", "verlet", 0.004, 30.0)
 SOFT10 = _model("soft10", "verlet", 0.008, 10.0)
 STIFF = _model("stiff", "verlet", 0.0005, 1000.0)
+HERTZ = ContactModel("hertz", "verlet", 0.001, 1e5, 1.5, cpu_per_atom_step=math.nan)
+"""The Hertz law, n = 3/2 (C 1e5, dt 0.001: the issue-8 lead), against the paper's
+n = 1/2 reference: how much B depends on the force law."""
 """The converged model's stand-in: C 1000 at dt 0.0005 (the issue-8 leads: C 3000 at dt
 0.0002 gives the same sigma_y at phi 0.8, eps 0.01), for ``reference.converged``."""
 REFERENCE = GEAR
@@ -211,6 +214,8 @@ def studies() -> list[Study]:
                     Study(large, phi, eps, model, QUICK, GRID_SEEDS["large"], length=40.0)]
     for phi, eps in CONVERGED_POINTS:
         out.append(Study("stiff_quick", phi, eps, STIFF, QUICK, CONVERGED_SEEDS))
+    for phi, eps in CONVERGED_POINTS:
+        out.append(Study("hertz_quick", phi, eps, HERTZ, QUICK, CONVERGED_SEEDS))
     return out
 
 
@@ -385,10 +390,10 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         return rows.get(f"{prefix}_{phi:g}_{eps:g}")
 
     by_model = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
-                "soft30": "soft30", "soft10": "soft10"}
+                "soft30": "soft30", "soft10": "soft10", "hertz": "hertz_quick"}
     models: list[dict[str, Any]] = []
     unstable: list[tuple[ContactModel, list[Mapping[str, Any]]]] = []
-    for mod in (SOFT, DEFAULT, SOFT30, SOFT10, GEAR):
+    for mod in (SOFT, DEFAULT, SOFT30, SOFT10, HERTZ, GEAR):
         mine = [r for r in rows.values() if r and r["model"] == mod.name and r["length"] == LENGTH]
         atom_steps = sum(r["atom_steps_finished"] for r in mine)
         if mine and any(r["failed_runs"] for r in mine):
@@ -582,11 +587,14 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
         "  Verlet C 300 dt 0.001, at the three densest wet points where C 100 breaks the",
         "  overlap guard) against the reference, Gear C 300 dt 0.001;",
         "* **converged**: C 1000 dt 0.0005 (Verlet) against the reference;",
+        "* **n 3/2**: the Hertz law (n = 3/2, C 1e5, Verlet dt 0.001) against the",
+        "  reference's n = 1/2 (Eq. 3a as printed);",
         "* **finite size**: the point's model at L = 20 against L = 40.",
         "",
         "| phi | eps | model | sigma_y (model) | sigma_y (reference) | model bias | "
-        "sigma_y (C 1000) | converged | sigma_y (L 40) | finite size |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "sigma_y (C 1000) | converged | sigma_y (n 3/2) | n 3/2 | sigma_y (L 40) | "
+        "finite size |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     grid_default = set(GRID_DEFAULT)
     for phi, eps in sorted(calibrated_points()):
@@ -594,8 +602,10 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
         own, large = MODEL_PREFIX[name]
         m, ref = row(own, phi, eps), row("ref_quick", phi, eps)
         stiff, big = row("stiff_quick", phi, eps), row(large, phi, eps)
+        hertz = row("hertz_quick", phi, eps)
         lines.append(f"| {phi:g} | {eps:g} | {name} | {sy(m)} | {sy(ref)} | {rel(m, ref)} | "
-                     f"{sy(stiff)} | {rel(stiff, ref)} | {sy(big)} | {rel(m, big)} |")
+                     f"{sy(stiff)} | {rel(stiff, ref)} | {sy(hertz)} | {rel(hertz, ref)} | "
+                     f"{sy(big)} | {rel(m, big)} |")
     lines += ["", *b_table(rows)]
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
              and (r["phi"], r["eps"]) in POINTS]
