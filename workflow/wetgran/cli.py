@@ -337,12 +337,16 @@ def _target_mode(opts: dict[str, Any]) -> bool:
 
 
 def target_plans(opts: dict[str, Any], phis: Sequence[float],
-                 epss: Sequence[float]) -> list[Any]:
+                 epss: Sequence[float], error_model: Any = None) -> list[Any]:
     """The :class:`wetgran.target.Plan` of every point of target-mode options ``opts``
-    (the merged options of ``measure`` or ``sweep``)."""
+    (the merged options of ``measure`` or ``sweep``).
+
+    ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
+    the one ``opts`` names (``wetgran export --error-model`` re-plans exported points
+    with it)."""
     from .target import TARGET_FIXABLE, load_error_model, plan
 
-    em = load_error_model(opts.get("error_model"))
+    em = error_model if error_model is not None else load_error_model(opts.get("error_model"))
     fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}
     if "rates" in fixed:
         fixed["rates"] = tuple(float(r) for r in fixed["rates"])
@@ -525,20 +529,42 @@ def _export_parser(sub: Any) -> None:
     p = sub.add_parser("export", help="the phase diagram of results files as one JSON file",
                        description="Write the measurements of one or more results files, the "
                        "commands that reproduce them and the fits of Eqs. 6 and 7 (also with "
-                       "free exponents) to one small JSON file, atomically.")
-    p.add_argument("files", type=Path, nargs="+", metavar="RESULTS.h5",
-                   help="results files (HDF5) of 'wetgran measure' or 'wetgran sweep'")
+                       "free exponents) to one small JSON file, atomically. A phase-diagram "
+                       "JSON written before is a source too: its points are carried over, "
+                       "and a point also in a results file is replaced by that one. With "
+                       "--error-model, the model, finite-size and protocol errors of every "
+                       "target point are re-evaluated without rerunning anything.")
+    p.add_argument("files", type=Path, nargs="+", metavar="FILE",
+                   help="results files (HDF5) of 'wetgran measure' or 'wetgran sweep', or "
+                        "phase-diagram JSON files written by 'wetgran export'")
     p.add_argument("--out", type=Path, default=Path("phase_diagram.json"),
                    help="JSON file to write (default phase_diagram.json)")
+    p.add_argument("--error-model", default=None, metavar="JSON",
+                   help="re-evaluate the model, finite-size and protocol errors of every "
+                        "target point with this error model ('package': the one shipped "
+                        "with wetgran); statistics and extrapolation stay as measured "
+                        "(default: nothing is re-evaluated)")
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .phase_data import export_phase_diagram
 
-    doc = export_phase_diagram(args.files, args.out)
+    doc = export_phase_diagram(args.files, args.out, error_model=args.error_model)
+    for r in doc.get("replaced", []):
+        print(f"wetgran export: note: {r['key']} of '{r['source']}' replaced by the one in "
+              f"'{r['by']}'", file=sys.stderr)
     points = doc["points"]
     with_number = sum(p["sigma_y"] is not None for p in points)
     print(f"{len(points)} point(s), {with_number} with a yield stress: {args.out}")
+    em = doc.get("error_model")
+    if em is not None:
+        left = em["not_re_evaluated"]
+        changed = em["sigma_y_err_changed"]
+        reasons = [f"{list(left.values()).count(why)} {why}" for why in sorted(set(left.values()))]
+        print(f"error model {em['path']}: systematic terms re-evaluated at "
+              f"{len(em['re_evaluated'])} target point(s), {len(left)} left as they were"
+              + (f" ({'; '.join(reasons)})" if left else "")
+              + f"; sigma_y_err changed at {len(changed)} (--systematics count)")
     return 0
 
 

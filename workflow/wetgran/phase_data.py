@@ -74,11 +74,15 @@ __all__ = [
     "FLAG_SHEAR_BANDING",
     "FORMAT",
     "FORMAT_VERSION",
+    "PACKAGE_ERROR_MODEL",
     "PhaseJSON",
     "build_document",
+    "error_model_record",
     "export_phase_diagram",
     "load_phase_json",
     "measure_command",
+    "replan",
+    "resplit",
     "scaling_fits",
     "target_command",
     "write_json_atomic",
@@ -368,6 +372,267 @@ def _target_fields(record: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------
+# re-evaluating the systematic terms with another error model
+# --------------------------------------------------------------------------------------
+
+PACKAGE_ERROR_MODEL = "package"
+"""The name that selects the error model shipped in the package (``--error-model package``;
+a file of that name is given as ``./package``)."""
+SPLIT_KEYS = ("value", "status", "measured", "source")
+"""The fields of each term of an exported ``target.split``."""
+_TERM_SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent", "length")
+"""Fixable settings the model and finite-size terms depend on (with the ladder's strain,
+transient and adaptivity, which the protocol term depends on)."""
+
+
+def error_model_record(error_model: Any) -> tuple[Any, dict[str, Any]]:
+    """The error model and how a document names it: ``{"path", "sha256", "source"}``.
+
+    Parameters
+    ----------
+    error_model
+        A path, :data:`PACKAGE_ERROR_MODEL` (the one shipped in the package, named
+        ``wetgran/data/error_model.json`` as in the target records), or a
+        :class:`wetgran.target.ErrorModel` (its ``sha256`` is then null: the object has
+        no file).
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read or is not a valid error model (one line).
+    """
+    import hashlib
+    import importlib.resources
+
+    from .target import ErrorModel, load_error_model
+
+    if isinstance(error_model, ErrorModel):
+        return error_model, {"path": error_model.path or None, "sha256": None,
+                             "source": error_model.source}
+    if str(error_model) == PACKAGE_ERROR_MODEL:
+        em = load_error_model(None)
+        data = (importlib.resources.files("wetgran") / "data" / "error_model.json").read_bytes()
+        name = SHIPPED_ERROR_MODEL
+    else:
+        em = load_error_model(error_model)  # the readable one-line errors
+        data, name = Path(error_model).read_bytes(), str(error_model)
+    return em, {"path": name, "sha256": hashlib.sha256(data).hexdigest(), "source": em.source}
+
+
+def _term_settings(p: Any) -> tuple[Any, ...]:
+    """What a plan's model, finite-size and protocol terms depend on."""
+    lad = p.ladder
+    return (p.integration.integrator, p.integration.dt, p.integration.dt_rate,
+            p.integration.dt_exponent, p.model.C, p.model.exponent, p.length,
+            tuple(lad.strain_per_rate), lad.transient_strain, lad.block_error > 0)
+
+
+def replan(entry: Mapping[str, Any], error_model: Any) -> Any:
+    """The plan of an exported target point, rebuilt from its ``command`` with ``error_model``.
+
+    The command is parsed by the CLI's own parser and planned by
+    :func:`wetgran.cli.target_plans` (the path of ``--dry-run``), with two changes: the
+    error model is ``error_model`` instead of the one the command names, and the budget
+    (``--max-cpu-hours``) is left out: it caps the seeds only, not the error terms, and
+    the costs of another error model could refuse a budget the measurement ran within.
+    A setting the command leaves to the planner (the contact model, the box, the ladder)
+    must come out as the planner chose it with the point's own error model (the one its
+    command names), or the terms would be those of another measurement.
+
+    Parameters
+    ----------
+    entry
+        A point of a phase-diagram document with a target-mode ``command``.
+    error_model : wetgran.target.ErrorModel
+
+    Returns
+    -------
+    wetgran.target.Plan
+
+    Raises
+    ------
+    ValueError
+        If the command is not a target-mode ``wetgran measure`` line, the planner refuses
+        it with ``error_model`` (one line naming the point), it plans another point, or a
+        setting it chose differs from the measured one.
+    """
+    import contextlib
+    import io
+
+    from . import cli
+    from .target import load_error_model
+
+    key = entry.get("key")
+    argv = shlex.split(str(entry.get("command") or ""))
+    if argv[:2] != ["wetgran", "measure"]:
+        raise ValueError(f"point {key}: its command {entry.get('command')!r} is not a "
+                         "'wetgran measure' line")
+    stderr = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(stderr):
+            args = cli.build_parser().parse_args(argv[1:])
+    except SystemExit:
+        why = (stderr.getvalue().strip().splitlines() or ["invalid options"])[-1]
+        raise ValueError(f"point {key}: its command cannot be parsed ({why})") from None
+    opts = cli._merged(args)
+    if "target_error" not in opts:
+        raise ValueError(f"point {key}: its command has no --target-error: not a target "
+                         "measurement")
+    opts.pop("max_cpu_hours", None)
+    own = opts.pop("error_model", None)
+
+    def planned(em: Any) -> Any:
+        try:
+            return cli.target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
+        except ValueError as exc:
+            raise ValueError(f"point {key}: cannot re-plan with the error model "
+                             f"'{em.path or '(object)'}': {str(exc).splitlines()[0]}") from None
+
+    p = planned(error_model)
+    if not all(math.isclose(a, float(entry[b]), rel_tol=1e-9)
+               for a, b in ((p.phi, "phi"), (p.eps, "eps"), (p.length, "length"))):
+        raise ValueError(f"point {key}: its command plans phi {p.phi:g}, eps {p.eps:g}, "
+                         f"L {p.length:g}, not the point's")
+    ladder_fixed = "preset" in p.fixed or {"strain_per_rate", "transient_strain"} <= set(p.fixed)
+    if ladder_fixed and set(_TERM_SETTINGS) <= set(p.fixed):
+        return p
+    # a setting chosen by the planner: it must be the one chosen for the measurement
+    try:
+        original = load_error_model(own)
+    except ValueError as exc:
+        raise ValueError(f"point {key}: its command leaves settings to the planner, and its "
+                         f"own error model is needed to check them: {exc}") from None
+    was = _term_settings(planned(original))
+    if _term_settings(p) != was:
+        raise ValueError(f"point {key}: with the error model '{error_model.path or '(object)'}' "
+                         "the planner chooses other settings (contact model, box or ladder) "
+                         "than those measured: its terms cannot be re-evaluated without "
+                         "rerunning it; fix them in the command or remeasure")
+    return p
+
+
+def _resplit_point(entry: Mapping[str, Any], em: Any, info: Mapping[str, Any]
+                   ) -> tuple[dict[str, Any], str | None]:
+    """``entry`` with its systematic terms from ``em``, and None; or ``entry`` unchanged and
+    the reason it is not re-evaluated."""
+    from .target import PRECISION_TERMS, SYSTEMATIC_TERMS, TERMS, _quadrature
+
+    tgt = entry.get("target")
+    if not isinstance(tgt, Mapping):
+        return dict(entry), "not a target measurement (no target record)"
+    if entry.get("sigma_y") is None:
+        why = entry.get("withheld") or "no plateau or a run stopped by a run guard"
+        return dict(entry), f"no sigma_y ({why})"
+    if not entry.get("command"):
+        return dict(entry), ("no command to rebuild its plan from ("
+                             f"{entry.get('command_note', 'none exported')})")
+    p = replan(entry, em)
+    before = tgt["split"]
+    split = {t: dict(before[t]) for t in TERMS if t in before}
+    for t in SYSTEMATIC_TERMS:
+        term = p.terms[t].to_dict()
+        split[t] = {k: term.get(k) for k in SPLIT_KEYS}
+    split = {t: split[t] for t in TERMS if t in split}
+    values = {t: _number(split[t]["value"]) for t in split}
+    if not all(math.isfinite(values.get(t, math.nan)) for t in PRECISION_TERMS):
+        return dict(entry), "its statistics or extrapolation term is null"
+    counted = _quadrature(*(values[t] for t in p.counted))
+    systematic = _quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
+    total = _quadrature(*(values[t] for t in TERMS))
+    sigma = float(entry["sigma_y"])
+    no_plateau = any(str(f).endswith(":no_plateau") for f in entry.get("flags", ()))
+    met = counted <= float(tgt["target"]) and not no_plateau
+    old = {k: tgt.get(k) for k in ("counted", "systematic", "total", "met", "flags")}
+    old.update({k: entry.get(k) for k in ("sigma_y_err", "sigma_y_sys_err",
+                                          "sigma_y_total_err")})
+    for k in ("split_before", "resplit"):  # an earlier re-evaluation: nothing is lost
+        if k in tgt:
+            old[k] = tgt[k]
+    flags = list(tgt.get("flags", []))
+    if met and not tgt.get("met"):
+        flags = [f for f in flags if not str(f).startswith("target_not_met")]
+    elif tgt.get("met") and not met:
+        flags.append(f"target_not_met: {100 * counted:.3g} % above the target "
+                     f"{100 * float(tgt['target']):.3g} % with the error model {info['path']}")
+    out = dict(entry)
+    if p.systematics == "count":
+        out["sigma_y_err"] = counted * sigma
+        note = (f"changed from {old['sigma_y_err']!r} to {out['sigma_y_err']!r}: with "
+                "--systematics count it is the total, which holds the re-evaluated terms")
+    else:
+        note = ("unchanged: with --systematics report it is statistics (+) extrapolation, "
+                "which are kept as measured")
+    out["sigma_y_sys_err"] = systematic * sigma
+    out["sigma_y_total_err"] = total * sigma
+    out["target"] = {**tgt, "split": split, "counted": counted, "systematic": systematic,
+                     "total": total, "met": met, "flags": flags, "split_before": before,
+                     "resplit": {"error_model": dict(info), "sigma_y_err": note,
+                                 "before": old}}
+    return out, None
+
+
+def _resplit_points(points: Sequence[Mapping[str, Any]], error_model: Any
+                    ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The points with re-evaluated systematic terms and the document's ``error_model``."""
+    em, info = error_model_record(error_model)
+    out, skipped, changed = [], {}, []
+    for entry in points:
+        new, why = _resplit_point(entry, em, info)
+        if why is not None:
+            skipped[str(entry["key"])] = why
+        elif new.get("sigma_y_err") != entry.get("sigma_y_err"):
+            changed.append(str(entry["key"]))
+        out.append(new)
+    record = {**info, "re_evaluated": [str(p["key"]) for p in out
+                                       if str(p["key"]) not in skipped],
+              "not_re_evaluated": skipped, "sigma_y_err_changed": changed}
+    return out, record
+
+
+def resplit(document: Mapping[str, Any], error_model: Any) -> dict[str, Any]:
+    """A phase-diagram document with the systematic terms re-evaluated by ``error_model``.
+
+    Nothing is rerun: the plan of every target point with a ``sigma_y`` is rebuilt from
+    its ``command`` (:func:`replan`); its model, finite-size and protocol terms replace
+    those of ``target.split`` (the previous split is kept as ``target.split_before``);
+    statistics and extrapolation stay as measured.  ``target.counted``, ``systematic``,
+    ``total``, ``met`` (counted error at or below the target, no ``no_plateau`` flag),
+    ``sigma_y_sys_err`` and ``sigma_y_total_err`` are recomputed; ``sigma_y_err`` changes
+    only with ``--systematics count`` (it is then the total).  ``target.resplit`` names
+    the error model and holds the numbers before.  Points without a target record or
+    without a ``sigma_y`` are left as they are (listed in ``error_model.not_re_evaluated``
+    with the reason).  The scaling fits are recomputed.
+
+    Parameters
+    ----------
+    document
+        A phase-diagram document (:func:`build_document`, :func:`load_phase_json`); not
+        modified.
+    error_model
+        As for :func:`error_model_record`.
+
+    Returns
+    -------
+    dict
+        The new document, with the top-level ``error_model``: ``path``, ``sha256``,
+        ``source``, ``re_evaluated``, ``not_re_evaluated``, ``sigma_y_err_changed``.
+
+    Raises
+    ------
+    ValueError
+        If the error model cannot be read, or a target point cannot be re-planned with it
+        (:func:`replan`).
+    """
+    import copy
+
+    doc = copy.deepcopy(dict(document))
+    points, doc["error_model"] = _resplit_points(doc["points"], error_model)
+    doc["points"] = points
+    doc["fits"] = scaling_fits(points)
+    return _clean(doc)
+
+
+# --------------------------------------------------------------------------------------
 # scaling fits (Eqs. 6 and 7)
 # --------------------------------------------------------------------------------------
 
@@ -561,15 +826,52 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
     return entry
 
 
-def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
-    """The phase-diagram document of one or more results files (see the module docstring).
+def _is_phase_json(path: Path) -> bool:
+    """Whether ``path`` is a phase-diagram JSON document (suffix ``.json``, or a file that
+    starts like JSON and whose ``format`` is :data:`FORMAT`) rather than a results file."""
+    if path.suffix.lower() == ".json":
+        return True
+    try:
+        with path.open("rb") as f:
+            head = f.read(64).lstrip()
+    except OSError:
+        return False  # ResultsFile names the problem
+    if not head.startswith(b"{"):
+        return False
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def build_document(sources: Iterable[str | os.PathLike[str]], *,
+                   error_model: Any = None) -> dict[str, Any]:
+    """The phase-diagram document of results files and exported documents (module docstring).
+
+    Parameters
+    ----------
+    sources
+        Results files (HDF5) and phase-diagram JSON documents written by
+        :func:`export_phase_diagram` (suffix ``.json``, or a file whose ``format`` is
+        :data:`FORMAT`).  The points of a JSON source are carried over as they are
+        (``source``, ``runs``, ``command``, ...; the version indices of their runs
+        remapped into this document's ``versions``); a point that is also in a results
+        file is replaced by the results file's one (listed in ``replaced``).
+    error_model
+        ``None`` (default): nothing is re-evaluated.  Otherwise the error model whose
+        model, finite-size and protocol terms replace those of every target point
+        (:func:`resplit`): a :class:`wetgran.target.ErrorModel`, a path, or
+        :data:`PACKAGE_ERROR_MODEL` (``"package"``) for the one shipped in the package.
 
     Raises
     ------
     ResultsFileError
         If a file is missing, foreign, or a measurement lacks a required entry.
     ValueError
-        If no file holds a measurement, or two files hold the same state point.
+        If no file holds a measurement, two results files (or two JSON documents) hold
+        the same state point, or a target point cannot be re-planned with
+        ``error_model``.
     """
     paths = [Path(s) for s in sources]
     if not paths:
@@ -578,8 +880,26 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
     version_counts: list[int] = []
     version_index: dict[str, int] = {}
     points: dict[str, dict[str, Any]] = {}
-    described = []
+    described: list[dict[str, Any]] = []
+    documents: list[tuple[Path, dict[str, Any], dict[str, Any]]] = []
+
+    def version_of(text: str, versions: Mapping[str, Any]) -> int:
+        if text not in version_index:
+            version_index[text] = len(version_sets)
+            version_sets.append(dict(versions))
+            version_counts.append(0)
+        return version_index[text]
+
     for path in paths:
+        if _is_phase_json(path):
+            doc = _read_document(path)
+            entry = {"path": str(path), "format": FORMAT, "n_points": len(doc["points"]),
+                     "created_utc": doc.get("created_utc")}
+            if "error_model" in doc:
+                entry["error_model"] = doc["error_model"]
+            described.append(entry)
+            documents.append((path, doc, entry))
+            continue
         rf = ResultsFile(path)
         meta = rf.run_metadata()  # also raises for a missing file
         try:
@@ -593,12 +913,8 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
             targets = {}
         used = {r for g in groups.values() for r in _json_field(g.get("run_ids", "[]"))}
         for rid in sorted(used & set(meta)):
-            text = json.dumps(meta[rid]["versions"], sort_keys=True)
-            if text not in version_index:
-                version_index[text] = len(version_sets)
-                version_sets.append(dict(meta[rid]["versions"]))
-                version_counts.append(0)
-            version_counts[version_index[text]] += 1
+            version_counts[version_of(json.dumps(meta[rid]["versions"], sort_keys=True),
+                                      meta[rid]["versions"])] += 1
         for key, tree in groups.items():
             tgt = targets.get(key)
             entry = _point(key, tree, meta, version_index, path,
@@ -609,6 +925,43 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
             points[key] = entry
         described.append({"path": str(path), "n_runs": len(meta),
                           "n_measurements": len(groups)})
+    from_results = set(points)
+    carried: dict[str, Path] = {}
+    replaced: list[dict[str, str]] = []
+    for path, doc, entry in documents:
+        sets = [s.get("versions", {}) if isinstance(s, Mapping) else {}
+                for s in doc.get("versions", [])]
+        kept, counted_runs = 0, set()
+        for i, point in enumerate(doc["points"]):
+            for name in ("key", "phi", "eps", "length"):
+                if not isinstance(point, Mapping) or name not in point:
+                    raise ResultsFileError(f"point {i} of phase-diagram file '{path}' lacks "
+                                           f"{name!r}: rerun 'wetgran export'")
+            key = str(point["key"])
+            if key in from_results:
+                replaced.append({"key": key, "source": str(path),
+                                 "by": str(points[key]["source"])})
+                continue
+            if key in carried:
+                raise ValueError(f"state point {key} is in both '{carried[key]}' and '{path}': "
+                                 "export them separately or remove one")
+            carried[key] = path
+            new = dict(point)
+            runs = []
+            for run in point.get("runs", []):
+                run = dict(run)
+                index = run.get("versions")
+                if isinstance(index, int) and 0 <= index < len(sets):
+                    run["versions"] = version_of(json.dumps(sets[index], sort_keys=True),
+                                                 sets[index])
+                    if run.get("run_id") not in counted_runs:
+                        counted_runs.add(run.get("run_id"))
+                        version_counts[run["versions"]] += 1
+                runs.append(run)
+            new["runs"] = runs
+            points[key] = new
+            kept += 1
+        entry["n_replaced"] = entry["n_points"] - kept
     if not points:
         raise ValueError(f"no measurements in {', '.join(str(p) for p in paths)}: a sweep "
                          "writes them when all of its runs are finished")
@@ -621,22 +974,28 @@ def build_document(sources: Iterable[str | os.PathLike[str]]) -> dict[str, Any]:
         "versions": [{"versions": v, "n_runs": n}
                      for v, n in zip(version_sets, version_counts, strict=True)],
         "phi_rcp": fitting.PHI_RCP, "units": UNITS,
-        "points": ordered,
-        "fits": scaling_fits(ordered),
     }
+    if documents:
+        doc["replaced"] = replaced
+    if error_model is not None:
+        ordered, doc["error_model"] = _resplit_points(ordered, error_model)
+    doc.update(points=ordered, fits=scaling_fits(ordered))
     return _clean(doc)
 
 
 def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
-                         out: str | os.PathLike[str]) -> dict[str, Any]:
+                         out: str | os.PathLike[str], *,
+                         error_model: Any = None) -> dict[str, Any]:
     """Export the measurements of ``sources`` to the JSON file ``out`` (atomically).
+
+    ``sources`` and ``error_model`` as for :func:`build_document`.
 
     Returns
     -------
     dict
         The document written.
     """
-    doc = build_document(sources)
+    doc = build_document(sources, error_model=error_model)
     target = Path(out)
     if not target.parent.is_dir():
         raise ResultsFileError(f"cannot write '{target}': directory '{target.parent}' does not "
@@ -703,18 +1062,17 @@ def _tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
     return tree
 
 
-def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
-    """Read a document written by :func:`export_phase_diagram`.
+def _read_document(source: Path) -> dict[str, Any]:
+    """The parsed phase-diagram document at ``source``, checked for its format and points.
 
     Raises
     ------
     ResultsFileError
-        If the file is missing, not JSON, not a wetgran phase-diagram document, of a
-        newer format version, or a point lacks a required entry.
+        If the file is missing, not JSON, not a wetgran phase-diagram document, or of a
+        newer format version.
+    ValueError
+        If it has no points.
     """
-    from .report import Measurement, PhaseDiagram, RunInfo
-
-    source = Path(path)
     try:
         text = source.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -739,6 +1097,23 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
     if not isinstance(points, list) or not points:
         raise ValueError(f"phase-diagram file '{source}' has no points: export a results file "
                          "with measurements")
+    return doc
+
+
+def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
+    """Read a document written by :func:`export_phase_diagram`.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not JSON, not a wetgran phase-diagram document, of a
+        newer format version, or a point lacks a required entry.
+    """
+    from .report import Measurement, PhaseDiagram, RunInfo
+
+    source = Path(path)
+    doc = _read_document(source)
+    points = doc["points"]
     measurements = []
     for i, entry in enumerate(points):
         for name in ("key", "phi", "eps", "length", "curves"):
