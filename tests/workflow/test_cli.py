@@ -22,7 +22,7 @@ def _run(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
                           text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize("command", ["measure", "sweep", "report", "deck"])
+@pytest.mark.parametrize("command", ["measure", "sweep", "report", "export", "deck"])
 def test_help(command: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main([command, "--help"])

@@ -19,7 +19,7 @@ import tomllib
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .params import (
     INTEGRATORS,
@@ -31,6 +31,9 @@ from .params import (
     RunParams,
     preset,
 )
+
+if TYPE_CHECKING:
+    from .target import ErrorModel
 
 __all__ = ["main"]
 
@@ -337,7 +340,7 @@ def _target_mode(opts: dict[str, Any]) -> bool:
 
 
 def target_plans(opts: dict[str, Any], phis: Sequence[float],
-                 epss: Sequence[float], error_model: Any = None) -> list[Any]:
+                 epss: Sequence[float], error_model: ErrorModel | None = None) -> list[Any]:
     """The :class:`wetgran.target.Plan` of every point of target-mode options ``opts``
     (the merged options of ``measure`` or ``sweep``).
 

@@ -94,7 +94,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass, fields
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -103,6 +103,9 @@ from .params import PRESETS, RunParams
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from .stress import COMPONENTS
 from .versions import versions as current_versions
+
+if TYPE_CHECKING:
+    from .target import ErrorModel, Plan
 
 __all__ = [
     "FLAG_SHEAR_BANDING",
@@ -419,7 +422,8 @@ _TERM_SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent",
 transient and adaptivity, which the protocol term depends on)."""
 
 
-def error_model_record(error_model: Any) -> tuple[Any, dict[str, Any]]:
+def error_model_record(error_model: ErrorModel | str | os.PathLike[str]
+                       ) -> tuple[ErrorModel, dict[str, Any]]:
     """The error model and how a document names it: ``{"path", "sha256", "source"}``.
 
     Parameters
@@ -453,7 +457,7 @@ def error_model_record(error_model: Any) -> tuple[Any, dict[str, Any]]:
     return em, {"path": name, "sha256": hashlib.sha256(data).hexdigest(), "source": em.source}
 
 
-def _term_settings(p: Any) -> tuple[Any, ...]:
+def _term_settings(p: Plan) -> tuple[Any, ...]:
     """What a plan's model, finite-size and protocol terms depend on."""
     lad = p.ladder
     return (p.integration.integrator, p.integration.dt, p.integration.dt_rate,
@@ -461,7 +465,7 @@ def _term_settings(p: Any) -> tuple[Any, ...]:
             tuple(lad.strain_per_rate), lad.transient_strain, lad.block_error > 0)
 
 
-def replan(entry: Mapping[str, Any], error_model: Any) -> Any:
+def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     """The plan of an exported target point, rebuilt from its ``command`` with ``error_model``.
 
     The command is parsed by the CLI's own parser and planned by
@@ -515,7 +519,7 @@ def replan(entry: Mapping[str, Any], error_model: Any) -> Any:
     opts.pop("max_cpu_hours", None)
     own = opts.pop("error_model", None)
 
-    def planned(em: Any) -> Any:
+    def planned(em: ErrorModel) -> Plan:
         try:
             return cli.target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
         except ValueError as exc:
@@ -545,7 +549,7 @@ def replan(entry: Mapping[str, Any], error_model: Any) -> Any:
     return p
 
 
-def _resplit_point(entry: Mapping[str, Any], em: Any, info: Mapping[str, Any]
+def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, Any]
                    ) -> tuple[dict[str, Any], str | None]:
     """``entry`` with its systematic terms from ``em``, and None; or ``entry`` unchanged and
     the reason it is not re-evaluated."""
@@ -605,7 +609,8 @@ def _resplit_point(entry: Mapping[str, Any], em: Any, info: Mapping[str, Any]
     return out, None
 
 
-def _resplit_points(points: Sequence[Mapping[str, Any]], error_model: Any
+def _resplit_points(points: Sequence[Mapping[str, Any]],
+                    error_model: ErrorModel | str | os.PathLike[str]
                     ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The points with re-evaluated systematic terms and the document's ``error_model``."""
     em, info = error_model_record(error_model)
@@ -623,7 +628,8 @@ def _resplit_points(points: Sequence[Mapping[str, Any]], error_model: Any
     return out, record
 
 
-def resplit(document: Mapping[str, Any], error_model: Any) -> dict[str, Any]:
+def resplit(document: Mapping[str, Any],
+            error_model: ErrorModel | str | os.PathLike[str]) -> dict[str, Any]:
     """A phase-diagram document with the systematic terms re-evaluated by ``error_model``.
 
     Nothing is rerun: the plan of every target point with a ``sigma_y`` is rebuilt from
@@ -880,7 +886,8 @@ def _is_phase_json(path: Path) -> bool:
 
 
 def build_document(sources: Iterable[str | os.PathLike[str]], *,
-                   error_model: Any = None) -> dict[str, Any]:
+                   error_model: ErrorModel | str | os.PathLike[str] | None = None
+                   ) -> dict[str, Any]:
     """The phase-diagram document of results files and exported documents (module docstring).
 
     Parameters
@@ -1019,7 +1026,8 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
 
 def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
                          out: str | os.PathLike[str], *,
-                         error_model: Any = None) -> dict[str, Any]:
+                         error_model: ErrorModel | str | os.PathLike[str] | None = None
+                         ) -> dict[str, Any]:
     """Export the measurements of ``sources`` to the JSON file ``out`` (atomically).
 
     ``sources`` and ``error_model`` as for :func:`build_document`.
