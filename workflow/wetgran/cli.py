@@ -567,7 +567,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
         print(f"error model {em['path']}: systematic terms re-evaluated at "
               f"{len(em['re_evaluated'])} target point(s), {len(left)} left as they were"
               + (f" ({'; '.join(reasons)})" if left else "")
-              + f"; sigma_y_err changed at {len(changed)} (--systematics count)")
+              + f"; sigma_y_err changed at {len(changed)} (it changes only with "
+              "--systematics count)")
     return 0
 
 
