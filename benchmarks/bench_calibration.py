@@ -219,10 +219,12 @@ def studies() -> list[Study]:
     return out
 
 
-CONVERGED_POINTS = ((0.66, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1))
+CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
-against ``ref_quick``, 8 seeds): the lowest and the highest pressure of the phase
-diagram's points with a yield stress, a middle one and the first calibration's point."""
+against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
+largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
+calibration's point and the highest pressure.  (The reference bands at phi 0.62 and 0.66,
+eps 0.01, where the soft model does not: no bias can be measured there.)"""
 CONVERGED_SEEDS = 8
 
 
