@@ -25,10 +25,10 @@ points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
 * ``reflong``: the independent long reference (Gear C 300, rates 0.05 ... 0.0024,
   strain 4 per rate, transient 1, 8 seeds), used by ``bench_target.py``;
 * at the phase diagram's 14 other points with a yield stress (``GRID_SOFT``,
-  ``GRID_DEFAULT``): ``ref_quick`` (8 seeds), the point's own model on the quick
-  ladder (``cheap_quick`` or ``default_quick``, 20 seeds: the very runs of the
-  point's exported command, same ids) and the same at L = 40 (``cheap_L40`` or
-  ``default_L40``, 4 seeds);
+  ``GRID_DEFAULT``): ``ref_quick`` (12 seeds: the first 12 runs of the point's
+  measurement with the reference model, same ids), the model of the earlier soft
+  grid on the quick ladder (``cheap_quick`` or ``default_quick``, 8 seeds, the ids of
+  that grid's runs) and the same at L = 40 (``cheap_L40`` or ``default_L40``, 3 seeds);
 * ``stiff_quick``: C 1000 at dt 0.0005 (Verlet, 8 seeds) at ``CONVERGED_POINTS``,
   for the reference's own distance from a converged model.
 
@@ -109,12 +109,12 @@ GRID_DEFAULT = ((0.8, 0.1), (0.82, 0.05), (0.82, 0.1))
 have a yield stress, by the contact model they were measured with: the soft model, and
 the default model (C 300 dt 0.001: C 100 breaks the overlap guard at the three densest
 wet points).  Each gets the grid studies of :func:`studies`."""
-GRID_SEEDS = {"ref": 8, "model": 20, "large": 4}
-"""Seeds of the grid studies: the reference (Gear), the point's own model (the 20 seeds
-of the phase diagram's runs: the same run ids, see ``grid_model_seeds``) and L = 40."""
-GRID_MODEL_SEEDS = {(0.74, 0.1): 8}
-"""Where the phase diagram's runs are not on the quick ladder (phi 0.74, eps 0.1 ran on
-the target mode's extendable ladder), the model study has its own 8 seeds."""
+GRID_SEEDS = {"ref": 12, "model": 8, "large": 3}
+"""Seeds of the grid studies: the reference (Gear; its first 12 seeds are the runs of the
+phase diagram's points, which are measured with the reference model), the soft or default
+model that the earlier grid used (8) and that model at L = 40 (3)."""
+GRID_MODEL_SEEDS: dict[tuple[float, float], int] = {}
+"""Exceptions to ``GRID_SEEDS["model"]`` by point (none)."""
 QUICK = preset("quick")
 S1 = LadderParams(**{**QUICK.to_dict(), "strain_per_rate": 1.0, "transient_strain": 0.25,
                      "sample_every": 50})
