@@ -214,17 +214,21 @@ def studies() -> list[Study]:
                     Study(large, phi, eps, model, QUICK, GRID_SEEDS["large"], length=40.0)]
     for phi, eps in CONVERGED_POINTS:
         out.append(Study("stiff_quick", phi, eps, STIFF, QUICK, CONVERGED_SEEDS))
-    for phi, eps in CONVERGED_POINTS:
+    for phi, eps in HERTZ_POINTS:
         out.append(Study("hertz_quick", phi, eps, HERTZ, QUICK, CONVERGED_SEEDS))
     return out
 
 
-CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1))
+CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1), (0.82, 0.05),
+                    (0.8, 0.1), (0.82, 0.01))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
 against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
 largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
-calibration's point and the highest pressure.  (The reference bands at phi 0.62 and 0.66,
+calibration's point and the highest pressure, then (C 300 is 22 % below C 1000 at the
+highest pressure) the other dense points.  (The reference bands at phi 0.62 and 0.66,
 eps 0.01, where the soft model does not: no bias can be measured there.)"""
+HERTZ_POINTS = CONVERGED_POINTS[:4]
+"""Where the Hertz law (``hertz_quick``) is measured."""
 CONVERGED_SEEDS = 8
 
 
