@@ -220,7 +220,7 @@ def studies() -> list[Study]:
 
 
 CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1), (0.82, 0.05),
-                    (0.8, 0.1), (0.82, 0.01))
+                    (0.8, 0.1))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
 against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
 largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
