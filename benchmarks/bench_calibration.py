@@ -625,58 +625,66 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def b_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
-    """Eq. 7's B and the free exponents of the same points measured three ways: the
-    point's own model at L 20 (the phase diagram's), the reference at L 20, the point's
-    model at L 40; only points where all three are stored."""
-    sets: dict[str, list[Mapping[str, Any]]] = {"own model, L 20": [], "reference, L 20": [],
-                                                "own model, L 40": []}
-    for phi, eps in calibrated_points():
-        name = "default" if (phi, eps) in set(GRID_DEFAULT) else "soft"
-        own, large = MODEL_PREFIX[name]
-        trio = [rows.get(f"{p}_{phi:g}_{eps:g}") for p in (own, "ref_quick", large)]
-        if all(_usable(r) for r in trio):
-            for key, r in zip(sets, trio, strict=True):
-                sets[key].append(r)
-    out: dict[str, Any] = {}
-    for key, sel in sets.items():
-        if len(sel) < 4:
+COMPARISONS = (("the earlier grid's model (soft or default)", "own", "ref_quick"),
+               ("C 1000, dt 0.0005 (Verlet)", "stiff_quick", "ref_quick"),
+               ("n = 3/2 (Hertz, C 1e5)", "hertz_quick", "ref_quick"),
+               ("L 40", "large", "own"))
+"""B of Eq. 7 of a set against the set it is compared with, on their common points
+(``own``/``large``: the prefixes of the point's own model, ``MODEL_PREFIX``)."""
+
+
+def _prefix(prefix: str, phi: float, eps: float) -> str:
+    name = "default" if (phi, eps) in set(GRID_DEFAULT) else "soft"
+    own, large = MODEL_PREFIX[name]
+    return {"own": own, "large": large}.get(prefix, prefix)
+
+
+def _b(sel: Sequence[Mapping[str, Any]]) -> fitting.ScalingFit:
+    return fitting.fit_eq7([r["phi"] for r in sel], [r["eps"] for r in sel],
+                           [r["sigma_y"] for r in sel], [r["sigma_y_err"] for r in sel])
+
+
+def b_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, Any]]:
+    """Eq. 7's B of each :data:`COMPARISONS` set and of the set it is compared with, on
+    their common points (at least 3)."""
+    out = []
+    for label, a, b in COMPARISONS:
+        pairs = []
+        for phi, eps in calibrated_points():
+            ra = rows.get(f"{_prefix(a, phi, eps)}_{phi:g}_{eps:g}")
+            rb = rows.get(f"{_prefix(b, phi, eps)}_{phi:g}_{eps:g}")
+            if _usable(ra) and _usable(rb):
+                pairs.append((ra, rb))
+        if len(pairs) < 3:
+            out.append({"set": label, "points": len(pairs)})
             continue
-        a = ([r["phi"] for r in sel], [r["eps"] for r in sel], [r["sigma_y"] for r in sel],
-             [r["sigma_y_err"] for r in sel])
-        b = fitting.fit_eq7(*a)
-        free = fitting.fit_eq7_free(*a)
-        out[key] = {"points": len(sel), "B": b.prefactor, "B_err": b.scaled_error("prefactor"),
-                    "reduced_chi2": b.reduced_chi2,
-                    **{n: free.params[n] for n in ("eps_exponent", "phi_exponent")},
-                    **{f"{n}_err": free.scaled_error(n)
-                       for n in ("eps_exponent", "phi_exponent")}}
+        fa, fb = _b([p[0] for p in pairs]), _b([p[1] for p in pairs])
+        ratio = fa.prefactor / fb.prefactor
+        rel = math.hypot(fa.scaled_error("prefactor") / fa.prefactor,
+                         fb.scaled_error("prefactor") / fb.prefactor)
+        out.append({"set": label, "against": "L 20" if b == "own" else "the reference",
+                    "points": len(pairs),
+                    "keys": [f"{r['phi']:g}/{r['eps']:g}" for r, _ in pairs],
+                    "B": fa.prefactor, "B_err": fa.scaled_error("prefactor"),
+                    "B_against": fb.prefactor, "B_against_err": fb.scaled_error("prefactor"),
+                    "ratio": ratio, "ratio_err": ratio * rel})
     return out
 
 
 def b_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
     """The Markdown of :func:`b_fits`."""
-    fits = b_fits(rows)
-    if not fits:
-        return ["B of Eq. 7 per set: fewer than 4 points with all three sets stored."]
-    first = next(iter(fits.values()))
-    lines = [f"**B of Eq. 7 on the same {first['points']} points, three ways** (errors "
-             "scaled by sqrt(chi2/dof) where above 1; free exponents of eps and of "
-             "phi/(phi_rcp - phi), phi_rcp 0.84):", "",
-             "| set | B | chi2/dof | B / B(own model, L 20) | eps exponent | phi exponent |",
+    lines = ["**B of Eq. 7 of one set against another on their common points** (errors "
+             "scaled by sqrt(chi2/dof) where above 1; the ratio's error treats the sets as "
+             "independent, though they share packings and seeds: probably an overestimate):",
+             "", "| set | against | points | B | B (against) | ratio |",
              "| --- | --- | --- | --- | --- | --- |"]
-    base = fits.get("own model, L 20")
-    for key, f in fits.items():
-        ratio = "-"
-        if base:
-            r = f["B"] / base["B"]
-            rel = math.hypot(f["B_err"] / f["B"], base["B_err"] / base["B"])
-            ratio = f"{r:.3f} +- {r * rel:.3f}"
-        lines.append(f"| {key} | {f['B']:.4f} +- {f['B_err']:.4f} | {f['reduced_chi2']:.1f} | "
-                     f"{ratio} | {f['eps_exponent']:.3f} +- {f['eps_exponent_err']:.3f} | "
-                     f"{f['phi_exponent']:.3f} +- {f['phi_exponent_err']:.3f} |")
-    lines += ["", "The ratio's error treats the sets as independent; they share packings "
-              "and seeds 1 ... n, so it is probably an overestimate."]
+    for f in b_fits(rows):
+        if "B" not in f:
+            lines.append(f"| {f['set']} | - | {f['points']} (too few) | - | - | - |")
+            continue
+        lines.append(f"| {f['set']} | {f['against']} | {f['points']} ({', '.join(f['keys'])}) "
+                     f"| {f['B']:.4f} +- {f['B_err']:.4f} | {f['B_against']:.4f} +- "
+                     f"{f['B_against_err']:.4f} | {f['ratio']:.3f} +- {f['ratio_err']:.3f} |")
     return lines
 
 
