@@ -32,8 +32,13 @@ from wetgran.storage import ResultsFile
 from wetgran.target import TERMS, load_error_model
 
 ROOT = Path(__file__).resolve().parents[2]
-DOC = ROOT / "docs" / "data" / "phase_diagram.json"
-SHIPPED = ROOT / "workflow" / "wetgran" / "data" / "error_model.json"
+DATA = Path(__file__).resolve().parent / "data"
+DOC = DATA / "phase_diagram_2026-12-16.json"
+SHIPPED = DATA / "error_model_2026-12-16.json"
+"""A frozen copy of the published phase diagram of 2026-12-16 and of the error model it
+was made with (the tests below are about its points: the soft-model grid)."""
+LIVE_DOC = ROOT / "docs" / "data" / "phase_diagram.json"
+"""The published document of today, made with the package's error model."""
 KEY = "phi0.78_eps0.05_L20"
 """The point whose soft-model bias the tests 'measure' (phi 0.78, eps 0.05, L 20)."""
 BIAS, NOISE = 0.02, 0.01
@@ -58,6 +63,23 @@ def _points(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return {p["key"]: p for p in doc["points"]}
 
 
+@pytest.fixture(autouse=True)
+def _frozen_package_model(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The frozen document's points were planned with the package's error model of
+    2026-12-16 (their commands name none): for them, "the package's model" is the
+    frozen copy; the test of today's document (``package`` in its id) uses the real one."""
+    if "package" in request.node.name:
+        return
+    from wetgran import target
+
+    real = target.load_error_model
+
+    def frozen(path: str | Path | None = None) -> Any:
+        return real(SHIPPED if path is None else path)
+
+    monkeypatch.setattr(target, "load_error_model", frozen)
+
+
 def _model_with(tmp_path: Path, converged: str = "as shipped",
                 edit: Any = None) -> Path:
     """The shipped error model with a measured soft-model bias at ``KEY``."""
@@ -80,16 +102,22 @@ def _model_with(tmp_path: Path, converged: str = "as shipped",
 # ----------------------------------------------------------- the key consistency test
 
 
-@pytest.mark.parametrize("model", [str(SHIPPED), "package"])
-def test_shipped_model_reproduces_every_stored_term(model: str, tmp_path: Path,
-                                                    published: dict[str, Any],
+@pytest.mark.parametrize(("source", "model"), [(DOC, str(SHIPPED)), (LIVE_DOC, "package")])
+def test_shipped_model_reproduces_every_stored_term(source: Path, model: str, tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
-    """The document was made with the shipped error model: re-evaluating it with that
-    model gives back every term, sum and error (to 1e-12 relative; in fact exactly)."""
+    """Each document was made with its error model (the frozen one, and today's
+    published one with the package's): re-evaluating it with that model gives back
+    every term, sum and error (to 1e-12 relative; in fact exactly)."""
+    published = json.loads(source.read_text())
     out = tmp_path / "x.json"
-    assert cli.main(["export", str(DOC), "--error-model", model, "--out", str(out)]) == 0
-    assert "systematic terms re-evaluated at 16 target point(s), 13 left" in \
-        capsys.readouterr().out
+    assert cli.main(["export", str(source), "--error-model", model, "--out", str(out)]) == 0
+    evaluable = [p for p in published["points"]
+                 if p.get("target") and p["sigma_y"] is not None
+                 and all(p["target"]["split"][t]["value"] is not None
+                         for t in ("statistics", "extrapolation"))]
+    n_left = len(published["points"]) - len(evaluable)
+    assert (f"systematic terms re-evaluated at {len(evaluable)} target point(s), "
+            f"{n_left} left") in capsys.readouterr().out
     doc = json.loads(out.read_text())
     old, new = _points(published), _points(doc)
     assert list(new) == list(old)
@@ -114,12 +142,15 @@ def test_shipped_model_reproduces_every_stored_term(model: str, tmp_path: Path,
             redone += 1
             assert u["split_before"] == t["split"]
             assert "unchanged" in u["resplit"]["sigma_y_err"]
-    assert redone == 16 == sum(p["sigma_y"] is not None for p in old.values())
+    assert redone == len(evaluable) == sum(p["sigma_y"] is not None for p in old.values())
     em = doc["error_model"]
     assert em["path"] == (str(SHIPPED) if model != "package" else "wetgran/data/error_model.json")
-    assert em["source"] == load_error_model(SHIPPED).source and len(em["sha256"]) == 64
-    assert em["sigma_y_err_changed"] == [] and len(em["not_re_evaluated"]) == 13
-    assert all("shear banding" in why for why in em["not_re_evaluated"].values())
+    shipped = load_error_model(SHIPPED if model != "package" else None)
+    assert em["source"] == shipped.source and len(em["sha256"]) == 64
+    assert em["sigma_y_err_changed"] == []
+    assert len(em["not_re_evaluated"]) == len(published["points"]) - len(evaluable)
+    assert all(why.startswith(("no sigma_y", "its statistics or extrapolation term is null"))
+               for why in em["not_re_evaluated"].values())
     assert doc["fits"]["eq7"]["params"] == published["fits"]["eq7"]["params"]
 
 
@@ -180,7 +211,7 @@ def test_resplit_is_pure_and_can_be_repeated(tmp_path: Path, published: dict[str
     original = copy.deepcopy(published)
     first = resplit(published, _model_with(tmp_path, "none"))
     assert published == original
-    again = resplit(first, "package")
+    again = resplit(first, str(SHIPPED))
     point = _points(again)[KEY]
     assert point["target"]["split"] == _points(published)[KEY]["target"]["split"]
     assert point["target"]["split_before"] == _points(first)[KEY]["target"]["split"]
@@ -212,7 +243,7 @@ def test_count_mode_updates_sigma_y_err_and_met(tmp_path: Path,
                                                 published: dict[str, Any]) -> None:
     key = "phi0.7_eps0.05_L20"
     doc = _as_count(published, key, 0.14)
-    shipped = _points(resplit(doc, "package"))[key]
+    shipped = _points(resplit(doc, str(SHIPPED)))[key]
     old = _points(published)[key]
     total = old["target"]["total"]
     assert _rel(shipped["target"]["counted"], total) and shipped["target"]["met"]  # 11 %
@@ -239,8 +270,8 @@ def test_count_mode_target_below_the_new_systematics_is_refused(
         tmp_path: Path, published: dict[str, Any]) -> None:
     doc = _as_count(published, KEY, 0.05)  # the shipped 11 % model term alone reach 5 %
     with pytest.raises(ValueError, match=rf"point {KEY}: cannot re-plan with the error model "
-                       r"'wetgran/data/error_model.json': target_error = 0.05 is unreachable"):
-        resplit(doc, "package")
+                       rf"'{SHIPPED}': target_error = 0.05 is unreachable"):
+        resplit(doc, str(SHIPPED))
 
 
 # ------------------------------------------------------------- points left as they are
@@ -257,7 +288,7 @@ def test_points_that_cannot_be_re_evaluated_are_left_alone(edit: Any, reason: st
     doc = copy.deepcopy(published)
     edit(_points(doc)[KEY])
     before = copy.deepcopy(_points(doc)[KEY])
-    out = resplit(doc, "package")
+    out = resplit(doc, str(SHIPPED))
     assert _points(out)[KEY] == before
     assert re.search(reason, out["error_model"]["not_re_evaluated"][KEY])
     assert KEY not in out["error_model"]["re_evaluated"]
@@ -310,7 +341,9 @@ def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str,
     shutil.copyfile(DOC, source)
     out = tmp_path / "again.json"
     assert cli.main(["export", str(source), "--out", str(out)]) == 0
-    assert capsys.readouterr().out.strip() == f"29 point(s), 16 with a yield stress: {out}"
+    n_sy = sum(p["sigma_y"] is not None for p in published["points"])
+    assert capsys.readouterr().out.strip() == \
+        f"{len(published['points'])} point(s), {n_sy} with a yield stress: {out}"
     doc = json.loads(out.read_text())
     assert doc["format"] == FORMAT and doc["points"] == published["points"]
     assert doc["versions"] == published["versions"]
