@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -498,8 +499,6 @@ def table_rows(path: Path | None) -> dict[str, dict[str, Any]]:
     """The study rows of an earlier table (``--rows-from``), by study name."""
     if path is None:
         return {}
-    import json
-
     doc = json.loads(path.read_text())
     return {n: dict(r) for n, r in doc.get("studies", {}).items() if r}
 
@@ -602,10 +601,9 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
         "finite size |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    grid_default = set(GRID_DEFAULT)
     for phi, eps in sorted(calibrated_points()):
-        name = "default" if (phi, eps) in grid_default else "soft"
-        own, large = MODEL_PREFIX[name]
+        own, large = _prefix("own", phi, eps), _prefix("large", phi, eps)
+        name = "default" if own == MODEL_PREFIX["default"][0] else "soft"
         m, ref = row(own, phi, eps), row("ref_quick", phi, eps)
         stiff, big = row("stiff_quick", phi, eps), row(large, phi, eps)
         hertz = row("hertz_quick", phi, eps)

@@ -17,18 +17,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from wetgran import cli
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _model(command: str | None) -> str:
+    """The contact model of a ``wetgran measure`` line, read by the CLI's own parser (the
+    defaults are those of :class:`wetgran.params.IntegrationParams` and ``ModelParams``)."""
     if not command:
         return "-"
-    argv = shlex.split(command)
-
-    def opt(name: str, default: str) -> str:
-        return argv[argv.index(name) + 1] if name in argv else default
-
-    return f"{opt('--integrator', 'verlet')} C {opt('--C', '300')}, dt {opt('--dt', '0.001')}"
+    opts = cli._merged(cli.build_parser().parse_args(shlex.split(command)[1:]))
+    integ, model = cli._integration(opts), cli._model(opts)
+    return f"{integ.integrator} C {model.C:g}, dt {integ.dt:g}"
 
 
 def _term(split: Mapping[str, Any], name: str) -> str:
