@@ -41,8 +41,15 @@ first 1, 2, 3, 4 and 8 seeds.
 
     nice .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 \
         --cal-extra benchmarks/calibration_runs.h5 --jobs 2 [--targets 0.05] \
-        [--systematics count report]
+        [--systematics count report] [--max-cpu-hours 0.3]
     .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --report   # no runs
+
+Without the lead's ``cal.h5``: make the presets' runs with
+``python benchmarks/bench_calibration.py --only default_quick_0.8_0.01
+default_quick_0.7_0.05 --out presets.h5`` (about 450 CPU s), give ``--cal presets.h5``
+and take the long references from the calibration's table with ``--rows-from
+benchmarks/calibration_results.json`` (the record says so).  ``--max-cpu-hours`` is per
+case: the planner caps the seeds to it and the run stops flagged when it is spent.
 
 Writes ``benchmarks/target_results.json`` and ``docs/target_mode.md`` (the discussion
 at its end is ``docs/target_mode_notes.md``, appended as it is).
@@ -59,7 +66,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study
+from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study, table_rows
 
 from wetgran.measure import StatePoint, _json_safe, aggregate
 from wetgran.params import n_particles, preset
@@ -99,17 +106,24 @@ def _rel(x: float, ref: float) -> float | None:
 
 
 def run_target(phi: float, eps: float, target: float, jobs: int,
-               systematics: str = "count") -> dict[str, Any]:
-    """One target measurement in its own results file (resumes if stored)."""
+               systematics: str = "count", max_cpu_hours: float | None = None
+               ) -> dict[str, Any]:
+    """One target measurement in its own results file (resumes if stored).
+
+    A case the planner refuses (the systematic terms alone reach the target, or the
+    predicted cost is above ``max_cpu_hours``) is recorded as refused, with its reason.
+    """
     out = RUNS_DIR / f"{case_name(phi, eps, target, systematics)}.h5"
     point = StatePoint(phi, eps, LENGTH)
-    head = {"phi": phi, "eps": eps, "target": target, "systematics": systematics}
+    head = {"phi": phi, "eps": eps, "target": target, "systematics": systematics,
+            "max_cpu_hours": max_cpu_hours}
     try:
-        plan(point, target, jobs=jobs, systematics=systematics)
+        plan(point, target, jobs=jobs, systematics=systematics, max_cpu_hours=max_cpu_hours)
     except ValueError as exc:
         return {**head, "refused": str(exc)}
     out.parent.mkdir(parents=True, exist_ok=True)
-    res = measure_to_target(point, out, target, jobs=jobs, systematics=systematics)
+    res = measure_to_target(point, out, target, jobs=jobs, systematics=systematics,
+                            max_cpu_hours=max_cpu_hours)
     rec = res.record()
     m = res.measurement
     return {**head, "file": str(out.relative_to(ROOT)),
@@ -123,16 +137,26 @@ def run_target(phi: float, eps: float, target: float, jobs: int,
             "flags": list(res.flags)}
 
 
-def long_reference(phi: float, eps: float, cal: Runs) -> dict[str, Any] | None:
-    """The independent long reference at a point (``None`` while not stored)."""
+def long_reference(phi: float, eps: float, cal: Runs,
+                   table: Mapping[str, Mapping[str, Any]] | None = None,
+                   table_path: str = "") -> dict[str, Any] | None:
+    """The independent long reference at a point: from its runs when stored, else from
+    the row of an earlier reduction (``table``, the rows of ``--rows-from``, said so);
+    ``None`` when neither has it."""
     s = Study("reflong", phi, eps, REFERENCE, LONG, 8)
     runs = s.runs()
-    if not all(cal.has_run(p.run_id) for p in runs):
+    if all(cal.has_run(p.run_id) for p in runs):
+        m = aggregate(s.point, runs, cal)  # type: ignore[arg-type]
+        return {"sigma_y": m.yield_stress.sigma_y, "sigma_y_err": m.yield_stress.sigma_y_err,
+                "seeds": len(runs), "rates": list(LONG.rates),
+                "strain_per_rate": LONG.strain_per_rate[0], "flags": list(m.flags)}
+    row = (table or {}).get(s.name)
+    if not row or row.get("sigma_y") is None:
         return None
-    m = aggregate(s.point, runs, cal)  # type: ignore[arg-type]
-    return {"sigma_y": m.yield_stress.sigma_y, "sigma_y_err": m.yield_stress.sigma_y_err,
-            "seeds": len(runs), "rates": list(LONG.rates),
-            "strain_per_rate": LONG.strain_per_rate[0], "flags": list(m.flags)}
+    return {"sigma_y": row["sigma_y"], "sigma_y_err": row["sigma_y_err"],
+            "seeds": row["seeds"], "rates": list(row["rates"]),
+            "strain_per_rate": row["strain_per_rate"], "flags": list(row.get("flags", [])),
+            "from_table": table_path or "table"}
 
 
 def _terms(phi: float, eps: float) -> tuple[float, float]:
@@ -346,6 +370,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "target bounds all four terms; presets judged by the same budget) and/or "
                     "report (precision only: statistics (+) extrapolation; presets judged by "
                     "their precision); separate rows")
+    ap.add_argument("--rows-from", type=Path, default=None,
+                    help="table of an earlier calibration reduction (e.g. "
+                    "benchmarks/calibration_results.json): the long references are taken from "
+                    "it when their runs are in no --cal file")
+    ap.add_argument("--max-cpu-hours", type=float, default=None,
+                    help="CPU budget per case: a case whose plan predicts more is recorded as "
+                    "refused, a run that reaches it stops flagged (default: no limit)")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: rebuild the JSON and the page from stored results")
     args = ap.parse_args(argv)
@@ -353,25 +384,38 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bench_target: --cal {args.cal} does not exist: give a copy of the "
               "calibration's cal.h5", file=sys.stderr)
         return 2
+    if args.rows_from is not None and not args.rows_from.is_file():
+        print(f"bench_target: --rows-from {args.rows_from} is not a file: give the table of "
+              "an earlier calibration reduction", file=sys.stderr)
+        return 2
+    if args.max_cpu_hours is not None and not args.max_cpu_hours > 0:
+        print(f"bench_target: --max-cpu-hours {args.max_cpu_hours:g} is not above 0: give a "
+              "positive budget or leave it out", file=sys.stderr)
+        return 2
     cal = Runs([ResultsFile(p) for p in (args.cal, *args.cal_extra)])
+    table = table_rows(args.rows_from)
     old = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"points": {}}
     doc: dict[str, Any] = {
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "command": "nice .venv/bin/python benchmarks/bench_target.py --cal <copy of cal.h5> "
-                   f"--jobs {args.jobs} --systematics {' '.join(args.systematics)}",
+        "command": "nice .venv/bin/python benchmarks/bench_target.py --cal <presets file> "
+                   f"--jobs {args.jobs} --systematics {' '.join(args.systematics)}"
+                   + (f" --rows-from {args.rows_from}" if args.rows_from else "")
+                   + (f" --max-cpu-hours {args.max_cpu_hours:g}"
+                      if args.max_cpu_hours is not None else ""),
         "versions": versions(),
         "error_model_source": load_error_model().source, "goal_speedup": GOAL,
         "points": {}}
     for phi, eps in POINTS:
         key = f"phi {phi:g}, eps {eps:g}, L {LENGTH:g}"
-        fixed, ref = presets(phi, eps, cal), long_reference(phi, eps, cal)
+        fixed = presets(phi, eps, cal)
+        ref = long_reference(phi, eps, cal, table, str(args.rows_from or ""))
         cases = []
         stored = {(c["target"], c.get("systematics", "count")): c
                   for c in old["points"].get(key, {}).get("cases", [])}
         for mode, x in ((m, x) for m in SYSTEMATICS for x in TARGETS):
             if x in args.targets and mode in args.systematics and not args.report:
                 print(f"{case_name(phi, eps, x, mode)} ...", file=sys.stderr, flush=True)
-                case = run_target(phi, eps, x, args.jobs, mode)
+                case = run_target(phi, eps, x, args.jobs, mode, args.max_cpu_hours)
             elif (x, mode) in stored:
                 case = {k: v for k, v in stored[(x, mode)].items() if k != "compare"}
             else:
