@@ -221,13 +221,18 @@ def studies() -> list[Study]:
 
 
 CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1), (0.82, 0.05),
-                    (0.8, 0.1))
+                    (0.8, 0.1), (0.82, 0.01), (0.78, 0.1), (0.8, 0.05), (0.78, 0.05),
+                    (0.78, 0.01), (0.7, 0.01))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
 against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
 largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
 calibration's point and the highest pressure, then (C 300 is 22 % below C 1000 at the
-highest pressure) the other dense points.  (The reference bands at phi 0.62 and 0.66,
-eps 0.01, where the soft model does not: no bias can be measured there.)"""
+highest pressure) every other point with a yield stress on the quick ladder, densest
+first, so that the model term is measured, not estimated, wherever the phase diagram has a
+number (not at phi 0.74, eps 0.1, whose reference runs are on the extendable ladder, nor at
+phi 0.7, eps 0.05, where 8 seeds resolve nothing: 19 % scatter per seed).  (The reference
+bands at phi 0.62 and 0.66, eps 0.01, where the soft model does not: no bias can be
+measured there.)"""
 HERTZ_POINTS = CONVERGED_POINTS[:4]
 """Where the Hertz law (``hertz_quick``) is measured."""
 CONVERGED_SEEDS = 8
@@ -545,7 +550,8 @@ def reduce(results: Runs, model_out: Path, results_out: Path,
     write_json_atomic(doc, model_out)
     table = {"source": source, "versions": versions(), "runs_files": results.names,
              "studies": {n: ({k: v for k, v in r.items() if k != "run_ids"} if r else None)
-                         for n, r in rows.items()}}
+                         for n, r in rows.items()},
+             "b_fits": b_fits(rows), "free_fits": free_fits(rows)}
     write_json_atomic(table, results_out)
     if markdown_out is not None:
         text = markdown(rows, source)
@@ -611,6 +617,9 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
                      f"{sy(stiff)} | {rel(stiff, ref)} | {sy(hertz)} | {rel(hertz, ref)} | "
                      f"{sy(big)} | {rel(m, big)} |")
     lines += ["", *b_table(rows)]
+    free = free_table(rows)
+    if free:
+        lines += ["", *free]
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
              and (r["phi"], r["eps"]) in POINTS]
     if extra:
@@ -642,17 +651,24 @@ def _b(sel: Sequence[Mapping[str, Any]]) -> fitting.ScalingFit:
                            [r["sigma_y"] for r in sel], [r["sigma_y_err"] for r in sel])
 
 
+def _common_points(rows: Mapping[str, Mapping[str, Any] | None], a: str, b: str
+                   ) -> list[tuple[Mapping[str, Any], Mapping[str, Any]]]:
+    """The usable rows of the prefixes ``a`` and ``b`` at the points where both are."""
+    pairs = []
+    for phi, eps in calibrated_points():
+        ra = rows.get(f"{_prefix(a, phi, eps)}_{phi:g}_{eps:g}")
+        rb = rows.get(f"{_prefix(b, phi, eps)}_{phi:g}_{eps:g}")
+        if _usable(ra) and _usable(rb):
+            pairs.append((ra, rb))
+    return pairs
+
+
 def b_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, Any]]:
     """Eq. 7's B of each :data:`COMPARISONS` set and of the set it is compared with, on
     their common points (at least 3)."""
     out = []
     for label, a, b in COMPARISONS:
-        pairs = []
-        for phi, eps in calibrated_points():
-            ra = rows.get(f"{_prefix(a, phi, eps)}_{phi:g}_{eps:g}")
-            rb = rows.get(f"{_prefix(b, phi, eps)}_{phi:g}_{eps:g}")
-            if _usable(ra) and _usable(rb):
-                pairs.append((ra, rb))
+        pairs = _common_points(rows, a, b)
         if len(pairs) < 3:
             out.append({"set": label, "points": len(pairs)})
             continue
@@ -667,6 +683,55 @@ def b_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, Any]]
                     "B_against": fb.prefactor, "B_against_err": fb.scaled_error("prefactor"),
                     "ratio": ratio, "ratio_err": ratio * rel})
     return out
+
+
+FREE_FIT_MIN_POINTS = 6
+"""Fewest common points for :func:`free_fits` (4 parameters with a free ``phi_rcp``)."""
+
+
+def free_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, Any]]:
+    """Eq. 7 with free exponents and a free ``phi_rcp`` of each :data:`COMPARISONS` set
+    and of the set it is compared with, on their common points (at least
+    :data:`FREE_FIT_MIN_POINTS`, 3 distinct ``phi``): does the softness move the
+    divergence (``phi_rcp``) or the exponents, not only ``B``?"""
+    out = []
+    for label, a, b in COMPARISONS:
+        pairs = _common_points(rows, a, b)
+        if len(pairs) < FREE_FIT_MIN_POINTS or len({r["phi"] for r, _ in pairs}) < 3:
+            continue
+        fits = []
+        for sel in ([p[0] for p in pairs], [p[1] for p in pairs]):
+            f = fitting.fit_eq7_free([r["phi"] for r in sel], [r["eps"] for r in sel],
+                                     [r["sigma_y"] for r in sel],
+                                     [r["sigma_y_err"] for r in sel], free_phi_rcp=True)
+            fits.append({k: {"value": f.params[k], "err": f.scaled_error(k)}
+                         for k in ("prefactor", "eps_exponent", "phi_exponent", "phi_rcp")}
+                        | {"reduced_chi2": f.reduced_chi2})
+        out.append({"set": label, "against": "L 20" if b == "own" else "the reference",
+                    "points": len(pairs),
+                    "keys": [f"{r['phi']:g}/{r['eps']:g}" for r, _ in pairs],
+                    "fit": fits[0], "fit_against": fits[1]})
+    return out
+
+
+def free_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
+    """The Markdown of :func:`free_fits` (nothing when no set has enough points)."""
+    fits = free_fits(rows)
+    if not fits:
+        return []
+    lines = ["**Eq. 7 with free exponents and free phi_rcp, one set against another on "
+             "their common points** (errors scaled by sqrt(chi2/dof) where above 1; the "
+             "paper: eps exponent 1/2, phi exponent 2/3, phi_rcp 0.84):", "",
+             "| set | against | points | fit of | B | eps exponent | phi exponent | "
+             "phi_rcp | chi2/dof |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for f in fits:
+        for who, fit in (("set", f["fit"]), ("against", f["fit_against"])):
+            cells = " | ".join(f"{fit[k]['value']:.4f} +- {fit[k]['err']:.4f}"
+                               for k in ("prefactor", "eps_exponent", "phi_exponent",
+                                         "phi_rcp"))
+            lines.append(f"| {f['set']} | {f['against']} | {f['points']} | {who} | {cells} "
+                         f"| {fit['reduced_chi2']:.1f} |")
+    return lines
 
 
 def b_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
