@@ -197,6 +197,23 @@ def test_budget_caps_the_seeds(em: ErrorModel) -> None:
     assert p.seed_cap == 5 and len(p.seeds) == 5
 
 
+def test_budget_below_the_seeds_needed_is_said_before_the_run(em: ErrorModel) -> None:
+    """A cap below the seeds the target needs predicts a miss: the plan says so, with
+    the budget that would plan the whole run; a cap above them says nothing."""
+    full = plan(POINT, 0.02, error_model=em)
+    need = len(full.seeds)
+    capped = plan(POINT, 0.02, error_model=em,
+                  max_cpu_hours=(need // 3) * full.cpu_seconds_per_seed / 3600)
+    assert capped.seed_cap is not None and capped.seed_cap < need
+    short = capped.budget_shortfall()
+    assert short is not None and f"of the {need} seeds" in short
+    assert "warning: the budget" in capped.describe()
+    assert capped.to_dict()["cost"]["budget_shortfall"] == short
+    roomy = plan(POINT, 0.02, error_model=em,
+                 max_cpu_hours=2 * need * full.cpu_seconds_per_seed / 3600)
+    assert roomy.budget_shortfall() is None and "warning" not in roomy.describe()
+
+
 def test_terms_away_from_the_calibrated_point_are_estimated(em: ErrorModel) -> None:
     """Elsewhere the largest |bias| + noise: 0.01 + 0.01 = 2 % for model and box."""
     p = plan((0.75, 0.01), 0.2, error_model=em)

@@ -947,7 +947,8 @@ class Plan:
                      "cpu_seconds_per_seed": self.cpu_seconds_per_seed,
                      "cpu_seconds_per_seed_max": self.cpu_seconds_per_seed_max,
                      "wall_seconds": self.wall_seconds, "jobs": self.jobs,
-                     "max_cpu_hours": self.max_cpu_hours},
+                     "max_cpu_hours": self.max_cpu_hours,
+                     "budget_shortfall": self.budget_shortfall()},
             "ladder_options": [dict(o) for o in self.ladder_options],
             "error_model": self.error_model_path,
         })
@@ -1019,7 +1020,30 @@ class Plan:
                if spread else "")
             + f"), wall time {_duration(self.wall_seconds)}{wall} at --jobs {self.jobs}; "
             f"budget: {budget}")
+        short = self.budget_shortfall()
+        if short:
+            lines.append(f"warning: {short}")
         return "\n".join(lines)
+
+    def budget_shortfall(self) -> str | None:
+        """Why the budget predicts the target to be missed, or ``None``.
+
+        When ``max_cpu_hours`` caps the seeds below what the chosen ladder needs and the
+        predicted error (counted against the target) is above it, the run will most
+        likely stop at the budget, flagged ``target_not_met``: said before it starts,
+        with the budget that would plan the whole run.
+        """
+        chosen = next((o for o in self.ladder_options if o.get("chosen")), None)
+        predicted = (self.predicted_counted if self.systematics == "report"
+                     else self.predicted_total)
+        if (self.seed_cap is None or chosen is None or chosen["seeds"] <= self.seed_cap
+                or predicted <= self.target):
+            return None
+        return (f"the budget ({self.max_cpu_hours:g} CPU-h) allows {self.seed_cap} of the "
+                f"{chosen['seeds']} seeds the target needs (predicted "
+                f"{100 * predicted:.3g} % against the target {100 * self.target:.3g} %): the "
+                "run will most likely stop at the budget, flagged target_not_met; "
+                f"--max-cpu-hours {chosen['cpu_seconds'] / 3600:.2g} would plan the whole run")
 
 
 def _totals(counted: float, systematic: float, total: float) -> dict[str, float]:
