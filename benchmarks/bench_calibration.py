@@ -548,13 +548,14 @@ def reduce(results: Runs, model_out: Path, results_out: Path,
     doc = error_model(rows, source)
     ErrorModel.from_dict(doc)  # the target mode must read it
     write_json_atomic(doc, model_out)
+    fits = {"b_fits": b_fits(rows), "free_fits": free_fits(rows)}
     table = {"source": source, "versions": versions(), "runs_files": results.names,
              "studies": {n: ({k: v for k, v in r.items() if k != "run_ids"} if r else None)
                          for n, r in rows.items()},
-             "b_fits": b_fits(rows), "free_fits": free_fits(rows)}
+             **fits}
     write_json_atomic(table, results_out)
     if markdown_out is not None:
-        text = markdown(rows, source)
+        text = markdown(rows, source, fits)
         tmp = markdown_out.with_suffix(".md.tmp")
         tmp.write_text(text)
         tmp.replace(markdown_out)
@@ -568,8 +569,10 @@ def _pct(value: float | None, noise: float | None = None) -> str:
         f"{100 * value:.1f} %"
 
 
-def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
-    """The per-point table of the calibration (``docs/calibration.md``)."""
+def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
+             fits: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
+    """The per-point table of the calibration (``docs/calibration.md``), with the fits of
+    :func:`b_fits` and :func:`free_fits` (``fits["b_fits"]``, ``fits["free_fits"]``)."""
     def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
         r = rows.get(f"{prefix}_{phi:g}_{eps:g}")
         return r if _usable(r) else None
@@ -616,8 +619,8 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> str:
         lines.append(f"| {phi:g} | {eps:g} | {name} | {sy(m)} | {sy(ref)} | {rel(m, ref)} | "
                      f"{sy(stiff)} | {rel(stiff, ref)} | {sy(hertz)} | {rel(hertz, ref)} | "
                      f"{sy(big)} | {rel(m, big)} |")
-    lines += ["", *b_table(rows)]
-    free = free_table(rows)
+    lines += ["", *b_table(fits["b_fits"])]
+    free = free_table(fits["free_fits"])
     if free:
         lines += ["", *free]
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
@@ -714,9 +717,8 @@ def free_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, An
     return out
 
 
-def free_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
+def free_table(fits: Sequence[Mapping[str, Any]]) -> list[str]:
     """The Markdown of :func:`free_fits` (nothing when no set has enough points)."""
-    fits = free_fits(rows)
     if not fits:
         return []
     lines = ["**Eq. 7 with free exponents and free phi_rcp, one set against another on "
@@ -734,14 +736,14 @@ def free_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
     return lines
 
 
-def b_table(rows: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
+def b_table(fits: Sequence[Mapping[str, Any]]) -> list[str]:
     """The Markdown of :func:`b_fits`."""
     lines = ["**B of Eq. 7 of one set against another on their common points** (errors "
              "scaled by sqrt(chi2/dof) where above 1; the ratio's error treats the sets as "
              "independent, though they share packings and seeds: probably an overestimate):",
              "", "| set | against | points | B | B (against) | ratio |",
              "| --- | --- | --- | --- | --- | --- |"]
-    for f in b_fits(rows):
+    for f in fits:
         if "B" not in f:
             lines.append(f"| {f['set']} | - | {f['points']} (too few) | - | - | - |")
             continue

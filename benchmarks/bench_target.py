@@ -110,8 +110,9 @@ def run_target(phi: float, eps: float, target: float, jobs: int,
                ) -> dict[str, Any]:
     """One target measurement in its own results file (resumes if stored).
 
-    A case the planner refuses (the systematic terms alone reach the target, or the
-    predicted cost is above ``max_cpu_hours``) is recorded as refused, with its reason.
+    A case the planner refuses (the systematic terms alone reach the target, or
+    ``max_cpu_hours`` affords fewer than 3 seeds) is recorded as refused, with its
+    reason; otherwise the budget caps the seeds and the run stops flagged when spent.
     """
     out = RUNS_DIR / f"{case_name(phi, eps, target, systematics)}.h5"
     point = StatePoint(phi, eps, LENGTH)
@@ -375,8 +376,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "benchmarks/calibration_results.json): the long references are taken from "
                     "it when their runs are in no --cal file")
     ap.add_argument("--max-cpu-hours", type=float, default=None,
-                    help="CPU budget per case: a case whose plan predicts more is recorded as "
-                    "refused, a run that reaches it stops flagged (default: no limit)")
+                    help="CPU budget per case: it caps the seeds (a case it affords fewer than "
+                    "3 seeds is recorded as refused) and a run that spends it stops flagged "
+                    "(default: no limit)")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: rebuild the JSON and the page from stored results")
     args = ap.parse_args(argv)
@@ -424,8 +426,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             cases.append(case)
         doc["points"][key] = {"presets": fixed, "long_reference": ref, "cases": cases}
     write_json_atomic(_json_safe(doc), RESULTS)
-    DOC.write_text(markdown(doc))
-    print(markdown(doc))
+    text = markdown(doc)
+    DOC.write_text(text)
+    print(text)
     return 0
 
 

@@ -1034,8 +1034,7 @@ class Plan:
         with the budget that would plan the whole run.
         """
         chosen = next((o for o in self.ladder_options if o.get("chosen")), None)
-        predicted = (self.predicted_counted if self.systematics == "report"
-                     else self.predicted_total)
+        predicted = self.predicted_counted  # all five with count, precision with report
         if (self.seed_cap is None or chosen is None or chosen["seeds"] <= self.seed_cap
                 or predicted <= self.target):
             return None
