@@ -30,7 +30,13 @@ points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
   grid on the quick ladder (``cheap_quick`` or ``default_quick``, 8 seeds, the ids of
   that grid's runs) and the same at L = 40 (``cheap_L40`` or ``default_L40``, 3 seeds);
 * ``stiff_quick``: C 1000 at dt 0.0005 (Verlet, 8 seeds) at ``CONVERGED_POINTS``,
-  for the reference's own distance from a converged model.
+  for the reference's own distance from a converged model;
+* on the extendable ladder (``EXT``: the target mode's rates, extended while the slowest
+  rate moves sigma_y; record studies, whose runs are those of the stored measurement
+  ``/measurements/<key>`` of a ``wetgran measure`` call, :class:`RecordStudy`):
+  ``ref_ext`` (the published points' runs), ``stiff_ext`` (C 1000) and ``ref_ext_L40``;
+  and ``ref_L40``, the reference at L = 40 on the quick ladder: the model and finite-size
+  terms where the quick-ladder studies left them unmeasured.
 
 The runs files of the first calibration (the first two points) are gone; their rows
 are in ``benchmarks/calibration_results.json``, and ``--rows-from`` carries them into
@@ -77,6 +83,7 @@ import argparse
 import datetime
 import json
 import math
+import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -89,7 +96,7 @@ from wetgran import fitting
 from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
 from wetgran.params import LadderParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
-from wetgran.storage import ResultsFile
+from wetgran.storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from wetgran.target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ContactModel, ErrorModel
 from wetgran.versions import versions
 
@@ -183,6 +190,43 @@ class Study:
         return [_run_params(self.point, seed, self.ladder, self.model.model_params(),
                             self.model.integration()) for seed in range(1, self.seeds + 1)]
 
+    def runs_in(self, results: Runs) -> list[RunParams] | None:
+        """The study's runs (:meth:`runs`; the stored files are not needed)."""
+        return self.runs()
+
+
+@dataclass(frozen=True)
+class RecordStudy(Study):
+    """A study whose runs are those of one stored measurement: a ``wetgran measure
+    --target-error`` call on the extendable ladder (:meth:`command`), whose controller
+    chooses the rates (and may add seeds), so that no fixed ladder gives its run ids.
+
+    Its runs are the ``run_ids`` of ``/measurements/<key>`` in the first runs file that
+    holds the point measured with this model at this length; ``seeds`` is the minimum it
+    asks for.  :func:`run` writes each such study into its own file, ``<out>_<name>.h5``
+    (the measurement's key is the point's, the same for every model).
+    """
+
+    def runs_in(self, results: Runs) -> list[RunParams] | None:
+        """The runs of the stored measurement, or ``None`` while there is none."""
+        return results.measured_runs(self.point.key, self.model, self.ladder)
+
+    def runs(self) -> list[RunParams]:
+        raise TypeError(f"{self.name}: the runs of a record study are those of its stored "
+                        "measurement: use runs_in(results)")
+
+    def command(self, out: Path, jobs: int) -> list[str]:
+        """The ``wetgran measure`` line of the study (the published points' options)."""
+        lad, m = self.ladder, self.model
+        return ["wetgran", "measure", "--phi", f"{self.phi:g}", "--eps", f"{self.eps:g}",
+                "--target-error", "0.05", "--integrator", m.integrator, "--dt", f"{m.dt:g}",
+                "--C", f"{m.C:g}", "--length", f"{self.length:g}",
+                "--strain-per-rate", f"{lad.strain_per_rate[0]:g}",
+                "--transient-strain", f"{lad.transient_strain:g}",
+                "--sample-every", f"{lad.sample_every:d}", "--first-seed", "1",
+                "--min-seeds", f"{self.seeds:d}", "--systematics", "report",
+                "--max-cpu-hours", "0.5", "--out", str(out), "--jobs", str(jobs)]
+
 
 SEEDS = {(0.8, 0.01): (16, 16, 4), (0.7, 0.05): (32, 48, 16)}
 """Seeds of ref_quick, cheap_quick and cheap_L40 per point: phi 0.7, eps 0.05 has a
@@ -214,28 +258,68 @@ def studies() -> list[Study]:
                     Study(own, phi, eps, model, QUICK, n_model),
                     Study(large, phi, eps, model, QUICK, GRID_SEEDS["large"], length=40.0)]
     for phi, eps in CONVERGED_POINTS:
-        out.append(Study("stiff_quick", phi, eps, STIFF, QUICK, CONVERGED_SEEDS))
+        out.append(Study("stiff_quick", phi, eps, STIFF, QUICK,
+                         CONVERGED_SEEDS_AT.get((phi, eps), CONVERGED_SEEDS)))
     for phi, eps in HERTZ_POINTS:
         out.append(Study("hertz_quick", phi, eps, HERTZ, QUICK, CONVERGED_SEEDS))
+    for phi, eps in EXT_POINTS:
+        out.append(RecordStudy("ref_ext", phi, eps, REFERENCE, EXT, GRID_SEEDS["ref"]))
+    for phi, eps in EXT_CONVERGED_POINTS:
+        out.append(RecordStudy("stiff_ext", phi, eps, STIFF, EXT, CONVERGED_SEEDS))
+    for phi, eps in EXT_LARGE_POINTS:
+        out.append(RecordStudy("ref_ext_L40", phi, eps, REFERENCE, EXT, GRID_SEEDS["large"],
+                               length=40.0))
+    for phi, eps in REF_LARGE_POINTS:
+        out.append(Study("ref_L40", phi, eps, REFERENCE, QUICK, GRID_SEEDS["large"],
+                         length=40.0))
     return out
+
+
+EXT = LadderParams(**{**QUICK.to_dict(), "sample_every": 200})
+"""The extendable ladder of the phase diagram's points that missed on the quick ladder
+(``--strain-per-rate 2 --transient-strain 0.5 --sample-every 200``, no preset): the
+target mode's rates (x0.6 from 0.05), extended while the slowest rate moves sigma_y.
+Only its strain, transient and sampling identify a :class:`RecordStudy`'s runs."""
+EXT_POINTS = ((0.74, 0.01), (0.74, 0.1), (0.82, 0.05))
+"""The published points measured on :data:`EXT` (``ref_ext``: the reference, 12 seeds,
+the runs of the point's exported command)."""
+EXT_CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.1))
+"""Where ``stiff_ext`` (C 1000, dt 0.0005, 8 seeds, on :data:`EXT`) measures the
+reference's distance from converged: the two points whose reference has no sigma_y on
+the quick ladder (no plateau at phi 0.74, eps 0.01; not run at eps 0.1).  (phi 0.82,
+eps 0.05 has it on the quick ladder, ``stiff_quick``.)"""
+EXT_LARGE_POINTS = ((0.74, 0.1),)
+"""Where ``ref_ext_L40`` (the reference at L = 40 on :data:`EXT`, 3 seeds) measures the
+finite-size term: the soft model's L = 40 seed broke the overlap guard there."""
+REF_LARGE_POINTS = ((0.78, 0.1),)
+"""Where ``ref_L40`` (the reference at L = 40, quick ladder, 3 seeds) measures the
+finite-size term: a soft L = 20 seed broke the overlap guard there."""
+FINITE_PAIRS = (("gear", "ref_ext", "ref_ext_L40"), ("gear", "ref_quick", "ref_L40"),
+                *((name, own, large) for name, (own, large) in MODEL_PREFIX.items()))
+"""The finite-size pairs (model, L 20 study, L 40 study), the reference's first: the
+planner uses the first entry at a point, and the published points are the reference's."""
+CONVERGED_PAIRS = (("stiff_quick", "ref_quick", "quick"), ("stiff_ext", "ref_ext", "extendable"))
+"""The converged-model pairs (C 1000 study, reference study, ladder)."""
 
 
 CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1), (0.82, 0.05),
                     (0.8, 0.1), (0.82, 0.01), (0.78, 0.1), (0.8, 0.05), (0.78, 0.05),
-                    (0.78, 0.01), (0.7, 0.01))
+                    (0.78, 0.01), (0.7, 0.01), (0.7, 0.05))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
 against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
 largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
 calibration's point and the highest pressure, then (C 300 is 22 % below C 1000 at the
 highest pressure) every other point with a yield stress on the quick ladder, densest
 first, so that the model term is measured, not estimated, wherever the phase diagram has a
-number (not at phi 0.74, eps 0.1, whose reference runs are on the extendable ladder, nor at
-phi 0.7, eps 0.05, where 8 seeds resolve nothing: 19 % scatter per seed).  (The reference
-bands at phi 0.62 and 0.66, eps 0.01, where the soft model does not: no bias can be
-measured there.)"""
+number (not at phi 0.74, eps 0.1 and 0.01, whose reference runs are on the extendable
+ladder: ``stiff_ext``), last phi 0.7, eps 0.05 with 30 seeds (19 % scatter per seed: 8
+resolve nothing).  (The reference bands at phi 0.62 and 0.66, eps 0.01, where the soft
+model does not: no bias can be measured there.)"""
 HERTZ_POINTS = CONVERGED_POINTS[:4]
 """Where the Hertz law (``hertz_quick``) is measured."""
 CONVERGED_SEEDS = 8
+CONVERGED_SEEDS_AT = {(0.7, 0.05): 30}
+"""Exceptions to ``CONVERGED_SEEDS`` by point: the published point's 30 seeds."""
 
 
 def calibrated_points() -> list[tuple[float, float]]:
@@ -304,6 +388,33 @@ class Runs:
             raise KeyError(f"run {run_id} is in none of {self.names}")
         return f.read_run(run_id)
 
+    def measured_runs(self, key: str, model: ContactModel, ladder: LadderParams
+                      ) -> list[RunParams] | None:
+        """The runs of the measurement ``key`` in the first file whose runs of it are of
+        ``model`` (integrator, dt, C, n) with the strain, transient and sampling of
+        ``ladder``; ``None`` if no file holds one."""
+        for f in self.files:
+            if not f.exists():
+                continue
+            try:
+                ids = json.loads(f.read_group(f"{MEASUREMENTS}/{key}")["run_ids"])
+            except (ResultsFileError, KeyError):
+                continue
+            if not ids or not all(self.has_run(i) for i in ids):
+                continue
+            runs = [RunParams.from_dict(self.read_run(i)["params"]) for i in ids]
+            first = runs[0]
+            same_model = (first.integration.integrator == model.integrator
+                          and math.isclose(first.integration.dt, model.dt)
+                          and math.isclose(first.model.C, model.C)
+                          and math.isclose(first.model.exponent, model.exponent))
+            same_ladder = (first.ladder.strain_per_rate[0] == ladder.strain_per_rate[0]
+                           and first.ladder.transient_strain == ladder.transient_strain
+                           and first.ladder.sample_every == ladder.sample_every)
+            if same_model and same_ladder:
+                return runs
+        return None
+
 
 def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
     """The row of one study, or ``None`` while any of its runs is not stored.
@@ -311,8 +422,8 @@ def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
     CPU time counts the runs that stored ``cpu_time`` (runs copied from before it
     was recorded have none); ``cpu_per_atom_step`` uses the finished ones among them.
     """
-    runs = s.runs()
-    if not all(results.has_run(p.run_id) for p in runs):
+    runs = s.runs_in(results)
+    if runs is None or not all(results.has_run(p.run_id) for p in runs):
         return None
     m: Measurement = aggregate(s.point, runs, results)  # type: ignore[arg-type]
     cpu = cpu_ok = atom_steps = 0.0
@@ -335,9 +446,9 @@ def reduce_study(s: Study, results: Runs) -> dict[str, Any] | None:
     row: dict[str, Any] = {
         "name": s.name, "phi": s.phi, "eps": s.eps, "length": s.length,
         "model": s.model.name, **_settings(s.model),
-        "rates": [float(r) for r in s.ladder.rates],
-        "strain_per_rate": s.ladder.strain_per_rate[0],
-        "transient_strain": s.ladder.transient_strain, "seeds": n,
+        "rates": [float(r) for r in runs[0].ladder.rates],
+        "strain_per_rate": runs[0].ladder.strain_per_rate[0],
+        "transient_strain": runs[0].ladder.transient_strain, "seeds": n,
         "sigma_y": sy if math.isfinite(sy) else None,
         "sigma_y_err": err if math.isfinite(err) else None,
         "rel_err": err / sy if math.isfinite(sy) and sy > 0 else None,
@@ -376,21 +487,26 @@ def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
     """``reference.converged``: ``stiff_quick / ref_quick - 1`` at each point where both are
     stored (the same noise rule as a model bias), or the estimate :data:`CONVERGED` while
     none is."""
-    points = []
-    for phi, eps in CONVERGED_POINTS:
-        ref = rows.get(f"ref_quick_{phi:g}_{eps:g}")
-        stiff = rows.get(f"stiff_quick_{phi:g}_{eps:g}")
-        if _usable(ref) and _usable(stiff):
-            value, noise = _bias(stiff, ref)
-            points.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
-                           "noise": noise, "seeds": stiff["seeds"],
-                           "against_seeds": ref["seeds"], "measured": True})
+    points: list[dict[str, Any]] = []
+    for conv, against, ladder in CONVERGED_PAIRS:
+        for phi, eps in (*CONVERGED_POINTS, *EXT_CONVERGED_POINTS):
+            ref = rows.get(f"{against}_{phi:g}_{eps:g}")
+            stiff = rows.get(f"{conv}_{phi:g}_{eps:g}")
+            done = any((e["phi"], e["eps"]) == (phi, eps) for e in points)
+            if _usable(ref) and _usable(stiff) and not done:
+                value, noise = _bias(stiff, ref)
+                points.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
+                               "noise": noise, "seeds": stiff["seeds"],
+                               "against_seeds": ref["seeds"], "ladder": ladder,
+                               "measured": True})
     if not points:
         return CONVERGED
     return {"model": {**_settings(STIFF), "name": STIFF.name}, "measured": True,
             "points": points,
             "source": f"measured: sigma_y of {STIFF.describe()} over sigma_y of the reference "
-                      f"- 1, quick ladder, {CONVERGED_SEEDS} seeds, at {len(points)} point(s); "
+                      f"- 1, {CONVERGED_SEEDS} seeds, at {len(points)} point(s) (quick ladder; "
+                      "the extendable ladder where the reference has no sigma_y on the quick "
+                      "one: each point's 'ladder'); "
                       "elsewhere the largest |bias| + noise over them (estimated); the issue-8 "
                       "leads give C 3000 (dt 0.0002) = C 1000 (dt 0.0005) within 1.6 % at phi "
                       "0.8, eps 0.01"}
@@ -440,7 +556,7 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                        "bias": []})
     finite, scatter = [], []
     for phi, eps in calibrated_points():
-        for name, (own, large) in MODEL_PREFIX.items():
+        for name, own, large in FINITE_PAIRS:
             small, big = row(own, phi, eps), row(large, phi, eps)
             if _usable(small) and _usable(big):
                 value, noise = _bias(small, big)
@@ -522,7 +638,9 @@ def reduce(results: Runs, model_out: Path, results_out: Path,
     carried = []
     for s in all_studies:
         old = (earlier or {}).get(s.name)
-        if rows[s.name] is None and old and old["seeds"] == s.seeds and \
+        seeds_ok = old and (old["seeds"] >= s.seeds if isinstance(s, RecordStudy)
+                            else old["seeds"] == s.seeds)
+        if rows[s.name] is None and old and seeds_ok and \
                 old["length"] == s.length and old["dt"] == s.model.dt and old["C"] == s.model.C:
             rows[s.name] = {**old, "from_table": earlier_name}
             carried.append(s.name)
@@ -623,6 +741,26 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
     free = free_table(fits["free_fits"])
     if free:
         lines += ["", *free]
+    ext = [(phi, eps, row("ref_ext", phi, eps)) for phi, eps in EXT_POINTS]
+    if any(r for *_, r in ext):
+        lines += ["", "On the extendable ladder (strain 2 per rate, transient 0.5, a sample "
+                  "every 0.2 tau; the controller's rates), where the quick ladder missed; "
+                  "the reference's runs are those of the published point:", "",
+                  "| phi | eps | sigma_y (reference) | sigma_y (C 1000) | converged | "
+                  "sigma_y (reference, L 40) | finite size |", "| --- | --- | --- | --- | "
+                  "--- | --- | --- |"]
+        for phi, eps, ref in ext:
+            stiff, big = row("stiff_ext", phi, eps), row("ref_ext_L40", phi, eps)
+            lines.append(f"| {phi:g} | {eps:g} | {sy(ref)} | {sy(stiff)} | {rel(stiff, ref)} "
+                         f"| {sy(big)} | {rel(ref, big)} |")
+    ref40 = [(phi, eps, row("ref_L40", phi, eps)) for phi, eps in REF_LARGE_POINTS]
+    if any(r for *_, r in ref40):
+        lines += ["", "The reference itself at L = 40 (quick ladder), where the point's "
+                  "own model has no finite-size pair:", ""]
+        for phi, eps, big in ref40:
+            ref = row("ref_quick", phi, eps)
+            lines.append(f"* phi {phi:g}, eps {eps:g}: {sy(big)}, finite size "
+                         f"{rel(ref, big)} (L 20 against L 40)")
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
              and (r["phi"], r["eps"]) in POINTS]
     if extra:
@@ -767,12 +905,21 @@ def _print(rows: Mapping[str, Mapping[str, Any] | None]) -> None:
               f"{','.join(r['flags'][:3])}")
 
 
+def record_file(out: Path, s: Study) -> Path:
+    """The results file of a :class:`RecordStudy` run by :func:`run`."""
+    return out.with_name(f"{out.stem}_{s.name}.h5")
+
+
 def run(out: Path, jobs: int, only: Sequence[str] = ()) -> None:
     """Run every study not stored yet (stored runs are skipped by ``measure``)."""
     for s in studies():
         if only and s.prefix not in only and s.name not in only:
             continue
         print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
+        if isinstance(s, RecordStudy):
+            argv = s.command(record_file(out, s), jobs)
+            subprocess.run([sys.executable, "-m", "wetgran.cli", *argv[1:]], check=True)
+            continue
         measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
                 model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
 
@@ -815,7 +962,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if not args.reduce_only:
         run(args.out, args.jobs, args.only)
-    runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from)])
+    records = [record_file(args.out, s) for s in studies() if isinstance(s, RecordStudy)]
+    runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from, *records)])
     rows = reduce(runs, args.model_out, args.results_out, table_rows(args.rows_from),
                   str(args.rows_from) if args.rows_from else "", args.markdown_out)
     _print(rows)
