@@ -10,8 +10,11 @@ the published entry, field by field:
 * ``identical``: the same flags and run ids, and every number of ``sigma_y``,
   ``sigma_y_err``, ``offsets``, ``principal``, the per-seed ``energy_balance`` and the
   seed-averaged ``curves`` equal to the last bit;
-* otherwise ``sigma_y_delta_sigma``: ``|sigma_y(rerun) - sigma_y(published)|`` over the
-  quadrature sum of both errors, and ``within_error`` (at most 1).
+* otherwise ``max_relative_difference``, the largest ``|a - b| / max(|a|, |b|)`` over
+  those numbers (``null`` when a flag, a run id or a shape differs: a fit's error that
+  differs in its last bits shows as about 1e-16), and ``sigma_y_delta_sigma``:
+  ``|sigma_y(rerun) - sigma_y(published)|`` over the quadrature sum of both errors, and
+  ``within_error`` (at most 1).
 
 Writes ``docs/data/phase_diagram_check.json`` (atomically): per point the key, the
 command as published and as rerun, both numbers, the verdict, the rerun's CPU seconds
@@ -80,6 +83,26 @@ def _diff(a: Any, b: Any, path: str = "") -> list[str]:
     return [] if a == b else [path]
 
 
+def _relative(a: Any, b: Any) -> float:
+    """The largest ``|a - b| / max(|a|, |b|)`` over the numbers of two equal-shaped trees
+    (0 where both are equal, infinity where the shapes or other values differ)."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        if set(a) != set(b):
+            return math.inf
+        return max((_relative(a[k], b[k]) for k in a), default=0.0)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        if len(a) != len(b):
+            return math.inf
+        return max((_relative(x, y) for x, y in zip(a, b, strict=True)), default=0.0)
+    if isinstance(a, bool) or isinstance(b, bool) or not (
+            isinstance(a, int | float) and isinstance(b, int | float)):
+        return 0.0 if a == b else math.inf
+    if a == b or (math.isnan(a) and math.isnan(b)):
+        return 0.0
+    scale = max(abs(a), abs(b))
+    return abs(a - b) / scale if math.isfinite(scale) and scale > 0 else math.inf
+
+
 def compare(published: Mapping[str, Any], rerun: Mapping[str, Any]) -> dict[str, Any]:
     """The verdict of one point (see the module docstring)."""
     diffs = []
@@ -93,8 +116,13 @@ def compare(published: Mapping[str, Any], rerun: Mapping[str, Any]) -> dict[str,
     delta = None
     if None not in (s_p, s_r, e_p, e_r):
         delta = abs(s_r - s_p) / math.hypot(e_p, e_r)
+    rel = max([_relative(published.get(n), rerun.get(n)) for n in COMPARED]
+              + [_relative(eb_p.get(n), eb_r.get(n))
+                 for n in ("rate", "ratio", "error", "per_seed", "per_seed_err")])
     return {"identical": not diffs, "differences": sorted(diffs)[:20],
-            "n_differences": len(diffs), "sigma_y_published": s_p, "sigma_y_rerun": s_r,
+            "n_differences": len(diffs),
+            "max_relative_difference": rel if math.isfinite(rel) else None,
+            "sigma_y_published": s_p, "sigma_y_rerun": s_r,
             "sigma_y_err_published": e_p, "sigma_y_err_rerun": e_r,
             "sigma_y_delta_sigma": delta,
             "within_error": (delta is not None and delta <= 1.0) or not diffs,
