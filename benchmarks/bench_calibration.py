@@ -701,6 +701,13 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
     def rel(a: Mapping[str, Any] | None, b: Mapping[str, Any] | None) -> str:
         return _pct(*_bias(a, b)) if a and b else "-"
 
+    def sy_or_flags(prefix: str, phi: float, eps: float) -> str:
+        """sigma_y, or for a stored study without one its seeds and flags."""
+        r = rows.get(f"{prefix}_{phi:g}_{eps:g}")
+        if _usable(r) or not r:
+            return sy(row(prefix, phi, eps))
+        return f"no sigma_y ({r['seeds']}; {', '.join(r['flags'])})"
+
     lines = [
         "# Calibration of the error model at the phase diagram's points",
         "",
@@ -752,7 +759,7 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
         for phi, eps, ref in ext:
             stiff, big = row("stiff_ext", phi, eps), row("ref_ext_L40", phi, eps)
             lines.append(f"| {phi:g} | {eps:g} | {sy(ref)} | {sy(stiff)} | {rel(stiff, ref)} "
-                         f"| {sy(big)} | {rel(ref, big)} |")
+                         f"| {sy_or_flags('ref_ext_L40', phi, eps)} | {rel(ref, big)} |")
     ref40 = [(phi, eps, row("ref_L40", phi, eps)) for phi, eps in REF_LARGE_POINTS]
     if any(r for *_, r in ref40):
         lines += ["", "The reference itself at L = 40 (quick ladder), where the point's "
