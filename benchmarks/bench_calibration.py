@@ -117,6 +117,11 @@ GRID_DEFAULT = ((0.8, 0.1), (0.82, 0.05), (0.82, 0.1))
 have a yield stress, by the contact model they were measured with: the soft model, and
 the default model (C 300 dt 0.001: C 100 breaks the overlap guard at the three densest
 wet points).  Each gets the grid studies of :func:`studies`."""
+GRID_GEAR = ((0.7, 0.1),)
+"""Points of the phase diagram with a yield stress that only the reference model has: the
+soft grid flagged shear bands there, the reference (10 seeds, the published point's runs,
+``ref_quick``) does not.  Only the model term (``stiff_quick``) is calibrated there."""
+GRID_GEAR_SEEDS = 10
 GRID_SEEDS = {"ref": 12, "model": 8, "large": 3}
 """Seeds of the grid studies: the reference (Gear; its first 12 seeds are the runs of the
 phase diagram's points, which are measured with the reference model), the soft or default
@@ -257,6 +262,8 @@ def studies() -> list[Study]:
             out += [Study("ref_quick", phi, eps, REFERENCE, QUICK, GRID_SEEDS["ref"]),
                     Study(own, phi, eps, model, QUICK, n_model),
                     Study(large, phi, eps, model, QUICK, GRID_SEEDS["large"], length=40.0)]
+    for phi, eps in GRID_GEAR:
+        out.append(Study("ref_quick", phi, eps, REFERENCE, QUICK, GRID_GEAR_SEEDS))
     for phi, eps in CONVERGED_POINTS:
         out.append(Study("stiff_quick", phi, eps, STIFF, QUICK,
                          CONVERGED_SEEDS_AT.get((phi, eps), CONVERGED_SEEDS)))
@@ -304,7 +311,7 @@ CONVERGED_PAIRS = (("stiff_quick", "ref_quick", "quick"), ("stiff_ext", "ref_ext
 
 CONVERGED_POINTS = ((0.74, 0.01), (0.74, 0.05), (0.8, 0.01), (0.82, 0.1), (0.82, 0.05),
                     (0.8, 0.1), (0.82, 0.01), (0.78, 0.1), (0.8, 0.05), (0.78, 0.05),
-                    (0.78, 0.01), (0.7, 0.01), (0.7, 0.05))
+                    (0.78, 0.01), (0.7, 0.01), (0.7, 0.05), (0.7, 0.1))
 """Where the reference's distance from the converged model is measured (``stiff_quick``
 against ``ref_quick``, 8 seeds), and the Hertz law's (``hertz_quick``): the point of the
 largest soft-model bias at eps 0.01 (+7 % at phi 0.74), a middle one, the first
