@@ -330,8 +330,9 @@ CONVERGED_SEEDS_AT = {(0.7, 0.05): 30}
 
 
 def calibrated_points() -> list[tuple[float, float]]:
-    """Every point of the calibration, the first two and the grid's."""
-    return [*POINTS, *GRID_SOFT, *GRID_DEFAULT]
+    """Every point of the calibration, the first two and the grid's (the reference-only
+    points, ``GRID_GEAR``, last)."""
+    return [*POINTS, *GRID_SOFT, *GRID_DEFAULT, *GRID_GEAR]
 
 
 CONVERGED = {
@@ -539,6 +540,8 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
         bias = []
         for phi, eps in calibrated_points():
             ref, r = row("ref_quick", phi, eps), row(by_model[mod.name], phi, eps)
+            if mod is REFERENCE and not _usable(ref):  # the reference on the extendable ladder
+                ref = r = row("ref_ext", phi, eps)
             if not (_usable(ref) and _usable(r)):
                 continue
             value, noise = (0.0, 0.0) if mod is REFERENCE else _bias(r, ref)
@@ -744,7 +747,8 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
     ]
     for phi, eps in sorted(calibrated_points()):
         own, large = _prefix("own", phi, eps), _prefix("large", phi, eps)
-        name = "default" if own == MODEL_PREFIX["default"][0] else "soft"
+        name = ("none (reference only)" if (phi, eps) in GRID_GEAR
+                else "default" if own == MODEL_PREFIX["default"][0] else "soft")
         m, ref = row(own, phi, eps), row("ref_quick", phi, eps)
         stiff, big = row("stiff_quick", phi, eps), row(large, phi, eps)
         hertz = row("hertz_quick", phi, eps)
@@ -976,7 +980,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if not args.reduce_only:
         run(args.out, args.jobs, args.only)
-    records = [record_file(args.out, s) for s in studies() if isinstance(s, RecordStudy)]
+    records = [f for s in studies() if isinstance(s, RecordStudy)
+               and (f := record_file(args.out, s)).exists()]
     runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from, *records)])
     rows = reduce(runs, args.model_out, args.results_out, table_rows(args.rows_from),
                   str(args.rows_from) if args.rows_from else "", args.markdown_out)
