@@ -331,6 +331,31 @@ def test_settings_left_to_the_planner_must_come_out_as_measured(
 
 # -------------------------------------------------------------- JSON as a source
 
+FIT_RTOL = 1e-5
+"""Relative tolerance on the fits of a document exported again.  The points are carried
+unchanged and compared exactly; the fits are fitted again, by nonlinear least squares
+whose stopping point depends on the round-off of the BLAS kernels, which OpenBLAS picks
+at run time by the CPU: the fixture refit identically in the fresh clone of 2026-12-21,
+and with the same package versions differs from a refit on an AMD EPYC by up to 4.3e-7
+(the four-parameter fit of free exponents and phi_rcp, whose phi_rcp and phi exponent
+are correlated at 0.90).  A refit on the same machine is identical to the last bit."""
+
+
+def _assert_close_tree(a: Any, b: Any, rtol: float, path: str = "fits") -> None:
+    """``a == b`` with numbers equal to ``rtol`` (relative) and everything else exactly."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        assert set(a) == set(b), f"{path}: keys {sorted(set(a) ^ set(b))} differ"
+        for k in a:
+            _assert_close_tree(a[k], b[k], rtol, f"{path}.{k}")
+    elif isinstance(a, list) and isinstance(b, list):
+        assert len(a) == len(b), f"{path}: length {len(a)} against {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_close_tree(x, y, rtol, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        assert a == pytest.approx(b, rel=rtol, nan_ok=True), f"{path}: {a!r} != {b!r}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
 
 @pytest.mark.parametrize("name", ["copy.json", "copy.data"])
 def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str, Any],
@@ -347,7 +372,7 @@ def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str,
     doc = json.loads(out.read_text())
     assert doc["format"] == FORMAT and doc["points"] == published["points"]
     assert doc["versions"] == published["versions"]
-    assert doc["fits"] == published["fits"]
+    _assert_close_tree(doc["fits"], published["fits"], FIT_RTOL)
     assert doc["replaced"] == [] and "error_model" not in doc
     assert doc["sources"] == [{"path": str(source), "format": FORMAT, "n_points": 29,
                                "created_utc": published["created_utc"], "n_replaced": 0}]
