@@ -298,9 +298,10 @@ eps 0.05 has it on the quick ladder, ``stiff_quick``.)"""
 EXT_LARGE_POINTS = ((0.74, 0.1),)
 """Where ``ref_ext_L40`` (the reference at L = 40 on :data:`EXT`, 3 seeds) measures the
 finite-size term: the soft model's L = 40 seed broke the overlap guard there."""
-REF_LARGE_POINTS = ((0.78, 0.1),)
+REF_LARGE_POINTS = ((0.78, 0.1), (0.7, 0.1))
 """Where ``ref_L40`` (the reference at L = 40, quick ladder, 3 seeds) measures the
-finite-size term: a soft L = 20 seed broke the overlap guard there."""
+finite-size term: a soft L = 20 seed broke the overlap guard at phi 0.78, and phi 0.7,
+eps 0.1 has no other model (``GRID_GEAR``)."""
 FINITE_PAIRS = (("gear", "ref_ext", "ref_ext_L40"), ("gear", "ref_quick", "ref_L40"),
                 *((name, own, large) for name, (own, large) in MODEL_PREFIX.items()))
 """The finite-size pairs (model, L 20 study, L 40 study), the reference's first: the
