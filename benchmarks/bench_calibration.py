@@ -212,6 +212,9 @@ class RecordStudy(Study):
     (the measurement's key is the point's, the same for every model).
     """
 
+    max_cpu_hours: float = 0.5
+    """The budget of its ``wetgran measure`` line (:meth:`command`)."""
+
     def runs_in(self, results: Runs) -> list[RunParams] | None:
         """The runs of the stored measurement, or ``None`` while there is none."""
         return results.measured_runs(self.point.key, self.model, self.ladder)
@@ -221,7 +224,8 @@ class RecordStudy(Study):
                         "measurement: use runs_in(results)")
 
     def command(self, out: Path, jobs: int) -> list[str]:
-        """The ``wetgran measure`` line of the study (the published points' options)."""
+        """The ``wetgran measure`` line of the study: the published points' options, with
+        the study's model, box, minimum seeds and budget (the lines its runs were made with)."""
         lad, m = self.ladder, self.model
         return ["wetgran", "measure", "--phi", f"{self.phi:g}", "--eps", f"{self.eps:g}",
                 "--target-error", "0.05", "--integrator", m.integrator, "--dt", f"{m.dt:g}",
@@ -230,7 +234,8 @@ class RecordStudy(Study):
                 "--transient-strain", f"{lad.transient_strain:g}",
                 "--sample-every", f"{lad.sample_every:d}", "--first-seed", "1",
                 "--min-seeds", f"{self.seeds:d}", "--systematics", "report",
-                "--max-cpu-hours", "0.5", "--out", str(out), "--jobs", str(jobs)]
+                "--max-cpu-hours", f"{self.max_cpu_hours:g}", "--dump-frames", "20",
+                "--out", str(out), "--jobs", str(jobs)]
 
 
 SEEDS = {(0.8, 0.01): (16, 16, 4), (0.7, 0.05): (32, 48, 16)}
@@ -275,7 +280,7 @@ def studies() -> list[Study]:
         out.append(RecordStudy("stiff_ext", phi, eps, STIFF, EXT, CONVERGED_SEEDS))
     for phi, eps in EXT_LARGE_POINTS:
         out.append(RecordStudy("ref_ext_L40", phi, eps, REFERENCE, EXT, GRID_SEEDS["large"],
-                               length=40.0))
+                               length=40.0, max_cpu_hours=0.3))
     for phi, eps in REF_LARGE_POINTS:
         out.append(Study("ref_L40", phi, eps, REFERENCE, QUICK, GRID_SEEDS["large"],
                          length=40.0))
