@@ -405,8 +405,8 @@ class Runs:
     def measured_runs(self, key: str, model: ContactModel, ladder: LadderParams
                       ) -> list[RunParams] | None:
         """The runs of the measurement ``key`` in the first file whose runs of it are of
-        ``model`` (integrator, dt, C, n) with the strain, transient and sampling of
-        ``ladder``; ``None`` if no file holds one."""
+        ``model`` (:meth:`ContactModel.matches`: integrator, dt and its scaling, C, n) with
+        the strain, transient and sampling of ``ladder``; ``None`` if no file holds one."""
         for f in self.files:
             if not f.exists():
                 continue
@@ -418,10 +418,11 @@ class Runs:
                 continue
             runs = [RunParams.from_dict(self.read_run(i)["params"]) for i in ids]
             first = runs[0]
-            same_model = (first.integration.integrator == model.integrator
-                          and math.isclose(first.integration.dt, model.dt)
-                          and math.isclose(first.model.C, model.C)
-                          and math.isclose(first.model.exponent, model.exponent))
+            integ = first.integration
+            same_model = model.matches({
+                "integrator": integ.integrator, "dt": integ.dt, "dt_rate": integ.dt_rate,
+                "dt_exponent": integ.dt_exponent, "C": first.model.C,
+                "exponent": first.model.exponent})
             same_ladder = (first.ladder.strain_per_rate[0] == ladder.strain_per_rate[0]
                            and first.ladder.transient_strain == ladder.transient_strain
                            and first.ladder.sample_every == ladder.sample_every)
