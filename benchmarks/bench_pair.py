@@ -100,15 +100,23 @@ STYLES: dict[str, list[str]] = {
 }
 """Pair style commands of every benchmarked style (``{cutoff}``: 2 R_max of the packing)."""
 
-VARIANTS: dict[str, tuple[str, str]] = {
-    "hertz/capillary": ("hertz/capillary", "nve"),
-    "hertz/capillary dry": ("hertz/capillary dry", "nve"),
-    "gran/hertz/history": ("gran/hertz/history", "nve"),
-    "granular": ("granular", "nve"),
-    FLOOR: (FLOOR, "nve"),
-    "hertz/capillary nve/gear": ("hertz/capillary", "nve/gear"),
+VARIANTS: dict[str, tuple[str, str, bool]] = {
+    "hertz/capillary": ("hertz/capillary", "nve", True),
+    "hertz/capillary dry": ("hertz/capillary dry", "nve", True),
+    "gran/hertz/history": ("gran/hertz/history", "nve", True),
+    "granular": ("granular", "nve", True),
+    FLOOR: (FLOOR, "nve", True),
+    "hertz/capillary nve/gear": ("hertz/capillary", "nve/gear", True),
+    "hertz/capillary vel no": ("hertz/capillary", "nve", False),
+    "hertz/capillary nve/gear vel no": ("hertz/capillary", "nve/gear", False),
+    "zero vel no": (FLOOR, "nve", False),
 }
-"""Measured variants: name -> (style of :data:`STYLES`, integrator)."""
+"""Measured variants: name -> (style of :data:`STYLES`, integrator, ghost velocities).
+
+The granular styles need the velocities of ghost atoms (``comm_modify vel
+yes``), so every variant has them; ``hertz/capillary`` does not (its forces
+depend on positions only): the ``vel no`` variants are what its own decks
+run (``inputs/shear_setup.lmp``), with the floor of the same setting."""
 
 
 @dataclass(frozen=True)
@@ -185,11 +193,12 @@ class Measurement:
 # ------------------------------------------------------------------ decks
 
 
-def header(datafile: Path, newton: str = "off") -> list[str]:
+def header(datafile: Path, newton: str = "off", ghost_velocities: bool = True) -> list[str]:
     """Common set-up: 2D spheres read from ``datafile`` (relative to the work directory)."""
     return [
         "units lj", "dimension 2", "atom_style sphere", "boundary p p p",
-        f"newton {newton}", "comm_modify vel yes", f"read_data {datafile.name}",
+        f"newton {newton}", f"comm_modify vel {'yes' if ghost_velocities else 'no'}",
+        f"read_data {datafile.name}",
     ]
 
 
@@ -227,12 +236,13 @@ def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
 
 
 def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve",
-               newton: str = "off", cutoff: float = 0.0) -> str:
+               newton: str = "off", cutoff: float = 0.0, ghost_velocities: bool = True) -> str:
     """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``.
 
     ``cutoff`` is the cutoff of the floor style (unused by the others).
     """
-    lines = header(datafile, newton) + pair_lines(style, cutoff) + dynamics(integrator) + [
+    lines = (header(datafile, newton, ghost_velocities) + pair_lines(style, cutoff)
+             + dynamics(integrator)) + [
         "thermo_style custom step atoms ke", "thermo_modify norm no", f"thermo {size.steps}",
         f"run {size.warmup}", f"run {size.steps}",
         "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",
@@ -394,10 +404,10 @@ def bench_styles(size: Size, sheared: Path, repeats: int, workdir: Path, min_cpu
     cutoff = FLOOR_CUTOFF[size.length]
     for rep in range(repeats):
         for newton in NEWTONS:
-            for variant, (style, integrator) in VARIANTS.items():
+            for variant, (style, integrator, vel) in VARIANTS.items():
                 tag = variant.replace("/", "_").replace(" ", "_")
                 name = f"L{size.length:g}_newton{newton}_{tag}_{rep}"
-                deck = bench_deck(sheared, style, size, integrator, newton, cutoff)
+                deck = bench_deck(sheared, style, size, integrator, newton, cutoff, vel)
                 results[newton][variant] += measure(deck, workdir, name, 1, variant,
                                                     min_cpu_share, retries)
     return results
@@ -448,27 +458,33 @@ def summarise(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
     }
 
 
+def floor_of(variant: str) -> str:
+    """The floor of ``variant``: :data:`FLOOR` with the same ghost-velocity setting."""
+    return FLOOR if VARIANTS[variant][2] else "zero vel no"
+
+
 def print_styles(table: dict[str, dict[str, dict[str, Any]]]) -> None:
     """The side-by-side table; adds to ``table`` the CPU-time ratios against the
     reference and the floor, the nanoseconds per atom-step, and Gear against Verlet."""
     print()
-    print(f"{'newton':<6} {'size':<6} {'N':>6} {'variant':<25} {'CPU Mat-st/s':>12} "
+    print(f"{'newton':<6} {'size':<6} {'N':>6} {'variant':<32} {'CPU Mat-st/s':>12} "
           f"{'/gran':>6} {'/floor':>6} {'CPU':>5} {'ns/at-st':>8} {'-floor':>7} "
           + " ".join(f"{k[:5] + '%':>6}" for k in SECTIONS if k != "Output")
           + f" {'z':>5} {'z_b':>5}")
     for newton, sizes in table.items():
         for size_key, variants in sizes.items():
-            ref, floor = variants[REFERENCE], variants[FLOOR]
+            ref = variants[REFERENCE]
             for variant, s in variants.items():
                 if variant.startswith("_"):
                     continue
+                floor = variants[floor_of(variant)]
                 s["cpu_ratio"] = s["cpu_throughput"] / ref["cpu_throughput"]
                 s["ratio"] = s["throughput"] / ref["throughput"]
                 s["cpu_ratio_floor"] = s["cpu_throughput"] / floor["cpu_throughput"]
                 s["ns_per_atom_step"] = 1e9 / s["cpu_throughput"]
                 s["ns_above_floor"] = s["ns_per_atom_step"] - 1e9 / floor["cpu_throughput"]
                 pct = " ".join(f"{s['percent'][k]:>6.1f}" for k in SECTIONS if k != "Output")
-                print(f"{newton:<6} {size_key:<6} {s['atoms']:>6} {variant:<25} "
+                print(f"{newton:<6} {size_key:<6} {s['atoms']:>6} {variant:<32} "
                       f"{s['cpu_throughput'] / 1e6:>12.3f} {s['cpu_ratio']:>6.2f} "
                       f"{s['cpu_ratio_floor']:>6.2f} {s['cpu_share']:>5.2f} "
                       f"{s['ns_per_atom_step']:>8.1f} {s['ns_above_floor']:>7.1f} {pct} "

@@ -6,6 +6,7 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "domain.h"
 #include "error.h"
 #include "force.h"
 #include "group.h"
@@ -25,7 +26,7 @@ using Wetgran::GEAR_ORDER;
 /* ---------------------------------------------------------------------- */
 
 FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false),
+    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false), planar(false),
     capillary(nullptr)
 {
   int iarg = 3;
@@ -93,6 +94,7 @@ void FixNVEGear::init()
                "'fix {} {} nve' with rRESPA",
                id, style, update->integrate_style, id, group->names[igroup]);
   check_integrators();
+  planar = enforced_planar();
 
   // the bridge events come from pair hertz/capillary; extract() switches its
   // per-atom event flags on
@@ -132,6 +134,29 @@ void FixNVEGear::check_integrators()
                  id, style, both, group->names[igroup], other->id, other->style,
                  group->names[other->igroup], other->id);
   }
+}
+
+/* ----------------------------------------------------------------------
+   2D with fix enforce2d on every atom of the group: f_z and v_z are zero
+   before the corrector of every step, so z is not integrated at all (the
+   same x, y to the bit as integrating the zeros, a third less work);
+   without enforce2d z is integrated as fix nve does
+------------------------------------------------------------------------- */
+
+bool FixNVEGear::enforced_planar() const
+{
+  if (domain->dimension != 2) return false;
+  const int *mask = atom->mask;
+  const int nlocal = atom->nlocal;
+  for (const auto &other : modify->get_fix_by_style("^enforce2d")) {
+    bigint outside = 0;
+    for (int i = 0; i < nlocal; i++)
+      if ((mask[i] & groupbit) && !(mask[i] & other->groupbit)) outside++;
+    bigint all = 0;
+    MPI_Allreduce(&outside, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (all == 0) return true;
+  }
+  return false;
 }
 
 /* ----------------------------------------------------------------------
@@ -179,6 +204,15 @@ void FixNVEGear::setup(int /*vflag*/)
   dt_hist = update->dt;
   unstarted = true;    // full scan: group membership may have changed between runs
   start_atoms();
+
+  // planar: z is not integrated; its derivatives are zero, as fix
+  // enforce2d makes them after one step
+  if (planar) {
+    const int *mask = atom->mask;
+    for (int i = 0; i < atom->nlocal; i++)
+      if (mask[i] & groupbit)
+        for (int k = 2; k < NDERIV; k += 3) hist[i][k] = 0.0;
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -194,6 +228,7 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
   const double dt = update->dt;
   const double dtinv = 1.0 / dt;
+  const int ndim = planar ? 2 : 3;
 
   start_atoms();    // atoms created during the run
 
@@ -201,7 +236,7 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     double *h = hist[i];
-    for (int d = 0; d < 3; d++) {
+    for (int d = 0; d < ndim; d++) {
       r[0] = x[i][d];
       r[1] = v[i][d] * dt;
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
@@ -228,6 +263,7 @@ void FixNVEGear::final_integrate()
   const double dt = update->dt;
   const double dtinv = 1.0 / dt;
   const double half_dt2 = 0.5 * dt * dt * force->ftm2v;
+  const int ndim = planar ? 2 : 3;
 
   // atoms whose bridge formed or ruptured in this force evaluation
   const int *events = nullptr;
@@ -241,7 +277,7 @@ void FixNVEGear::final_integrate()
     if (!(mask[i] & groupbit)) continue;
     double *h = hist[i];
     const double s = half_dt2_over_m(i, half_dt2);
-    for (int d = 0; d < 3; d++) {
+    for (int d = 0; d < ndim; d++) {
       r[0] = x[i][d];
       r[1] = v[i][d] * dt;
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];

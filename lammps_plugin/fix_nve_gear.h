@@ -49,12 +49,14 @@ class FixNVEGear : public Fix {
   double dt_hist;    // time step the stored derivatives are scaled with (0: none yet)
   bool unstarted;    // some local atom may lack its derivatives (set_arrays)
   bool reset_at_events;    // zero r_3..r_5 of atoms with a bridge event (keyword)
+  bool planar;             // 2D under fix enforce2d: z not integrated
   class Pair *capillary;   // pair hertz/capillary, source of the event flags
 
   void check_integrators();
   void rescale(double);
   void start_atoms();
   double half_dt2_over_m(int, double) const;
+  bool enforced_planar() const;
 };
 
 }    // namespace LAMMPS_NS

@@ -332,23 +332,30 @@ void PairHertzCapillary::compute(int eflag, int vflag)
   ev_init(eflag, vflag);
   if (track_events) clear_events();
 
+  // 2D: the z components are zero and skipped (the same floating-point
+  // results as the 3D loop, which adds exact zeros)
+  const bool planar = domain->dimension == 2;
   if (evflag) {
-    switch (kind) {
-      case Exponent::HALF: eval<Exponent::HALF, 1>(); break;
-      case Exponent::ONE: eval<Exponent::ONE, 1>(); break;
-      case Exponent::THREEHALF: eval<Exponent::THREEHALF, 1>(); break;
-      default: eval<Exponent::GENERAL, 1>(); break;
-    }
+    if (planar) dispatch<1, 2>();
+    else dispatch<1, 3>();
   } else {
-    switch (kind) {
-      case Exponent::HALF: eval<Exponent::HALF, 0>(); break;
-      case Exponent::ONE: eval<Exponent::ONE, 0>(); break;
-      case Exponent::THREEHALF: eval<Exponent::THREEHALF, 0>(); break;
-      default: eval<Exponent::GENERAL, 0>(); break;
-    }
+    if (planar) dispatch<0, 2>();
+    else dispatch<0, 3>();
   }
 
   if (eflag_global) tally_pvector();
+}
+
+/* ---------------------------------------------------------------------- */
+
+template <int EVFLAG, int DIM> void PairHertzCapillary::dispatch()
+{
+  switch (kind) {
+    case Exponent::HALF: eval<Exponent::HALF, EVFLAG, DIM>(); break;
+    case Exponent::ONE: eval<Exponent::ONE, EVFLAG, DIM>(); break;
+    case Exponent::THREEHALF: eval<Exponent::THREEHALF, EVFLAG, DIM>(); break;
+    default: eval<Exponent::GENERAL, EVFLAG, DIM>(); break;
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -370,7 +377,7 @@ void PairHertzCapillary::clear_events()
 
 /* ---------------------------------------------------------------------- */
 
-template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
+template <Exponent E, int EVFLAG, int DIM> void PairHertzCapillary::eval()
 {
   double **x = atom->x;
   double **f = atom->f;
@@ -411,8 +418,9 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const int j = jlist[jj] & NEIGHMASK;
       const double delx = xtmp - x[j][0];
       const double dely = ytmp - x[j][1];
-      const double delz = ztmp - x[j][2];
-      const double rsq = delx * delx + dely * dely + delz * delz;
+      const double delz = (DIM == 3) ? ztmp - x[j][2] : 0.0;
+      const double rsq = (DIM == 3) ? delx * delx + dely * dely + delz * delz
+                                    : delx * delx + dely * dely;
       const double radj = radius[j];
       const double radsum = radi + radj;
 
@@ -478,11 +486,11 @@ template <Exponent E, int EVFLAG> void PairHertzCapillary::eval()
       const double fpair = (r > 0.0) ? fscalar / r : 0.0;
       f[i][0] += delx * fpair;
       f[i][1] += dely * fpair;
-      f[i][2] += delz * fpair;
+      if (DIM == 3) f[i][2] += delz * fpair;
       if (newton || jlocal) {
         f[j][0] -= delx * fpair;
         f[j][1] -= dely * fpair;
-        f[j][2] -= delz * fpair;
+        if (DIM == 3) f[j][2] -= delz * fpair;
       }
       if (EVFLAG) ev_tally(i, j, nlocal, newton, evdwl, 0.0, fpair, delx, dely, delz);
     }

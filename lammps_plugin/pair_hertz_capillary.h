@@ -105,7 +105,8 @@ class PairHertzCapillary : public Pair {
   static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
   static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);
-  template <Wetgran::Exponent E, int EVFLAG> void eval();
+  template <int EVFLAG, int DIM> void dispatch();
+  template <Wetgran::Exponent E, int EVFLAG, int DIM> void eval();
 };
 
 }    // namespace LAMMPS_NS

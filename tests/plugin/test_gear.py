@@ -561,6 +561,63 @@ def test_enforce2d(make_lmp: MakeLmp) -> None:
             assert np.all(x[:, 2] > 1e-3)
 
 
+def planar_runs(tmp_path: Path, lift: bool) -> dict[str, tuple[Output, np.ndarray]]:
+    """The sheared Gear system under one ``enforce2d`` and under two (odd, even atoms).
+
+    ``lift`` adds a z force (``fix addforce``, before the integrator and
+    ``enforce2d``).  Returns ``{"planar" | "split": (output, [id, z, vz] at the end)}``.
+    """
+    p = Shear(integrator=GEAR)
+    one = "fix 2d all enforce2d"
+    split = ["group odd id 1:100000:2", "group even subtract all odd",
+             "fix 2da odd enforce2d", "fix 2db even enforce2d"]
+    runs = {}
+    for name, lines in (("planar", [one]), ("split", split)):
+        workdir = tmp_path / f"{name}_{'lift' if lift else 'plain'}"
+        stage = shear_stage(p, workdir, (NSTEPS,))
+        assert stage.count(one) == 1
+        at = stage.index(one)
+        stage = stage[:at] + lines + stage[at + 1:]
+        if lift:
+            integrate = next(k for k, line in enumerate(stage) if line.startswith("fix integrate"))
+            stage.insert(integrate, "fix lift all addforce 0.0 0.0 0.1")
+        stage.append(f"write_dump all custom {workdir / 'z.dump'} id z vz "
+                     "modify sort id format float %.17g")
+        decks.run([stage], workdir)
+        runs[name] = (load(workdir), np.loadtxt(workdir / "z.dump", skiprows=9))
+    return runs
+
+
+def test_planar_skip_is_exact(tmp_path: Path) -> None:
+    """In 2D under one ``enforce2d`` on the whole group, z is not integrated: same bits.
+
+    ``fix nve/gear`` skips z when a ``fix enforce2d`` covers every atom of its
+    group (f_z and v_z are zero before every corrector).  Two ``enforce2d``
+    fixes on the odd and the even atoms do the same physics, but neither
+    covers the group, so z is integrated, with its zeros.  The sheared wet
+    system (bridges, flips) must give the same trace and end state to the
+    last bit.
+
+    Which path ran shows in z: with a z force (``fix addforce`` before the
+    integrator and ``enforce2d``) in the forces when the integrator starts its
+    atoms (r_2 = dt^2/2 f/m), the integrated z moves in the first predictor;
+    skipped, it stays 0.
+    """
+    plain = planar_runs(tmp_path, lift=False)
+    (planar, planar_z), (split, split_z) = plain["planar"], plain["split"]
+    assert_meaningful(planar)
+    for column, values in planar.trace.items():
+        np.testing.assert_array_equal(values, split.trace[column], column)
+    assert planar.end is not None and split.end is not None
+    for column, values in planar.end.items():
+        np.testing.assert_array_equal(values, split.end[column], column)
+    np.testing.assert_array_equal(planar_z, split_z, "z, vz")
+
+    lifted = planar_runs(tmp_path, lift=True)
+    assert np.all(lifted["planar"][1][:, 1] == 0.0), "z moved: fix nve/gear integrated z"
+    assert np.any(lifted["split"][1][:, 1] != 0.0), "z did not move: z was not integrated"
+
+
 ERRORS = [
     pytest.param(["run_style respa 2 2"],
                  r"Fix integrate \(nve/gear\) does not support run_style respa.*"
