@@ -430,16 +430,24 @@ def median(values: list[float]) -> float:
     return float(statistics.median(values))
 
 
-def summarise(ms: list[Measurement], min_cpu_share: float) -> dict[str, Any]:
-    """Medians of one style at one size.
+def summarise(ms: list[Measurement], min_cpu_share: float,
+              statistic: str = "median") -> dict[str, Any]:
+    """One style at one size: the medians of its runs, or its fastest run.
 
-    Only the runs that got at least ``min_cpu_share`` of the CPU enter the medians
-    when there are any (``contended`` is then false); otherwise all runs do.
+    Only the runs that got at least ``min_cpu_share`` of the CPU enter when there
+    are any (``contended`` is then false); otherwise all runs do.  ``statistic``
+    ``"best"`` reports the run with the highest CPU-time throughput (every number
+    from that one run): on a VM whose neighbours slow a run without taking its
+    CPU share (shared caches and memory bandwidth), the fastest of interleaved
+    repeats is the closest to the cost of the code itself.
     """
     good = [m for m in ms if m.cpu_share >= min_cpu_share]
     use = good or ms
+    if statistic == "best":
+        use = [max(use, key=lambda m: m.cpu_throughput)]
     return {
         "atoms": ms[0].atoms, "steps": ms[0].steps, "procs": ms[0].procs,
+        "statistic": statistic,
         "throughput": median([m.throughput for m in use]),
         "cpu_throughput": median([m.cpu_throughput for m in use]),
         "loop_time": median([m.loop_time for m in use]),
@@ -531,6 +539,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="smaller systems and shorter runs (under a minute)")
     parser.add_argument("--repeats", type=int, default=3, help="repeats per measurement")
+    parser.add_argument("--statistic", choices=("median", "best"), default="median",
+                        help="per variant, the median of the repeats (default) or the "
+                             "fastest repeat (for a VM with noisy neighbours)")
     parser.add_argument("--part", choices=("all", "styles", "mpi"), default="all",
                         help="measure only the style table or only the MPI speed-up; the "
                              "result is merged into an existing --out file")
@@ -574,7 +585,7 @@ def main(argv: list[str] | None = None) -> int:
                                    args.min_cpu_share, args.retries)
                 for newton in NEWTONS:
                     table[newton][f"L={size.length:g}"] = {
-                        variant: summarise(ms, args.min_cpu_share)
+                        variant: summarise(ms, args.min_cpu_share, args.statistic)
                         for variant, ms in res[newton].items()}
             result["results"] = table
             result["styles_machine"] = info
@@ -582,7 +593,8 @@ def main(argv: list[str] | None = None) -> int:
             big = sizes[-1]
             mpi = bench_mpi(big, sheared[big], args.repeats, workdir, args.min_cpu_share,
                             args.retries)
-            ranks = {str(p): summarise(ms, args.min_cpu_share) for p, ms in mpi.items()}
+            ranks = {str(p): summarise(ms, args.min_cpu_share, args.statistic)
+                     for p, ms in mpi.items()}
             result["mpi"] = {"size": asdict(big), "ranks": ranks,
                              "speedup_2_ranks": ranks["2"]["throughput"]
                              / ranks["1"]["throughput"], "machine": info}
@@ -600,7 +612,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# total {elapsed:.0f} s; load average at end {info['loadavg_end'][0]:.2f}")
     result.update({
         "machine": info, "command": command, "part": args.part, "quick": args.quick,
-        "repeats": args.repeats, "elapsed_s": elapsed,
+        "repeats": args.repeats, "statistic": args.statistic, "elapsed_s": elapsed,
         "settings": {"phi": PHI, "seed": SEED, "dt": DT, "skin": SKIN, "rate": RATE,
                      "preshear_rate": PRESHEAR_RATE, "sizes": [asdict(s) for s in sizes],
                      "styles": STYLES, "variants": VARIANTS, "newtons": NEWTONS,
