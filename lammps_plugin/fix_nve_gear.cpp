@@ -26,8 +26,8 @@ using Wetgran::GEAR_ORDER;
 /* ---------------------------------------------------------------------- */
 
 FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false), planar(false),
-    capillary(nullptr)
+    Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false),
+    planar(false), capillary(nullptr)
 {
   int iarg = 3;
   while (iarg < narg) {
@@ -205,8 +205,8 @@ void FixNVEGear::setup(int /*vflag*/)
   unstarted = true;    // full scan: group membership may have changed between runs
   start_atoms();
 
-  // planar: z is not integrated; its derivatives are zero, as fix
-  // enforce2d makes them after one step
+  // planar: z is not integrated; its stored derivatives are set to zero,
+  // so that a later run without enforce2d does not start from stale ones
   if (planar) {
     const int *mask = atom->mask;
     for (int i = 0; i < atom->nlocal; i++)

@@ -332,8 +332,9 @@ void PairHertzCapillary::compute(int eflag, int vflag)
   ev_init(eflag, vflag);
   if (track_events) clear_events();
 
-  // 2D: the z components are zero and skipped (the same floating-point
-  // results as the 3D loop, which adds exact zeros)
+  // 2D: distances in the xy plane, z neither read nor written; with all
+  // atoms in one z plane the same forces to the bit as the 3D loop, which
+  // only adds exact zeros
   const bool planar = domain->dimension == 2;
   if (evflag) {
     if (planar) dispatch<1, 2>();
