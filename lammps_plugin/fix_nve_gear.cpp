@@ -137,10 +137,10 @@ void FixNVEGear::check_integrators()
 }
 
 /* ----------------------------------------------------------------------
-   2D with fix enforce2d on every atom of the group: f_z and v_z are zero
-   before the corrector of every step, so z is not integrated at all (the
-   same x, y to the bit as integrating the zeros, a third less work);
-   without enforce2d z is integrated as fix nve does
+   2D with a fix enforce2d on every atom of the group and no post_force fix
+   after it: f_z and v_z are zero before the corrector of every step, so z
+   is not integrated at all (the same x, y to the bit as integrating the
+   zeros, a third less work); otherwise z is integrated as fix nve does
 ------------------------------------------------------------------------- */
 
 bool FixNVEGear::enforced_planar() const
@@ -148,13 +148,19 @@ bool FixNVEGear::enforced_planar() const
   if (domain->dimension != 2) return false;
   const int *mask = atom->mask;
   const int nlocal = atom->nlocal;
-  for (const auto &other : modify->get_fix_by_style("^enforce2d")) {
+  const auto &fixes = modify->get_fix_list();
+  const int nfix = (int) fixes.size();
+  for (int m = 0; m < nfix; m++) {
+    if (!utils::strmatch(fixes[m]->style, "^enforce2d")) continue;
+    bool last = true;
+    for (int later = m + 1; later < nfix; later++)
+      if (modify->fmask[later] & POST_FORCE) last = false;
     bigint outside = 0;
     for (int i = 0; i < nlocal; i++)
-      if ((mask[i] & groupbit) && !(mask[i] & other->groupbit)) outside++;
+      if ((mask[i] & groupbit) && !(mask[i] & fixes[m]->groupbit)) outside++;
     bigint all = 0;
     MPI_Allreduce(&outside, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
-    if (all == 0) return true;
+    if (last && all == 0) return true;
   }
   return false;
 }

@@ -561,11 +561,13 @@ def test_enforce2d(make_lmp: MakeLmp) -> None:
             assert np.all(x[:, 2] > 1e-3)
 
 
-def planar_runs(tmp_path: Path, lift: bool) -> dict[str, tuple[Output, np.ndarray]]:
+def planar_runs(tmp_path: Path, lift: str = "") -> dict[str, tuple[Output, np.ndarray]]:
     """The sheared Gear system under one ``enforce2d`` and under two (odd, even atoms).
 
-    ``lift`` adds a z force (``fix addforce``, before the integrator and
-    ``enforce2d``).  Returns ``{"planar" | "split": (output, [id, z, vz] at the end)}``.
+    ``lift`` adds a z force (``fix addforce``): ``"early"`` before the integrator
+    and ``enforce2d``, ``"late"`` after ``enforce2d`` (which then no longer zeroes
+    f_z before the corrector).  Returns ``{"planar" | "split": (output, [id, z, vz]
+    at the end)}``.
     """
     p = Shear(integrator=GEAR)
     one = "fix 2d all enforce2d"
@@ -573,14 +575,15 @@ def planar_runs(tmp_path: Path, lift: bool) -> dict[str, tuple[Output, np.ndarra
              "fix 2da odd enforce2d", "fix 2db even enforce2d"]
     runs = {}
     for name, lines in (("planar", [one]), ("split", split)):
-        workdir = tmp_path / f"{name}_{'lift' if lift else 'plain'}"
+        workdir = tmp_path / f"{name}_{lift or 'plain'}"
         stage = shear_stage(p, workdir, (NSTEPS,))
         assert stage.count(one) == 1
         at = stage.index(one)
-        stage = stage[:at] + lines + stage[at + 1:]
-        if lift:
+        force = ["fix lift all addforce 0.0 0.0 0.1"]
+        stage = stage[:at] + lines + (force if lift == "late" else []) + stage[at + 1:]
+        if lift == "early":
             integrate = next(k for k, line in enumerate(stage) if line.startswith("fix integrate"))
-            stage.insert(integrate, "fix lift all addforce 0.0 0.0 0.1")
+            stage[integrate:integrate] = force
         stage.append(f"write_dump all custom {workdir / 'z.dump'} id z vz "
                      "modify sort id format float %.17g")
         decks.run([stage], workdir)
@@ -601,9 +604,10 @@ def test_planar_skip_is_exact(tmp_path: Path) -> None:
     Which path ran shows in z: with a z force (``fix addforce`` before the
     integrator and ``enforce2d``) in the forces when the integrator starts its
     atoms (r_2 = dt^2/2 f/m), the integrated z moves in the first predictor;
-    skipped, it stays 0.
+    skipped, it stays 0.  A z force added after ``enforce2d`` reaches the
+    corrector, so there z is integrated under one ``enforce2d`` too.
     """
-    plain = planar_runs(tmp_path, lift=False)
+    plain = planar_runs(tmp_path)
     (planar, planar_z), (split, split_z) = plain["planar"], plain["split"]
     assert_meaningful(planar)
     for column, values in planar.trace.items():
@@ -613,9 +617,14 @@ def test_planar_skip_is_exact(tmp_path: Path) -> None:
         np.testing.assert_array_equal(values, split.end[column], column)
     np.testing.assert_array_equal(planar_z, split_z, "z, vz")
 
-    lifted = planar_runs(tmp_path, lift=True)
+    lifted = planar_runs(tmp_path, lift="early")
     assert np.all(lifted["planar"][1][:, 1] == 0.0), "z moved: fix nve/gear integrated z"
     assert np.any(lifted["split"][1][:, 1] != 0.0), "z did not move: z was not integrated"
+
+    # a post_force fix after enforce2d: f_z is not zero at the corrector, so z
+    # is integrated (as fix nve does) under one enforce2d too
+    late = planar_runs(tmp_path, lift="late")
+    assert np.any(late["planar"][1][:, 1] != 0.0), "z force after enforce2d ignored"
 
 
 ERRORS = [
