@@ -29,10 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
 import shutil
-import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -40,12 +37,8 @@ from pathlib import Path
 from typing import Any
 
 import bench_pair as bp
-import lammps
 
-from wetgran.engine import _mpi_library, plugin_path
-
-LMP = Path(lammps.__file__).resolve().parent / "lmp"
-"""The wheel's LAMMPS executable itself (no plugin entry point)."""
+from wetgran.engine import plugin_path
 
 WORKFLOW_CONTACT = ("pair_style hertz/capillary exponent 0.5", "pair_coeff * * 300.0 1.0 0.01")
 """The workflow's default contact (n = 1/2, C = 300), run at dt = 0.001."""
@@ -96,24 +89,14 @@ def deck(case: Case, datafile: Path, size: bp.Size) -> str:
     return text.replace("thermo_modify norm no", "thermo_modify norm no format float %.17g")
 
 
-LOOP = re.compile(r"^Loop time of (\S+) ", re.M)
-PAIR = re.compile(r"^Pair\s*\|\s*\S+\s*\|\s*(\S+)", re.M)
-
-
-def run(deck_file: Path, plugin_dir: Path, log: Path) -> tuple[float, float, str]:
-    """Loop time, Pair time and the last thermo line of the timed run."""
-    env = {**os.environ, "LAMMPS_PLUGIN_PATH": str(plugin_dir), "OMP_NUM_THREADS": "1"}
-    mpi = _mpi_library()
-    if mpi is not None:
-        env["LD_LIBRARY_PATH"] = f"{mpi.parent}:{env.get('LD_LIBRARY_PATH', '')}"
-    subprocess.run([str(LMP), "-in", deck_file.name, "-log", str(log), "-screen", "none"],
-                   cwd=deck_file.parent, env=env, check=True, timeout=1800)
-    text = log.read_text()
-    loops = list(LOOP.finditer(text))
-    block = text[loops[1].start():loops[2].start()]
-    pair = PAIR.search(block)
-    thermo = text[:loops[1].start()].strip().splitlines()[-1].strip()
-    return float(loops[1].group(1)), float(pair.group(1)) if pair else float("nan"), thermo
+def run(case: Case, deck_text: str, workdir: Path, name: str,
+        plugin_dir: Path) -> tuple[float, float, str]:
+    """Loop time, Pair time and the last thermo line before the timed run's timing."""
+    log = bp.run_lammps(deck_text, workdir, name, plugin_dir=plugin_dir)
+    m = bp.parse(log, case.label)
+    timed = list(bp.LOOP.finditer(log))[1]
+    thermo = log[:timed.start()].strip().splitlines()[-1].strip()
+    return m.loop_time, m.sections.get("Pair", float("nan")), thermo
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,16 +124,13 @@ def main(argv: list[str] | None = None) -> int:
             shutil.copy2(path, dirs[name] / "wetgranplugin.so")
         sizes = {s.length: s for s in bp.FULL}
         data = {length: bp.prepare(size, work)[0] for length, size in sizes.items()}
-        decks = {}
-        for k, case in enumerate(CASES):
-            decks[case] = work / f"case{k}.lmp"
-            decks[case].write_text(deck(case, data[case.length], sizes[case.length]))
+        decks = {case: deck(case, data[case.length], sizes[case.length]) for case in CASES}
         runs: dict[tuple[Case, str], list[tuple[float, float, str]]] = {}
         for rep in range(args.repeats):
             for k, case in enumerate(CASES):
                 for name in builds:
-                    log = work / f"case{k}_{name}_{rep}.log"
-                    runs.setdefault((case, name), []).append(run(decks[case], dirs[name], log))
+                    runs.setdefault((case, name), []).append(
+                        run(case, decks[case], work, f"case{k}_{name}_{rep}", dirs[name]))
 
     rows: list[dict[str, Any]] = []
     print(f"\n{'case':<48} {'old loop':>9} {'new loop':>9} {'change':>7} "

@@ -64,7 +64,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wetgran.engine import lammps_version, plugin_path
+import lammps
+
+from wetgran.engine import _mpi_library, lammps_version, plugin_path
 from wetgran.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -269,14 +271,29 @@ SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
 """Sections of LAMMPS's timing breakdown."""
 
 
-def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1) -> str:
-    """Run ``deck`` with ``mpiexec -n procs lmp`` in ``workdir``; return the log text."""
+LMP_BINARY = Path(lammps.__file__).resolve().parent / "lmp"
+"""The wheel's LAMMPS executable itself, without the plugin entry point of ``BIN/lmp``."""
+
+
+def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1,
+               plugin_dir: Path | None = None) -> str:
+    """Run ``deck`` with ``mpiexec -n procs lmp`` in ``workdir``; return the log text.
+
+    ``plugin_dir``: run :data:`LMP_BINARY` with only the plugin build in that
+    directory (``LAMMPS_PLUGIN_PATH``) instead of the installed plugin.
+    """
     deck_file = workdir / f"{name}.lmp"
     log_file = workdir / f"{name}.log"
     deck_file.write_text(deck)
-    cmd = [str(BIN / "mpiexec"), "-n", str(procs), str(BIN / "lmp"), "-in", str(deck_file),
+    lmp = BIN / "lmp" if plugin_dir is None else LMP_BINARY
+    cmd = [str(BIN / "mpiexec"), "-n", str(procs), str(lmp), "-in", str(deck_file),
            "-log", str(log_file), "-screen", "none"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    if plugin_dir is not None:
+        env["LAMMPS_PLUGIN_PATH"] = str(plugin_dir)
+        mpi = _mpi_library()
+        if mpi is not None:
+            env["LD_LIBRARY_PATH"] = f"{mpi.parent}:{env.get('LD_LIBRARY_PATH', '')}"
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,
                           timeout=1800)
     if proc.returncode != 0:
@@ -467,8 +484,9 @@ def summarise(ms: list[Measurement], min_cpu_share: float,
 
 
 def floor_of(variant: str) -> str:
-    """The floor of ``variant``: :data:`FLOOR` with the same ghost-velocity setting."""
-    return FLOOR if VARIANTS[variant][2] else "zero vel no"
+    """The floor of ``variant``: the :data:`FLOOR` variant with the same ghost velocities."""
+    vel = VARIANTS[variant][2]
+    return next(name for name, (style, _, v) in VARIANTS.items() if style == FLOOR and v == vel)
 
 
 def print_styles(table: dict[str, dict[str, dict[str, Any]]]) -> None:
