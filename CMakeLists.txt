@@ -84,6 +84,13 @@ target_compile_options(wetgranplugin PRIVATE -Wall -Wextra -Wno-unused-parameter
 # std::sqrt without the errno branch (the pair loop never takes the root of a
 # negative number, and nothing reads errno): no IEEE semantics change
 target_compile_options(wetgranplugin PRIVATE -fno-math-errno)
+# no fused multiply-add: the hot loops have a baseline and an x86-64-v3 copy
+# (lammps_plugin/kernel_isa.h), and both must give the same results to the
+# bit; with FMA contraction the v3 copy would round differently
+target_compile_options(wetgranplugin PRIVATE -ffp-contract=off)
+# calls within the plugin go direct and may be inlined (a shared object
+# built with -fPIC otherwise calls its own functions through the PLT)
+target_compile_options(wetgranplugin PRIVATE -fno-semantic-interposition)
 # LAMMPS and MPI symbols resolve against the liblammps.so the host has loaded
 target_link_libraries(wetgranplugin PRIVATE "${LAMMPS_LIBRARY}")
 set_target_properties(wetgranplugin PROPERTIES PREFIX "" SUFFIX ".so" OUTPUT_NAME wetgranplugin)

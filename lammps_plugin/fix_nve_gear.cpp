@@ -27,7 +27,8 @@ using Wetgran::GEAR_ORDER;
 
 FixNVEGear::FixNVEGear(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), hist(nullptr), dt_hist(0.0), unstarted(true), reset_at_events(false),
-    planar(false), capillary(nullptr)
+    planar(false), capillary(nullptr), isa(Wetgran::Isa::BASELINE),
+    isa_noted(false)
 {
   int iarg = 3;
   while (iarg < narg) {
@@ -95,6 +96,13 @@ void FixNVEGear::init()
                id, style, update->integrate_style, id, group->names[igroup]);
   check_integrators();
   planar = enforced_planar();
+  const Wetgran::Isa before = isa;
+  const std::string refused = Wetgran::select_isa(isa);
+  if (!refused.empty()) error->all(FLERR, "Fix {} ({}): {}", id, style, refused);
+  if ((isa != before || !isa_noted) && comm->me == 0)
+    utils::logmesg(lmp, "Fix {} ({}): {} copy of the predictor-corrector loops\n", id, style,
+                   Wetgran::isa_name(isa));
+  isa_noted = true;
 
   // the bridge events come from pair hertz/capillary; extract() switches its
   // per-atom event flags on
@@ -227,6 +235,14 @@ void FixNVEGear::setup(int /*vflag*/)
 
 void FixNVEGear::initial_integrate(int /*vflag*/)
 {
+  start_atoms();    // atoms created during the run
+  const bool v3 = isa == Wetgran::Isa::X86_64_V3;
+  if (planar) v3 ? predict_x86_64_v3<2>() : predict<2>();
+  else v3 ? predict_x86_64_v3<3>() : predict<3>();
+}
+
+template <int NDIM> WETGRAN_ALWAYS_INLINE void FixNVEGear::predict_body()
+{
   double **x = atom->x;
   double **v = atom->v;
   const int *mask = atom->mask;
@@ -234,15 +250,12 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
   const double dt = update->dt;
   const double dtinv = 1.0 / dt;
-  const int ndim = planar ? 2 : 3;
-
-  start_atoms();    // atoms created during the run
 
   double r[GEAR_ORDER];
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     double *h = hist[i];
-    for (int d = 0; d < ndim; d++) {
+    for (int d = 0; d < NDIM; d++) {
       r[0] = x[i][d];
       r[1] = v[i][d] * dt;
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
@@ -260,6 +273,19 @@ void FixNVEGear::initial_integrate(int /*vflag*/)
 
 void FixNVEGear::final_integrate()
 {
+  // atoms whose bridge formed or ruptured in this force evaluation
+  const int *events = nullptr;
+  if (reset_at_events) {
+    int dim = 0;
+    events = static_cast<const int *>(capillary->extract("bridge_event", dim));
+  }
+  const bool v3 = isa == Wetgran::Isa::X86_64_V3;
+  if (planar) v3 ? correct_x86_64_v3<2>(events) : correct<2>(events);
+  else v3 ? correct_x86_64_v3<3>(events) : correct<3>(events);
+}
+
+template <int NDIM> WETGRAN_ALWAYS_INLINE void FixNVEGear::correct_body(const int *events)
+{
   double **x = atom->x;
   double **v = atom->v;
   const double *const *f = atom->f;
@@ -269,21 +295,13 @@ void FixNVEGear::final_integrate()
   const double dt = update->dt;
   const double dtinv = 1.0 / dt;
   const double half_dt2 = 0.5 * dt * dt * force->ftm2v;
-  const int ndim = planar ? 2 : 3;
-
-  // atoms whose bridge formed or ruptured in this force evaluation
-  const int *events = nullptr;
-  if (reset_at_events) {
-    int dim = 0;
-    events = static_cast<const int *>(capillary->extract("bridge_event", dim));
-  }
 
   double r[GEAR_ORDER];
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     double *h = hist[i];
     const double s = half_dt2_over_m(i, half_dt2);
-    for (int d = 0; d < ndim; d++) {
+    for (int d = 0; d < NDIM; d++) {
       r[0] = x[i][d];
       r[1] = v[i][d] * dt;
       for (int k = 2; k < GEAR_ORDER; k++) r[k] = h[3 * (k - 2) + d];
@@ -297,6 +315,27 @@ void FixNVEGear::final_integrate()
     if (events && events[i])
       for (int k = 3; k < NDERIV; k++) h[k] = 0.0;
   }
+}
+
+// the two copies of each loop (kernel_isa.h): the same source and operations
+template <int NDIM> void FixNVEGear::predict()
+{
+  predict_body<NDIM>();
+}
+
+template <int NDIM> WETGRAN_TARGET_X86_64_V3 void FixNVEGear::predict_x86_64_v3()
+{
+  predict_body<NDIM>();
+}
+
+template <int NDIM> void FixNVEGear::correct(const int *events)
+{
+  correct_body<NDIM>(events);
+}
+
+template <int NDIM> WETGRAN_TARGET_X86_64_V3 void FixNVEGear::correct_x86_64_v3(const int *events)
+{
+  correct_body<NDIM>(events);
 }
 
 /* ----------------------------------------------------------------------

@@ -13,6 +13,8 @@
 
 #include "fix.h"
 
+#include "kernel_isa.h"
+
 namespace LAMMPS_NS {
 
 class FixNVEGear : public Fix {
@@ -57,6 +59,17 @@ class FixNVEGear : public Fix {
   void start_atoms();
   double half_dt2_over_m(int, double) const;
   bool enforced_planar() const;
+
+  // the per-step loops, for NDIM = 2 (planar) or 3 components, in a
+  // baseline and an x86-64-v3 copy (kernel_isa.h), chosen in init()
+  Wetgran::Isa isa;
+  bool isa_noted;    // the choice was written to the log
+  template <int NDIM> WETGRAN_ALWAYS_INLINE void predict_body();
+  template <int NDIM> WETGRAN_ALWAYS_INLINE void correct_body(const int *);
+  template <int NDIM> void predict();
+  template <int NDIM> void correct(const int *);
+  template <int NDIM> WETGRAN_TARGET_X86_64_V3 void predict_x86_64_v3();
+  template <int NDIM> WETGRAN_TARGET_X86_64_V3 void correct_x86_64_v3(const int *);
 };
 
 }    // namespace LAMMPS_NS

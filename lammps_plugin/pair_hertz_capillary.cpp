@@ -37,7 +37,8 @@ static constexpr int MAXGHOSTEVENTS = 24;
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
     Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
     ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), store(nullptr),
-    flags_build(-1), lost_warned(false), maxoverlap(0.0)
+    flags_build(-1), lost_warned(false), maxoverlap(0.0), kernel{nullptr, nullptr},
+    kernel_stale(true), isa(Wetgran::Isa::BASELINE)
 {
   single_enable = 1;
   restartinfo = 1;
@@ -235,6 +236,7 @@ void PairHertzCapillary::init_style()
   compute_maxrad();
   lost_warned = false;
   flags_build = -1;
+  kernel_stale = true;
 }
 
 /* ----------------------------------------------------------------------
@@ -331,32 +333,85 @@ void PairHertzCapillary::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
   if (track_events) clear_events();
-
-  // 2D: distances in the xy plane, z neither read nor written; with all
-  // atoms in one z plane the same forces to the bit as the 3D loop, which
-  // only adds exact zeros
-  const bool planar = domain->dimension == 2;
-  if (evflag) {
-    if (planar) dispatch<1, 2>();
-    else dispatch<1, 3>();
-  } else {
-    if (planar) dispatch<0, 2>();
-    else dispatch<0, 3>();
-  }
-
+  if (kernel_stale) choose_kernel();
+  (this->*kernel[evflag ? 1 : 0])();
   if (eflag_global) tally_pvector();
 }
 
-/* ---------------------------------------------------------------------- */
+/* ----------------------------------------------------------------------
+   the pair loop of this run.  2D: distances in the xy plane, z neither
+   read nor written; with all atoms in one z plane the same forces to the
+   bit as the 3D loop, which only adds exact zeros.  One coefficient set
+   for every type pair (pair_coeff * *, or equal values): the loop reads
+   no atom types, with the same values.  Called at the first force
+   evaluation after init, when init_one() has set the mixed coefficients
+------------------------------------------------------------------------- */
 
-template <int EVFLAG, int DIM> void PairHertzCapillary::dispatch()
+void PairHertzCapillary::choose_kernel()
+{
+  const std::string refused = Wetgran::select_isa(isa);
+  if (!refused.empty()) error->all(FLERR, "Pair style hertz/capillary: {}", refused);
+
+  bool uniform = true;
+  const int ntypes = atom->ntypes;
+  for (int i = 1; i <= ntypes && uniform; i++)
+    for (int j = 1; j <= ntypes; j++)
+      if (hardness[i][j] != hardness[1][1] || fcap[i][j] != fcap[1][1] ||
+          scrit[i][j] != scrit[1][1]) {
+        uniform = false;
+        break;
+      }
+
+  if (domain->dimension == 2) {
+    kernel[0] = uniform ? pick<0, 2, 1>() : pick<0, 2, 0>();
+    kernel[1] = uniform ? pick<1, 2, 1>() : pick<1, 2, 0>();
+  } else {
+    kernel[0] = uniform ? pick<0, 3, 1>() : pick<0, 3, 0>();
+    kernel[1] = uniform ? pick<1, 3, 1>() : pick<1, 3, 0>();
+  }
+  kernel_stale = false;
+
+  const std::string note =
+      fmt::format("Pair style hertz/capillary: pair loop for exponent {}, {}d, {}, {} copy\n",
+                  exponent, domain->dimension,
+                  uniform ? "one coefficient set" : "coefficients per type pair",
+                  Wetgran::isa_name(isa));
+  if (note != kernel_note) {
+    kernel_note = note;
+    if (comm->me == 0) utils::logmesg(lmp, note);
+  }
+}
+
+template <int EVFLAG, int DIM, int UNI>
+PairHertzCapillary::Kernel PairHertzCapillary::pick() const
 {
   switch (kind) {
-    case Exponent::HALF: eval<Exponent::HALF, EVFLAG, DIM>(); break;
-    case Exponent::ONE: eval<Exponent::ONE, EVFLAG, DIM>(); break;
-    case Exponent::THREEHALF: eval<Exponent::THREEHALF, EVFLAG, DIM>(); break;
-    default: eval<Exponent::GENERAL, EVFLAG, DIM>(); break;
+    case Exponent::HALF: return pick_isa<Exponent::HALF, EVFLAG, DIM, UNI>();
+    case Exponent::ONE: return pick_isa<Exponent::ONE, EVFLAG, DIM, UNI>();
+    case Exponent::THREEHALF: return pick_isa<Exponent::THREEHALF, EVFLAG, DIM, UNI>();
+    default: return pick_isa<Exponent::GENERAL, EVFLAG, DIM, UNI>();
   }
+}
+
+template <Exponent E, int EVFLAG, int DIM, int UNI>
+PairHertzCapillary::Kernel PairHertzCapillary::pick_isa() const
+{
+#if WETGRAN_HAVE_X86_64_V3
+  if (isa == Wetgran::Isa::X86_64_V3) return &PairHertzCapillary::eval_x86_64_v3<E, EVFLAG, DIM, UNI>;
+#endif
+  return &PairHertzCapillary::eval<E, EVFLAG, DIM, UNI>;
+}
+
+// the two copies of the loop (kernel_isa.h): the same source and operations
+template <Exponent E, int EVFLAG, int DIM, int UNI> void PairHertzCapillary::eval()
+{
+  eval_body<E, EVFLAG, DIM, UNI>();
+}
+
+template <Exponent E, int EVFLAG, int DIM, int UNI>
+WETGRAN_TARGET_X86_64_V3 void PairHertzCapillary::eval_x86_64_v3()
+{
+  eval_body<E, EVFLAG, DIM, UNI>();
 }
 
 /* ----------------------------------------------------------------------
@@ -378,7 +433,8 @@ void PairHertzCapillary::clear_events()
 
 /* ---------------------------------------------------------------------- */
 
-template <Exponent E, int EVFLAG, int DIM> void PairHertzCapillary::eval()
+template <Exponent E, int EVFLAG, int DIM, int UNI>
+WETGRAN_ALWAYS_INLINE void PairHertzCapillary::eval_body()
 {
   double **x = atom->x;
   double **f = atom->f;
@@ -402,12 +458,13 @@ template <Exponent E, int EVFLAG, int DIM> void PairHertzCapillary::eval()
   const int *ilist = list->ilist;
   const int *numneigh = list->numneigh;
   int **firstneigh = list->firstneigh;
+  const double hard_u = hardness[1][1], fcap_u = fcap[1][1], scrit_u = scrit[1][1];
 
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
     const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
     const double radi = radius[i];
-    const int itype = type[i];
+    const int itype = UNI ? 1 : type[i];
     const double *const hard_i = hardness[itype];
     const double *const fcap_i = fcap[itype];
     const double *const scrit_i = scrit[itype];
@@ -430,15 +487,17 @@ template <Exponent E, int EVFLAG, int DIM> void PairHertzCapillary::eval()
       // no bridge and no contact (s > 0): no force, and no bridge can form
       if (!bridged && rsq > radsum * radsum) continue;
 
-      const int jtype = type[j];
+      // UNI: the one coefficient set, no type lookup
+      const int jtype = UNI ? 1 : type[j];
+      const double fc = UNI ? fcap_u : fcap_i[jtype];
+      const double sc = UNI ? scrit_u : scrit_i[jtype];
       const bool jlocal = j < nlocal;
       const double r = std::sqrt(rsq);
       const double s = r - radsum;
-      const double fc = fcap_i[jtype];
 
       // hysteretic bridge update, before forces; with newton on, the owner
       // of a ghost j learns of the event in send_ghost_events()
-      const BridgeEvent event = Wetgran::bridge_update(bridged, s, scrit_i[jtype]);
+      const BridgeEvent event = Wetgran::bridge_update(bridged, s, sc);
       if (event != BridgeEvent::NONE) {
         if (track) {
           atomevent[i] = 1;
@@ -469,14 +528,13 @@ template <Exponent E, int EVFLAG, int DIM> void PairHertzCapillary::eval()
       // branched form, so that newton-off runs are unchanged to the bit
       const double delta = std::max(-s, 0.0);
       const double frep = Wetgran::repulsion_force<E>(
-          hard_i[jtype], Wetgran::reduced_radius(radi, radj), delta, n);
+          UNI ? hard_u : hard_i[jtype], Wetgran::reduced_radius(radi, radj), delta, n);
       const double fscalar = frep + (bridged ? Wetgran::bridge_force(fc) : 0.0);
       double evdwl = 0.0;
       if (EVFLAG) {
         if (delta > 0.0) {
           evdwl += Wetgran::repulsion_energy(frep, delta, n);
           // overlap in units of s_c (of length when s_c = 0), for run guards
-          const double sc = scrit_i[jtype];
           maxoverlap = std::max(maxoverlap, (sc > 0.0) ? delta / sc : delta);
         }
         if (bridged) evdwl += Wetgran::bridge_energy(fc, s);

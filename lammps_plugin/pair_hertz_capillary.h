@@ -12,7 +12,9 @@
 #include "pair.h"
 
 #include "hertz_capillary_law.h"
+#include "kernel_isa.h"
 
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -105,8 +107,24 @@ class PairHertzCapillary : public Pair {
   static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
   static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);
-  template <int EVFLAG, int DIM> void dispatch();
-  template <Wetgran::Exponent E, int EVFLAG, int DIM> void eval();
+
+  // the pair loop of this run, chosen once after init (choose_kernel): by
+  // the exponent, the dimension, whether every type pair has the same
+  // coefficients (UNI: no per-pair type lookup), and the instruction set;
+  // kernel[evflag]
+  using Kernel = void (PairHertzCapillary::*)();
+  Kernel kernel[2];
+  bool kernel_stale;
+  Wetgran::Isa isa;
+  std::string kernel_note;    // the choice last written to the log
+  void choose_kernel();
+  template <int EVFLAG, int DIM, int UNI> Kernel pick() const;
+  template <Wetgran::Exponent E, int EVFLAG, int DIM, int UNI> Kernel pick_isa() const;
+  template <Wetgran::Exponent E, int EVFLAG, int DIM, int UNI>
+  WETGRAN_ALWAYS_INLINE void eval_body();
+  template <Wetgran::Exponent E, int EVFLAG, int DIM, int UNI> void eval();
+  template <Wetgran::Exponent E, int EVFLAG, int DIM, int UNI>
+  WETGRAN_TARGET_X86_64_V3 void eval_x86_64_v3();
 };
 
 }    // namespace LAMMPS_NS

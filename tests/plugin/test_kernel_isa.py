@@ -1,0 +1,148 @@
+"""The two copies of the hot loops give the same results to the bit.
+
+``pair_style hertz/capillary`` and ``fix nve/gear`` compile their per-step
+loops twice (``lammps_plugin/kernel_isa.h``): for the baseline x86-64 and for
+x86-64-v3 (AVX2, BMI2), chosen from the CPU at run time, or by the
+environment variable ``WETGRAN_KERNEL`` (``auto``, ``baseline``,
+``x86-64-v3``).  The plugin is built without fused multiply-adds
+(``-ffp-contract=off``), so both copies must do the same IEEE operations in
+the same order.  The pair loop also has a copy for one coefficient set
+(``pair_coeff * *``), which reads no atom types.
+
+The tests compare the copies exactly (no tolerance): forces, energies and
+virials of static packings in 2D and 3D for every exponent path, and the
+sheared wet system of :mod:`test_correctness` (bridges forming and rupturing,
+flips) under Verlet and Gear, newton on and off, one and several coefficient
+sets.  They also check from the log which copy ran, so that on an x86-64-v3
+CPU the comparison is not the baseline against itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import correctness_decks as decks
+from correctness_decks import Shear
+from lammps_helpers import atom_array, global_scalar, global_vector
+from test_correctness import NSTEPS, assert_meaningful, load, shear_stage
+from test_forces import make_box, random_configuration, run_static, uniform_coeffs
+
+MakeLmp = Callable[..., Any]
+
+V3_FLAGS = {"avx", "avx2", "bmi1", "bmi2", "fma", "f16c", "movbe", "abm"}
+"""CPU flags (``/proc/cpuinfo``) of x86-64-v3 (``abm`` is lzcnt)."""
+
+
+def cpu_has_x86_64_v3() -> bool:
+    """Whether this CPU has x86-64-v3, read independently of the plugin."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    flags = next((line.split(":", 1)[1].split() for line in text.splitlines()
+                  if line.startswith("flags")), [])
+    return V3_FLAGS <= set(flags)
+
+
+AUTO_COPY = "x86-64-v3" if cpu_has_x86_64_v3() else "baseline"
+"""The copy that ``auto`` must choose on this machine."""
+
+MIXED_SHEAR = (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 1.2, 0.04))
+"""Two coefficient sets (mixed geometrically for 1-2): the per-type-pair loop."""
+MIXED_STATIC = {(1, 1): (1000.0, 1.0, 0.05), (2, 2): (1500.0, 1.2, 0.04)}
+"""The same for the static packings (``setup_commands``)."""
+
+
+def pair_note(log: str) -> str:
+    """The pair style's log line naming the loop it runs (the last one)."""
+    notes = [line for line in log.splitlines()
+             if line.startswith("Pair style hertz/capillary: pair loop")]
+    assert notes, "no pair-loop line in the log"
+    return notes[-1]
+
+
+def static_result(make_lmp: MakeLmp, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                  kernel: str, dim: int, exponent: float, coeffs: Any) -> dict[str, Any]:
+    """Forces, energy and virial of ``run 0`` on a random packing with one copy."""
+    monkeypatch.setenv("WETGRAN_KERNEL", kernel)
+    rng = np.random.default_rng(500 + dim)
+    box = make_box(dim, True)
+    x, radius, types = random_configuration(rng, box, 30 if dim == 2 else 60)
+    workdir = tmp_path / kernel
+    workdir.mkdir()
+    log = workdir / "log.lammps"
+    lmp = run_static(lambda: make_lmp(log=str(log)), workdir, box, x, radius, types,
+                     coeffs, exponent)
+    out = {"f": atom_array(lmp, "f").copy(), "energy": global_scalar(lmp, "p"),
+           "virial": global_vector(lmp, "pv").copy()}
+    lmp.close()
+    out["note"] = pair_note(log.read_text())
+    return out
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("exponent", [0.5, 1.0, 1.5, 1.25])
+@pytest.mark.parametrize("mixed", [False, True], ids=["one_set", "per_type"])
+def test_static_copies_agree(make_lmp: MakeLmp, tmp_path: Path,
+                             monkeypatch: pytest.MonkeyPatch, dim: int, exponent: float,
+                             mixed: bool) -> None:
+    """``run 0``: the baseline and the ``auto`` copy give the same forces, energy, virial."""
+    coeffs = MIXED_STATIC if mixed else uniform_coeffs(1000.0, 1.0, 0.05)
+    base, auto = (static_result(make_lmp, tmp_path, monkeypatch, k, dim, exponent, coeffs)
+                  for k in ("baseline", "auto"))
+    assert base["note"].endswith("baseline copy")
+    assert auto["note"].endswith(f"{AUTO_COPY} copy")
+    sets = "coefficients per type pair" if mixed else "one coefficient set"
+    assert f"{dim}d, {sets}" in auto["note"]
+    assert np.count_nonzero(base["f"]) > 10
+    np.testing.assert_array_equal(auto["f"], base["f"])
+    assert auto["energy"] == base["energy"]
+    np.testing.assert_array_equal(auto["virial"], base["virial"])
+
+
+@pytest.mark.parametrize("integrator", ["nve", "nve/gear"])
+@pytest.mark.parametrize("newton", [True, False], ids=["newton_on", "newton_off"])
+@pytest.mark.parametrize("mixed", [False, True], ids=["one_set", "per_type"])
+def test_sheared_copies_agree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                              integrator: str, newton: bool, mixed: bool) -> None:
+    """The sheared wet system: same trace and end state to the bit with either copy."""
+    p = Shear(integrator=integrator, newton=newton)
+    if mixed:
+        p = replace(p, coeffs=MIXED_SHEAR)
+    runs = {}
+    for kernel in ("baseline", "auto"):
+        monkeypatch.setenv("WETGRAN_KERNEL", kernel)
+        workdir = tmp_path / kernel
+        decks.run([shear_stage(p, workdir, (NSTEPS,))], workdir)
+        runs[kernel] = load(workdir)
+    base, auto = runs["baseline"], runs["auto"]
+    assert_meaningful(base)
+    assert pair_note(base.log).endswith("baseline copy")
+    assert pair_note(auto.log).endswith(f"{AUTO_COPY} copy")
+    if integrator == "nve/gear":
+        assert "baseline copy of the predictor-corrector loops" in base.log
+        assert f"{AUTO_COPY} copy of the predictor-corrector loops" in auto.log
+    for column, values in base.trace.items():
+        np.testing.assert_array_equal(auto.trace[column], values, column)
+    assert base.end is not None and auto.end is not None
+    for column, values in base.end.items():
+        np.testing.assert_array_equal(auto.end[column], values, column)
+
+
+@pytest.mark.parametrize("value", ["avx512", "fast", "BASELINE"])
+def test_unknown_kernel_is_refused(make_lmp: MakeLmp, tmp_path: Path,
+                                   monkeypatch: pytest.MonkeyPatch, value: str) -> None:
+    """A value of ``WETGRAN_KERNEL`` that names no copy stops the run with the allowed ones."""
+    monkeypatch.setenv("WETGRAN_KERNEL", value)
+    box = make_box(2, False)
+    x, radius, types = random_configuration(np.random.default_rng(3), box, 30)
+    with pytest.raises(Exception, match=rf"WETGRAN_KERNEL = '{value}' is not a kernel; "
+                                        "allowed: auto, baseline, x86-64-v3"):
+        run_static(make_lmp, tmp_path, box, x, radius, types,
+                   uniform_coeffs(1000.0, 1.0, 0.05), 1.5)
