@@ -285,6 +285,18 @@ double PairHertzCapillary::init_one(int i, int j)
   return cut[i][j];
 }
 
+/* ----------------------------------------------------------------------
+   fix adapt changed coefficients or the exponent during a run: mix them
+   again, and choose the pair loop again at the next force evaluation
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::reinit()
+{
+  Pair::reinit();
+  kind = Wetgran::classify_exponent(exponent);
+  kernel_stale = true;
+}
+
 /* ---------------------------------------------------------------------- */
 
 void PairHertzCapillary::setup()

@@ -33,6 +33,7 @@ class PairHertzCapillary : public Pair {
   void coeff(int, char **) override;
   void init_style() override;
   double init_one(int, int) override;
+  void reinit() override;
   void setup() override;
 
   void write_restart(FILE *) override;

@@ -29,7 +29,7 @@ import pytest
 
 import correctness_decks as decks
 from correctness_decks import Shear
-from lammps_helpers import atom_array, global_scalar, global_vector
+from lammps_helpers import atom_array, global_scalar, global_vector, setup_commands, write_data
 from test_correctness import NSTEPS, assert_meaningful, load, shear_stage
 from test_forces import make_box, random_configuration, run_static, uniform_coeffs
 
@@ -146,3 +146,47 @@ def test_unknown_kernel_is_refused(make_lmp: MakeLmp, tmp_path: Path,
                                         "allowed: auto, baseline, x86-64-v3"):
         run_static(make_lmp, tmp_path, box, x, radius, types,
                    uniform_coeffs(1000.0, 1.0, 0.05), 1.5)
+
+
+def test_fix_adapt_chooses_the_loop_again(make_lmp: MakeLmp, tmp_path: Path) -> None:
+    """``fix adapt`` making the coefficients differ mid-run leaves the one-set loop.
+
+    Run A starts with one coefficient set (the loop without type lookups) and
+    ``fix adapt`` raises C of the 2-2 pairs from the first step on; run B has
+    that C from the start.  The forces after one step (no integrator: the atoms
+    do not move) must be the same to the bit, which needs the pair style to
+    mix the coefficients again and to choose the per-type-pair loop; run C
+    keeps the first C, to show that the change matters.
+    """
+    box = make_box(2, True)
+    x, radius, types = random_configuration(np.random.default_rng(11), box, 40)
+    assert {1, 2} <= set(types.tolist())
+    c_new = 1700.0
+    forces = {}
+    for case in ("adapt", "fixed", "unchanged"):
+        workdir = tmp_path / case
+        workdir.mkdir()
+        log = workdir / "log.lammps"
+        data = write_data(workdir / "conf.data", box, x, radius, types, 2)
+        coeffs = uniform_coeffs(1000.0, 1.0, 0.05)
+        if case == "fixed":
+            coeffs[(2, 2)] = (c_new, 1.0, 0.05)
+        lmp = make_lmp(log=str(log))
+        lmp.commands_string(setup_commands(data, 2, coeffs, 1.5))
+        if case == "adapt":
+            lmp.command(f'variable c22 equal "ternary(step > 0, {c_new!r}, 1000.0)"')
+            lmp.command("fix ad all adapt 1 pair hertz/capillary C 2 2 v_c22 reset no")
+            lmp.command("run 1")
+        else:
+            lmp.command("run 0")
+        forces[case] = atom_array(lmp, "f").copy()
+        lmp.close()
+        notes = [line for line in log.read_text().splitlines()
+                 if line.startswith("Pair style hertz/capillary: pair loop")]
+        if case == "adapt":
+            assert "one coefficient set" in notes[0]
+        if case != "unchanged":
+            assert "coefficients per type pair" in notes[-1]
+    # the change of C matters: some 2-2 pairs overlap
+    assert not np.array_equal(forces["fixed"], forces["unchanged"])
+    np.testing.assert_array_equal(forces["adapt"], forces["fixed"])
