@@ -59,12 +59,17 @@ MIXED_STATIC = {(1, 1): (1000.0, 1.0, 0.05), (2, 2): (1500.0, 1.2, 0.04)}
 """The same for the static packings (``setup_commands``)."""
 
 
-def pair_note(log: str) -> str:
-    """The pair style's log line naming the loop it runs (the last one)."""
+def pair_notes(log: str) -> list[str]:
+    """The pair style's log lines naming the loop it runs, in order (at least one)."""
     notes = [line for line in log.splitlines()
              if line.startswith("Pair style hertz/capillary: pair loop")]
     assert notes, "no pair-loop line in the log"
-    return notes[-1]
+    return notes
+
+
+def pair_note(log: str) -> str:
+    """The last of :func:`pair_notes`: the loop that ran last."""
+    return pair_notes(log)[-1]
 
 
 def static_result(make_lmp: MakeLmp, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -148,6 +153,8 @@ def test_unknown_kernel_is_refused(make_lmp: MakeLmp, tmp_path: Path,
                    uniform_coeffs(1000.0, 1.0, 0.05), 1.5)
 
 
+
+
 def test_fix_adapt_chooses_the_loop_again(make_lmp: MakeLmp, tmp_path: Path) -> None:
     """``fix adapt`` making the coefficients differ mid-run leaves the one-set loop.
 
@@ -176,17 +183,50 @@ def test_fix_adapt_chooses_the_loop_again(make_lmp: MakeLmp, tmp_path: Path) -> 
         if case == "adapt":
             lmp.command(f'variable c22 equal "ternary(step > 0, {c_new!r}, 1000.0)"')
             lmp.command("fix ad all adapt 1 pair hertz/capillary C 2 2 v_c22 reset no")
-            lmp.command("run 1")
-        else:
-            lmp.command("run 0")
+        # run 1 in every case: the ghost positions of step 1 (forward comm)
+        # can differ in the last bit from those of the setup (borders)
+        lmp.command("run 1")
         forces[case] = atom_array(lmp, "f").copy()
         lmp.close()
-        notes = [line for line in log.read_text().splitlines()
-                 if line.startswith("Pair style hertz/capillary: pair loop")]
+        notes = pair_notes(log.read_text())
         if case == "adapt":
             assert "one coefficient set" in notes[0]
         if case != "unchanged":
             assert "coefficients per type pair" in notes[-1]
     # the change of C matters: some 2-2 pairs overlap
+    assert not np.array_equal(forces["fixed"], forces["unchanged"])
+    np.testing.assert_array_equal(forces["adapt"], forces["fixed"])
+
+
+
+def test_fix_adapt_of_the_exponent(make_lmp: MakeLmp, tmp_path: Path) -> None:
+    """``fix adapt`` of the exponent mid-run takes the new force law's path.
+
+    As above, with the global ``exponent``: 3/2 at the start, 1 (the linear
+    path) from the first step on, against a run with exponent 1 throughout.
+    """
+    box = make_box(2, True)
+    x, radius, types = random_configuration(np.random.default_rng(12), box, 40)
+    coeffs = uniform_coeffs(1000.0, 1.0, 0.05)
+    forces = {}
+    for case, exponent in (("adapt", 1.5), ("fixed", 1.0), ("unchanged", 1.5)):
+        workdir = tmp_path / case
+        workdir.mkdir()
+        log = workdir / "log.lammps"
+        data = write_data(workdir / "conf.data", box, x, radius, types, 2)
+        lmp = make_lmp(log=str(log))
+        lmp.commands_string(setup_commands(data, 2, coeffs, exponent))
+        if case == "adapt":
+            lmp.command('variable n equal "ternary(step > 0, 1.0, 1.5)"')
+            lmp.command("fix ad all adapt 1 pair hertz/capillary exponent * * v_n reset no")
+        # run 1 in every case: the ghost positions of step 1 (forward comm)
+        # can differ in the last bit from those of the setup (borders)
+        lmp.command("run 1")
+        forces[case] = atom_array(lmp, "f").copy()
+        lmp.close()
+        if case == "adapt":
+            notes = pair_notes(log.read_text())
+            assert "for exponent 1.5," in notes[0]
+            assert "for exponent 1," in notes[-1]
     assert not np.array_equal(forces["fixed"], forces["unchanged"])
     np.testing.assert_array_equal(forces["adapt"], forces["fixed"])
