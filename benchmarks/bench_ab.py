@@ -22,6 +22,10 @@ the result, e.g. for the kernel before commit e8f6bd3::
         && cmake --build build
     .venv/bin/python benchmarks/bench_ab.py --old /tmp/old/wetgranplugin.so --repeats 9
 
+``--new-kernel baseline`` runs the new build's baseline copy of its loops
+(``WETGRAN_KERNEL``, see ``lammps_plugin/kernel_isa.h``), e.g. to see what a
+CPU without x86-64-v3 gets.
+
 No assertions: prints a table and writes ``--out`` (JSON) if given.
 """
 
@@ -29,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -90,9 +95,21 @@ def deck(case: Case, datafile: Path, size: bp.Size) -> str:
 
 
 def run(case: Case, deck_text: str, workdir: Path, name: str,
-        plugin_dir: Path) -> tuple[float, float, str]:
-    """Loop time, Pair time and the last thermo line before the timed run's timing."""
-    log = bp.run_lammps(deck_text, workdir, name, plugin_dir=plugin_dir)
+        plugin_dir: Path, kernel: str | None = None) -> tuple[float, float, str]:
+    """Loop time, Pair time and the last thermo line before the timed run's timing.
+
+    ``kernel``: ``WETGRAN_KERNEL`` for this run (``None``: as in the environment).
+    """
+    saved = os.environ.get("WETGRAN_KERNEL")
+    if kernel is not None:
+        os.environ["WETGRAN_KERNEL"] = kernel
+    try:
+        log = bp.run_lammps(deck_text, workdir, name, plugin_dir=plugin_dir)
+    finally:
+        if saved is None:
+            os.environ.pop("WETGRAN_KERNEL", None)
+        else:
+            os.environ["WETGRAN_KERNEL"] = saved
     m = bp.parse(log, case.label)
     timed = list(bp.LOOP.finditer(log))[1]
     thermo = log[:timed.start()].strip().splitlines()[-1].strip()
@@ -105,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--old", type=Path, required=True, help="the old wetgranplugin.so")
     ap.add_argument("--new", type=Path, default=None,
                     help="the new wetgranplugin.so (default: the installed plugin)")
+    ap.add_argument("--new-kernel", choices=("auto", "baseline", "x86-64-v3"), default=None,
+                    help="WETGRAN_KERNEL for the new build's runs: which copy of its loops "
+                         "(default: as in the environment)")
     ap.add_argument("--repeats", type=int, default=9, help="interleaved repeats (default 9)")
     ap.add_argument("--out", type=Path, default=None, help="JSON output")
     args = ap.parse_args(argv)
@@ -130,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             for k, case in enumerate(CASES):
                 for name in builds:
                     runs.setdefault((case, name), []).append(
-                        run(case, decks[case], work, f"case{k}_{name}_{rep}", dirs[name]))
+                        run(case, decks[case], work, f"case{k}_{name}_{rep}", dirs[name],
+                            args.new_kernel if name == "new" else None))
 
     rows: list[dict[str, Any]] = []
     print(f"\n{'case':<48} {'old loop':>9} {'new loop':>9} {'change':>7} "
@@ -149,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         info = bp.machine()
         args.out.write_text(json.dumps({"repeats": args.repeats, "machine": info,
+                                        "new_kernel": args.new_kernel,
                                         "builds": {k: str(v) for k, v in builds.items()},
                                         "rows": rows}, indent=1) + "\n")
         print(f"# wrote {args.out}")

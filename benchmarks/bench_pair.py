@@ -362,9 +362,23 @@ def machine() -> dict[str, Any]:
     return {
         "nproc": os.cpu_count(), "cpu_model": model, "simd": simd,
         "platform": platform.platform(), "python": platform.python_version(),
-        "lammps": lammps_version(), "plugin": str(plugin_path()),
+        "lammps": lammps_version(), "plugin": str(plugin_path()), "commit": source_commit(),
+        "wetgran_kernel": os.environ.get("WETGRAN_KERNEL", "auto"),
         "loadavg_start": list(os.getloadavg()),
     }
+
+
+def source_commit() -> str:
+    """Git commit of this checkout, ``+dirty`` if the plugin sources differ from it."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "lammps_plugin",
+                                "CMakeLists.txt"], cwd=ROOT, capture_output=True, text=True,
+                               check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
 
 
 # ------------------------------------------------------------------ main
