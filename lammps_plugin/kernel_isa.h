@@ -15,9 +15,14 @@
 #ifndef WETGRAN_KERNEL_ISA_H
 #define WETGRAN_KERNEL_ISA_H
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <string>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 // GCC 12 and newer know x86-64-v3 both as a target attribute and in
 // __builtin_cpu_supports; elsewhere only the baseline copy exists
@@ -33,6 +38,20 @@
 #define WETGRAN_ALWAYS_INLINE inline __attribute__((always_inline))
 
 namespace Wetgran {
+
+// max(x, 0) with std::max's result for every x (NaN included), as one
+// instruction (maxsd): GCC compiles std::max(x, 0.0) in the pair loop into
+// a branch with a separate path for 0, a branch on the overlap that a
+// sheared packing, with stretched bridges among its overlaps, mispredicts
+inline double positive_part(double x)
+{
+#if defined(__SSE2__)
+  // maxsd(a, b) is a > b ? a : b, so this is 0 > x ? 0 : x = std::max(x, 0.0)
+  return _mm_cvtsd_f64(_mm_max_sd(_mm_setzero_pd(), _mm_set_sd(x)));
+#else
+  return std::max(x, 0.0);
+#endif
+}
 
 enum class Isa { BASELINE, X86_64_V3 };
 

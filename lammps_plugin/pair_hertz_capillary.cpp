@@ -538,7 +538,7 @@ WETGRAN_ALWAYS_INLINE void PairHertzCapillary::eval_body()
       // pair to pair and would be mispredicted): the Hertz law of a zero
       // overlap is zero.  The same floating-point operations as the
       // branched form, so that newton-off runs are unchanged to the bit
-      const double delta = std::max(-s, 0.0);
+      const double delta = Wetgran::positive_part(-s);
       const double frep = Wetgran::repulsion_force<E>(
           UNI ? hard_u : hard_i[jtype], Wetgran::reduced_radius(radi, radj), delta, n);
       const double fscalar = frep + (bridged ? Wetgran::bridge_force(fc) : 0.0);
