@@ -19,6 +19,9 @@ CPU the comparison is not the baseline against itself.
 
 from __future__ import annotations
 
+import platform
+import shutil
+import subprocess
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -230,3 +233,62 @@ def test_fix_adapt_of_the_exponent(make_lmp: MakeLmp, tmp_path: Path) -> None:
             assert "for exponent 1," in notes[-1]
     assert not np.array_equal(forces["fixed"], forces["unchanged"])
     np.testing.assert_array_equal(forces["adapt"], forces["fixed"])
+
+
+POSITIVE_PART_PROGRAM = r"""
+#include "kernel_isa.h"
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+
+// std::max(x, 0.0) and Wetgran::positive_part(x), bit for bit
+static int check(double x)
+{
+  const double a = std::max(x, 0.0), b = Wetgran::positive_part(x);
+  if (std::memcmp(&a, &b, sizeof a) != 0) {
+    std::printf("differ at %a: %a against %a\n", x, a, b);
+    return 1;
+  }
+  return 0;
+}
+
+int main()
+{
+  const double inf = std::numeric_limits<double>::infinity();
+  const double values[] = {0.0, -0.0, 1.0, -1.0, 1e-310, -1e-310, 1e300, -1e300, inf, -inf,
+                           std::numeric_limits<double>::quiet_NaN(),
+                           -std::numeric_limits<double>::quiet_NaN(),
+                           std::numeric_limits<double>::denorm_min(),
+                           -std::numeric_limits<double>::denorm_min()};
+  int bad = 0;
+  for (const double x : values) bad += check(x);
+  std::printf("checked %d values, %d differ\n", (int) (sizeof values / sizeof values[0]), bad);
+  return bad != 0;
+}
+"""
+
+
+@pytest.mark.parametrize("flags", [[], ["-march=x86-64-v3"]], ids=["baseline", "x86-64-v3"])
+def test_positive_part_is_std_max(tmp_path: Path, flags: list[str]) -> None:
+    """The pair loop's max(x, 0) (one maxsd) gives std::max's bits for every input.
+
+    Compiled with the plugin's flags that matter (-O2, -ffp-contract=off), for
+    the baseline and the x86-64-v3 instruction set, and run: signed zeros,
+    NaN of both signs, infinities and subnormals included.
+    """
+    compiler = shutil.which("c++") or shutil.which("g++")
+    assert compiler, "no C++ compiler on PATH (the plugin is built with one)"
+    if flags and platform.machine() != "x86_64":
+        pytest.skip("x86-64-v3 exists only on x86-64")
+    source = tmp_path / "positive_part.cpp"
+    source.write_text(POSITIVE_PART_PROGRAM)
+    exe = tmp_path / "positive_part"
+    include = Path(__file__).resolve().parents[2] / "lammps_plugin"
+    subprocess.run([compiler, "-std=c++17", "-O2", "-ffp-contract=off", *flags,
+                    f"-I{include}", str(source), "-o", str(exe)], check=True)
+    if flags and not cpu_has_x86_64_v3():
+        return  # compiled; this CPU cannot run it
+    out = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout
+    assert "checked 14 values, 0 differ" in out.stdout
