@@ -292,6 +292,28 @@ double PairHertzCapillary::init_one(int i, int j)
 
 void PairHertzCapillary::reinit()
 {
+  // the values fix adapt sets get the checks of pair_style and pair_coeff
+  if (!(exponent > 0.0))
+    error->all(FLERR,
+               "Pair style hertz/capillary: fix adapt set exponent n = {}, out of range; it "
+               "must be > 0: change the values of the fix adapt variable",
+               exponent);
+  for (int i = 1; i <= atom->ntypes; i++) {
+    for (int j = i; j <= atom->ntypes; j++) {
+      if (!setflag[i][j]) continue;
+      if (!(hardness[i][j] > 0.0))
+        error->all(FLERR,
+                   "Pair style hertz/capillary: fix adapt set hardness C = {} for types {} {}, "
+                   "out of range; it must be > 0: change the values of the fix adapt variable",
+                   hardness[i][j], i, j);
+      if (!(fcap[i][j] >= 0.0) || !(ecap[i][j] >= 0.0))
+        error->all(FLERR,
+                   "Pair style hertz/capillary: fix adapt set Fc = {}, eps = {} for types {} {}, "
+                   "out of range; both must be >= 0: change the values of the fix adapt "
+                   "variable",
+                   fcap[i][j], ecap[i][j], i, j);
+    }
+  }
   Pair::reinit();
   kind = Wetgran::classify_exponent(exponent);
   kernel_stale = true;

@@ -292,3 +292,24 @@ def test_positive_part_is_std_max(tmp_path: Path, flags: list[str]) -> None:
     out = subprocess.run([str(exe)], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout
     assert "checked 14 values, 0 differ" in out.stdout
+
+
+@pytest.mark.parametrize(("param", "value", "message"), [
+    ("C 2 2", "-5.0", r"fix adapt set hardness C = -5 for types 2 2, out of range; it must "
+                      r"be > 0"),
+    ("eps 1 1", "-0.01", r"fix adapt set Fc = 1, eps = -0.01 for types 1 1, out of range; "
+                         r"both must be >= 0"),
+    ("exponent * *", "0.0", r"fix adapt set exponent n = 0, out of range; it must be > 0"),
+])
+def test_fix_adapt_out_of_range_is_refused(make_lmp: MakeLmp, tmp_path: Path, param: str,
+                                           value: str, message: str) -> None:
+    """A value that ``pair_coeff`` or ``pair_style`` would refuse stops a fix adapt run."""
+    box = make_box(2, True)
+    x, radius, types = random_configuration(np.random.default_rng(13), box, 40)
+    data = write_data(tmp_path / "conf.data", box, x, radius, types, 2)
+    lmp = make_lmp()
+    lmp.commands_string(setup_commands(data, 2, uniform_coeffs(1000.0, 1.0, 0.05), 1.5))
+    lmp.command(f"variable bad equal {value}")
+    lmp.command(f"fix ad all adapt 1 pair hertz/capillary {param} v_bad reset no")
+    with pytest.raises(Exception, match=message):
+        lmp.command("run 1")
