@@ -35,7 +35,7 @@ static constexpr int MAXGHOSTEVENTS = 24;
 /* ---------------------------------------------------------------------- */
 
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
-    Pair(lmp), exponent(1.5), kind(Exponent::THREEHALF), hardness(nullptr), fcap(nullptr),
+    Pair(lmp), exponent(1.5), hardness(nullptr), fcap(nullptr),
     ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), store(nullptr),
     flags_build(-1), lost_warned(false), maxoverlap(0.0), kernel{nullptr, nullptr},
     kernel_stale(true), isa(Wetgran::Isa::BASELINE)
@@ -133,7 +133,6 @@ void PairHertzCapillary::settings(int narg, char **arg)
                  "pair_style hertz/capillary [exponent n] [flip_remap yes|no] with n > 0",
                  arg[iarg]);
   }
-  kind = Wetgran::classify_exponent(exponent);
 }
 
 /* ----------------------------------------------------------------------
@@ -157,20 +156,7 @@ void PairHertzCapillary::coeff(int narg, char **arg)
   const double fc_one = utils::numeric(FLERR, arg[3], false, lmp);
   const double eps_one = utils::numeric(FLERR, arg[4], false, lmp);
 
-  if (!(c_one > 0.0))
-    error->all(FLERR,
-               "pair_coeff hertz/capillary: hardness C = {} is out of range; it must be > 0",
-               arg[2]);
-  if (!(fc_one >= 0.0))
-    error->all(FLERR,
-               "pair_coeff hertz/capillary: bridge force Fc = {} is out of range; it must be "
-               ">= 0 (0 switches bridges off)",
-               arg[3]);
-  if (!(eps_one >= 0.0))
-    error->all(FLERR,
-               "pair_coeff hertz/capillary: rupture energy eps = {} is out of range; it must "
-               "be >= 0 (0 switches bridges off)",
-               arg[4]);
+  check_coefficients(c_one, fc_one, eps_one, "pair_coeff hertz/capillary:", arg + 2);
 
   int count = 0;
   for (int i = ilo; i <= ihi; i++) {
@@ -184,6 +170,32 @@ void PairHertzCapillary::coeff(int narg, char **arg)
   }
   if (count == 0)
     error->all(FLERR, "pair_coeff hertz/capillary: no type pair matches '{} {}'", arg[0], arg[1]);
+}
+
+/* ----------------------------------------------------------------------
+   C > 0, Fc >= 0, eps >= 0 (pair_coeff, and the values fix adapt sets);
+   where: the start of the error message; text: the values as given
+   (pair_coeff's arguments), else they are printed as numbers
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::check_coefficients(double c, double fc, double eps,
+                                            const std::string &where, char **text) const
+{
+  auto shown = [text](int k, double value) {
+    return text ? std::string(text[k]) : fmt::format("{}", value);
+  };
+  if (!(c > 0.0))
+    error->all(FLERR, "{} hardness C = {} is out of range; it must be > 0", where, shown(0, c));
+  if (!(fc >= 0.0))
+    error->all(FLERR,
+               "{} bridge force Fc = {} is out of range; it must be >= 0 (0 switches bridges "
+               "off)",
+               where, shown(1, fc));
+  if (!(eps >= 0.0))
+    error->all(FLERR,
+               "{} rupture energy eps = {} is out of range; it must be >= 0 (0 switches "
+               "bridges off)",
+               where, shown(2, eps));
 }
 
 /* ---------------------------------------------------------------------- */
@@ -298,24 +310,14 @@ void PairHertzCapillary::reinit()
                "Pair style hertz/capillary: fix adapt set exponent n = {}, out of range; it "
                "must be > 0: change the values of the fix adapt variable",
                exponent);
-  for (int i = 1; i <= atom->ntypes; i++) {
-    for (int j = i; j <= atom->ntypes; j++) {
-      if (!setflag[i][j]) continue;
-      if (!(hardness[i][j] > 0.0))
-        error->all(FLERR,
-                   "Pair style hertz/capillary: fix adapt set hardness C = {} for types {} {}, "
-                   "out of range; it must be > 0: change the values of the fix adapt variable",
-                   hardness[i][j], i, j);
-      if (!(fcap[i][j] >= 0.0) || !(ecap[i][j] >= 0.0))
-        error->all(FLERR,
-                   "Pair style hertz/capillary: fix adapt set Fc = {}, eps = {} for types {} {}, "
-                   "out of range; both must be >= 0: change the values of the fix adapt "
-                   "variable",
-                   fcap[i][j], ecap[i][j], i, j);
-    }
-  }
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++)
+      if (setflag[i][j])
+        check_coefficients(hardness[i][j], fcap[i][j], ecap[i][j],
+                           fmt::format("Pair style hertz/capillary: fix adapt set types {} {} to "
+                                       "values out of range (change the fix adapt variable):",
+                                       i, j));
   Pair::reinit();
-  kind = Wetgran::classify_exponent(exponent);
   kernel_stale = true;
 }
 
@@ -419,7 +421,7 @@ void PairHertzCapillary::choose_kernel()
 template <int EVFLAG, int DIM, int UNI>
 PairHertzCapillary::Kernel PairHertzCapillary::pick() const
 {
-  switch (kind) {
+  switch (Wetgran::classify_exponent(exponent)) {
     case Exponent::HALF: return pick_isa<Exponent::HALF, EVFLAG, DIM, UNI>();
     case Exponent::ONE: return pick_isa<Exponent::ONE, EVFLAG, DIM, UNI>();
     case Exponent::THREEHALF: return pick_isa<Exponent::THREEHALF, EVFLAG, DIM, UNI>();
@@ -1070,7 +1072,6 @@ void PairHertzCapillary::read_restart_settings(FILE *fp)
 {
   if (comm->me == 0) utils::sfread(FLERR, &exponent, sizeof(double), 1, fp, nullptr, error);
   MPI_Bcast(&exponent, 1, MPI_DOUBLE, 0, world);
-  kind = Wetgran::classify_exponent(exponent);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -52,7 +52,6 @@ class PairHertzCapillary : public Pair {
 
  protected:
   double exponent;    // n of Eq. (3a)
-  Wetgran::Exponent kind;
 
   double **hardness;    // C, Eq. (3b)
   double **fcap;        // bridge force Fc
@@ -108,6 +107,8 @@ class PairHertzCapillary : public Pair {
   static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
   static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);
+  void check_coefficients(double, double, double, const std::string &,
+                          char **text = nullptr) const;
 
   // the pair loop of this run, chosen once after init (choose_kernel): by
   // the exponent, the dimension, whether every type pair has the same

@@ -288,17 +288,18 @@ def test_positive_part_is_std_max(tmp_path: Path, flags: list[str]) -> None:
     subprocess.run([compiler, "-std=c++17", "-O2", "-ffp-contract=off", *flags,
                     f"-I{include}", str(source), "-o", str(exe)], check=True)
     if flags and not cpu_has_x86_64_v3():
-        return  # compiled; this CPU cannot run it
+        pytest.skip("compiled for x86-64-v3, but this CPU cannot run it")
     out = subprocess.run([str(exe)], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout
     assert "checked 14 values, 0 differ" in out.stdout
 
 
 @pytest.mark.parametrize(("param", "value", "message"), [
-    ("C 2 2", "-5.0", r"fix adapt set hardness C = -5 for types 2 2, out of range; it must "
-                      r"be > 0"),
-    ("eps 1 1", "-0.01", r"fix adapt set Fc = 1, eps = -0.01 for types 1 1, out of range; "
-                         r"both must be >= 0"),
+    ("C 2 2", "-5.0", r"fix adapt set types 2 2 to values out of range \(change the fix "
+                      r"adapt variable\): hardness C = -5 is out of range; it must be > 0"),
+    ("eps 1 1", "-0.01", r"fix adapt set types 1 1 to values out of range \(change the fix "
+                         r"adapt variable\): rupture energy eps = -0.01 is out of range; it "
+                         r"must be >= 0"),
     ("exponent * *", "0.0", r"fix adapt set exponent n = 0, out of range; it must be > 0"),
 ])
 def test_fix_adapt_out_of_range_is_refused(make_lmp: MakeLmp, tmp_path: Path, param: str,
