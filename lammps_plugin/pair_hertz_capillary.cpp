@@ -36,7 +36,8 @@ static constexpr int MAXGHOSTEVENTS = 24;
 
 PairHertzCapillary::PairHertzCapillary(LAMMPS *lmp) :
     Pair(lmp), exponent(1.5), hardness(nullptr), fcap(nullptr),
-    ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), store(nullptr),
+    ecap(nullptr), scrit(nullptr), cut(nullptr), flip_remap(true), check_radius_every_step(false),
+    store(nullptr),
     flags_build(-1), lost_warned(false), maxoverlap(0.0), kernel{nullptr, nullptr},
     kernel_stale(true), isa(Wetgran::Isa::BASELINE)
 {
@@ -96,6 +97,9 @@ void PairHertzCapillary::allocate()
   memory->create(ecap, n, n, "pair:ecap");
   memory->create(scrit, n, n, "pair:scrit");
   memory->create(cut, n, n, "pair:cut");
+  // type pairs that pair_style hybrid maps to another style keep cutoff 0
+  for (int i = 0; i < n; i++)
+    for (int j = 0; j < n; j++) cut[i][j] = 0.0;
 }
 
 /* ----------------------------------------------------------------------
@@ -173,7 +177,7 @@ void PairHertzCapillary::coeff(int narg, char **arg)
 }
 
 /* ----------------------------------------------------------------------
-   C > 0, Fc >= 0, eps >= 0 (pair_coeff, and the values fix adapt sets);
+   C >= 0, Fc >= 0, eps >= 0 (pair_coeff, and the values fix adapt sets);
    where: the start of the error message; text: the values as given
    (pair_coeff's arguments), else they are printed as numbers
 ------------------------------------------------------------------------- */
@@ -184,8 +188,11 @@ void PairHertzCapillary::check_coefficients(double c, double fc, double eps,
   auto shown = [text](int k, double value) {
     return text ? std::string(text[k]) : fmt::format("{}", value);
   };
-  if (!(c > 0.0))
-    error->all(FLERR, "{} hardness C = {} is out of range; it must be > 0", where, shown(0, c));
+  if (!(c >= 0.0))
+    error->all(FLERR,
+               "{} hardness C = {} is out of range; it must be >= 0 (0: bridges only, no "
+               "repulsion from this style, e.g. under pair_style hybrid/overlay with granular)",
+               where, shown(0, c));
   if (!(fc >= 0.0))
     error->all(FLERR,
                "{} bridge force Fc = {} is out of range; it must be >= 0 (0 switches bridges "
@@ -252,14 +259,22 @@ void PairHertzCapillary::init_style()
 }
 
 /* ----------------------------------------------------------------------
-   largest radius per type sets the type-pair cutoff; types without atoms
-   fall back to the largest radius overall
+   largest radius per type sets the type-pair cutoff: of the atoms now and
+   of those that fix pour and fix deposit will insert (as LAMMPS's granular
+   styles do); types without either fall back to the largest radius overall
 ------------------------------------------------------------------------- */
 
 void PairHertzCapillary::compute_maxrad()
 {
   const int ntypes = atom->ntypes;
   std::vector<double> local(ntypes + 1, 0.0);
+  for (const char *style : {"^pour", "^deposit"})
+    for (auto *ifix : modify->get_fix_by_style(style))
+      for (int i = 1; i <= ntypes; i++) {
+        int itype = i;
+        const auto *rad = static_cast<const double *>(ifix->extract("radius", itype));
+        if (rad) local[i] = std::max(local[i], *rad);
+      }
   const double *radius = atom->radius;
   const int *type = atom->type;
   for (int i = 0; i < atom->nlocal; i++) local[type[i]] = std::max(local[type[i]], radius[i]);
@@ -267,9 +282,39 @@ void PairHertzCapillary::compute_maxrad()
   MPI_Allreduce(local.data(), maxrad.data(), ntypes + 1, MPI_DOUBLE, MPI_MAX, world);
   const double biggest = *std::max_element(maxrad.begin(), maxrad.end());
   if (!(biggest > 0.0))
-    error->all(FLERR, "Pair style hertz/capillary: all atoms have radius 0; set diameters > 0");
+    error->all(FLERR,
+               "Pair style hertz/capillary: no atom of types 1-{} has a radius > 0 and no fix "
+               "pour or fix deposit inserts any, so the pair cutoff is unknown; create atoms "
+               "with diameters > 0 (set type T diameter D) or define the insertion fix before "
+               "the run",
+               ntypes);
   for (int i = 1; i <= ntypes; i++)
     if (maxrad[i] == 0.0) maxrad[i] = biggest;
+
+  // radii that fix adapt changes during the run are checked at every step
+  check_radius_every_step = !modify->get_fix_by_style("^adapt").empty();
+}
+
+/* ----------------------------------------------------------------------
+   the cutoff of a type pair covers R_I,max + R_J,max + s_c with the radii
+   of the run's start: an owned atom that is larger now (fix adapt
+   diameter, an insertion the style was not told of) could miss a pair, so
+   the run stops.  Local: error->one
+------------------------------------------------------------------------- */
+
+void PairHertzCapillary::check_radii() const
+{
+  const double *radius = atom->radius;
+  const int *type = atom->type;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (radius[i] > maxrad[type[i]])
+      error->one(FLERR,
+                 "Pair style hertz/capillary: atom {} of type {} has radius {:.8g}, larger than "
+                 "{:.8g}, the largest radius of type {} when the pair cutoff was set at the "
+                 "start of the run (a pair within the bridge range could be missed); change "
+                 "diameters only between runs (split the run into shorter ones), or insert "
+                 "atoms with fix pour or fix deposit, whose radii the cutoff covers",
+                 atom->tag[i], type[i], radius[i], maxrad[type[i]], type[i]);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -349,7 +394,12 @@ void PairHertzCapillary::check_box()
       wy = ly * lz / std::sqrt(lz * lz + yz * yz);
     }
   }
-  const double cutneigh = std::max(neighbor->cutneighmax, cutforce);
+  // the style's own largest cutoff (cutforce is not set for a sub-style of
+  // pair_style hybrid)
+  double cutmax = 0.0;
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) cutmax = std::max(cutmax, cut[i][j]);
+  const double cutneigh = std::max(neighbor->cutneighmax, cutmax);
   const double need = 2.0 * cutneigh;
   const char *dims = "xyz";
   const double widths[3] = {wx, wy, wz};
@@ -359,7 +409,7 @@ void PairHertzCapillary::check_box()
                  "Pair style hertz/capillary: periodic box width {:.6g} along {} is below twice "
                  "the neighbor cutoff (pair cutoff {:.6g} + skin = {:.6g}); enlarge the box "
                  "to more than {:.6g} or reduce the skin",
-                 widths[d], dims[d], cutforce, cutneigh, need);
+                 widths[d], dims[d], cutmax, cutneigh, need);
   }
 }
 
@@ -370,6 +420,7 @@ void PairHertzCapillary::compute(int eflag, int vflag)
   ev_init(eflag, vflag);
   if (track_events) clear_events();
   if (kernel_stale) choose_kernel();
+  if (check_radius_every_step) check_radii();
   (this->*kernel[evflag ? 1 : 0])();
   if (eflag_global) tally_pvector();
 }
@@ -632,6 +683,10 @@ void PairHertzCapillary::remove_bridge(BridgeRecord &rec, tagint partner, double
 
 void PairHertzCapillary::map_bridges_to_list()
 {
+  // atom IDs renumbered since the last build (delete_atoms, reset_atoms id)
+  bigint lost = store->follow_ids();
+  check_radii();
+
   const tagint *tag = atom->tag;
   const int nlocal = atom->nlocal;
   const int nall = nlocal + atom->nghost;
@@ -673,7 +728,7 @@ void PairHertzCapillary::map_bridges_to_list()
   std::vector<double> unknown;
   for (int i = 0; i < nlocal; i++)
     if ((std::size_t) found[i] < records[i].partners.size()) resolve_unseen(i, unknown);
-  const bigint lost = rupture_unknown(unknown);
+  lost += rupture_unknown(unknown);
   flags_build = neighbor->ncalls;
 
   if (lost > 0 && !lost_warned) {
@@ -871,8 +926,8 @@ bigint PairHertzCapillary::rupture_unknown(const std::vector<double> &unknown)
     const tagint t = (tagint) ubuf(qu[2]).i;
     int j = -1;
     if (atom->map_style != Atom::MAP_NONE) {
-      j = atom->map(t);
-      if (j >= nlocal || (j >= 0 && atom->tag[j] != t)) j = -1;
+      j = mapped(t);
+      if (j >= nlocal) j = -1;
     } else {
       for (int k = 0; k < nlocal && j < 0; k++)
         if (atom->tag[k] == t) j = k;
@@ -923,6 +978,20 @@ bigint PairHertzCapillary::rupture_unknown(const std::vector<double> &unknown)
 }
 
 /* ----------------------------------------------------------------------
+   local index of atom ID t through the atom map, or -1.  The ID of a
+   deleted atom may lie beyond the map's range (the map shrinks when the
+   largest IDs are deleted, and a restart sizes it anew), and the map may
+   keep the index of a deleted atom, now another atom's
+------------------------------------------------------------------------- */
+
+int PairHertzCapillary::mapped(tagint t) const
+{
+  if (t < 1 || (atom->map_style == Atom::MAP_ARRAY && t > atom->map_tag_max)) return -1;
+  const int j = atom->map(t);
+  return (j >= 0 && atom->tag[j] == t) ? j : -1;
+}
+
+/* ----------------------------------------------------------------------
    index of the image of atom ID t closest to owned atom i, or -1 if this
    rank does not hold it; without an atom map, a linear search (this path
    runs only when a partner left the neighbor list within one step)
@@ -931,9 +1000,8 @@ bigint PairHertzCapillary::rupture_unknown(const std::vector<double> &unknown)
 int PairHertzCapillary::closest_partner(int i, tagint t)
 {
   if (atom->map_style != Atom::MAP_NONE) {
-    // the map may keep the index of a deleted atom, now another atom's
-    const int j = atom->map(t);
-    return (j < 0 || atom->tag[j] != t) ? -1 : domain->closest_image(i, j);
+    const int j = mapped(t);
+    return (j < 0) ? -1 : domain->closest_image(i, j);
   }
   double **x = atom->x;
   const tagint *tag = atom->tag;
@@ -960,7 +1028,9 @@ int PairHertzCapillary::closest_partner(int i, tagint t)
 
 void PairHertzCapillary::tally_pvector()
 {
-  double nb = 0.0, nr = 0.0, nf = 0.0, ed = 0.0;
+  // the counters of atoms deleted on this rank, then those of the owned atoms
+  double nb = 0.0, nr = store->departed.ruptured, nf = store->departed.formed,
+         ed = store->departed.dissipated;
   const std::vector<BridgeRecord> &records = store->records;
   for (int i = 0; i < atom->nlocal; i++) {
     nb += 0.5 * records[i].partners.size();

@@ -60,7 +60,8 @@ class PairHertzCapillary : public Pair {
   double **cut;         // R_i,max + R_j,max + s_c
   bool flip_remap;      // create fix flip/remap (exact remap v at box flips)
 
-  std::vector<double> maxrad;    // largest radius per atom type
+  std::vector<double> maxrad;      // largest radius per atom type
+  bool check_radius_every_step;    // fix adapt may change radii during the run
 
   class FixBridgeStore *store;
   std::vector<char> flags;     // bridge flag per neighbor-list slot
@@ -99,6 +100,7 @@ class PairHertzCapillary : public Pair {
 
   void allocate();
   void compute_maxrad();
+  void check_radii() const;
   void check_box();
   void tally_pvector();
   void map_bridges_to_list();
@@ -107,6 +109,7 @@ class PairHertzCapillary : public Pair {
   static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
   static void remove_bridge(struct BridgeRecord &, tagint, double);
   int closest_partner(int, tagint);
+  int mapped(tagint) const;
   void check_coefficients(double, double, double, const std::string &,
                           char **text = nullptr) const;
 

@@ -699,13 +699,8 @@ BAD_INPUTS = [
         id="coeff-too-many",
     ),
     pytest.param(
-        ["pair_style hertz/capillary", "pair_coeff * * 0.0 1.0 0.05"],
-        r"hardness C = 0\.0 is out of range; it must be > 0",
-        id="C-zero",
-    ),
-    pytest.param(
         ["pair_style hertz/capillary", "pair_coeff * * -5 1.0 0.05"],
-        r"hardness C = -5 is out of range; it must be > 0",
+        r"hardness C = -5 is out of range; it must be >= 0 \(0: bridges only",
         id="C-negative",
     ),
     pytest.param(
@@ -937,8 +932,9 @@ def test_deleted_partner_is_reported(tmp_path: Path, atom_map: bool) -> None:
     Two bridged disks; disk 2 is deleted between two runs.  The log must
     carry the warning (so the ``LOST_WARNING not in out.log`` checks look for
     the text the style prints), disk 1 books its half as a rupture without
-    energy, and the deleted disk takes its half of the formation with it:
-    bridges 0, formed 0.5, ruptured 0.5, dissipated 0.  (With an atom map,
+    energy, and the deleted disk's counters stay, its open bridge counted as
+    ruptured by its half: bridges 0, formed 1, ruptured 1, dissipated 0.
+    (With an atom map,
     the map kept the deleted ID pointing at an image of disk 1, which was
     once booked as a phantom rupture at s = 9.)
     """
@@ -950,6 +946,6 @@ def test_deleted_partner_is_reported(tmp_path: Path, atom_map: bool) -> None:
     assert re.search(r"1 capillary bridge end\(s\) lost their partner atom \(deleted\)", out.log)
     tr = out.trace
     np.testing.assert_array_equal(tr["bridges"], 0.0)
-    np.testing.assert_array_equal(tr["formed"], 0.5)
-    np.testing.assert_array_equal(tr["ruptured"], 0.5)
+    np.testing.assert_array_equal(tr["formed"], 1.0)
+    np.testing.assert_array_equal(tr["ruptured"], 1.0)
     np.testing.assert_array_equal(tr["dissipated"], 0.0)

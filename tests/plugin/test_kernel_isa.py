@@ -296,7 +296,7 @@ def test_positive_part_is_std_max(tmp_path: Path, flags: list[str]) -> None:
 
 @pytest.mark.parametrize(("param", "value", "message"), [
     ("C 2 2", "-5.0", r"fix adapt set types 2 2 to values out of range \(change the fix "
-                      r"adapt variable\): hardness C = -5 is out of range; it must be > 0"),
+                      r"adapt variable\): hardness C = -5 is out of range; it must be >= 0"),
     ("eps 1 1", "-0.01", r"fix adapt set types 1 1 to values out of range \(change the fix "
                          r"adapt variable\): rupture energy eps = -0.01 is out of range; it "
                          r"must be >= 0"),
