@@ -14,7 +14,8 @@ virials of static packings in 2D and 3D for every exponent path, and the
 sheared wet system of :mod:`test_correctness` (bridges forming and rupturing,
 flips) under Verlet and Gear, newton on and off, one and several coefficient
 sets.  They also check from the log which copy ran, so that on an x86-64-v3
-CPU the comparison is not the baseline against itself.
+CPU the comparison is not the baseline against itself; on a CPU without
+x86-64-v3 the comparisons skip, saying so (``auto`` is the baseline copy there).
 """
 
 from __future__ import annotations
@@ -55,6 +56,13 @@ def cpu_has_x86_64_v3() -> bool:
 
 AUTO_COPY = "x86-64-v3" if cpu_has_x86_64_v3() else "baseline"
 """The copy that ``auto`` must choose on this machine."""
+
+
+def skip_without_x86_64_v3() -> None:
+    """Skip a comparison of the two copies on a CPU that can run only the baseline one."""
+    if not cpu_has_x86_64_v3():
+        pytest.skip("this CPU has no x86-64-v3: auto runs the baseline copy, so comparing "
+                    "it with the baseline would compare the baseline with itself")
 
 MIXED_SHEAR = (("1", "1", 200.0, 1.0, 0.05), ("2", "2", 300.0, 1.2, 0.04))
 """Two coefficient sets (mixed geometrically for 1-2): the per-type-pair loop."""
@@ -100,7 +108,11 @@ def static_result(make_lmp: MakeLmp, tmp_path: Path, monkeypatch: pytest.MonkeyP
 def test_static_copies_agree(make_lmp: MakeLmp, tmp_path: Path,
                              monkeypatch: pytest.MonkeyPatch, dim: int, exponent: float,
                              mixed: bool) -> None:
-    """``run 0``: the baseline and the ``auto`` copy give the same forces, energy, virial."""
+    """``run 0``: the baseline and the ``auto`` copy give the same forces, energy, virial.
+
+    Skipped on a CPU without x86-64-v3: ``auto`` is the baseline copy there, and the
+    comparison would be the baseline against itself."""
+    skip_without_x86_64_v3()
     coeffs = MIXED_STATIC if mixed else uniform_coeffs(1000.0, 1.0, 0.05)
     base, auto = (static_result(make_lmp, tmp_path, monkeypatch, k, dim, exponent, coeffs)
                   for k in ("baseline", "auto"))
@@ -119,7 +131,10 @@ def test_static_copies_agree(make_lmp: MakeLmp, tmp_path: Path,
 @pytest.mark.parametrize("mixed", [False, True], ids=["one_set", "per_type"])
 def test_sheared_copies_agree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                               integrator: str, newton: bool, mixed: bool) -> None:
-    """The sheared wet system: same trace and end state to the bit with either copy."""
+    """The sheared wet system: same trace and end state to the bit with either copy.
+
+    Skipped on a CPU without x86-64-v3, as :func:`test_static_copies_agree`."""
+    skip_without_x86_64_v3()
     p = Shear(integrator=integrator, newton=newton)
     if mixed:
         p = replace(p, coeffs=MIXED_SHEAR)
