@@ -7,12 +7,16 @@ run the real LAMMPS with the real plugin (a few seconds each).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import math
+import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -699,13 +703,23 @@ class _Interrupt(Exception):
     pass
 
 
+def _stored(out: Path) -> dict[str, tuple[str, float]]:
+    """``finished_utc`` and ``cpu_time`` of every run stored in ``out``."""
+    meta = ResultsFile(out).run_metadata() if out.exists() else {}
+    return {rid: (m["finished_utc"], float(m["attrs"]["cpu_time"])) for rid, m in meta.items()}
+
+
 @pytest.mark.parametrize("stop_after", [1, 4], ids=["first-run", "first-extension"])
 def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: ErrorModel,
-                                                           stop_after: int,
-                                                           reference: Any) -> None:
+                                                           stop_after: int, reference: Any,
+                                                           count_runs: list[int]) -> None:
     """Interrupt once ``stop_after`` runs are stored (1: in round 0; 4: the first child of
     the extension round), rerun the same call: the result equals an uninterrupted run in
-    another file to the last digit."""
+    another file to the last digit, and the rerun computes only the runs that were not
+    stored (the stored ones keep their ``finished_utc`` and ``cpu_time``).
+
+    Fails when the resume recomputes the stored runs (``run_all`` and ``extend_runs``
+    treating nothing as stored), checked."""
     out = tmp_path / "t.h5"
 
     def interrupt(done: int, total: int) -> None:
@@ -715,13 +729,111 @@ def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: E
     with pytest.raises(_Interrupt):
         measure_to_target(POINT, out, 0.05, error_model=em, fixed={"seeds": 3},
                           progress=interrupt, **RUN)
-    assert len(ResultsFile(out).finished_runs()) == stop_after
+    before = _stored(out)
+    assert len(before) == stop_after
+    count_runs.clear()
     resumed = measure_to_target(POINT, out, 0.05, error_model=em, fixed={"seeds": 3}, **RUN)
     assert resumed.sigma_y == reference.sigma_y
     assert resumed.sigma_y_err == reference.sigma_y_err
     assert resumed.run_ids == reference.run_ids
     assert [r.to_dict()["decision"] for r in resumed.rounds] == \
         [r.to_dict()["decision"] for r in reference.rounds]
+    after = _stored(out)
+    assert {rid: after[rid] for rid in before} == before
+    new = ResultsFile(out).run_metadata()
+    computed = sorted(new[rid]["params"]["system"]["seed"] for rid in set(after) - set(before))
+    assert sorted(count_runs) == computed and computed
+
+
+MET_CLI = ("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.9",
+           "--dump-frames", "0", "--quiet", "--json", "--jobs", "2", "--out", "t.h5")
+"""The met run of :func:`test_target_met_stops_and_records` through the CLI on 2 workers
+(``--error-model`` added): rounds of 3, 6 and 12 seeds, the last two adding seeds."""
+
+
+@pytest.fixture(scope="module")
+def met_cli(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """The uninterrupted :data:`MET_CLI` run: its ``--json`` output and its results file."""
+    cwd = tmp_path_factory.mktemp("met_cli")
+    em_path = cwd / "em.json"
+    em_path.write_text(json.dumps(ERROR_MODEL))
+    res = _cli(*MET_CLI, "--error-model", str(em_path), cwd=cwd)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout), cwd / "t.h5"
+
+
+def _stored_count(out: Path) -> int:
+    return len(ResultsFile(out).finished_runs()) if out.exists() else 0
+
+
+def _kill_when_stored(cmd: list[str], cwd: Path, out: Path, count: int) -> None:
+    """Start ``cmd`` in its own process group and SIGKILL the group (the command and its
+    workers) as soon as ``out`` holds ``count`` runs."""
+    with (cwd / "killed.stderr").open("w") as err:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while _stored_count(out) < count:
+            assert proc.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() < deadline, "no runs stored in time"
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+
+
+@pytest.mark.parametrize(("kill_at", "round_seeds"), [(1, (0, 3)), (7, (6, 12))],
+                         ids=["first-round", "add-seeds-round"])
+def test_killed_target_run_resumes_without_recomputing(tmp_path: Path, em_file: Path,
+                                                       met_cli: tuple[dict[str, Any], Path],
+                                                       kill_at: int,
+                                                       round_seeds: tuple[int, int]) -> None:
+    """SIGKILL a ``wetgran measure --target-error ... --jobs 2`` (and its workers) inside a
+    round (``round_seeds``: strictly between the seeds before the round and after it;
+    the second case is in the round that adds seeds 7 to 12), rerun the same command:
+    it computes exactly the runs that were not stored (recorded in every process by
+    ``logged_cli.py``), the stored runs keep their ``finished_utc`` and ``cpu_time``, and
+    the result equals the uninterrupted run's to the last digit.
+
+    Fails when the resume recomputes stored runs (``run_all`` treating nothing as stored:
+    the record of computed runs), and when it stores them again (the pool's outputs
+    always overwriting: ``finished_utc`` and ``cpu_time`` change), both checked."""
+    reference, ref_file = met_cli
+    assert [r["n_seeds"] for r in reference["target"]["rounds"]] == [3, 6, 12]
+    out = tmp_path / "t.h5"
+    args = [*MET_CLI, "--error-model", str(em_file)]
+    _kill_when_stored([sys.executable, "-m", "wetgran.cli", *args], tmp_path, out, kill_at)
+    before = _stored(out)
+    assert round_seeds[0] < len(before) < round_seeds[1], "killed outside the round"
+
+    log = tmp_path / "computed.log"
+    res = subprocess.run([sys.executable, str(Path(__file__).with_name("logged_cli.py")),
+                          str(log), *args], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    computed = log.read_text().split() if log.exists() else []
+    every = ResultsFile(ref_file).finished_runs()
+    assert len(computed) == len(set(computed)), "a run was computed twice"
+    assert set(computed) == every - set(before)
+    after = _stored(out)
+    assert set(after) == every
+    assert {rid: after[rid] for rid in before} == before
+
+    resumed = json.loads(res.stdout)
+    for key in ("sigma_y", "sigma_y_err", "sigma_y_stat_err", "offsets", "seeds", "run_ids"):
+        assert resumed[key] == reference[key], key
+
+    def rounds(out: dict[str, Any]) -> list[tuple[Any, ...]]:
+        return [(r["n_seeds"], r["sigma_y"], r["errors"], r["decision"], r["reason"])
+                for r in out["target"]["rounds"]]
+
+    assert rounds(resumed) == rounds(reference)
+    assert resumed["target"]["met"] and resumed["target"]["achieved"] == \
+        reference["target"]["achieved"]
 
 
 def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
@@ -742,13 +854,9 @@ def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
     assert not set(results[0].run_ids) & set(results[1].run_ids)
 
 
-def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
+def test_cli_target_run_json(met_cli: tuple[dict[str, Any], Path]) -> None:
     """A met run (+-90 %, as in test_target_met_stops_and_records) through the CLI."""
-    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.9",
-               "--error-model", str(em_file), "--dump-frames", "0", "--quiet", "--json",
-               "--out", "t.h5", cwd=tmp_path)
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    out = met_cli[0]
     target = out["target"]
     assert target["met"] and target["target"] == 0.9
     assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
