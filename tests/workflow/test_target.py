@@ -218,14 +218,33 @@ def test_budget_below_the_seeds_needed_is_said_before_the_run(em: ErrorModel) ->
     assert roomy.budget_shortfall() is None and "warning" not in roomy.describe()
 
 
-def test_terms_away_from_the_calibrated_point_are_estimated(em: ErrorModel) -> None:
-    """Elsewhere the largest |bias| + noise: 0.01 + 0.01 = 2 % for model and box."""
-    p = plan((0.75, 0.01), 0.2, error_model=em)
-    for name in ("model", "finite_size"):
+def test_terms_away_from_the_calibrated_point_are_estimated() -> None:
+    """Elsewhere the largest |bias| + noise over the calibrated points.  Three entries
+    each, in an order where the largest bound is neither the first, the nearest to
+    (0.75, 0.01), the mean, the largest |bias| nor the largest sqrt(bias^2 + noise^2):
+    model 2 + 2 = 2 %, 4 + 0 = 4 %, 2 + 3 = 5 % -> 5 %; box 1 + 1, 3 + 0, 1 + 2.5 ->
+    3.5 %.
+
+    Fails when the bound is taken from the first entry, the mean, or ranked by
+    |bias| (checked)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    cheap = data["models"][0]
+    cheap["bias"] += [
+        {"phi": 0.7, "eps": 0.05, "length": 6, "value": -0.04, "noise": 0.0, "seeds": 8},
+        {"phi": 0.9, "eps": 0.05, "length": 6, "value": 0.02, "noise": 0.03, "seeds": 8}]
+    cheap["bias"][0].update(value=0.01, noise=0.01)
+    data["finite_size"] += [
+        {"phi": 0.7, "eps": 0.05, "length": 6, "against": 12, "value": 0.03, "noise": 0.0},
+        {"phi": 0.9, "eps": 0.05, "length": 6, "against": 12, "value": -0.01, "noise": 0.025}]
+    p = plan((0.75, 0.01), 0.2, error_model=ErrorModel.from_dict(data))
+    assert p.contact.name == "cheap" and p.length == 6
+    expected = {"model": (0.05, 0.02, 0.03), "finite_size": (0.035, -0.01, 0.025)}
+    for name, (value, bias, noise) in expected.items():
         term = p.terms[name]
         assert term.status == "estimated" and not term.measured
-        assert term.value == pytest.approx(0.02)
-        assert "estimated" in term.source
+        assert term.value == pytest.approx(value)
+        assert (term.bias, term.noise) == pytest.approx((bias, noise))
+        assert "estimated" in term.source and "largest at phi 0.9, eps 0.05" in term.source
 
 
 def test_reference_distance_from_converged_is_folded_into_the_model_term() -> None:
@@ -283,14 +302,40 @@ def test_placeholder_numbers_are_never_measured() -> None:
     assert prot.status == "estimated" and "placeholder" in prot.source
 
 
+@pytest.mark.parametrize(("integrator", "nearest", "value"), [
+    ("verlet", "cheap", 0.05),  # cheap's entries: 1 + 1 % here, 3 + 2 % at phi 0.7
+    ("gear", "sharp", 0.005),   # sharp's one entry, 0.2 + 0.3 %
+])
+def test_uncalibrated_model_takes_the_largest_bound_of_the_nearest(integrator: str,
+                                                                   nearest: str,
+                                                                   value: float) -> None:
+    """An uncalibrated dt and C (verlet or gear fixed): the model term is the largest
+    |bias| + noise of the nearest calibrated model (another integrator counts as a
+    factor e), not its first entry (2 % for cheap) nor the other model's.
+
+    Fails when the bound is the first entry's, or the farther model's (checked)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["models"][0]["bias"].append({"phi": 0.7, "eps": 0.05, "length": 6, "value": 0.03,
+                                      "noise": 0.02, "seeds": 8})
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data),
+             fixed={"integrator": integrator, "C": 1000.0, "dt": 0.0005})
+    term = p.terms["model"]
+    assert p.contact.name == "custom" and p.integration.integrator == integrator
+    assert term.status == "estimated" and f"nearest calibrated model {nearest}" in term.source
+    assert term.value == pytest.approx(value)
+
+
 def test_fixed_settings_are_kept_and_their_terms_reported(em: ErrorModel) -> None:
-    """An uncalibrated C and dt: kept, the model term estimated from the nearest model."""
+    """An uncalibrated C and dt: kept, the model term estimated from the nearest model
+    (cheap, |ln 2| + |ln 0.3| away; sharp is a factor e farther): its 1 + 1 %."""
     p = plan(POINT, 0.2, error_model=em, fixed={"C": 1000.0, "dt": 0.0005, "seeds": 4,
                                                 "strain_per_rate": 0.5})
     assert (p.model.C, p.integration.dt) == (1000.0, 0.0005)
     assert p.fixed == ("dt", "C", "seeds", "strain_per_rate")
     assert p.terms["model"].status == "estimated"
     assert "not calibrated" in p.terms["model"].source
+    assert "nearest calibrated model cheap" in p.terms["model"].source
+    assert p.terms["model"].value == pytest.approx(0.02)  # cheap: 1 + 1 %
     assert p.seeds == (1, 2, 3, 4) and not p.add_seeds
     assert p.ladder.block_error == 0.0 and p.ladder.strain_per_rate[0] == 0.5  # fixed strain
 
@@ -319,6 +364,9 @@ def test_unstable_or_uncalibrated_models_are_never_chosen() -> None:
         plan(POINT, 0.2, error_model=em, fixed={"integrator": "verlet", "dt": 0.008, "C": 10})
     fixed = plan(POINT, 0.2, error_model=em, fixed={"dt": 0.004, "C": 30})
     assert fixed.contact.name == "custom" and fixed.terms["model"].status == "estimated"
+    # the nearest calibrated model is cheap (1 + 1 %), not sharp (0.2 + 0.3 %)
+    assert fixed.terms["model"].value == pytest.approx(0.02)
+    assert "nearest calibrated model cheap" in fixed.terms["model"].source
 
 
 def test_uncalibrated_point_starts_at_the_least_seeds(em: ErrorModel) -> None:
