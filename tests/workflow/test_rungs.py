@@ -174,20 +174,32 @@ def _adaptive(block_error: float, **changes: float) -> LadderParams:
 ])
 def test_adaptive_rung_length(block_error: float, expected: tuple[float, float],
                               tmp_path: Path) -> None:
+    """The rung runs its minimum strain or every chunk up to the maximum, and its chunks
+    are one series: sample k of a rung is at the strain run before it plus
+    (k + 1) x rate x dt x sample_every (the box flips keep it within [-0.5, 0.5)), to
+    1e-6, a five-hundredth of one sample's strain (5e-4 at 0.05).
+
+    Fails when a continuation chunk at 0.05 repeats the previous chunk's last sample and
+    drops its own last one (checked; the former tolerance of 1e-3 on the steps let it
+    pass)."""
     params = _run(_adaptive(block_error))
     results = ResultsFile(tmp_path / "r.h5")
     run_all([params], results)
     data = results.read_run(params.run_id)["data"]
     np.testing.assert_allclose(data["summary"]["strain_run"], expected, rtol=1e-12)
+    before = 0.0  # strain run before the rung
     for key, strain in zip(("00", "01"), expected, strict=True):
         group = data["series"][key]
         rate = float(group["rate"])
         assert int(group["steps"]) == round(strain / (rate * 1e-3))
-        assert group["Sxy"].size == int(group["steps"]) // ADAPTIVE["sample_every"]
+        n = int(group["steps"]) // ADAPTIVE["sample_every"]
+        assert group["Sxy"].size == group["strain"].size == n
         assert group["chunks"] == (1 if strain == 0.2 else 3)
-        # the chunks of one rate are one series: steps continue without gaps
-        steps = np.diff(group["strain"])
-        assert np.all(np.abs(steps[np.abs(steps) < 0.5] - rate * 1e-2) < 1e-3)
+        # the chunks of one rate are one series: every sample where it belongs
+        want = before + rate * 1e-3 * ADAPTIVE["sample_every"] * np.arange(1, n + 1)
+        off = (group["strain"] - want + 0.5) % 1.0 - 0.5  # modulo the flips
+        np.testing.assert_allclose(off, 0.0, atol=1e-6)
+        before += strain
 
 
 def test_adaptive_rung_stops_once_the_target_is_met() -> None:
