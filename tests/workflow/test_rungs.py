@@ -132,15 +132,39 @@ def test_extend_runs_stores_children_and_resumes(tmp_path: Path,
 
 
 def test_aggregate_of_children(tmp_path: Path) -> None:
-    """A measurement over continued runs has every rate, like one over runs from scratch."""
+    """A measurement over continued runs has every rate, and equals the one over the same
+    ladders run from scratch (another file): the parents' rates and the first new one
+    to the bit (6 significant digits of the samples), the rest within 1e-3 of their
+    statistical errors.  Physical reason of the tolerance: a continuation differs from
+    the run from scratch by the order of the force sums after reading the restart file
+    (round-off), grown by the chaotic dynamics over the 1500 steps of the new rungs
+    (strain 0.01 each) to about 3e-6 of the curves; a continuation from a wrong state
+    differs by the statistical error.
+
+    Fails when every child continues the first parent's state (checked)."""
     results = ResultsFile(tmp_path / "r.h5")
     parents = [_run(PARENT_LADDER, seed=s) for s in (1, 2)]
     run_all(parents, results)
-    children = extend_runs(parents, [EXTRA_RATE, 0.01], results, jobs=2)
-    m = aggregate(StatePoint(0.8, TINY_MODEL.eps, 6.0), children, results, n_boot=20)
+    children = extend_runs(parents, [EXTRA_RATE, 0.01], results, jobs=2, strain_per_rate=0.01)
+    point = StatePoint(0.8, TINY_MODEL.eps, 6.0)
+    m = aggregate(point, children, results, n_boot=20)
     np.testing.assert_array_equal(m.rates, [0.1, 0.05, EXTRA_RATE, 0.01])
     assert m.run_ids == tuple(c.run_id for c in children)
     assert all(np.isfinite(m.curves["Sxy"][0]))
+
+    scratch_file = ResultsFile(tmp_path / "scratch.h5")
+    run_all(children, scratch_file, jobs=2)
+    assert not any("continued_from" in scratch_file.read_run(c.run_id)["data"]
+                   for c in children)
+    scratch = aggregate(point, children, scratch_file, n_boot=20)
+    for name, (mean, err) in scratch.curves.items():
+        got = m.curves[name][0]
+        np.testing.assert_array_equal(got[:3], mean[:3], err_msg=name)
+        assert np.all(np.abs(got - mean) <= 1e-3 * err), name
+    for c in ("Sxx", "Syy", "Sxy"):
+        assert abs(m.offsets[c][0] - scratch.offsets[c][0]) <= 1e-3 * scratch.offsets[c][1]
+    ys, ref = m.yield_stress, scratch.yield_stress
+    assert abs(ys.sigma_y - ref.sigma_y) <= 1e-3 * ref.sigma_y_err
 
 
 def test_extend_runs_refuses_missing_and_failed_parents(tmp_path: Path) -> None:
