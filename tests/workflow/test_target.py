@@ -884,13 +884,36 @@ def test_killed_target_run_resumes_without_recomputing(tmp_path: Path, em_file: 
         reference["target"]["achieved"]
 
 
-def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
+def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
     """Two points, one results file: each gets its own record; the second point is
-    away from the calibration, so its model and box terms are estimated."""
+    away from the calibration, so its model and box terms are estimated.  Lockstep: every
+    round runs the new seeds of all points still going in one call of the worker pool
+    (``run_all``), so the first call holds both points' first seeds, and there are as
+    many calls as rounds of the longer point.
+
+    Fails when the points are measured one after the other (checked)."""
+    import wetgran.target as wt
     from wetgran.target import sweep_to_target
 
+    calls: list[list[tuple[float, int]]] = []
+    real = wt.run_all
+
+    def spy(params: list[Any], *args: Any, **kwargs: Any) -> list[str]:
+        calls.append([(p.system.phi, p.system.seed) for p in params])
+        return real(params, *args, **kwargs)
+
+    monkeypatch.setattr(wt, "run_all", spy)
     out = tmp_path / "s.h5"
     results = sweep_to_target([(0.8, 0.01), (0.75, 0.01)], out, 0.5, error_model=em, **RUN)
+    first = [s for r in results for s in r.plan.seeds]
+    assert sorted(calls[0]) == sorted([(0.75, s) for s in results[1].plan.seeds]
+                                      + [(0.8, s) for s in results[0].plan.seeds])
+    assert len(first) == len(calls[0])
+    assert len(calls) == max(len(r.rounds) for r in results)
+    for k, call in enumerate(calls):  # a point takes part while it has not stopped
+        assert {phi for phi, _ in call} <= {r.point.phi for r in results
+                                             if len(r.rounds) > k}
     assert [r.point.key for r in results] == [KEY, "phi0.75_eps0.01_L6"]
     rf = ResultsFile(out)
     for r in results:
