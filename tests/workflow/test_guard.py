@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -77,8 +78,6 @@ def test_broken_bound(changes: dict[str, float], check: str, reason: str) -> Non
     assert found is not None
     assert found.check == check
     assert found.step == 1200 and found.rate == 0.05
-    import re
-
     assert re.search(reason, found.reason), found.reason
     assert found.flag == f"unstable: {found.reason} at step 1200"
 
@@ -171,6 +170,12 @@ def test_large_time_step_stops_early(tmp_path: Path) -> None:
 
 
 def test_default_time_step_passes(tmp_path: Path) -> None:
+    """Within every bound, and the checked values are measured, not zero: the drift is 0
+    before ``guard_window`` (3 tau) and then the sampling noise of the shear work, at
+    least 0.02 of its bound at every rate (0.05 to 0.14 measured); the largest overlap
+    at least 0.2 of its bound over the ladder (0.35 measured: the disks touch).
+
+    Fails when the recorded drift is zero (checked)."""
     run = run_ladder(tiny_params(), tmp_path)
     assert run.failure is None
     assert len(run.series) == len(TINY_LADDER.rates)
@@ -183,7 +188,33 @@ def test_default_time_step_passes(tmp_path: Path) -> None:
         # its bound (0.36 measured), the drift below 0.3 of its bound (0.14
         # measured: sampling noise of the shear work in this small box)
         assert rows["max_overlap"].max() < 0.5 * bound
-        assert np.abs(rows["drift"]).max() < 0.3 * GUARD.guard_drift
+        drift = np.abs(rows["drift"])
+        assert drift.max() < 0.3 * GUARD.guard_drift
+        judged = rows["t"] >= GUARD.guard_window
+        assert np.all(drift[~judged] == 0) and judged.any()
+        assert drift[judged].max() > 0.02 * GUARD.guard_drift
+    assert max(rs.guard["max_overlap"].max() for rs in run.series) > 0.2 * bound
+
+
+def test_tight_drift_bound_stops_the_run(tmp_path: Path) -> None:
+    """A drift bound of 1e-4 (below the 4.3e-4 of the first judged check) stops the run at
+    that check, the first after ``guard_window`` = 3 tau (step 3000 at rate 0.1), named
+    as the drift with its value.
+
+    Fails when the deck does not get the drift bound (checked: with a bound of 1e9
+    passed to LAMMPS the rate runs to its end, step 4000, where only the Python check
+    of its last row stops the run)."""
+    guard = replace(GUARD, guard_drift=1e-4)
+    run = run_ladder(tiny_params(), tmp_path, guard=guard)
+    assert run.failure is not None and run.failure.check == "drift"
+    assert (run.failure.step, run.failure.rate) == (3000, 0.1)
+    assert re.fullmatch(r"energy drift -?\d\.\d+(e-0\d)? F_c D/tau per particle "
+                        r"\(bound 0\.0001\)", run.failure.reason), run.failure.reason
+    rows = run.series[0].guard
+    assert len(run.series) == 1 and int(rows["step"][-1]) == 3000
+    assert abs(rows["drift"][-1]) > guard.guard_drift
+    assert np.all(np.abs(rows["drift"][rows["step"] < 3000]) <= guard.guard_drift)
+    assert rows["max_overlap"][-1] <= overlap_bound(guard, TINY_MODEL)  # not the overlap
 
 
 def test_rate_check_hook_stops_the_ladder(tmp_path: Path) -> None:
