@@ -67,8 +67,10 @@ def _points(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
 def _frozen_package_model(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
     """The frozen document's points were planned with the package's error model of
     2026-12-16 (their commands name none): for them, "the package's model" is the
-    frozen copy; the test of today's document (``package`` in its id) uses the real one."""
-    if "package" in request.node.name:
+    frozen copy; the test of today's document (its parameter ``model`` is ``"package"``)
+    uses the real one."""
+    callspec = getattr(request.node, "callspec", None)
+    if callspec is not None and callspec.params.get("model") == "package":
         return
     from wetgran import target
 
@@ -102,7 +104,8 @@ def _model_with(tmp_path: Path, converged: str = "as shipped",
 # ----------------------------------------------------------- the key consistency test
 
 
-@pytest.mark.parametrize(("source", "model"), [(DOC, str(SHIPPED)), (LIVE_DOC, "package")])
+@pytest.mark.parametrize(("source", "model"), [(DOC, str(SHIPPED)), (LIVE_DOC, "package")],
+                         ids=["frozen", "package"])
 def test_shipped_model_reproduces_every_stored_term(source: Path, model: str, tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     """Each document was made with its error model (the frozen one, and today's
@@ -306,18 +309,19 @@ def test_replan_refuses_commands_it_cannot_use(command: str, message: str,
                                                capsys: pytest.CaptureFixture[str]) -> None:
     entry = dict(_points(published)[KEY], command=command)
     with pytest.raises(ValueError, match=rf"point {KEY}: .*{message}"):
-        replan(entry, load_error_model())
+        replan(entry, load_error_model(SHIPPED))
     assert capsys.readouterr().err == ""  # the parser's message is in the exception only
 
 
 def test_settings_left_to_the_planner_must_come_out_as_measured(
         tmp_path: Path, published: dict[str, Any]) -> None:
     """A command without --integrator/--dt/--C: the planner chooses the contact model (with
-    the shipped model the most accurate, gear, since none is within half the target);
-    a model in which another one is within its share would choose that: refused."""
+    the frozen model the point was planned with the most accurate, gear, since none is
+    within half the target); a model in which another one is within its share would
+    choose that: refused.  Both models are given explicitly (not the package's of today)."""
     entry = dict(_points(published)[KEY])
     entry["command"] = entry["command"].replace("--integrator verlet --dt 0.002 --C 100 ", "")
-    assert replan(entry, load_error_model()).contact.name == "gear"  # as with its own model
+    assert replan(entry, load_error_model(SHIPPED)).contact.name == "gear"
 
     def tiny_soft_bias(data: dict[str, Any]) -> None:
         soft = next(m for m in data["models"] if m["name"] == "soft")
