@@ -7,12 +7,16 @@ run the real LAMMPS with the real plugin (a few seconds each).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import math
+import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -214,14 +218,33 @@ def test_budget_below_the_seeds_needed_is_said_before_the_run(em: ErrorModel) ->
     assert roomy.budget_shortfall() is None and "warning" not in roomy.describe()
 
 
-def test_terms_away_from_the_calibrated_point_are_estimated(em: ErrorModel) -> None:
-    """Elsewhere the largest |bias| + noise: 0.01 + 0.01 = 2 % for model and box."""
-    p = plan((0.75, 0.01), 0.2, error_model=em)
-    for name in ("model", "finite_size"):
+def test_terms_away_from_the_calibrated_point_are_estimated() -> None:
+    """Elsewhere the largest |bias| + noise over the calibrated points.  Three entries
+    each, in an order where the largest bound is neither the first, the nearest to
+    (0.75, 0.01), the mean, the largest |bias| nor the largest sqrt(bias^2 + noise^2):
+    model 2 + 2 = 2 %, 4 + 0 = 4 %, 2 + 3 = 5 % -> 5 %; box 1 + 1, 3 + 0, 1 + 2.5 ->
+    3.5 %.
+
+    Fails when the bound is taken from the first entry, the mean, or ranked by
+    |bias| (checked)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    cheap = data["models"][0]
+    cheap["bias"] += [
+        {"phi": 0.7, "eps": 0.05, "length": 6, "value": -0.04, "noise": 0.0, "seeds": 8},
+        {"phi": 0.9, "eps": 0.05, "length": 6, "value": 0.02, "noise": 0.03, "seeds": 8}]
+    cheap["bias"][0].update(value=0.01, noise=0.01)
+    data["finite_size"] += [
+        {"phi": 0.7, "eps": 0.05, "length": 6, "against": 12, "value": 0.03, "noise": 0.0},
+        {"phi": 0.9, "eps": 0.05, "length": 6, "against": 12, "value": -0.01, "noise": 0.025}]
+    p = plan((0.75, 0.01), 0.2, error_model=ErrorModel.from_dict(data))
+    assert p.contact.name == "cheap" and p.length == 6
+    expected = {"model": (0.05, 0.02, 0.03), "finite_size": (0.035, -0.01, 0.025)}
+    for name, (value, bias, noise) in expected.items():
         term = p.terms[name]
         assert term.status == "estimated" and not term.measured
-        assert term.value == pytest.approx(0.02)
-        assert "estimated" in term.source
+        assert term.value == pytest.approx(value)
+        assert (term.bias, term.noise) == pytest.approx((bias, noise))
+        assert "estimated" in term.source and "largest at phi 0.9, eps 0.05" in term.source
 
 
 def test_reference_distance_from_converged_is_folded_into_the_model_term() -> None:
@@ -279,14 +302,40 @@ def test_placeholder_numbers_are_never_measured() -> None:
     assert prot.status == "estimated" and "placeholder" in prot.source
 
 
+@pytest.mark.parametrize(("integrator", "nearest", "value"), [
+    ("verlet", "cheap", 0.05),  # cheap's entries: 1 + 1 % here, 3 + 2 % at phi 0.7
+    ("gear", "sharp", 0.005),   # sharp's one entry, 0.2 + 0.3 %
+])
+def test_uncalibrated_model_takes_the_largest_bound_of_the_nearest(integrator: str,
+                                                                   nearest: str,
+                                                                   value: float) -> None:
+    """An uncalibrated dt and C (verlet or gear fixed): the model term is the largest
+    |bias| + noise of the nearest calibrated model (another integrator counts as a
+    factor e), not its first entry (2 % for cheap) nor the other model's.
+
+    Fails when the bound is the first entry's, or the farther model's (checked)."""
+    data = copy.deepcopy(ERROR_MODEL)
+    data["models"][0]["bias"].append({"phi": 0.7, "eps": 0.05, "length": 6, "value": 0.03,
+                                      "noise": 0.02, "seeds": 8})
+    p = plan(POINT, 0.2, error_model=ErrorModel.from_dict(data),
+             fixed={"integrator": integrator, "C": 1000.0, "dt": 0.0005})
+    term = p.terms["model"]
+    assert p.contact.name == "custom" and p.integration.integrator == integrator
+    assert term.status == "estimated" and f"nearest calibrated model {nearest}" in term.source
+    assert term.value == pytest.approx(value)
+
+
 def test_fixed_settings_are_kept_and_their_terms_reported(em: ErrorModel) -> None:
-    """An uncalibrated C and dt: kept, the model term estimated from the nearest model."""
+    """An uncalibrated C and dt: kept, the model term estimated from the nearest model
+    (cheap, |ln 2| + |ln 0.3| away; sharp is a factor e farther): its 1 + 1 %."""
     p = plan(POINT, 0.2, error_model=em, fixed={"C": 1000.0, "dt": 0.0005, "seeds": 4,
                                                 "strain_per_rate": 0.5})
     assert (p.model.C, p.integration.dt) == (1000.0, 0.0005)
     assert p.fixed == ("dt", "C", "seeds", "strain_per_rate")
     assert p.terms["model"].status == "estimated"
     assert "not calibrated" in p.terms["model"].source
+    assert "nearest calibrated model cheap" in p.terms["model"].source
+    assert p.terms["model"].value == pytest.approx(0.02)  # cheap: 1 + 1 %
     assert p.seeds == (1, 2, 3, 4) and not p.add_seeds
     assert p.ladder.block_error == 0.0 and p.ladder.strain_per_rate[0] == 0.5  # fixed strain
 
@@ -315,6 +364,9 @@ def test_unstable_or_uncalibrated_models_are_never_chosen() -> None:
         plan(POINT, 0.2, error_model=em, fixed={"integrator": "verlet", "dt": 0.008, "C": 10})
     fixed = plan(POINT, 0.2, error_model=em, fixed={"dt": 0.004, "C": 30})
     assert fixed.contact.name == "custom" and fixed.terms["model"].status == "estimated"
+    # the nearest calibrated model is cheap (1 + 1 %), not sharp (0.2 + 0.3 %)
+    assert fixed.terms["model"].value == pytest.approx(0.02)
+    assert "nearest calibrated model cheap" in fixed.terms["model"].source
 
 
 def test_uncalibrated_point_starts_at_the_least_seeds(em: ErrorModel) -> None:
@@ -699,13 +751,23 @@ class _Interrupt(Exception):
     pass
 
 
+def _stored(out: Path) -> dict[str, tuple[str, float]]:
+    """``finished_utc`` and ``cpu_time`` of every run stored in ``out``."""
+    meta = ResultsFile(out).run_metadata() if out.exists() else {}
+    return {rid: (m["finished_utc"], float(m["attrs"]["cpu_time"])) for rid, m in meta.items()}
+
+
 @pytest.mark.parametrize("stop_after", [1, 4], ids=["first-run", "first-extension"])
 def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: ErrorModel,
-                                                           stop_after: int,
-                                                           reference: Any) -> None:
+                                                           stop_after: int, reference: Any,
+                                                           count_runs: list[int]) -> None:
     """Interrupt once ``stop_after`` runs are stored (1: in round 0; 4: the first child of
     the extension round), rerun the same call: the result equals an uninterrupted run in
-    another file to the last digit."""
+    another file to the last digit, and the rerun computes only the runs that were not
+    stored (the stored ones keep their ``finished_utc`` and ``cpu_time``).
+
+    Fails when the resume recomputes the stored runs (``run_all`` and ``extend_runs``
+    treating nothing as stored), checked."""
     out = tmp_path / "t.h5"
 
     def interrupt(done: int, total: int) -> None:
@@ -715,22 +777,143 @@ def test_interrupted_target_run_resumes_to_the_same_result(tmp_path: Path, em: E
     with pytest.raises(_Interrupt):
         measure_to_target(POINT, out, 0.05, error_model=em, fixed={"seeds": 3},
                           progress=interrupt, **RUN)
-    assert len(ResultsFile(out).finished_runs()) == stop_after
+    before = _stored(out)
+    assert len(before) == stop_after
+    count_runs.clear()
     resumed = measure_to_target(POINT, out, 0.05, error_model=em, fixed={"seeds": 3}, **RUN)
     assert resumed.sigma_y == reference.sigma_y
     assert resumed.sigma_y_err == reference.sigma_y_err
     assert resumed.run_ids == reference.run_ids
     assert [r.to_dict()["decision"] for r in resumed.rounds] == \
         [r.to_dict()["decision"] for r in reference.rounds]
+    after = _stored(out)
+    assert {rid: after[rid] for rid in before} == before
+    new = ResultsFile(out).run_metadata()
+    computed = sorted(new[rid]["params"]["system"]["seed"] for rid in set(after) - set(before))
+    assert sorted(count_runs) == computed and computed
 
 
-def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
+MET_CLI = ("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.9",
+           "--dump-frames", "0", "--quiet", "--json", "--jobs", "2", "--out", "t.h5")
+"""The met run of :func:`test_target_met_stops_and_records` through the CLI on 2 workers
+(``--error-model`` added): rounds of 3, 6 and 12 seeds, the last two adding seeds."""
+
+
+@pytest.fixture(scope="module")
+def met_cli(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
+    """The uninterrupted :data:`MET_CLI` run: its ``--json`` output and its results file."""
+    cwd = tmp_path_factory.mktemp("met_cli")
+    em_path = cwd / "em.json"
+    em_path.write_text(json.dumps(ERROR_MODEL))
+    res = _cli(*MET_CLI, "--error-model", str(em_path), cwd=cwd)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout), cwd / "t.h5"
+
+
+def _stored_count(out: Path) -> int:
+    return len(ResultsFile(out).finished_runs()) if out.exists() else 0
+
+
+def _kill_when_stored(cmd: list[str], cwd: Path, out: Path, count: int) -> None:
+    """Start ``cmd`` in its own process group and SIGKILL the group (the command and its
+    workers) as soon as ``out`` holds ``count`` runs."""
+    with (cwd / "killed.stderr").open("w") as err:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while _stored_count(out) < count:
+            assert proc.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() < deadline, "no runs stored in time"
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+
+
+@pytest.mark.parametrize(("kill_at", "round_seeds"), [(1, (0, 3)), (7, (6, 12))],
+                         ids=["first-round", "add-seeds-round"])
+def test_killed_target_run_resumes_without_recomputing(tmp_path: Path, em_file: Path,
+                                                       met_cli: tuple[dict[str, Any], Path],
+                                                       kill_at: int,
+                                                       round_seeds: tuple[int, int]) -> None:
+    """SIGKILL a ``wetgran measure --target-error ... --jobs 2`` (and its workers) inside a
+    round (``round_seeds``: strictly between the seeds before the round and after it;
+    the second case is in the round that adds seeds 7 to 12), rerun the same command:
+    it computes exactly the runs that were not stored (recorded in every process by
+    ``logged_cli.py``), the stored runs keep their ``finished_utc`` and ``cpu_time``, and
+    the result equals the uninterrupted run's to the last digit.
+
+    Fails when the resume recomputes stored runs (``run_all`` treating nothing as stored:
+    the record of computed runs), and when it stores them again (the pool's outputs
+    always overwriting: ``finished_utc`` and ``cpu_time`` change), both checked."""
+    reference, ref_file = met_cli
+    assert [r["n_seeds"] for r in reference["target"]["rounds"]] == [3, 6, 12]
+    out = tmp_path / "t.h5"
+    args = [*MET_CLI, "--error-model", str(em_file)]
+    _kill_when_stored([sys.executable, "-m", "wetgran.cli", *args], tmp_path, out, kill_at)
+    before = _stored(out)
+    assert round_seeds[0] < len(before) < round_seeds[1], "killed outside the round"
+
+    log = tmp_path / "computed.log"
+    res = subprocess.run([sys.executable, str(Path(__file__).with_name("logged_cli.py")),
+                          str(log), *args], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    computed = log.read_text().split() if log.exists() else []
+    every = ResultsFile(ref_file).finished_runs()
+    assert len(computed) == len(set(computed)), "a run was computed twice"
+    assert set(computed) == every - set(before)
+    after = _stored(out)
+    assert set(after) == every
+    assert {rid: after[rid] for rid in before} == before
+
+    resumed = json.loads(res.stdout)
+    for key in ("sigma_y", "sigma_y_err", "sigma_y_stat_err", "offsets", "seeds", "run_ids"):
+        assert resumed[key] == reference[key], key
+
+    def rounds(out: dict[str, Any]) -> list[tuple[Any, ...]]:
+        return [(r["n_seeds"], r["sigma_y"], r["errors"], r["decision"], r["reason"])
+                for r in out["target"]["rounds"]]
+
+    assert rounds(resumed) == rounds(reference)
+    assert resumed["target"]["met"] and resumed["target"]["achieved"] == \
+        reference["target"]["achieved"]
+
+
+def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
     """Two points, one results file: each gets its own record; the second point is
-    away from the calibration, so its model and box terms are estimated."""
+    away from the calibration, so its model and box terms are estimated.  Lockstep: every
+    round runs the new seeds of all points still going in one call of the worker pool
+    (``run_all``), so the first call holds both points' first seeds, and there are as
+    many calls as rounds of the longer point.
+
+    Fails when the points are measured one after the other (checked)."""
+    import wetgran.target as wt
     from wetgran.target import sweep_to_target
 
+    calls: list[list[tuple[float, int]]] = []
+    real = wt.run_all
+
+    def spy(params: list[Any], *args: Any, **kwargs: Any) -> list[str]:
+        calls.append([(p.system.phi, p.system.seed) for p in params])
+        return real(params, *args, **kwargs)
+
+    monkeypatch.setattr(wt, "run_all", spy)
     out = tmp_path / "s.h5"
     results = sweep_to_target([(0.8, 0.01), (0.75, 0.01)], out, 0.5, error_model=em, **RUN)
+    first = [s for r in results for s in r.plan.seeds]
+    assert sorted(calls[0]) == sorted([(0.75, s) for s in results[1].plan.seeds]
+                                      + [(0.8, s) for s in results[0].plan.seeds])
+    assert len(first) == len(calls[0])
+    assert len(calls) == max(len(r.rounds) for r in results)
+    for k, call in enumerate(calls):  # a point takes part while it has not stopped
+        assert {phi for phi, _ in call} <= {r.point.phi for r in results
+                                             if len(r.rounds) > k}
     assert [r.point.key for r in results] == [KEY, "phi0.75_eps0.01_L6"]
     rf = ResultsFile(out)
     for r in results:
@@ -742,13 +925,9 @@ def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel) -> None:
     assert not set(results[0].run_ids) & set(results[1].run_ids)
 
 
-def test_cli_target_run_json(tmp_path: Path, em_file: Path) -> None:
+def test_cli_target_run_json(met_cli: tuple[dict[str, Any], Path]) -> None:
     """A met run (+-90 %, as in test_target_met_stops_and_records) through the CLI."""
-    res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.9",
-               "--error-model", str(em_file), "--dump-frames", "0", "--quiet", "--json",
-               "--out", "t.h5", cwd=tmp_path)
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    out = met_cli[0]
     target = out["target"]
     assert target["met"] and target["target"] == 0.9
     assert out["sigma_y_err"] == pytest.approx(target["achieved"]["total"] * out["sigma_y"])
