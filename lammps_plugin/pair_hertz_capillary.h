@@ -43,9 +43,6 @@ class PairHertzCapillary : public Pair {
   void write_data(FILE *) override;
   void write_data_all(FILE *) override;
 
-  int pack_reverse_comm(int, int, double *) override;
-  void unpack_reverse_comm(int, int *, double *) override;
-
   double single(int, int, int, int, double, double, double, double &) override;
   void *extract(const char *, int &) override;
   double memory_usage() override;
@@ -63,31 +60,11 @@ class PairHertzCapillary : public Pair {
   std::vector<double> maxrad;      // largest radius per atom type
   bool check_radius_every_step;    // fix adapt may change radii during the run
 
-  class FixBridgeStore *store;
-  std::vector<char> flags;     // bridge flag per neighbor-list slot
-  std::vector<bigint> slot;    // first slot of each owned atom in flags
-  bigint flags_build;          // neighbor->ncalls when flags were mapped
+  class FixBridgeStore *store;    // the bridges and their history
 
-  // newton on: a half list with each pair once; a pair with a ghost atom is
-  // seen on one rank only, so bridge events of ghost atoms are sent to
-  // their owners (reverse comm), and so are the bridges found at list builds
+  // newton on: a half list with each pair once; the store sends the bridge
+  // events of ghost atoms to their owners
   bool newton_list;
-  enum { COMM_FOUND, COMM_EVENTS } comm_mode;
-  struct GhostEvent {
-    tagint partner;    // ID of the owned atom of the pair
-    double ediss;      // rupture: the ghost's half of the dissipated energy
-    int formed;        // 1: bridge formed, 0: ruptured
-    int next;          // next event of the same atom, -1: none
-  };
-  std::vector<GhostEvent> ghost_events;
-  std::vector<int> event_head;       // per atom index, first event or -1
-  std::vector<int> event_touched;    // atom indices with events
-  std::vector<int> found;            // bridges seen per atom at a list build
-  std::size_t event_maxpartners;
-  void add_ghost_event(int, tagint, int, double);
-  void apply_event(int, tagint, int, double);
-  void send_ghost_events();
-  bool lost_warned;
   double maxoverlap;    // largest overlap of this rank at the last energy step
 
   // per owned atom, bridge events of the last force evaluation, for fix
@@ -104,12 +81,6 @@ class PairHertzCapillary : public Pair {
   void check_box();
   void tally_pvector();
   void map_bridges_to_list();
-  void resolve_unseen(int, std::vector<double> &);
-  bigint rupture_unknown(const std::vector<double> &);
-  static void add_bridge(struct BridgeRecord &, tagint, double, std::size_t &);
-  static void remove_bridge(struct BridgeRecord &, tagint, double);
-  int closest_partner(int, tagint);
-  int mapped(tagint) const;
   void check_coefficients(double, double, double, const std::string &,
                           char **text = nullptr) const;
 
