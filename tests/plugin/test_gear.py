@@ -34,6 +34,7 @@ import correctness_decks as decks
 from correctness_decks import Shear
 from lammps_helpers import atom_array, by_id, global_vector, peratom_compute
 from test_correctness import (
+    FLIPPING,
     LOST_WARNING,
     NSTEPS,
     POS_ATOL,
@@ -331,6 +332,101 @@ def test_two_ranks_migration_and_restart(gear_restart: Callable[..., Output]) ->
     assert_invariant(out.trace, "2 ranks")
     assert_same_run(out, ref, "2 ranks vs 1 rank")
     hist, ref_hist = read_history(out.workdir), read_history(ref.workdir)
+    np.testing.assert_allclose(hist, ref_hist, rtol=0, atol=POS_ATOL * np.abs(ref_hist).max())
+
+
+Y_SPLIT_FLIPS = replace(FLIPPING, temperature=0.2, integrator=GEAR)
+"""The flipping box of :func:`test_correctness.test_migration_one_vs_two_ranks`
+(``y-split-flips``: erate 0.5, a flip every 58 steps, warm so that disks cross
+the subdomain boundary along y) with ``fix nve/gear``."""
+
+
+Y_SPLIT_STEPS = 400
+"""Length of the runs of :func:`test_two_ranks_split_along_y_through_flips`: 7 flips.
+Shorter than the 600 steps of the ``fix nve`` case because Gear's trajectory of
+this system amplifies round-off faster: the relative difference of the pair
+energy between 1 and 2 ranks grows smoothly (no jump at flips or rank changes)
+from ~1e-15 at step 20 to ~1e-12 at step 400 and 6e-8 at step 600, where the
+chaotic growth alone would exceed :data:`test_correctness.REL_TOL`."""
+
+RANKS_EVERY = 10
+"""Steps between the frames of the owning-rank dump of :func:`gear_y_split_run`."""
+
+
+def gear_y_split_run(workdir: Path, nprocs: int) -> Output:
+    """:data:`Y_SPLIT_STEPS` of :data:`Y_SPLIT_FLIPS` on ``nprocs`` ranks (``1 2 1`` on 2).
+
+    With trace, start and end snapshots, the stored r_2..r_5 at the end and
+    ``ranks.dump``: the owning rank of every atom every :data:`RANKS_EVERY`
+    steps (a dump does not change the run).
+    """
+    p = replace(Y_SPLIT_FLIPS, processors="1 2 1" if nprocs == 2 else "* * 1")
+    ranks_dump = [f"dump ranks all custom {RANKS_EVERY} {workdir / 'ranks.dump'} id proc",
+                  "dump_modify ranks sort id"]
+    stage = (decks.shear_deck(p) + decks.observe(workdir, "run") + decks.snapshot(workdir, "start")
+             + ranks_dump + [f"run {Y_SPLIT_STEPS}", "undump ranks"]
+             + decks.snapshot(workdir, "end") + history_snapshot(workdir))
+    decks.run([stage], workdir, nprocs)
+    return load(workdir, erate=p.erate)
+
+
+def rank_changes(workdir: Path) -> int:
+    """Number of times an atom changed its owning rank between frames of ``ranks.dump``."""
+    lines = (workdir / "ranks.dump").read_text().splitlines()
+    natoms = int(lines[3])
+    rows = [line for k, line in enumerate(lines) if k % (natoms + 9) >= 9]
+    table = np.loadtxt(rows, dtype=np.int64).reshape(-1, natoms, 2)
+    assert np.all(table[:, :, 0] == table[0, :, 0])
+    return int(np.count_nonzero(np.diff(table[:, :, 1], axis=0)))
+
+
+@pytest.mark.mpi
+def test_two_ranks_split_along_y_through_flips(tmp_path: Path) -> None:
+    """Two ranks split along y (``processors 1 2 1``), through box flips, give the one-rank run.
+
+    The split is across the shear gradient: disks change rank by their
+    thermal motion and through the Lees-Edwards boundary (wrapped by the
+    tilted box vector, v_x shifted by erate * L_y), ghosts across the split
+    come from the sheared periodic image, and at every flip ``fix
+    flip/remap`` re-wraps atoms that may then belong to the other rank.  In
+    each of these the r_2..r_5 of an atom must travel with it.  Checked:
+
+    * the grid is split along y: at the start (tilt 0) rank 0 owns exactly
+      the disks in the lower half of the box;
+    * at least 3 flips (``xy`` dropped and changed sign, as in
+      :func:`test_correctness.test_bridges_survive_box_flips`) and at least 10
+      changes of an atom's owning rank, sampled every :data:`RANKS_EVERY` steps
+      (the rank at the end alone undercounts: disks cross back and forth);
+    * counts equal exactly at every step, trace, positions and velocities
+      relative to the shear flow to the tolerances of :mod:`test_correctness`
+      (:func:`assert_same_run`), and the stored derivatives to
+      :data:`POS_ATOL` of their largest magnitude, as in
+      :func:`test_two_ranks_migration_and_restart`.
+
+    Fails when the one-rank reference drops its Gear history mid-run (``unfix``
+    and a new ``fix nve/gear`` at step 200, which restarts r_2..r_5 from the
+    forces as a history lost on migration would: bridge counts differ from
+    step 229 on, end positions by 0.17), checked, and when it is run with
+    ``fix nve`` (counts differ from step 50), checked.
+    """
+    ref = gear_y_split_run(tmp_path / "one", 1)
+    out = gear_y_split_run(tmp_path / "two", 2)
+    assert out.start is not None and out.end is not None
+    box = decks.read_box(tmp_path / "two" / "start.box")
+    lower = out.start["y"] < box.lo[1] + 0.5 * box.ly
+    np.testing.assert_array_equal(out.start["proc"], np.where(lower, 0, 1),
+                                  "processors 1 2 1 does not split along y")
+    flips = flip_steps(out.trace)
+    assert flips.size >= 3, f"only {flips.size} flips"
+    assert np.all(out.trace["xy"][flips - 1] > 0.0) and np.all(out.trace["xy"][flips] < 0.0)
+    migrations = rank_changes(out.workdir)
+    assert migrations >= 10, f"only {migrations} rank changes; the test needs migration"
+    assert out.trace["ruptured"][-1] - out.trace["ruptured"][0] >= 20
+    assert LOST_WARNING not in out.log
+    assert_invariant(out.trace, "2 ranks (1 2 1), Gear")
+    assert_same_run(out, ref, "2 ranks (1 2 1) vs 1 rank, Gear")
+    hist, ref_hist = read_history(out.workdir), read_history(ref.workdir)
+    assert np.abs(ref_hist).max() > 0.0
     np.testing.assert_allclose(hist, ref_hist, rtol=0, atol=POS_ATOL * np.abs(ref_hist).max())
 
 
