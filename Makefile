@@ -1,6 +1,7 @@
 # wetgran: one entry point for set-up, build, tests and the demo.
 #   make test    create .venv, pip-install wetgran (plugin included), run the tests
 #   make demo    the same set-up, then one yield-stress measurement
+#   make docs    the same set-up, then the documentation site in docs/_build/html
 # Override the environment with VENV=/path/to/venv, the Python with PYTHON=.
 #
 # The install is the one of `pip install .` (scikit-build-core runs
@@ -18,10 +19,13 @@ BUILD ?= build
 PYTEST_ARGS ?=
 STAMP := $(VENV)/.wetgran-installed
 PLUGIN_SOURCES := CMakeLists.txt cmake/lammps_wheel.py $(wildcard lammps_plugin/*.cpp lammps_plugin/*.h)
+DOCS_STAMP := $(VENV)/.wetgran-docs
+DOCS_REQUIRES = $(shell $(PY) -c 'import shlex, tomllib; \
+	print(shlex.join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["docs"]))')
 BUILD_REQUIRES = $(shell $(PY) -c 'import shlex, tomllib; \
 	print(shlex.join(tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))')
 
-.PHONY: all venv install build test test-all lint demo bench wheel clean
+.PHONY: all venv install build test test-all lint demo docs bench wheel clean
 
 all: install
 
@@ -52,6 +56,15 @@ demo: install
 	$(BIN)/wetgran measure --phi 0.80 --eps 0.01 --length 20 --preset quick --seeds 4 --jobs 2 \
 		--out demo/demo.h5 --figures demo
 
+# the docs requirements (the `docs` extra of pyproject.toml) next to the editable
+# install; warnings are errors
+$(DOCS_STAMP): pyproject.toml | $(PY)
+	$(PY) -m pip install --quiet $(DOCS_REQUIRES)
+	touch $(DOCS_STAMP)
+
+docs: install $(DOCS_STAMP)
+	$(BIN)/sphinx-build -W -b html docs docs/_build/html
+
 bench: install
 	$(PY) benchmarks/bench_pair.py
 
@@ -61,4 +74,4 @@ wheel: $(PY)
 	$(PY) -m build --outdir dist .
 
 clean:
-	rm -rf $(BUILD) dist workflow/wetgran/_plugin
+	rm -rf $(BUILD) dist workflow/wetgran/_plugin docs/_build
