@@ -151,7 +151,7 @@ def smooth_separation(tmp_path: Path, integrator: str, dt: float, start: str,
 
     ``warm > 0``: the first step of length dt is made as ``warm`` steps of
     dt/warm, after which ``timestep dt`` rescales the derivatives (the
-    warm-up recipe of docs/fix_nve_gear.md).
+    warm-up recipe of docs/reference/fix_nve_gear.md).
     """
     gap, velocity = STARTS[start]
     workdir = tmp_path / f"{integrator.replace('/', '_')}_{start}_{dt:g}_{warm}"
@@ -207,12 +207,12 @@ def test_order_of_accuracy(tmp_path: Path) -> None:
     makes an O(dt^3) error in r_3, i.e. O(dt^2) in the velocity, and the global
     error is second order again, though 7 x smaller than Verlet's at these dt
     (measured order 2.0).  This is asserted too, so that a better start-up shows
-    up here (and in docs/fix_nve_gear.md, where the numbers are).
+    up here (and in docs/reference/fix_nve_gear.md, where the numbers are).
     """
     table = {(integrator, start, 0): measured_order(tmp_path, integrator, start)
              for start in STARTS for integrator in (GEAR, "nve")}
     table[(GEAR, "moving", 64)] = measured_order(tmp_path, GEAR, "moving", warm=64)
-    # the numbers of docs/fix_nve_gear.md (shown with pytest -s)
+    # the numbers of docs/reference/fix_nve_gear.md (shown with pytest -s)
     print("\nstart   integrator warm  " + "  ".join(f"dt={dt:<8g}" for dt in ORDER_DTS)
           + "  order")
     for (integrator, start, warm), (errors, order) in table.items():

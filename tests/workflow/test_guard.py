@@ -184,7 +184,7 @@ def test_default_time_step_passes(tmp_path: Path) -> None:
         rows = rs.guard
         assert rows["step"].size > 2  # checks were recorded
         assert np.all(rows["finite"] == 1) and np.all(rows["atoms"] == run.n_atoms)
-        # margins (docs/run_guards.md): the largest overlap stays below half
+        # margins (docs/reference/guards.md): the largest overlap stays below half
         # its bound (0.36 measured), the drift below 0.3 of its bound (0.14
         # measured: sampling noise of the shear work in this small box)
         assert rows["max_overlap"].max() < 0.5 * bound
