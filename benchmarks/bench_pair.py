@@ -44,12 +44,14 @@ Run from the project root (about 5-8 minutes; ``--quick``: about a minute)::
 
     nice .venv/bin/python benchmarks/bench_pair.py [--quick] [--repeats 3]
 
-No assertions: it prints a table and writes ``benchmarks/results.json``.
+No assertions: it prints a table and writes ``benchmarks/results/bench_pair.json``
+(the numbers of ``docs/validation/performance.md``).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -70,6 +72,8 @@ from wetgran.engine import _mpi_library, lammps_version, plugin_path
 from wetgran.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+"""Where every benchmark writes its latest result, ``<bench>.json``."""
 BIN = Path(sys.executable).parent
 REFERENCE = "gran/hertz/history"
 
@@ -343,7 +347,10 @@ def _last_thermo_row(text: str) -> list[float] | None:
 
 
 def machine() -> dict[str, Any]:
-    """nproc, CPU model, load, versions."""
+    """nproc, CPU model, load, versions, source commit: what every benchmark records.
+
+    No absolute path: the plugin is named by :func:`portable_path`.
+    """
     model = "unknown"
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -362,10 +369,48 @@ def machine() -> dict[str, Any]:
     return {
         "nproc": os.cpu_count(), "cpu_model": model, "simd": simd,
         "platform": platform.platform(), "python": platform.python_version(),
-        "lammps": lammps_version(), "plugin": str(plugin_path()), "commit": source_commit(),
+        "lammps": lammps_version(), "wetgran": package_version("wetgran"),
+        "plugin": portable_path(plugin_path()), "commit": source_commit(),
         "wetgran_kernel": os.environ.get("WETGRAN_KERNEL", "auto"),
         "loadavg_start": list(os.getloadavg()),
     }
+
+
+def package_version(name: str) -> str:
+    """The installed version of the distribution ``name``, ``unknown`` if none."""
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def portable_path(path: str | Path) -> str:
+    """``path`` without the machine's directories, for a results file.
+
+    Relative to the repository if it is inside it; inside the Python environment
+    (the installed plugin) as ``<env>/...``; anywhere else only its name.
+    """
+    path = Path(path).resolve()
+    for base, prefix in ((ROOT, ""), (Path(sys.prefix).resolve(), "<env>/")):
+        try:
+            return prefix + path.relative_to(base).as_posix()
+        except ValueError:
+            continue
+    return path.name
+
+
+def command_line(argv: list[str] | None = None) -> str:
+    """The command that ran, ``python benchmarks/<script>.py ...``, without absolute paths."""
+    args = sys.argv if argv is None else argv
+    words = ["python"]
+    for word in args:
+        if "=" in word and word.startswith("--"):
+            key, value = word.split("=", 1)
+            words.append(f"{key}={portable_path(value)}" if Path(value).is_absolute()
+                         else word)
+        else:
+            words.append(portable_path(word) if Path(word).is_absolute() else word)
+    return " ".join(words)
 
 
 def source_commit() -> str:
@@ -585,8 +630,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--retry-budget", type=float, default=150.0,
                         help="seconds after the start after which no run is repeated "
                              "(default 150, keeps the benchmark near 5 minutes)")
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results.json",
-                        help="JSON output (default benchmarks/results.json)")
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_pair.json",
+                        help="JSON output (default benchmarks/results/bench_pair.json)")
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep decks and logs in this directory")
     args = parser.parse_args(argv)
@@ -594,7 +639,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     RETRY_DEADLINE[0] = start + args.retry_budget
     info = machine()
-    command = " ".join(["python", *sys.argv]) if argv is None else "bench_pair.main()"
+    command = command_line() if argv is None else "bench_pair.main()"
     print(f"# {info['cpu_model']}, nproc {info['nproc']}, LAMMPS {info['lammps']}, "
           f"load average {info['loadavg_start'][0]:.2f}", flush=True)
     if info["loadavg_start"][0] > 0.5:
