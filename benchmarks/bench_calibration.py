@@ -1,9 +1,9 @@
-"""Calibration of the target mode's error model (issue 8): runs, reduction, error model.
+"""Calibration of the target mode's error model: runs, reduction, error model.
 
 One command declares the L = 20 calibration study, runs what is not stored yet
 (through :func:`wetgran.measure.measure`, one measurement per study, resumable:
 stored runs are never recomputed) and reduces the stored runs to the error model
-of :mod:`wetgran.target` (schema in ``docs/target.md``)::
+of :mod:`wetgran.target` (schema in ``docs/reference/error_model.md``)::
 
     nice .venv/bin/python benchmarks/bench_calibration.py --jobs 2          # run + reduce
     .venv/bin/python benchmarks/bench_calibration.py --reduce-only --out /tmp/cal.h5
@@ -39,12 +39,12 @@ points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
   terms where the quick-ladder studies left them unmeasured.
 
 The runs files of the first calibration (the first two points) are gone; their rows
-are in ``benchmarks/calibration_results.json``, and ``--rows-from`` carries them into
+are in ``benchmarks/results/bench_calibration.json``, and ``--rows-from`` carries them into
 a new reduction (a study is taken from the table only when its runs are not all in the
 given runs files and the table's row has its seeds and settings)::
 
     .venv/bin/python benchmarks/bench_calibration.py --reduce-only --out grid_0.62_0.01.h5 \
-        --runs-from grid_*.h5 stiff.h5 --rows-from benchmarks/calibration_results.json
+        --runs-from grid_*.h5 stiff.h5 --rows-from benchmarks/results/bench_calibration.json
 
 Reduction (every number with its seeds; relative numbers are fractions of sigma_y):
 
@@ -72,9 +72,12 @@ Reduction (every number with its seeds; relative numbers are fractions of sigma_
   contact model, ``stiff_quick / ref_quick - 1`` per point (the model-bias noise
   rule); **estimated** from the issue-8 leads while no ``stiff_quick`` is stored.
 
-Writes ``workflow/wetgran/data/error_model.json`` (``--model-out``) and the table
-``benchmarks/calibration_results.json`` (every study: sigma_y, error, seeds,
-flags, CPU seconds), both atomically.
+Writes ``workflow/wetgran/data/error_model.json`` (``--model-out``), the table
+``benchmarks/results/bench_calibration.json`` (every study: sigma_y, error, seeds,
+flags, CPU seconds; the machine, versions and commit), both atomically, and the
+generated per-point tables ``benchmarks/results/bench_calibration.md``
+(``--markdown-out``); the curated page that cites them is
+``docs/validation/calibration.md``, which a rerun does not touch.
 """
 
 from __future__ import annotations
@@ -91,6 +94,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_pair import RESULTS as RESULTS_DIR
+from bench_pair import machine, portable_path
 
 from wetgran import fitting
 from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
@@ -103,8 +108,9 @@ from wetgran.versions import versions
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 RUNS = HERE / "calibration_runs.h5"
-RESULTS = HERE / "calibration_results.json"
-MARKDOWN = ROOT / "docs" / "calibration.md"
+RESULTS = RESULTS_DIR / "bench_calibration.json"
+MARKDOWN = RESULTS_DIR / "bench_calibration.md"
+"""The generated tables (not a docs page: ``docs/validation/calibration.md`` cites them)."""
 MODEL_OUT = ROOT / "workflow" / "wetgran" / "data" / "error_model.json"
 
 POINTS = ((0.8, 0.01), (0.7, 0.05))
@@ -113,7 +119,7 @@ LENGTH = 20.0
 GRID_SOFT = ((0.62, 0.01), (0.66, 0.01), (0.7, 0.01), (0.74, 0.01), (0.74, 0.05),
              (0.74, 0.1), (0.78, 0.01), (0.78, 0.05), (0.78, 0.1), (0.8, 0.05), (0.82, 0.01))
 GRID_DEFAULT = ((0.8, 0.1), (0.82, 0.05), (0.82, 0.1))
-"""The other points of the phase diagram (issue 9, ``docs/data/phase_diagram.json``) that
+"""The other points of the phase diagram (``docs/data/phase_diagram.json``) that
 have a yield stress, by the contact model they were measured with: the soft model, and
 the default model (C 300 dt 0.001: C 100 breaks the overlap guard at the three densest
 wet points).  Each gets the grid studies of :func:`studies`."""
@@ -684,13 +690,16 @@ def reduce(results: Runs, model_out: Path, results_out: Path,
     ErrorModel.from_dict(doc)  # the target mode must read it
     write_json_atomic(doc, model_out)
     fits = {"b_fits": b_fits(rows), "free_fits": free_fits(rows)}
-    table = {"source": source, "versions": versions(), "runs_files": results.names,
+    table = {"source": source, "versions": versions(), "machine": machine(),
+             "runs_files": results.names,
              "studies": {n: ({k: v for k, v in r.items() if k != "run_ids"} if r else None)
                          for n, r in rows.items()},
              **fits}
+    results_out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(table, results_out)
     if markdown_out is not None:
         text = markdown(rows, source, fits)
+        markdown_out.parent.mkdir(parents=True, exist_ok=True)
         tmp = markdown_out.with_suffix(".md.tmp")
         tmp.write_text(text)
         tmp.replace(markdown_out)
@@ -706,7 +715,7 @@ def _pct(value: float | None, noise: float | None = None) -> str:
 
 def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
              fits: Mapping[str, Sequence[Mapping[str, Any]]]) -> str:
-    """The per-point table of the calibration (``docs/calibration.md``), with the fits of
+    """The per-point table of the calibration (``results/bench_calibration.md``), with the fits of
     :func:`b_fits` and :func:`free_fits` (``fits["b_fits"]``, ``fits["free_fits"]``)."""
     def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
         r = rows.get(f"{prefix}_{phi:g}_{eps:g}")
@@ -728,8 +737,9 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
     lines = [
         "# Calibration of the error model at the phase diagram's points",
         "",
-        "Generated by `benchmarks/bench_calibration.py` (do not edit); the numbers are in",
-        "`benchmarks/calibration_results.json`, the error model they make is",
+        "Generated by `benchmarks/bench_calibration.py` (do not edit; the curated page is",
+        "`docs/validation/calibration.md`); the numbers are in",
+        "`benchmarks/results/bench_calibration.json`, the error model they make is",
         "`workflow/wetgran/data/error_model.json`.",
         "",
         f"Source: {source}",
@@ -964,7 +974,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "the lead's cal.h5 next to an --out with runs it lacks)")
     ap.add_argument("--rows-from", type=Path, default=None,
                     help="table of an earlier reduction (e.g. a copy of "
-                    "benchmarks/calibration_results.json): the rows of studies whose runs "
+                    "benchmarks/results/bench_calibration.json): the rows of studies whose runs "
                     "are in no runs file are taken from it")
     ap.add_argument("--markdown-out", type=Path, default=MARKDOWN,
                     help=f"per-point table to write (default {MARKDOWN.relative_to(ROOT)})")
@@ -991,7 +1001,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                and (f := record_file(args.out, s)).exists()]
     runs = Runs([ResultsFile(p) for p in (args.out, *args.runs_from, *records)])
     rows = reduce(runs, args.model_out, args.results_out, table_rows(args.rows_from),
-                  str(args.rows_from) if args.rows_from else "", args.markdown_out)
+                  portable_path(args.rows_from) if args.rows_from else "", args.markdown_out)
     _print(rows)
     print(f"wrote {args.model_out} and {args.results_out}", file=sys.stderr)
     return 0
