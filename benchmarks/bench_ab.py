@@ -26,7 +26,9 @@ the result, e.g. for the kernel before commit e8f6bd3::
 (``WETGRAN_KERNEL``, see ``lammps_plugin/kernel_isa.h``), e.g. to see what a
 CPU without x86-64-v3 gets.
 
-No assertions: prints a table and writes ``--out`` (JSON) if given.
+No assertions: prints a table and writes ``--out`` (JSON; default
+``benchmarks/results/bench_ab.json``).  The builds are recorded by name and by the
+source commit of the new one, never by their paths.
 """
 
 from __future__ import annotations
@@ -78,7 +80,7 @@ CASES = tuple(
     + [Case(20.0, "off", "nve", False, True), Case(20.0, "off", "nve/gear", False, True),
        Case(160.0, "off", "nve", False, True)]
 )
-"""The cases of the A/B table in ``docs/performance.md``."""
+"""The cases of the A/B runs behind ``docs/validation/performance.md`` (its kernel section)."""
 
 
 def deck(case: Case, datafile: Path, size: bp.Size) -> str:
@@ -126,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="WETGRAN_KERNEL for the new build's runs: which copy of its loops "
                          "(default: as in the environment)")
     ap.add_argument("--repeats", type=int, default=9, help="interleaved repeats (default 9)")
-    ap.add_argument("--out", type=Path, default=None, help="JSON output")
+    ap.add_argument("--out", type=Path, default=bp.RESULTS / "bench_ab.json",
+                    help="JSON output (default benchmarks/results/bench_ab.json)")
     args = ap.parse_args(argv)
     builds = {"old": args.old, "new": args.new or plugin_path()}
     for name, path in builds.items():
@@ -169,9 +172,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{100 * (row['new_pair'] / row['old_pair'] - 1):>+6.1f}%  {row['same']}")
     if args.out:
         info = bp.machine()
-        args.out.write_text(json.dumps({"repeats": args.repeats, "machine": info,
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"command": bp.command_line(
+                                            None if argv is None
+                                            else ["benchmarks/bench_ab.py", *argv]),
+                                        "repeats": args.repeats, "machine": info,
                                         "new_kernel": args.new_kernel,
-                                        "builds": {k: str(v) for k, v in builds.items()},
+                                        "builds": {k: bp.portable_path(v)
+                                                   for k, v in builds.items()},
                                         "rows": rows}, indent=1) + "\n")
         print(f"# wrote {args.out}")
     return 0

@@ -9,14 +9,16 @@ with dt, the second with the sample spacing.
 
     .venv/bin/python benchmarks/bench_energy_balance.py [--length 10] [--seed 1]
 
-Prints a table and writes benchmarks/energy_balance_results.json.
+Prints a table and writes benchmarks/results/bench_energy_balance.json
+(with the machine, versions and commit of the run).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+
+from bench_pair import RESULTS, command_line, machine, write_result
 
 from wetgran.ladder import LadderAnalysis
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
@@ -31,7 +33,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--length", type=float, default=10.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_energy_balance.json",
+                        help="JSON output (default benchmarks/results/bench_energy_balance.json)")
     args = parser.parse_args()
+    info = machine()
     rows = []
     print(f"L = {args.length:g}, seed {args.seed}; R = W / (D + dU) +- error at each rate")
     print("dt        sample_dt  " + "  ".join(f"rate {r:<13g}" for r in RATES))
@@ -47,10 +52,8 @@ def main() -> None:
         rows.append({"dt": dt, "sample_every": every, "rates": list(RATES),
                      "ratio": [b.ratio for b in summary.balance],
                      "error": [b.error for b in summary.balance]})
-    out = Path(__file__).with_name("energy_balance_results.json")
-    out.write_text(json.dumps({"length": args.length, "seed": args.seed, "runs": rows},
-                              indent=1) + "\n")
-    print(f"written {out}")
+    write_result(args.out, {"command": command_line(), "machine": info,
+                            "length": args.length, "seed": args.seed, "runs": rows})
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 The same sheared 2D bidisperse packing at phi = 0.8 with bridges as
 ``bench_pair.py`` (its packing, pre-shear, deck and log parsing are reused):
-``pair_style hertz/capillary exponent 1.5``, C = ``bench_pair.HARDNESS`` (1e4;
-1000 before issue 7, section 5, when ``gear_results.json`` was measured), Fc = 1, eps = 0.01,
+``pair_style hertz/capillary exponent 1.5``, C = ``bench_pair.HARDNESS`` (1e4; the
+stored ``results/bench_gear.json`` was measured with C = 1000, as its settings say),
+Fc = 1, eps = 0.01,
 ``neighbor 0.3 bin``, ``neigh_modify every 1 delay 0 check yes``, Lees-Edwards
 shear at rate 0.01 with ``fix deform ... remap v flip yes``, ``fix enforce2d``,
 dt = 0.002.  Only the time-integration fix differs.  Every measurement is a
@@ -21,14 +22,13 @@ Run from the project root (about 20 s on a quiet machine; ``--quick``: a few sec
 
     .venv/bin/python benchmarks/bench_gear.py [--quick] [--repeats 3]
 
-No assertions: it prints a table and writes ``benchmarks/gear_results.json``.
+No assertions: it prints a table and writes ``benchmarks/results/bench_gear.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 import time
 from dataclasses import asdict
@@ -39,12 +39,13 @@ from bench_pair import (
     DT,
     PHI,
     RATE,
-    ROOT,
+    RESULTS,
     SKIN,
     STYLES,
     Measurement,
     Size,
     bench_deck,
+    command_line,
     machine,
     measure,
     median,
@@ -84,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="repeats per integrator")
     parser.add_argument("--min-cpu-share", type=float, default=0.9,
                         help="a run that got less of the CPU is repeated once (default 0.9)")
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "gear_results.json",
-                        help="JSON output (default benchmarks/gear_results.json)")
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_gear.json",
+                        help="JSON output (default benchmarks/results/bench_gear.json)")
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else FULL
     start = time.perf_counter()
@@ -125,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     info["loadavg_end"] = list(os.getloadavg())
     elapsed = time.perf_counter() - start
     print(f"# total {elapsed:.0f} s; load average at end {info['loadavg_end'][0]:.2f}")
-    command = " ".join(["python", *sys.argv]) if argv is None else "bench_gear.main()"
+    command = command_line() if argv is None else "bench_gear.main()"
     result = {
         "results": table, "machine": info, "command": command, "quick": args.quick,
         "repeats": args.repeats, "elapsed_s": elapsed,

@@ -17,17 +17,20 @@ default model (n = 1/2, C = 300):
 
     .venv/bin/python benchmarks/bench_guard.py
 
-Prints the results and writes benchmarks/guard_results.json.
+Prints the results and writes benchmarks/results/bench_guard.json
+(with the machine, versions and commit of the run).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from bench_pair import RESULTS, command_line, machine, write_result
 
 from wetgran.guard import overlap_bound
 from wetgran.params import GuardParams, IntegrationParams, LadderParams, RunParams, SystemParams
@@ -91,11 +94,14 @@ def cost() -> dict[str, float]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS / "bench_guard.json",
+                    help="JSON output (default benchmarks/results/bench_guard.json)")
+    args = ap.parse_args()
+    info = machine()
     results = {"margins": margins(), "trip": trip(), "cost": cost()}
     print(json.dumps(results, indent=1))
-    out = Path(__file__).with_name("guard_results.json")
-    out.write_text(json.dumps(results, indent=1) + "\n")
-    print(f"written {out}")
+    write_result(args.out, {"command": command_line(), "machine": info, **results})
 
 
 if __name__ == "__main__":

@@ -13,18 +13,19 @@ presets discard a prescribed strain.)
 
     .venv/bin/python benchmarks/bench_ladder.py [--length 14] [--seeds 2]
 
-Prints a table and writes benchmarks/ladder_results.json.
+Prints a table and writes benchmarks/results/bench_ladder.json
+(with the machine, versions and commit of the run).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from bench_pair import RESULTS, command_line, machine, write_result
 
 from wetgran.params import LadderParams, RunParams, SystemParams
 from wetgran.run import run_ladder
@@ -59,7 +60,10 @@ def main() -> None:
     ap.add_argument("--phi", type=float, default=0.8)
     ap.add_argument("--eps", type=float, default=0.01)
     ap.add_argument("--strain", type=float, default=2.0)
+    ap.add_argument("--out", type=Path, default=RESULTS / "bench_ladder.json",
+                    help="JSON output (default benchmarks/results/bench_ladder.json)")
     args = ap.parse_args()
+    info = machine()
 
     ladder = LadderParams(rates=(0.05, 0.02, 0.01, 0.005), strain_per_rate=args.strain,
                           sample_every=100, transient_strain=0.0)
@@ -90,10 +94,10 @@ def main() -> None:
     wi = sum(r["independent"]["wall"] for r in rows)
     print(f"wall time for the same strain: ladder {wl:.1f} s, independent {wi:.1f} s "
           f"(ratio {wi / wl:.2f})")
-    out = Path(__file__).with_name("ladder_results.json")
-    out.write_text(json.dumps({"args": vars(args), "windows": WINDOWS, "runs": rows,
-                               "wall_ladder": wl, "wall_independent": wi}, indent=1))
-    print(f"written {out}")
+    settings = {k: v for k, v in vars(args).items() if k != "out"}
+    write_result(args.out, {"command": command_line(), "machine": info, "args": settings,
+                            "windows": WINDOWS, "runs": rows,
+                            "wall_ladder": wl, "wall_independent": wi})
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""How the pair loop's cost depends on the motion of the packing (issue 7, section 5).
+"""How the pair loop's cost depends on the motion of the packing (the overlap branch).
 
 The same pre-sheared packing of ``bench_pair.py`` (phi = 0.8, bridges, C = 1e4,
 n = 3/2), run for the same number of steps under five dynamics that change how
@@ -20,10 +20,10 @@ dynamics the script prints the Pair time and the whole step per atom-step
 (fastest of ``--repeats`` interleaved runs), the list builds, and, from a
 ``run 0`` at the end, the contacts and bridges per atom.
 
-No assertions; ``--out`` writes the table as JSON.  One repeat at N = 25 372
-takes about 15 s::
+No assertions; it writes the table as JSON to ``--out`` (default
+``benchmarks/results/bench_motion.json``).  One repeat at N = 25 372 takes about 15 s::
 
-    .venv/bin/python benchmarks/bench_motion.py --repeats 3 --out benchmarks/motion_results.json
+    .venv/bin/python benchmarks/bench_motion.py --repeats 3
 
 ``--plugin OLD.so`` runs another build instead of the installed plugin (e.g. one
 from before a change; build it as ``bench_ab.py`` says).
@@ -74,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="interleaved repeats (default 3)")
     ap.add_argument("--plugin", type=Path, default=None,
                     help="another wetgranplugin.so to run (default: the installed plugin)")
-    ap.add_argument("--out", type=Path, default=None, help="JSON output")
+    ap.add_argument("--out", type=Path, default=bp.RESULTS / "bench_motion.json",
+                    help="JSON output (default benchmarks/results/bench_motion.json)")
     args = ap.parse_args(argv)
     if args.plugin is not None and not args.plugin.is_file():
         ap.error(f"--plugin {args.plugin} is not a file: give the path of a wetgranplugin.so")
@@ -116,12 +117,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# N = {natoms}, newton {args.newton}, {size.steps} steps, fastest of "
           f"{args.repeats}; {elapsed:.0f} s")
     if args.out:
-        result = {"command": "python " + " ".join([sys.argv[0], *(argv or sys.argv[1:])]),
+        result = {"command": bp.command_line([sys.argv[0], *(argv or sys.argv[1:])]),
                   "machine": bp.machine(),
-                  "plugin": str(args.plugin) if args.plugin else "installed",
+                  "plugin": bp.portable_path(args.plugin) if args.plugin else "installed",
                   "atoms": natoms, "newton": args.newton,
                   "steps": size.steps, "repeats": args.repeats, "elapsed_s": elapsed,
                   "rows": rows}
+        args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp_out = args.out.with_suffix(args.out.suffix + ".tmp")
         tmp_out.write_text(json.dumps(result, indent=1) + "\n")
         tmp_out.replace(args.out)

@@ -8,24 +8,25 @@ in the same run (the number to compare across machines and loads).
 
     nice .venv/bin/python benchmarks/bench_packing.py
 
-Prints a table and writes benchmarks/packing_results.json.
+Prints a table and writes benchmarks/results/bench_packing.json
+(with the machine, versions and commit of the run).
 """
 
 from __future__ import annotations
 
-import json
+import argparse
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from wetgran.engine import lammps_version
+from bench_pair import RESULTS, command_line, machine, write_result
+
 from wetgran.packing import build_packing
 
 PHI = 0.8
 LENGTHS = (10.0, 20.0, 40.0)
 SEEDS = (1, 2, 3)
-OUT = Path(__file__).with_name("packing_results.json")
 
 
 def time_one(length: float, seed: int, workdir: Path) -> tuple[float, float, int]:
@@ -36,6 +37,11 @@ def time_one(length: float, seed: int, workdir: Path) -> tuple[float, float, int
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS / "bench_packing.json",
+                    help="JSON output (default benchmarks/results/bench_packing.json)")
+    args = ap.parse_args()
+    info = machine()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for length in LENGTHS:
@@ -55,8 +61,8 @@ def main() -> None:
     for row in rows:
         print(f"{row['length']:5g} {row['n']:6d} {row['median_wall_s']:14.3f} "
               f"{row['cpu_share']:10.2f} {row['ratio_to_L10']:14.2f}")
-    OUT.write_text(json.dumps({"phi": PHI, "lammps": lammps_version(), "rows": rows},
-                              indent=2) + "\n")
+    write_result(args.out, {"command": command_line(), "machine": info, "phi": PHI,
+                            "lammps": info["lammps"], "rows": rows})
 
 
 if __name__ == "__main__":

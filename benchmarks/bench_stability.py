@@ -3,7 +3,7 @@
 For velocity Verlet (``fix nve``) and the fifth-order Gear predictor-corrector
 (``fix nve/gear``), n in {1/2, 3/2} and a range of hardness C, find by bisection
 in log(dt) the time step at which a short sheared run of a small wet packing
-fails (docs/stability.md).  One trial: the packing of
+fails (docs/explanation/integrators.md).  One trial: the packing of
 ``wetgran.packing.build_packing`` (L = 10, phi = 0.8, seed 1) with eps = 0.01,
 sheared at the fastest rate of the ``quick`` ladder for SHEAR_TIME
 (inputs/shear_setup.lmp, inputs/shear_rate.lmp without its run guards), then
@@ -25,8 +25,9 @@ bridge events (two colliding disks, and the packing) with and without
 
     nice -n 15 .venv/bin/python benchmarks/bench_stability.py [--fresh]
 
-Resumable: every trial is stored in benchmarks/stability_results.json as it
-finishes (atomically) and not run again; ``--fresh`` starts over.  The figure
+Resumable: every trial is stored in benchmarks/results/bench_stability.json (with
+the machine, versions and commit) as it finishes (atomically) and not run again;
+``--fresh`` starts over.  The figure
 goes to docs/figures/stability_map.png.
 """
 
@@ -44,6 +45,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_pair import RESULTS as RESULTS_DIR
+from bench_pair import machine
 from bench_timestep import NO_GUARDS
 
 import wetgran
@@ -56,7 +59,7 @@ from wetgran.run import setup_variables
 
 ROOT = Path(__file__).resolve().parents[1]
 
-RESULTS = ROOT / "benchmarks" / "stability_results.json"
+RESULTS = RESULTS_DIR / "bench_stability.json"
 FIGURE = ROOT / "docs" / "figures" / "stability_map.png"
 
 LENGTH, PHI, EPS, FC, SEED = 10.0, 0.8, 0.01, 1.0, 1
@@ -84,7 +87,7 @@ lost atom): one rupture energy per particle per tau."""
 
 CS = {0.5: (100.0, 300.0, 1000.0, 3000.0), 1.5: (1e4, 1e5, 1e6, 1e7)}
 """Hardness per exponent; the n = 3/2 range gives overlaps comparable to n = 1/2 at
-the impact velocities of the runs (docs/stability.md)."""
+the impact velocities of the runs (docs/explanation/integrators.md)."""
 INTEGRATORS = ("verlet", "gear")
 BISECTIONS = 4
 """Bisection steps in log(dt) after the bracket (a factor 4): resolution 4^(1/16) = 1.09."""
@@ -125,10 +128,12 @@ def load_results(fresh: bool) -> dict[str, Any]:
 def save_results(results: dict[str, Any]) -> None:
     """Write the results atomically (temporary file, then rename)."""
     results["versions"] = {"wetgran": wetgran.__version__, "lammps": _lammps_version()}
+    results["machine"] = machine()
     results["parameters"] = {
         "length": LENGTH, "phi": PHI, "eps": EPS, "Fc": FC, "seed": SEED, "rate": RATE,
         "shear_time": SHEAR_TIME, "nve_time": NVE_TIME,
         "energy_bound": ENERGY_BOUND, "overlap_fraction": OVERLAP_FRACTION, "sc": SC}
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
     tmp = RESULTS.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(results, indent=1, default=float) + "\n")
     os.replace(tmp, RESULTS)
@@ -397,7 +402,7 @@ def typical_velocity(results: dict[str, Any], n: float, C: float) -> float:
 
 
 def report(results: dict[str, Any]) -> None:
-    """Print the tables of docs/stability.md and draw the figure."""
+    """Print the tables of docs/explanation/integrators.md and draw the figure."""
     b = results["boundaries"]
     print(f"\nbounds: energy {ENERGY_BOUND:.3g} per particle per tau, overlap "
           f"{OVERLAP_FRACTION * SC:.3g} ({OVERLAP_FRACTION:g} s_c), blow-up: lost, "

@@ -9,18 +9,20 @@ a run whose energy grows without bound is reported as unstable.
 
     .venv/bin/python benchmarks/bench_timestep.py
 
-Prints a table and writes benchmarks/timestep_results.json.
+Prints a table and writes benchmarks/results/bench_timestep.json (the machine,
+versions and commit of the run, and one row per case under ``rows``).
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_pair import RESULTS, command_line, machine, write_result
 
 from wetgran.decks import deck_path, set_variables
 from wetgran.engine import launch
@@ -73,6 +75,11 @@ def one(exponent: float, C: float, dt: float, workdir: Path,
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS / "bench_timestep.json",
+                    help="JSON output (default benchmarks/results/bench_timestep.json)")
+    args = ap.parse_args()
+    info = machine()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for exponent, C, dt in itertools.product((0.5, 1.5), (300.0, 1000.0),
@@ -87,9 +94,7 @@ def main() -> None:
             print(f"n={exponent:<4} C={C:<7g} dt={dt:<8g} drift/(N tau)={drift:.3e} "
                   f"wall={row.get('wall_s', float('nan')):.2f}s stable={row['stable']}",
                   flush=True)
-    out = Path(__file__).with_name("timestep_results.json")
-    out.write_text(json.dumps(rows, indent=1))
-    print(f"written {out}")
+    write_result(args.out, {"command": command_line(), "machine": info, "rows": rows})
 
 
 if __name__ == "__main__":

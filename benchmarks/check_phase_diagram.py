@@ -1,6 +1,6 @@
-"""Rerun the exported commands of the phase diagram and compare (issue 9).
+"""Rerun the exported commands of the phase diagram and compare.
 
-Issue 9: "any number in the JSON must come out again, within its error, from its
+The rule: "any number in the JSON must come out again, within its error, from its
 command".  This script takes ``docs/data/phase_diagram.json``, runs the ``command``
 of every chosen point (``--run``; the ``--out`` of each command is replaced by
 ``DIR/<key>.h5``, so reruns are resumable: ``wetgran measure`` skips stored runs), then
@@ -18,7 +18,9 @@ the published entry, field by field:
 
 Writes ``docs/data/phase_diagram_check.json`` (atomically): per point the key, the
 command as published and as rerun, both numbers, the verdict, the rerun's CPU seconds
-and date, and the versions.  Commands::
+and date, the versions, and the machine and commit of the check (``machine``; no
+absolute paths).  It is the published check of the phase diagram, cited by
+``docs/validation/results.md`` and ``docs/validation/performance.md``.  Commands::
 
     nice .venv/bin/python benchmarks/check_phase_diagram.py --run /path/to/dir --jobs 2
     .venv/bin/python benchmarks/check_phase_diagram.py --compare-only /path/to/dir
@@ -40,6 +42,8 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from bench_pair import machine, portable_path
 
 from wetgran.phase_data import build_document, write_json_atomic
 from wetgran.versions import versions
@@ -132,8 +136,11 @@ def compare(published: Mapping[str, Any], rerun: Mapping[str, Any]) -> dict[str,
 def check_point(point: Mapping[str, Any], out: Path, jobs: int, run: bool) -> dict[str, Any]:
     """Rerun (if ``run``) and compare one point; the row of the output file."""
     argv = rerun_command(point["command"], out, jobs)
+    shown = ["wetgran", *argv[1:]]
+    shown[shown.index("--out") + 1] = portable_path(out)
     row: dict[str, Any] = {"key": point["key"], "command": point["command"],
-                           "rerun_command": shlex.join(argv), "results_file": str(out)}
+                           "rerun_command": shlex.join(shown),
+                           "results_file": portable_path(out)}
     if run:
         t0 = time.time()
         proc = subprocess.run(argv, capture_output=True, text=True)
@@ -189,7 +196,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         doc = {"source": f"python benchmarks/check_phase_diagram.py against {args.phase.name}",
                "checked_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                "published_created_utc": published.get("created_utc"),
-               "versions": versions(), "points": dict(sorted(rows.items()))}
+               "versions": versions(), "machine": machine(),
+               "points": dict(sorted(rows.items()))}
         write_json_atomic(doc, args.out)
     bad = [k for k, r in rows.items() if r["verdict"] not in ("identical", "within error")]
     print(f"{len(rows) - len(bad)} of {len(rows)} point(s) reproduced; written {args.out}")

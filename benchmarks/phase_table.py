@@ -1,4 +1,4 @@
-"""The per-point table of ``docs/results.md`` from ``docs/data/phase_diagram.json``.
+"""The per-point table of ``docs/validation/results.md`` from ``docs/data/phase_diagram.json``.
 
     .venv/bin/python benchmarks/phase_table.py [docs/data/phase_diagram.json]
 
@@ -59,6 +59,9 @@ def row(p: Mapping[str, Any]) -> str:
 
 
 def main(argv: list[str]) -> int:
+    if any(a in ("-h", "--help") for a in argv[1:]):
+        print(__doc__)
+        return 0
     path = Path(argv[1]) if len(argv) > 1 else ROOT / "docs" / "data" / "phase_diagram.json"
     doc = json.loads(path.read_text())
     print("| phi | eps | model | seeds | sigma_y ± precision | precision % | model % | "
