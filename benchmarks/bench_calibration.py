@@ -534,7 +534,7 @@ def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
 
 
 def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> dict[str, Any]:
-    """The error model (``docs/target.md``) from the rows of :func:`reduce_study`."""
+    """The error model (``docs/reference/error_model.md``) from the rows of :func:`reduce_study`."""
     def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
         return rows.get(f"{prefix}_{phi:g}_{eps:g}")
 
