@@ -14,8 +14,9 @@ that a plugin which loses track of its bridges would break:
   1-rank run to round-off.
 
 Positive controls, run once with the plugin as it was before these
-workflows were supported (``WETGRAN_PLUGIN`` pointing at that build): 15 of
-the 16 tests failed (all but :func:`test_diameter_set_between_runs_is_fine`).
+workflows were supported (``WETGRAN_PLUGIN`` pointing at that build): 17 of
+the 18 tests failed (all but :func:`test_diameter_set_between_runs_is_fine`),
+one of them by a segmentation fault (the partner lookup after a restart).
 Without help the pour tests stopped at the first run ("all atoms have radius
 0"); with one atom of each type created first, ``delete_atoms`` of the slab
 took the dissipated energy from 200.3 to 289.0 (``compress yes``,
