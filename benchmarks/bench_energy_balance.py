@@ -18,9 +18,9 @@ import argparse
 import json
 from pathlib import Path
 
-from wetgran.ladder import LadderAnalysis
+from wetgran.ladder import LadderAnalysis, rung_converged
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
-from wetgran.run import run_ladder
+from wetgran.simulate.run import run_ladder
 
 RATES = (0.05, 0.02, 0.005)
 CASES = ((1e-3, 10), (1e-3, 1), (5e-4, 20), (2.5e-4, 40))
@@ -41,7 +41,7 @@ def main() -> None:
                            integration=IntegrationParams(dt=dt),
                            ladder=LadderParams(rates=RATES, strain_per_rate=1.0,
                                                sample_every=every, transient_strain=0.2))
-        summary = LadderAnalysis(run_ladder(params)).run()
+        summary = LadderAnalysis(run_ladder(params, rung_done=rung_converged)).run()
         cells = [f"{b.ratio:.4f} +- {b.error:.4f}" for b in summary.balance]
         print(f"{dt:<9g} {dt * every:<10g} " + "  ".join(f"{c:<18}" for c in cells))
         rows.append({"dt": dt, "sample_every": every, "rates": list(RATES),

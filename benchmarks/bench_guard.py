@@ -29,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from wetgran.guard import overlap_bound
+from wetgran.ladder import rung_converged
 from wetgran.params import GuardParams, IntegrationParams, LadderParams, RunParams, SystemParams
 from wetgran.params import preset as ladder_preset
-from wetgran.run import run_ladder
+from wetgran.simulate.guard import overlap_bound
+from wetgran.simulate.run import run_ladder
 
 REPEATS = 5
 SYSTEM = SystemParams(phi=0.8, length=20.0, seed=1)
@@ -45,7 +46,7 @@ def margins() -> list[dict[str, float]]:
     ladder = replace(quick, strain_per_rate=0.5, transient_strain=0.1)
     params = RunParams(system=SYSTEM, ladder=ladder)
     guard = GuardParams(guard_trace=GuardParams().guard_every)
-    run = run_ladder(params, guard=guard)
+    run = run_ladder(params, guard=guard, rung_done=rung_converged)
     bound = overlap_bound(guard, params.model)
     rows = []
     for rs in run.series:
@@ -64,7 +65,7 @@ def trip() -> list[dict[str, object]]:
     for dt in (1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2):
         params = RunParams(system=SYSTEM, integration=IntegrationParams(dt=dt),
                            ladder=FIRST_RATE)
-        run = run_ladder(params)
+        run = run_ladder(params, rung_done=rung_converged)
         steps = FIRST_RATE.steps_at(0.05, dt)
         g = run.series[-1].guard
         rows.append({"dt": dt, "steps": steps,
@@ -82,7 +83,7 @@ def cost() -> dict[str, float]:
     for _ in range(REPEATS):
         for name, guard in guards.items():
             start = time.process_time()
-            run = run_ladder(params, guard=guard)
+            run = run_ladder(params, guard=guard, rung_done=rung_converged)
             times[name].append(time.process_time() - start)
             assert run.failure is None
     best = {name: min(t) for name, t in times.items()}

@@ -26,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from wetgran.ladder import rung_converged
 from wetgran.params import LadderParams, RunParams, SystemParams
-from wetgran.run import run_ladder
+from wetgran.simulate.run import run_ladder
 
 WINDOWS = ((0.0, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.5))
 """Strain windows after the start of a rate in which S_xy is averaged."""
@@ -43,7 +44,7 @@ def _profile(sxy: np.ndarray, strain_per_sample: float) -> list[float]:
 def _measure(params: RunParams) -> tuple[list[list[float]], float]:
     """Windowed S_xy per rate and the wall time (packing included)."""
     start = time.perf_counter()
-    run = run_ladder(params)
+    run = run_ladder(params, rung_done=rung_converged)
     wall = time.perf_counter() - start
     if run.failure is not None:  # a partial ladder would be compared as a whole one
         raise RuntimeError(f"run {params.run_id}: {run.failure.flag}")

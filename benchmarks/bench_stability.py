@@ -52,7 +52,7 @@ from wetgran.decks import SERIES_COLUMNS, deck_path, set_variables
 from wetgran.engine import launch
 from wetgran.packing import build_packing
 from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
-from wetgran.run import setup_variables
+from wetgran.simulate.run import setup_variables
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -26,7 +26,7 @@ from wetgran.decks import deck_path, set_variables
 from wetgran.engine import launch
 from wetgran.packing import build_packing
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
-from wetgran.run import setup_variables
+from wetgran.simulate.run import setup_variables
 
 NVE_TIME = 20.0
 NO_GUARDS = {"guard_sample": 10**9, "guard_every": 10**9, "guard_trace": 10**9}

@@ -574,9 +574,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
-    from .guard import deck_variables
     from .packing import build_packing
-    from .run import setup_variables
+    from .simulate.guard import deck_variables
+    from .simulate.run import setup_variables
 
     opts = _merged(args)
     params = RunParams(model=replace(_model(opts), eps=float(opts["eps"])),

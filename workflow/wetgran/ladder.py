@@ -1,7 +1,7 @@
 """Reduce the raw time series of one ladder run to per-rate averages.
 
 :class:`LadderAnalysis` owns the loop over the rates of a
-:class:`~wetgran.run.LadderRun` (in the manner of MDAnalysis' ``AnalysisBase``):
+:class:`~wetgran.simulate.series.LadderRun` (in the manner of MDAnalysis' ``AnalysisBase``):
 at each rate it drops the prescribed transient strain, lets
 :class:`~wetgran.analysis.StationaryAverages` find the rest of the transient
 and block-average the stresses, the granular temperature and the bridge
@@ -14,19 +14,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .analysis import StationaryAverages, StationaryResult, block_average
 from .balance import EnergyBalance, energy_balance
-
-if TYPE_CHECKING:  # run.py imports this module (rung_errors)
-    from .params import RunParams
-    from .run import LadderRun, RateSeries
+from .params import RunParams
+from .simulate.series import LadderRun, RateSeries
 
 __all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary",
-           "StationaryWindow", "drift_z", "rung_errors", "stationary_window"]
+           "StationaryWindow", "drift_z", "rung_converged", "rung_errors", "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
@@ -137,7 +135,7 @@ def stationary_window(rs: RateSeries, params: RunParams, n_atoms: int) -> Statio
     """Drop the prescribed transient of a rung and average it over its stationary window.
 
     The analysis of one rate by :class:`LadderAnalysis`, and the one by which
-    :func:`wetgran.run.run_ladder` decides whether an adaptive rung is long enough.
+    :func:`rung_converged` decides whether an adaptive rung is long enough.
     """
     ladder = params.ladder
     dt = params.integration.dt_at(rs.rate)
@@ -176,13 +174,30 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
     return out
 
 
+def rung_converged(rs: RateSeries, params: RunParams, n_atoms: int) -> bool:
+    """The rung-stopping rule of an adaptive ladder, passed to
+    :func:`wetgran.simulate.run.run_ladder`.
+
+    Returns
+    -------
+    bool
+        Whether every error of :func:`rung_errors` of the rung's samples so far is at or
+        below ``params.ladder.block_error``; ``False`` while they are too few to analyse.
+    """
+    try:
+        errors = rung_errors(rs, params, n_atoms)
+    except ValueError:  # too few samples to analyse yet: run on
+        return False
+    return max(errors.values()) <= params.ladder.block_error
+
+
 class LadderAnalysis:
     """Stationary averages at every rate of a ladder run.
 
     Parameters
     ----------
     run
-        Output of :func:`~wetgran.run.run_ladder`.
+        Output of :func:`~wetgran.simulate.run.run_ladder`.
 
     Examples
     --------

@@ -13,7 +13,7 @@ workers, and fits Eqs. 6 and 7 to the result.
 Runs already in the results file (same parameters, hence the same run id)
 are never recomputed: rerunning an interrupted measurement resumes it.
 
-Every run is guarded (:mod:`wetgran.guard`).  A run that breaks a guard is
+Every run is guarded (:mod:`wetgran.simulate.guard`).  A run that breaks a guard is
 stored as *failed* (status, the violation with its reason, step and rate,
 the guard bounds, parameters and versions, and the samples up to the
 failure), is never counted into a yield stress, and makes its measurement
@@ -40,8 +40,7 @@ import numpy as np
 
 from . import fitting
 from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
-from .guard import Violation
-from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis
+from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .params import (
     GuardParams,
     IntegrationParams,
@@ -50,7 +49,8 @@ from .params import (
     RunParams,
     SystemParams,
 )
-from .run import LadderRun, run_ladder
+from .simulate.run import run_ladder
+from .simulate.series import LadderRun, Violation
 from .storage import ResultsFile
 from .stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .versions import versions
@@ -236,7 +236,7 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
     ``guard_dict`` is :meth:`GuardParams.to_dict` (default bounds if ``None``).
     With ``state`` (the stored final state of a run of the first ``first_rung``
     rungs), only rungs ``first_rung, ...`` are run, from that state
-    (:func:`~wetgran.run.run_ladder`); the result then holds those rungs only
+    (:func:`~wetgran.simulate.run.run_ladder`); the result then holds those rungs only
     (series numbered from ``first_rung``), for :func:`extend_runs` to join.
 
     Returns
@@ -257,7 +257,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
         run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
-                         guard=guard, restart=state, first_rung=first_rung)
+                         guard=guard, restart=state, first_rung=first_rung,
+                         rung_done=rung_converged)
         if run.failure is not None:
             return _failed_run(run)
         summary = LadderAnalysis(run).run()

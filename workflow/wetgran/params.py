@@ -602,7 +602,7 @@ class LadderParams(_Section):
         ``(Sxx + Syy) / 2`` is above ``block_error`` (or the blocking has not
         converged) and less than :attr:`max_strain_per_rate` has been run at
         this rate, it runs another :attr:`strain_chunk` at the same rate
-        (:func:`wetgran.run.run_ladder`).
+        (:func:`wetgran.simulate.run.run_ladder`).
     strain_chunk : float
         Strain added per extension of a rung (only with ``block_error > 0``).
     max_strain_per_rate : float
@@ -793,7 +793,7 @@ class LadderParams(_Section):
 
 @dataclass(frozen=True)
 class GuardParams(_Section):
-    """Bounds of the run guards (:mod:`wetgran.guard`), checked while LAMMPS runs.
+    """Bounds of the run guards (:mod:`wetgran.simulate.guard`), checked while LAMMPS runs.
 
     Not part of :class:`RunParams`: the guards do not change a run that stays
     within them (they only read energies and stresses), so they do not enter

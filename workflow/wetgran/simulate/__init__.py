@@ -1,0 +1,10 @@
+"""The simulation stage: one shear-rate ladder through LAMMPS, under its run guards.
+
+:mod:`~wetgran.simulate.series`
+    The data a run produces (:class:`~wetgran.simulate.series.RateSeries`,
+    :class:`~wetgran.simulate.series.LadderRun`, :class:`~wetgran.simulate.series.Violation`).
+:mod:`~wetgran.simulate.guard`
+    The run guards: their bounds in the deck and their verdict.
+:mod:`~wetgran.simulate.run`
+    :func:`~wetgran.simulate.run.run_ladder`: the packing, the deck, every rung.
+"""
