@@ -17,18 +17,18 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from wetgran import cli
+from wetgran import options
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _model(command: str | None) -> str:
-    """The contact model of a ``wetgran measure`` line, read by the CLI's own parser (the
+    """The contact model of a ``wetgran measure`` line, read by the CLI's parser (the
     defaults are those of :class:`wetgran.params.IntegrationParams` and ``ModelParams``)."""
     if not command:
         return "-"
-    opts = cli._merged(cli.build_parser().parse_args(shlex.split(command)[1:]))
-    integ, model = cli._integration(opts), cli._model(opts)
+    opts = options.merged(options.build_parser().parse_args(shlex.split(command)[1:]))
+    integ, model = options.integration_params(opts), options.model_params(opts)
     return f"{integ.integrator} C {model.C:g}, dt {integ.dt:g}"
 
 

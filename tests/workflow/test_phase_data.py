@@ -26,7 +26,7 @@ import pytest
 
 import wetgran.report as report_module
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
-from wetgran import cli
+from wetgran import cli, options
 from wetgran.measure import StatePoint, sweep
 from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
 from wetgran.phase_data import (
@@ -69,8 +69,9 @@ def _runs_of_command(command: str) -> list[str]:
     """Run ids that a 'wetgran measure' line would compute (parsed by the real CLI)."""
     argv = shlex.split(command)
     assert argv[:2] == ["wetgran", "measure"]
-    opts = cli._merged(cli.build_parser().parse_args(argv[1:]))
-    ladder, model, integration = cli._ladder(opts), cli._model(opts), cli._integration(opts)
+    opts = options.merged(options.build_parser().parse_args(argv[1:]))
+    ladder = options.ladder_params(opts)
+    model, integration = options.model_params(opts), options.integration_params(opts)
     first, n = int(opts.get("first_seed", 1)), int(opts.get("seeds", 1))
     return [RunParams(model=replace(model, eps=float(opts["eps"])), integration=integration,
                       ladder=ladder,

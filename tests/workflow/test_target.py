@@ -948,7 +948,7 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
     the stored plan; `wetgran report` reads the exported file."""
     import shlex
 
-    from wetgran.cli import _merged, build_parser, target_plans
+    from wetgran.options import build_parser, merged, target_plans
     from wetgran.phase_data import export_phase_diagram
 
     monkeypatch.chdir(tmp_path)
@@ -991,7 +991,7 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
                    "--error-model"):
         assert option in cmd, option
     assert cmd[cmd.index("--dump-frames") + 1] == "0"  # as run: the banding flag needs them
-    opts = _merged(build_parser().parse_args(cmd[1:]))
+    opts = merged(build_parser().parse_args(cmd[1:]))
     first = target_plans(opts, [opts["phi"]], [opts["eps"]])[0]
     again = first.to_dict()
     for key in ("target", "settings", "systematics", "shares", "predicted", "error_model"):

@@ -57,19 +57,20 @@ re-measured point wins, whatever the order of the sources; listed in ``replaced`
 the same point in two results files, or in two JSON sources, is an error.  The fits
 are recomputed over the final points.
 
-**Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The
-plan of every target point with a ``sigma_y`` is rebuilt from its ``command`` by the
-CLI's parser and planner (:func:`replan`, the code path of ``--dry-run``) with the
-new error model; its model, finite-size and protocol terms replace those of
-``target.split`` (the previous split is kept as ``target.split_before``), statistics
-and extrapolation stay as measured, and ``target.counted``, ``systematic``,
+**Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The plan
+of every target point with a ``sigma_y`` is rebuilt from its ``command``: its options
+are read back (:func:`wetgran.options.target_options`) and planned as the CLI plans
+them (:func:`wetgran.options.target_plans`, the code path of ``--dry-run``) with the
+new error model (:func:`replan`); its model, finite-size and protocol terms replace
+those of ``target.split`` (the previous split is kept as ``target.split_before``),
+statistics and extrapolation stay as measured, and ``target.counted``, ``systematic``,
 ``total``, ``met``, ``sigma_y_sys_err`` and ``sigma_y_total_err`` are recomputed;
 ``sigma_y_err`` changes only for ``--systematics count`` (it is the total there).
-``target.resplit`` names the error model (``path``, ``sha256``, ``source``), says
-what happened to ``sigma_y_err`` and holds the numbers before (with an earlier
+``target.resplit`` names the error model (``path``, ``sha256``, ``source``), says what
+happened to ``sigma_y_err`` and holds the numbers before (with an earlier
 re-evaluation's record).  The ``command`` is kept: it names the error model the
-measurement ran with, on which its rounds depend.  Points without a target record
-or without a ``sigma_y`` are left as they are.
+measurement ran with, on which its rounds depend.  Points without a target record or
+without a ``sigma_y`` are left as they are.
 
 Strict JSON: a number that was not measured is ``null``.  **No number without a
 plateau or with shear banding**: a point flagged ``shear_banding`` gets
@@ -79,7 +80,7 @@ its history; its offsets stay (they are measured stresses).  No time series is
 exported; the file stays at a few kB per point.
 
 :func:`load_phase_json` reads such a document back into the objects of
-:mod:`wetgran.report` (``wetgran report FILE.json``).
+:mod:`wetgran.records` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
 """
 
 from __future__ import annotations
@@ -99,7 +100,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import fitting
+from .options import target_options, target_plans
 from .params import PRESETS, RunParams
+from .records import Measurement, PhaseDiagram, RunInfo
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from .stress import COMPONENTS
 from .versions import versions as current_versions
@@ -468,8 +471,9 @@ def _term_settings(p: Plan) -> tuple[Any, ...]:
 def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     """The plan of an exported target point, rebuilt from its ``command`` with ``error_model``.
 
-    The command is parsed by the CLI's own parser and planned by
-    :func:`wetgran.cli.target_plans` (the path of ``--dry-run``), with two changes: the
+    The command's options are read back by :func:`wetgran.options.target_options` and
+    planned by :func:`wetgran.options.target_plans` (the path of ``--dry-run``), with
+    two changes: the
     error model is ``error_model`` instead of the one the command names, and the budget
     (``--max-cpu-hours``) is left out: it caps the seeds only, not the error terms, and
     the costs of another error model could refuse a budget the measurement ran within.
@@ -494,34 +498,19 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
         it with ``error_model`` (one line naming the point), it plans another point, or a
         setting it chose differs from the measured one.
     """
-    import contextlib
-    import io
-
-    from . import cli
     from .target import load_error_model
 
     key = entry.get("key")
-    argv = shlex.split(str(entry.get("command") or ""))
-    if argv[:2] != ["wetgran", "measure"]:
-        raise ValueError(f"point {key}: its command {entry.get('command')!r} is not a "
-                         "'wetgran measure' line")
-    stderr = io.StringIO()
     try:
-        with contextlib.redirect_stderr(stderr):
-            args = cli.build_parser().parse_args(argv[1:])
-    except SystemExit:
-        why = (stderr.getvalue().strip().splitlines() or ["invalid options"])[-1]
-        raise ValueError(f"point {key}: its command cannot be parsed ({why})") from None
-    opts = cli._merged(args)
-    if "target_error" not in opts:
-        raise ValueError(f"point {key}: its command has no --target-error: not a target "
-                         "measurement")
+        opts = target_options(str(entry.get("command") or ""))
+    except ValueError as exc:
+        raise ValueError(f"point {key}: {exc}") from None
     opts.pop("max_cpu_hours", None)
     own = opts.pop("error_model", None)
 
     def planned(em: ErrorModel) -> Plan:
         try:
-            return cli.target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
+            return target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
         except ValueError as exc:
             raise ValueError(f"point {key}: cannot re-plan with the error model "
                              f"'{em.path or '(object)'}': {str(exc).splitlines()[0]}") from None
@@ -1053,24 +1042,24 @@ def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
 
 @dataclass(frozen=True, eq=False)
 class PhaseJSON:
-    """A phase-diagram document read back into the objects of :mod:`wetgran.report`.
+    """A phase-diagram document read back into the objects of :mod:`wetgran.records`.
 
     Attributes
     ----------
     path : Path
     document : dict
         The parsed JSON.
-    measurements : list[wetgran.report.Measurement]
-    phase_diagram : wetgran.report.PhaseDiagram or None
+    measurements : list[wetgran.records.Measurement]
+    phase_diagram : wetgran.records.PhaseDiagram or None
         Eq. 7 ``B`` and Eq. 6 ``K`` of ``fits`` (None if Eq. 7 was not fitted).
-    runs : list[wetgran.report.RunInfo]
+    runs : list[wetgran.records.RunInfo]
     """
 
     path: Path
     document: dict[str, Any]
-    measurements: list[Any]
-    phase_diagram: Any
-    runs: list[Any]
+    measurements: list[Measurement]
+    phase_diagram: PhaseDiagram | None
+    runs: list[RunInfo]
 
 
 def _tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
@@ -1151,8 +1140,6 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
         If the file is missing, not JSON, not a wetgran phase-diagram document, of a
         newer format version, or a point lacks a required entry.
     """
-    from .report import Measurement, PhaseDiagram, RunInfo
-
     source = Path(path)
     doc = _read_document(source)
     points = doc["points"]
