@@ -20,6 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from .constants import PAPER_B, PAPER_B_ERR
 from .options import (
     EXIT_USAGE,
     CLIError,
@@ -238,7 +239,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                   f"{' '.join(m.flags)}")
         if diagram.eq7 is not None:
             print(f"Eq. 7: B = {diagram.eq7.prefactor:.4g} +- "
-                  f"{diagram.eq7.param_errors['prefactor']:.2g} (paper: 9.1 +- 1.1)")
+                  f"{diagram.eq7.param_errors['prefactor']:.2g} (paper: {PAPER_B:g} +- "
+                  f"{PAPER_B_ERR:g})")
         print(f"results: {out}")
     failed = [m for m in diagram.measurements if m.failed_runs]
     if failed:

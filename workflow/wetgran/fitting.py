@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize, stats
 
+from .constants import PHI_RCP
 from .stress import seed_average
 
 __all__ = [
@@ -72,9 +73,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-PHI_RCP: float = 0.84
-"""Random close packing fraction of the 1:1 bidisperse disks (paper)."""
 
 FLAG_NO_PLATEAU = "no_plateau"
 FLAG_POOR_FIT = "poor_fit"

@@ -40,6 +40,7 @@ import numpy as np
 
 from . import fitting
 from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
+from .constants import PHI_SHEAR_BANDS
 from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .params import (
     GuardParams,
@@ -718,7 +719,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
             offsets[c] = (nan, nan)
         ys = YieldStress(nan, nan, nan, nan, nan, nan)
 
-    if point.phi < 0.54:
+    if point.phi < PHI_SHEAR_BANDS:
         flags.append("low_phi")
     for s in stored:
         drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .constants import PHI_RCP
 from .params import (
     INTEGRATORS,
     PRESETS,
@@ -95,7 +96,7 @@ class _Parser(argparse.ArgumentParser):
 def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
     many = "comma-separated list" if lists else "value"
     p.add_argument("--phi", type=_floats if lists else float, required=not lists,
-                   help=f"packing fraction(s) in (0, 0.84) ({many})")
+                   help=f"packing fraction(s) in (0, {PHI_RCP:g}) ({many})")
     p.add_argument("--eps", type=_floats if lists else float, required=not lists,
                    help=f"capillary energy/energies eps >= 0, in units Fc*D ({many})")
     p.add_argument("--length", type=float, default=None, help="box length L in D (default 20)")

@@ -54,11 +54,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from .constants import PHI_RCP, PHI_SHEAR_BANDS
 from .decks import deck_path, set_variables
 from .engine import launch
 from .params import (
-    PHI_RCP,
-    PHI_SHEAR_BANDS,
     interaction_cutoff,
     n_particles,
     radii,

@@ -37,6 +37,8 @@ from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from functools import partial
 from typing import Any, ClassVar, Self
 
+from .constants import PHI_RCP, PHI_SHEAR_BANDS
+
 __all__ = [
     "PHI_RCP",
     "PHI_SHEAR_BANDS",
@@ -56,12 +58,6 @@ __all__ = [
     "realised_phi",
     "stable_id",
 ]
-
-PHI_RCP = 0.84
-"""Random close packing of the 1:1 bidisperse disk mixture (paper, Fig. 3)."""
-
-PHI_SHEAR_BANDS = 0.54
-"""Below this packing fraction the disks may condense into shear bands."""
 
 INTEGRATORS = ("verlet", "gear")
 """Time integrators: velocity Verlet (``fix nve``) and Gear (``fix nve/gear``)."""

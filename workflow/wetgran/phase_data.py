@@ -100,6 +100,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import fitting
+from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from .options import target_options, target_plans
 from .params import PRESETS, RunParams
 from .records import Measurement, PhaseDiagram, RunInfo
@@ -689,7 +690,7 @@ def _attempt(name: str, run: Any, notes: dict[str, str]) -> Any:
 
 
 def scaling_fits(points: Sequence[Mapping[str, Any]],
-                 phi_rcp: float = fitting.PHI_RCP) -> dict[str, Any]:
+                 phi_rcp: float = PHI_RCP) -> dict[str, Any]:
     """Eq. 6 per ``eps``, Eq. 7 (``B``), ``eps`` exponents per ``phi`` and the free fits.
 
     Parameters
@@ -726,7 +727,7 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
     def keys(sel: Sequence[Mapping[str, Any]]) -> list[str]:
         return [str(p["key"]) for p in sel]
 
-    out: dict[str, Any] = {"paper": {"B": 9.1, "B_err": 1.1, "phi_rcp": 0.84,
+    out: dict[str, Any] = {"paper": {"B": PAPER_B, "B_err": PAPER_B_ERR, "phi_rcp": PHI_RCP,
                                      **fitting.EQ7_EXPONENTS}}
     phi, eps, sig, err = arrays(usable)
     eq7 = (_attempt("eq7", lambda: fitting.fit_eq7(phi, eps, sig, err, phi_rcp), notes)
@@ -1003,7 +1004,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         "sources": described,
         "versions": [{"versions": v, "n_runs": n}
                      for v, n in zip(version_sets, version_counts, strict=True)],
-        "phi_rcp": fitting.PHI_RCP, "units": UNITS,
+        "phi_rcp": PHI_RCP, "units": UNITS,
     }
     if documents:
         doc["replaced"] = replaced

@@ -63,7 +63,8 @@ from matplotlib.tri import LinearTriInterpolator, Triangulation
 from numpy.typing import ArrayLike
 
 from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
-from .fitting import PHI_RCP, ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
+from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
+from .fitting import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
 from .phase_data import FLAG_SHEAR_BANDING, load_phase_json, scaling_fits
 from .records import (
     MODEL_ALIASES,
@@ -101,10 +102,6 @@ __all__ = [
     "plot_phase_map",
 ]
 
-PAPER_B: float = 9.1
-"""Prefactor of Eq. 7 reported in the paper."""
-PAPER_B_ERR: float = 1.1
-"""Its uncertainty."""
 DPI: int = 150
 """Resolution of the PNG figures."""
 EXTRAPOLATION: float = 10**1.5
@@ -698,7 +695,8 @@ def _energy_lines(ms: Sequence[Measurement]) -> list[str]:
 
 def _prefactor_text(p: Prefactor | None) -> str:
     if p is None:
-        return "n/a (no measurement with 0 < φ < 0.84, ε > 0 and a positive σ_y error)"
+        return (f"n/a (no measurement with 0 < φ < {PHI_RCP:g}, ε > 0 and a positive σ_y "
+                "error)")
     return f"{format_pm(p.value, p.error)} ({p.source}; {p.chi2_text()})"
 
 
@@ -777,8 +775,8 @@ def _markdown(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | None,
               "Δ/err(σ_y) uses the measurement's standard error alone, Δ/err(total) = "
               "Δ/√(err(σ_y)² + err(prediction)²) also the paper's uncertainty of B; "
               "B_meas = σ_y/(ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ²).", ""]
-    lines += _table(["key", "φ", "ε", "L", "σ_y", "Eq. 7 (B = 9.1 ± 1.1)", "σ_y / Eq. 7",
-                     "Δ/err(σ_y)", "Δ/err(total)", "B_meas"], _eq7_rows(ms))
+    lines += _table(["key", "φ", "ε", "L", "σ_y", f"Eq. 7 (B = {PAPER_B:g} ± {PAPER_B_ERR:g})",
+                     "σ_y / Eq. 7", "Δ/err(σ_y)", "Δ/err(total)", "B_meas"], _eq7_rows(ms))
     lines += [""]
     b = sc.B
     lines.append(f"- B used in Fig. 5: {_prefactor_text(b)}")
@@ -925,7 +923,7 @@ def _free_exponent_section(ms: Sequence[Measurement]) -> str:
     lines = ["", "## Eq. 7 with free exponents", "",
              "σ_y = B ε^a (φ/(φ_rcp − φ))^b φ², one weighted nonlinear fit over all points "
              "with a yield stress (flagged ones included, shear-banded ones left out); "
-             "paper: a = 1/2, b = 2/3, φ_rcp = 0.84. Errors are statistical, multiplied by "
+             f"paper: a = 1/2, b = 2/3, φ_rcp = {PHI_RCP:g}. Errors are statistical, multiplied by "
              "√(χ²/dof) where that exceeds 1 (column 'scale'); z = (value − paper)/error.", ""]
     rows = []
     for name, label in (("eq7", "Eq. 7 (a = 1/2, b = 2/3)"),
