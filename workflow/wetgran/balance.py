@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .analysis import MIN_SAMPLES, block_average
+from .flags import energy_imbalance as imbalance_flag
 from .stress import seed_average
 
 __all__ = [
@@ -222,11 +223,6 @@ def imbalanced(ratio: float, error: float) -> bool:
     if not (math.isfinite(ratio) and math.isfinite(error)):
         return False
     return abs(ratio - 1.0) > BALANCE_TOLERANCE + BALANCE_SIGMAS * error
-
-
-def imbalance_flag(rate: float) -> str:
-    """The flag of an imbalanced rate, ``"energy_imbalance@<rate>"``."""
-    return f"energy_imbalance@{rate:g}"
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import optimize, stats
 
 from .constants import PHI_RCP
+from .flags import FEW_POINTS as FLAG_FEW_POINTS
+from .flags import NO_PLATEAU as FLAG_NO_PLATEAU
+from .flags import POOR_FIT as FLAG_POOR_FIT
 from .stress import seed_average
 
 __all__ = [
@@ -74,9 +77,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-FLAG_NO_PLATEAU = "no_plateau"
-FLAG_POOR_FIT = "poor_fit"
-FLAG_FEW_POINTS = "few_points"
 
 POOR_FIT_P_VALUE: float = 1e-3
 """``poor_fit`` when the chi-square p-value of the selected model is below this."""

@@ -39,8 +39,17 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
+from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance
 from .constants import PHI_SHEAR_BANDS
+from .flags import (
+    BOOTSTRAP_FAILED,
+    LOW_PHI,
+    NO_PLATEAU,
+    SHEAR_BANDING,
+    energy_imbalance,
+    not_stationary,
+    of_component,
+)
 from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .params import (
     GuardParams,
@@ -690,7 +699,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         mean, err = curves[comp]
         fit = fitting.fit_offset(rates, mean, err)
         fits[comp] = fit
-        flags += [f"{comp}:{f}" for f in fit.flags]
+        flags += [of_component(comp, f) for f in fit.flags]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
@@ -699,13 +708,13 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
                     models=[fit.model])
         except RuntimeError:  # most replicas could not be fitted
             value, boot_err = fit.offset, float("nan")
-            flags.append(f"{comp}:bootstrap_failed")
+            flags.append(of_component(comp, BOOTSTRAP_FAILED))
         # the bootstrap over a few seeds is coarse: never report less than the
         # fit's own error of the offset
         err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
         offsets[comp] = (float(value), float(err))
     ys = yield_stress(offsets)
-    no_plateau = [c for c in COMPONENTS if "no_plateau" in fits[c].flags]
+    no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
     banded = any(bool(p["banded"]) for s in stored for p in s.get("profile", {}).values())
     extra_ys: dict[str, Any] = {}
     if no_plateau or banded:
@@ -720,19 +729,19 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         ys = YieldStress(nan, nan, nan, nan, nan, nan)
 
     if point.phi < PHI_SHEAR_BANDS:
-        flags.append("low_phi")
+        flags.append(LOW_PHI)
     for s in stored:
         drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))
         for k in np.flatnonzero(drift > DRIFT_LIMIT):
-            flag = f"not_stationary@{rates[k]:g}"
+            flag = not_stationary(rates[k])
             if flag not in flags:
                 flags.append(flag)
     balances = [run_balance(s, p) for s, p in zip(stored, runs, strict=True)]
     energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
                            [b[2] for b in balances])
-    flags += [imbalance_flag(b.rate) for b in energy if b.flagged]
+    flags += [energy_imbalance(b.rate) for b in energy if b.flagged]
     if banded:
-        flags.append("shear_banding")
+        flags.append(SHEAR_BANDING)
     extra: dict[str, Any] = {
         **extra_ys,
         "phi_realised": float(stored[0]["phi_realised"]),

@@ -101,6 +101,8 @@ import numpy as np
 
 from . import fitting
 from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
+from .flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
+from .flags import is_no_plateau, is_target_not_met, target_not_met
 from .options import target_options, target_plans
 from .params import PRESETS, RunParams
 from .records import Measurement, PhaseDiagram, RunInfo
@@ -133,8 +135,6 @@ TARGETS = "targets"
 """Group of the target records (:mod:`wetgran.target`)."""
 FORMAT = "wetgran-phase-diagram"
 FORMAT_VERSION = 1
-FLAG_SHEAR_BANDING = "shear_banding"
-"""A point with this flag is exported without a yield stress."""
 CURVE_NAMES = (*COMPONENTS, "T_G", "z_bridge")
 """Seed-averaged curves exported per point (with ``<name>_err``)."""
 UNITS = {"stress": "F_c/D", "rate": "1/tau", "eps": "F_c D", "T_G": "F_c D",
@@ -568,7 +568,7 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
     systematic = _quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
     total = _quadrature(*(values[t] for t in TERMS))
     sigma = float(entry["sigma_y"])
-    no_plateau = any(str(f).endswith(":no_plateau") for f in entry.get("flags", ()))
+    no_plateau = any(is_no_plateau(f) for f in entry.get("flags", ()))
     met = counted <= float(tgt["target"]) and not no_plateau
     old = {k: tgt.get(k) for k in ("counted", "systematic", "total", "met", "flags")}
     old.update({k: entry.get(k) for k in ("sigma_y_err", "sigma_y_sys_err",
@@ -578,10 +578,11 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
             old[k] = tgt[k]
     flags = list(tgt.get("flags", []))
     if met and not tgt.get("met"):
-        flags = [f for f in flags if not str(f).startswith("target_not_met")]
+        flags = [f for f in flags if not is_target_not_met(f)]
     elif tgt.get("met") and not met:
-        flags.append(f"target_not_met: {100 * counted:.3g} % above the target "
-                     f"{100 * float(tgt['target']):.3g} % with the error model {info['path']}")
+        flags.append(target_not_met(f"{100 * counted:.3g} % above the target "
+                                    f"{100 * float(tgt['target']):.3g} % with the error "
+                                    f"model {info['path']}"))
     out = dict(entry)
     if p.systematics == "count":
         out["sigma_y_err"] = counted * sigma

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .balance import RateBalance, combine_seeds
 from .fitting import MODELS, eq6_scaling
+from .flags import of_component
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from .stress import COMPONENTS, YieldStress
 
@@ -223,7 +224,8 @@ class Measurement:
     @property
     def all_flags(self) -> tuple[str, ...]:
         """Measurement flags, then fit flags ``"<component>:<flag>"`` not already among them."""
-        extra = tuple(f"{c}:{flag}" for c, fit in self.fits.items() for flag in fit.flags)
+        extra = tuple(of_component(c, flag) for c, fit in self.fits.items()
+                      for flag in fit.flags)
         return self.flags + tuple(f for f in extra if f not in self.flags)
 
     @property

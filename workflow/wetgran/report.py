@@ -65,7 +65,8 @@ from numpy.typing import ArrayLike
 from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
 from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from .fitting import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
-from .phase_data import FLAG_SHEAR_BANDING, load_phase_json, scaling_fits
+from .flags import SHEAR_BANDING
+from .phase_data import load_phase_json, scaling_fits
 from .records import (
     MODEL_ALIASES,
     PHASE_DIAGRAM,
@@ -842,7 +843,7 @@ def _spans_phase_plane(ms: Sequence[Measurement]) -> bool:
 
 def _point_class(m: Measurement) -> str:
     """``"banded"``, ``"no number"``, ``"flagged"`` or ``"clean"`` (marker of the map)."""
-    if FLAG_SHEAR_BANDING in m.all_flags:
+    if SHEAR_BANDING in m.all_flags:
         return "banded"
     if not _has_number(m):
         return "no number"

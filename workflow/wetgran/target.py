@@ -89,6 +89,7 @@ from typing import Any
 import numpy as np
 
 from . import fitting
+from .flags import SHEAR_BANDING, is_no_plateau, is_target_not_met, target_not_met
 from .measure import Measurement, StatePoint, _json_safe, aggregate, run_all
 from .params import (
     IntegrationParams,
@@ -1538,7 +1539,7 @@ class TargetResult:
             "cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
             "predicted_cost": planned["cost"],
             "ladder_options": planned["ladder_options"],
-            "flags": [f for f in self.flags if f.startswith("target_not_met")],
+            "flags": [f for f in self.flags if is_target_not_met(f)],
             "error_model": self.plan.error_model_path,
         })
 
@@ -1674,17 +1675,17 @@ def _decide(track: _Track, results: ResultsFile) -> None:
 
     if m.failed_runs:
         return stop("stop", "a run guard stopped a run: no sigma_y", None)
-    if "shear_banding" in m.flags:
+    if SHEAR_BANDING in m.flags:
         return stop("stop", "shear bands: no single yield stress",
-                    "target_not_met: shear banding")
-    no_plateau = [f for f in m.flags if f.endswith(":no_plateau")]
+                    target_not_met("shear banding"))
+    no_plateau = [f for f in m.flags if is_no_plateau(f)]
     what = "total error" if p.systematics == "count" else \
         "statistics (+) extrapolation"
     if total <= p.target and not no_plateau:
         return stop("stop", f"{what} {100 * total:.3g} % <= target "
                     f"{100 * p.target:.3g} %")
     if len(track.rounds) + 1 >= MAX_ROUNDS:
-        return stop("stop", f"{MAX_ROUNDS} rounds", f"target_not_met: {MAX_ROUNDS} rounds")
+        return stop("stop", f"{MAX_ROUNDS} rounds", target_not_met(f"{MAX_ROUNDS} rounds"))
 
     reasons: list[str] = []
     ext, ext_share = split["extrapolation"], p.shares["extrapolation"]
@@ -1710,23 +1711,24 @@ def _decide(track: _Track, results: ResultsFile) -> None:
             where = (f"the floor {p.rule.floor:g}" if p.extend_rates
                      else "the end of the fixed ladder")
             return stop("stop", f"{why_rate} at {where}",
-                        f"target_not_met: {why_rate} at {where}")
+                        target_not_met(f"{why_rate} at {where}"))
     n = len(track.runs)
     if needs_seeds and math.isfinite(stat):
         if not p.add_seeds:
             if track.new_rate is None:
                 return stop("stop", f"{what_seeds} {100 * stat:.3g} % > {100 * share:.3g} % "
                             f"with the fixed {n} seeds",
-                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
-                            f"{100 * share:.3g} % with the fixed --seeds {n}")
+                            target_not_met(f"{what_seeds} {100 * stat:.3g} % above "
+                                           f"{100 * share:.3g} % with the fixed --seeds {n}"))
         else:
             want = min(2 * n, math.ceil(n * (stat / share) ** 2 - 1e-9))
             if p.seed_cap is not None:
                 want = min(want, p.seed_cap)
             if want <= n and track.new_rate is None:
                 return stop("stop", f"seed cap {p.seed_cap} reached",
-                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
-                            f"{100 * share:.3g} % at the {n} seeds the budget allows")
+                            target_not_met(f"{what_seeds} {100 * stat:.3g} % above "
+                                           f"{100 * share:.3g} % at the {n} seeds the budget "
+                                           "allows"))
             first = max(track.runs) + 1
             track.new_seeds = list(range(first, first + max(0, want - n)))
             if track.new_seeds:
@@ -1740,15 +1742,15 @@ def _decide(track: _Track, results: ResultsFile) -> None:
             reasons.append(f"total {100 * total:.3g} % > target: {n} -> {want} seeds")
         else:
             return stop("stop", f"total {100 * total:.3g} % above the target, nothing left "
-                        "to add", f"target_not_met: total {100 * total:.3g} % above "
-                        f"{100 * p.target:.3g} %")
+                        "to add", target_not_met(f"total {100 * total:.3g} % above "
+                                                 f"{100 * p.target:.3g} %"))
     if p.max_cpu_hours is not None:
         cost = _next_cost(track, results, used)
         if used + cost > p.max_cpu_hours * 3600:
             return stop("stop", f"next round ({cost / 3600:.3g} CPU-h) would exceed the budget",
-                        f"target_not_met: budget: the next round ({cost / 3600:.2g} CPU-h) "
-                        f"would take the {used / 3600:.2g} CPU-h used beyond --max-cpu-hours "
-                        f"{p.max_cpu_hours:g}")
+                        target_not_met(f"budget: the next round ({cost / 3600:.2g} CPU-h) "
+                                       f"would take the {used / 3600:.2g} CPU-h used beyond "
+                                       f"--max-cpu-hours {p.max_cpu_hours:g}"))
     track.rounds.append(replace(record, decision=" + ".join(
         d for d, on in (("extend", track.new_rate is not None),
                         ("add_seeds", bool(track.new_seeds))) if on), reason="; ".join(reasons)))

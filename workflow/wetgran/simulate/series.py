@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..flags import unstable
 from ..params import GuardParams, RunParams
 
 __all__ = ["LadderRun", "RateSeries", "RungRule", "Violation"]
@@ -48,7 +49,7 @@ class Violation:
     @property
     def flag(self) -> str:
         """The measurement flag ``"unstable: <reason> at step <step>"``."""
-        return f"unstable: {self.reason} at step {self.step}"
+        return unstable(self.reason, self.step)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for the results file and JSON."""
