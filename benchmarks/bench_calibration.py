@@ -93,7 +93,7 @@ from typing import Any
 import numpy as np
 
 from wetgran import fitting
-from wetgran.measure import Measurement, StatePoint, _run_params, aggregate, measure
+from wetgran.measure import Measurement, StatePoint, aggregate, measure, run_params
 from wetgran.params import LadderParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import MEASUREMENTS, ResultsFile, ResultsFileError
@@ -192,7 +192,7 @@ class Study:
 
     def runs(self) -> list[RunParams]:
         """The run parameters, seeds 1..n (the ids ``wetgran measure`` gives them)."""
-        return [_run_params(self.point, seed, self.ladder, self.model.model_params(),
+        return [run_params(self.point, seed, self.ladder, self.model.model_params(),
                             self.model.integration()) for seed in range(1, self.seeds + 1)]
 
     def runs_in(self, results: Runs) -> list[RunParams] | None:

@@ -66,7 +66,7 @@ from typing import Any
 
 import lammps
 
-from wetgran.engine import _mpi_library, lammps_version, plugin_path
+from wetgran.engine import lammps_version, mpi_library, plugin_path
 from wetgran.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -291,7 +291,7 @@ def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1,
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     if plugin_dir is not None:
         env["LAMMPS_PLUGIN_PATH"] = str(plugin_dir)
-        mpi = _mpi_library()
+        mpi = mpi_library()
         if mpi is not None:
             env["LD_LIBRARY_PATH"] = f"{mpi.parent}:{env.get('LD_LIBRARY_PATH', '')}"
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,

@@ -68,7 +68,7 @@ from typing import Any
 
 from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study, table_rows
 
-from wetgran.measure import StatePoint, _json_safe, aggregate
+from wetgran.measure import StatePoint, aggregate, json_safe
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
@@ -425,7 +425,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             case["compare"] = compare(case, fixed, ref)
             cases.append(case)
         doc["points"][key] = {"presets": fixed, "long_reference": ref, "cases": cases}
-    write_json_atomic(_json_safe(doc), RESULTS)
+    write_json_atomic(json_safe(doc), RESULTS)
     text = markdown(doc)
     DOC.write_text(text)
     print(text)

@@ -32,7 +32,7 @@ class StalePluginWarning(UserWarning):
     """The plugin is older than the C++ sources of the checkout wetgran runs from."""
 
 
-def _mpi_library() -> Path | None:
+def mpi_library() -> Path | None:
     """Path of ``libmpi.so*`` shipped by the ``mpich`` wheel, if installed."""
     try:
         files = importlib.metadata.files("mpich") or []
@@ -50,7 +50,7 @@ def preload_mpi() -> None:
     global _mpi_handle
     if _mpi_handle is not None:
         return
-    lib = _mpi_library()
+    lib = mpi_library()
     if lib is not None:
         _mpi_handle = ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
 

@@ -71,8 +71,10 @@ __all__ = [
     "StatePoint",
     "execute_run",
     "extend_runs",
+    "json_safe",
     "measure",
     "measurement_key",
+    "run_params",
     "sweep",
 ]
 
@@ -153,7 +155,7 @@ class Measurement:
         are ``null``.
         """
         ys = self.yield_stress
-        return _json_safe({
+        return json_safe({
             "phi": self.point.phi,
             "eps": self.point.eps,
             "length": self.point.length,
@@ -202,14 +204,14 @@ class Measurement:
         return tree
 
 
-def _json_safe(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
     """Replace NaN and infinities by ``None`` (strict JSON has no NaN)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -598,8 +600,13 @@ def extend_runs(
     return children
 
 
-def _run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,
-                integration: IntegrationParams) -> RunParams:
+def run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,
+               integration: IntegrationParams) -> RunParams:
+    """The run of one seed of ``point`` (``model`` with the point's ``eps``).
+
+    A packing fraction below :data:`wetgran.constants.PHI_SHEAR_BANDS` does not warn
+    here: the measurement carries the ``low_phi`` flag.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # low phi is flagged per measurement
         return RunParams(model=replace(model, eps=point.eps),
@@ -784,7 +791,7 @@ def sweep(
     model = model or ModelParams()
     integration = integration or IntegrationParams()
     points = list(points)
-    plan = {pt: [_run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
+    plan = {pt: [run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
     results = ResultsFile(out)
     run_all([p for runs in plan.values() for p in runs], results, jobs=jobs,
             dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,

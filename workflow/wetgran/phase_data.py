@@ -543,7 +543,7 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
                    ) -> tuple[dict[str, Any], str | None]:
     """``entry`` with its systematic terms from ``em``, and None; or ``entry`` unchanged and
     the reason it is not re-evaluated."""
-    from .target import PRECISION_TERMS, SYSTEMATIC_TERMS, TERMS, _quadrature
+    from .target import PRECISION_TERMS, SYSTEMATIC_TERMS, TERMS, quadrature
 
     tgt = entry.get("target")
     if not isinstance(tgt, Mapping):
@@ -564,9 +564,9 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
     values = {t: _number(split[t]["value"]) for t in split}
     if not all(math.isfinite(values.get(t, math.nan)) for t in PRECISION_TERMS):
         return dict(entry), "its statistics or extrapolation term is null"
-    counted = _quadrature(*(values[t] for t in p.counted))
-    systematic = _quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
-    total = _quadrature(*(values[t] for t in TERMS))
+    counted = quadrature(*(values[t] for t in p.counted))
+    systematic = quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
+    total = quadrature(*(values[t] for t in TERMS))
     sigma = float(entry["sigma_y"])
     no_plateau = any(is_no_plateau(f) for f in entry.get("flags", ()))
     met = counted <= float(tgt["target"]) and not no_plateau

@@ -90,7 +90,7 @@ import numpy as np
 
 from . import fitting
 from .flags import SHEAR_BANDING, is_no_plateau, is_target_not_met, target_not_met
-from .measure import Measurement, StatePoint, _json_safe, aggregate, run_all
+from .measure import Measurement, StatePoint, aggregate, json_safe, run_all
 from .params import (
     IntegrationParams,
     LadderParams,
@@ -117,6 +117,7 @@ __all__ = [
     "load_error_model",
     "measure_to_target",
     "plan",
+    "quadrature",
     "sweep_to_target",
 ]
 
@@ -158,7 +159,8 @@ def _close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
-def _quadrature(*terms: float) -> float:
+def quadrature(*terms: float) -> float:
+    """Independent relative errors added in quadrature: ``sqrt(sum(t**2))``."""
     return math.sqrt(sum(t * t for t in terms))
 
 
@@ -239,7 +241,7 @@ class BiasEntry:
     @property
     def combined(self) -> float:
         """``sqrt(value^2 + noise^2)``: the bias together with the noise of its measurement."""
-        return _quadrature(self.value, self.noise)
+        return quadrature(self.value, self.noise)
 
     @property
     def bound(self) -> float:
@@ -553,7 +555,7 @@ class ErrorModel:
                      f"{100 * noise:.2g} % ("
                      + ("measured" if ref_measured else "estimated, not measured") + ")")
         measured = self.measured and ref_measured and term.measured
-        return ErrorTerm(term.name, _quadrature(term.value, value, noise),
+        return ErrorTerm(term.name, quadrature(term.value, value, noise),
                          "measured" if measured else "estimated", term.source + extra,
                          term.bias, term.noise)
 
@@ -878,17 +880,17 @@ class Plan:
     @property
     def predicted_total(self) -> float:
         """Quadrature sum of all five predicted terms."""
-        return _quadrature(*(self.terms[t].value for t in TERMS))
+        return quadrature(*(self.terms[t].value for t in TERMS))
 
     @property
     def predicted_counted(self) -> float:
         """Quadrature sum of the predicted terms counted toward the target."""
-        return _quadrature(*(self.terms[t].value for t in self.counted))
+        return quadrature(*(self.terms[t].value for t in self.counted))
 
     @property
     def predicted_systematic(self) -> float:
         """Quadrature sum of the predicted model, finite-size and protocol terms."""
-        return _quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
+        return quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def wall_seconds(self) -> float:
@@ -919,7 +921,7 @@ class Plan:
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible record: settings, what was fixed, predicted split and cost."""
         lad = self.ladder
-        return _json_safe({
+        return json_safe({
             "target": self.target,
             "settings": {
                 "contact_model": self.contact.name, "integrator": self.integration.integrator,
@@ -1374,7 +1376,7 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
                      fixed: Mapping[str, Any], protocol: ErrorTerm | None = None) -> None:
     """Refuse a target below the fixed error terms (one line, naming the fix)."""
     prot = protocol.value if protocol is not None else 0.0
-    floor = _quadrature(model.value, fs.value, prot)
+    floor = quadrature(model.value, fs.value, prot)
     if floor < target:
         return
     causes = []
@@ -1423,7 +1425,7 @@ class Round:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible form."""
-        return _json_safe({"index": self.index, "n_rates": len(self.rates),
+        return json_safe({"index": self.index, "n_rates": len(self.rates),
                            "lowest_rate": self.rates[-1], "n_seeds": len(self.seeds),
                            "sigma_y": self.sigma_y, "errors": dict(self.errors),
                            "cpu_seconds": self.cpu_seconds, "decision": self.decision,
@@ -1483,19 +1485,19 @@ class TargetResult:
     @property
     def total(self) -> float:
         """The achieved total relative error (all five terms)."""
-        return _quadrature(*(self.split[t].value for t in TERMS))
+        return quadrature(*(self.split[t].value for t in TERMS))
 
     @property
     def counted(self) -> float:
         """The achieved relative error counted toward the target (:attr:`Plan.counted`):
         the total with ``systematics="count"``, statistics (+) extrapolation with
         ``"report"``; ``sigma_y_err = counted x sigma_y``."""
-        return _quadrature(*(self.split[t].value for t in self.plan.counted))
+        return quadrature(*(self.split[t].value for t in self.plan.counted))
 
     @property
     def systematic(self) -> float:
         """The achieved model (+) finite-size (+) protocol relative error."""
-        return _quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
+        return quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def sys_err(self) -> float:
@@ -1518,7 +1520,7 @@ class TargetResult:
     def record(self) -> dict[str, Any]:
         """The ``target`` object of ``--json`` and of ``targets/<key>``."""
         planned = self.plan.to_dict()
-        return _json_safe({
+        return json_safe({
             "target": self.plan.target, "met": self.met,
             "systematics": self.plan.systematics, "counted": planned["counted"],
             "sigma_y_err_is": ("total: statistics (+) extrapolation (+) model (+) finite size "
@@ -1552,7 +1554,7 @@ class TargetResult:
         out = self.measurement.to_json()
         out.update(sigma_y=self.sigma_y, **self.errors_json(), flags=list(self.flags),
                    run_ids=list(self.run_ids), target=self.record())
-        return _json_safe(out)
+        return json_safe(out)
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/targets/<key>`` in the results file."""
@@ -1604,7 +1606,7 @@ def extrapolation_error(m: Measurement) -> float:
     """The extrapolation term of a measurement: ``sqrt(change^2 + noise^2)`` of
     :func:`extrapolation_change` (the change with the noise of its measurement, the rule
     of the model and finite-size terms: never more precise than measured)."""
-    return _quadrature(*extrapolation_change(m))
+    return quadrature(*extrapolation_change(m))
 
 
 @dataclass
@@ -1642,7 +1644,7 @@ def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
     return {
         "statistics": ErrorTerm("statistics", stat, "measured",
                                 f"bootstrap over {n} seeds (never below the fit's error)"),
-        "extrapolation": ErrorTerm("extrapolation", _quadrature(change, noise), "measured",
+        "extrapolation": ErrorTerm("extrapolation", quadrature(change, noise), "measured",
                                    f"|sigma_y(all {len(m.rates)} rates) - sigma_y(without "
                                    f"{m.rates[-1]:g})| / sigma_y = {100 * change:.2g} % with "
                                    f"its noise {100 * noise:.2g} % in quadrature",
@@ -1660,10 +1662,10 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     track.new_seeds, track.new_rate = [], None
     split = _split(track, m)
     track.split = split
-    total = _quadrature(*(split[t].value for t in p.counted))  # against the target
+    total = quadrature(*(split[t].value for t in p.counted))  # against the target
     errors = {t: split[t].value for t in TERMS} | _totals(
-        total, _quadrature(*(split[t].value for t in SYSTEMATIC_TERMS)),
-        _quadrature(*(split[t].value for t in TERMS)))
+        total, quadrature(*(split[t].value for t in SYSTEMATIC_TERMS)),
+        quadrature(*(split[t].value for t in TERMS)))
     used = _cpu_used(results, track)
     record = Round(index=len(track.rounds), rates=tuple(track.ladder.rates),
                    seeds=tuple(sorted(track.runs)), sigma_y=m.yield_stress.sigma_y,
@@ -1770,7 +1772,7 @@ def extrapolation_action(change: float, noise: float, share: float,
     """
     if no_plateau or not math.isfinite(change):
         return "rate"
-    if _quadrature(change, noise) <= share:
+    if quadrature(change, noise) <= share:
         return None
     return "rate" if change > noise else "seeds"
 
@@ -1861,7 +1863,7 @@ def _result(t: _Track, results: ResultsFile) -> TargetResult:
     m = t.measurement
     assert m is not None
     sigma = m.yield_stress.sigma_y
-    total = _quadrature(*(t.split[k].value for k in t.plan.counted)) if t.split else math.inf
+    total = quadrature(*(t.split[k].value for k in t.plan.counted)) if t.split else math.inf
     valid = math.isfinite(sigma) and math.isfinite(total)
     flags = tuple(m.flags) + ((t.flag,) if t.flag else ())
     return TargetResult(plan=t.plan, measurement=m, sigma_y=sigma if valid else math.nan,
