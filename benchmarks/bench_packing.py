@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from wetgran.engine import lammps_version
-from wetgran.packing import build_packing
+from wetgran.simulate.packing import build_packing
 
 PHI = 0.8
 LENGTHS = (10.0, 20.0, 40.0)

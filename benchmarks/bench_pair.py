@@ -1,7 +1,7 @@
 """Throughput of ``pair_style hertz/capillary`` against LAMMPS's granular Hertz styles.
 
 All variants run side by side, one after another, on the same sheared 2D
-bidisperse packing at phi = 0.8 (:func:`wetgran.packing.build_packing`, then
+bidisperse packing at phi = 0.8 (:func:`wetgran.simulate.packing.build_packing`, then
 pre-sheared with bridges so that contacts and bridges exist), with the same
 time step, neighbour settings (``neighbor 0.3 bin``,
 ``neigh_modify every 1 delay 0 check yes``), ``comm_modify vel yes``
@@ -67,7 +67,7 @@ from typing import Any
 import lammps
 
 from wetgran.engine import lammps_version, mpi_library, plugin_path
-from wetgran.packing import build_packing
+from wetgran.simulate.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent

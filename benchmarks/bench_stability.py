@@ -4,7 +4,7 @@ For velocity Verlet (``fix nve``) and the fifth-order Gear predictor-corrector
 (``fix nve/gear``), n in {1/2, 3/2} and a range of hardness C, find by bisection
 in log(dt) the time step at which a short sheared run of a small wet packing
 fails (docs/stability.md).  One trial: the packing of
-``wetgran.packing.build_packing`` (L = 10, phi = 0.8, seed 1) with eps = 0.01,
+``wetgran.simulate.packing.build_packing`` (L = 10, phi = 0.8, seed 1) with eps = 0.01,
 sheared at the fastest rate of the ``quick`` ladder for SHEAR_TIME
 (inputs/shear_setup.lmp, inputs/shear_rate.lmp without its run guards), then
 NVE for NVE_TIME (inputs/energy_check.lmp); the largest overlap of
@@ -50,8 +50,8 @@ import wetgran
 from wetgran.balance import BALANCE_TOLERANCE
 from wetgran.decks import SERIES_COLUMNS, deck_path, set_variables
 from wetgran.engine import launch
-from wetgran.packing import build_packing
 from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
+from wetgran.simulate.packing import build_packing
 from wetgran.simulate.run import setup_variables
 
 ROOT = Path(__file__).resolve().parents[1]

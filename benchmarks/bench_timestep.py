@@ -24,8 +24,8 @@ import numpy as np
 
 from wetgran.decks import deck_path, set_variables
 from wetgran.engine import launch
-from wetgran.packing import build_packing
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
+from wetgran.simulate.packing import build_packing
 from wetgran.simulate.run import setup_variables
 
 NVE_TIME = 20.0

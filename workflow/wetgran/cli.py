@@ -284,8 +284,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
-    from .packing import build_packing
     from .simulate.guard import deck_variables
+    from .simulate.packing import build_packing
     from .simulate.run import setup_variables
 
     opts = merged(args)

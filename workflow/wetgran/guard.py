@@ -1,42 +1,22 @@
-"""Deprecated location of :mod:`wetgran.simulate.guard`; kept for one release."""
+"""Deprecated location of :mod:`wetgran.simulate.guard`; kept for one release.
+
+Every name of the module resolves to the one of :mod:`wetgran.simulate.guard`
+(``Violation``: of :mod:`wetgran.simulate.series`).
+"""
 
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
-from .simulate.guard import (
-    GUARD_COLUMNS,
-    INSTABILITY_ERRORS,
-    RATE_CHECKS,
-    GuardSample,
-    RateCheck,
-    apply_rate_checks,
-    decide,
-    deck_variables,
-    lammps_failure,
-    last_check,
-    overlap_bound,
-    read_guard_file,
-    rupture_distance,
-)
+from .simulate import guard as _moved
 from .simulate.series import Violation
 
-__all__ = [
-    "GUARD_COLUMNS",
-    "INSTABILITY_ERRORS",
-    "RATE_CHECKS",
-    "GuardSample",
-    "RateCheck",
-    "Violation",
-    "apply_rate_checks",
-    "decide",
-    "deck_variables",
-    "lammps_failure",
-    "last_check",
-    "overlap_bound",
-    "read_guard_file",
-    "rupture_distance",
-]
+__all__ = [*_moved.__all__, "Violation"]
 
-warnings.warn("wetgran.guard is deprecated: import from wetgran.simulate.guard (Violation "
-              "from wetgran.simulate.series)", DeprecationWarning, stacklevel=2)
+warnings.warn("wetgran.guard is deprecated: import from wetgran.simulate.guard",
+              DeprecationWarning, stacklevel=2)
+
+
+def __getattr__(name: str) -> Any:
+    return getattr(_moved, name)

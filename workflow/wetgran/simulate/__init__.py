@@ -3,6 +3,8 @@
 :mod:`~wetgran.simulate.series`
     The data a run produces (:class:`~wetgran.simulate.series.RateSeries`,
     :class:`~wetgran.simulate.series.LadderRun`, :class:`~wetgran.simulate.series.Violation`).
+:mod:`~wetgran.simulate.packing`
+    The initial packing of a state point (:func:`~wetgran.simulate.packing.build_packing`).
 :mod:`~wetgran.simulate.guard`
     The run guards: their bounds in the deck and their verdict.
 :mod:`~wetgran.simulate.run`

@@ -49,7 +49,6 @@ import numpy as np
 
 from ..decks import SERIES_COLUMNS, deck_path, read_columns, set_variables
 from ..engine import launch
-from ..packing import build_packing
 from ..params import GuardParams, RunParams
 from .guard import (
     RATE_CHECKS,
@@ -61,6 +60,7 @@ from .guard import (
     last_check,
     read_guard_file,
 )
+from .packing import build_packing
 from .series import LadderRun, RateSeries, RungRule, Violation
 
 __all__ = ["ProgressCallback", "run_ladder", "setup_variables"]

@@ -1,0 +1,53 @@
+"""The layout of the package: the old module paths work for one release and warn, and
+no module of the package imports one of them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+MOVED = {
+    "wetgran.run": "wetgran.simulate.run",
+    "wetgran.guard": "wetgran.simulate.guard",
+    "wetgran.packing": "wetgran.simulate.packing",
+}
+"""Old path -> new path of every module that moved."""
+
+
+def _python(code: str) -> subprocess.CompletedProcess[str]:
+    """``code`` in a fresh interpreter: a module warns at its first import only."""
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_no_module_of_the_package_imports_an_old_path() -> None:
+    code = f"""
+import importlib, pkgutil, warnings
+warnings.filterwarnings("error", message="wetgran[.]", category=DeprecationWarning)
+import wetgran
+for info in pkgutil.walk_packages(wetgran.__path__, "wetgran."):
+    if info.name not in {sorted(MOVED)!r}:
+        importlib.import_module(info.name)
+"""
+    res = _python(code)
+    assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize(("old", "new"), sorted(MOVED.items()))
+def test_an_old_path_warns_and_hands_on_the_same_objects(old: str, new: str) -> None:
+    code = f"""
+import importlib, warnings
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    old = importlib.import_module({old!r})
+new = importlib.import_module({new!r})
+assert any(issubclass(w.category, DeprecationWarning) and {new!r} in str(w.message)
+           for w in caught), [str(w.message) for w in caught]
+same = [name for name in new.__all__ if name != "run_ladder"]
+assert same and all(getattr(old, name) is getattr(new, name) for name in same)
+assert set(new.__all__) <= set(old.__all__)
+"""
+    res = _python(code)
+    assert res.returncode == 0, res.stderr
