@@ -3,7 +3,7 @@
 One small ladder (phi = 0.8, eps = 0.01, L = 10 by default; rates 0.05, 0.02,
 0.005, strain 1 per rate) is run at several time steps with samples every
 0.01 tau, and at dt = 0.001 with samples every step.  The ratio of shear work
-to rupture dissipation plus Delta U (wetgran.balance) is 1 up to the errors of
+to rupture dissipation plus Delta U (wetgran.analyse.balance) is 1 up to the errors of
 the integrator and of the quadrature of the sampled stress: the first falls
 with dt, the second with the sample spacing.
 
@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from wetgran.ladder import LadderAnalysis, rung_converged
+from wetgran.analyse.ladder import LadderAnalysis, rung_converged
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
 from wetgran.simulate.run import run_ladder
 

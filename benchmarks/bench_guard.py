@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wetgran.ladder import rung_converged
+from wetgran.analyse.ladder import rung_converged
 from wetgran.params import GuardParams, IntegrationParams, LadderParams, RunParams, SystemParams
 from wetgran.params import preset as ladder_preset
 from wetgran.simulate.guard import overlap_bound

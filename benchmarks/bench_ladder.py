@@ -7,7 +7,7 @@ and protocol the benchmark reports the seed-averaged S_xy over successive
 strain windows after the start, against its stationary value (the second
 half of the run), so the length of the transient -- the strain that must be
 discarded -- can be read off; and the wall time of each protocol, packing
-included.  (The MSER rule of wetgran.analysis is blind to these transients,
+included.  (The MSER rule of wetgran.analyse.timeseries is blind to these transients,
 whose amplitude is within the stress noise of one run; this is why the
 presets discard a prescribed strain.)
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wetgran.ladder import rung_converged
+from wetgran.analyse.ladder import rung_converged
 from wetgran.params import LadderParams, RunParams, SystemParams
 from wetgran.simulate.run import run_ladder
 

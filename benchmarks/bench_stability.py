@@ -47,7 +47,7 @@ import numpy as np
 from bench_timestep import NO_GUARDS
 
 import wetgran
-from wetgran.balance import BALANCE_TOLERANCE
+from wetgran.analyse.balance import BALANCE_TOLERANCE
 from wetgran.decks import SERIES_COLUMNS, deck_path, set_variables
 from wetgran.engine import launch
 from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
@@ -70,7 +70,7 @@ SHEAR_TIME, NVE_TIME = 3.0, 2.0
 
 POWER_SLOWEST = 4.4e-6 / 0.03
 """Shear power per particle and tau at the slowest quick rate (0.004): the NVE drift
-4.4e-6 at dt = 1e-3 is 3 % of it (wetgran.balance, benchmarks/bench_timestep.py)."""
+4.4e-6 at dt = 1e-3 is 3 % of it (wetgran.analyse.balance, benchmarks/bench_timestep.py)."""
 ENERGY_BOUND = BALANCE_TOLERANCE * POWER_SLOWEST
 """Energy error per particle per tau at which the integration error alone uses up
 the 5 % tolerance of the energy-balance flag at the slowest rate."""

@@ -12,6 +12,10 @@ MOVED = {
     "wetgran.run": "wetgran.simulate.run",
     "wetgran.guard": "wetgran.simulate.guard",
     "wetgran.packing": "wetgran.simulate.packing",
+    "wetgran.analysis": "wetgran.analyse.timeseries",
+    "wetgran.balance": "wetgran.analyse.balance",
+    "wetgran.ladder": "wetgran.analyse.ladder",
+    "wetgran.trajectory": "wetgran.analyse.trajectory",
 }
 """Old path -> new path of every module that moved."""
 

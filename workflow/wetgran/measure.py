@@ -6,7 +6,7 @@ atomically in the results file the moment it finishes, then the seed
 average of every stress component at every rate, the offsets at vanishing
 shear rate (:mod:`wetgran.fitting`), the principal stresses (Eq. 1) and the
 von Mises yield stress (Eq. 2, :mod:`wetgran.stress`), and the energy balance
-of every rate (:mod:`wetgran.balance`).  :func:`sweep` does
+of every rate (:mod:`wetgran.analyse.balance`).  :func:`sweep` does
 this for a grid of state points, runs all of their seeds in one pool of
 workers, and fits Eqs. 6 and 7 to the result.
 
@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 
 from . import fitting
-from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance
+from .analyse.balance import NO_SERIES, RateBalance, combine_seeds, energy_balance
+from .analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .constants import PHI_SHEAR_BANDS
 from .flags import (
     BOOTSTRAP_FAILED,
@@ -50,7 +51,6 @@ from .flags import (
     not_stationary,
     of_component,
 )
-from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .params import (
     GuardParams,
     IntegrationParams,
@@ -321,7 +321,7 @@ def _failed_run(run: LadderRun) -> dict[str, Any]:
 
 def _profiles(run: Any) -> dict[str, Any]:
     """Velocity profile and coordination from the dumps, one group per rate."""
-    from .trajectory import Coordination, VelocityProfile, load_dump
+    from .analyse.trajectory import Coordination, VelocityProfile, load_dump
 
     m = run.params.model
     s_c = m.eps / m.Fc if m.Fc > 0 else 0.0
@@ -620,7 +620,7 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
 
     Read from the run's summary; a run stored before the energy balance existed
     gets it from its stored series over the same windows, with the terms those
-    series allow (see :func:`wetgran.balance.energy_balance`); a run without
+    series allow (see :func:`wetgran.analyse.balance.energy_balance`); a run without
     stored series gets NaN.
     """
     summary = data["summary"]

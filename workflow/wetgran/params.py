@@ -593,7 +593,7 @@ class LadderParams(_Section):
         rung runs exactly its ``strain_per_rate``, the fixed-strain ladder).
         When positive, ``strain_per_rate[k]`` is the *minimum* strain of rung
         ``k``: after it, the run analyses the rung's samples as
-        :class:`~wetgran.ladder.LadderAnalysis` does and, while the relative
+        :class:`~wetgran.analyse.ladder.LadderAnalysis` does and, while the relative
         blocking error of the mean of ``Sxy`` or of the pressure
         ``(Sxx + Syy) / 2`` is above ``block_error`` (or the blocking has not
         converged) and less than :attr:`max_strain_per_rate` has been run at

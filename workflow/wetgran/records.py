@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .balance import RateBalance, combine_seeds
+from .analyse.balance import RateBalance, combine_seeds
 from .fitting import MODELS, eq6_scaling
 from .flags import of_component
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
@@ -188,7 +188,7 @@ class Measurement:
         Seed-averaged ``Sxx``, ``Syy``, ``Sxy`` and (if stored) ``T_G`` with errors.
     fits : Mapping[str, ComponentFit]
         Offset fits by component (those stored).
-    energy_balance : tuple[wetgran.balance.RateBalance, ...]
+    energy_balance : tuple[wetgran.analyse.balance.RateBalance, ...]
         Energy balance per rate (empty if not stored: older files).
     """
 

@@ -15,7 +15,7 @@ output directory
 ``fig_energy_<key>.png``
     per measurement with a stored energy balance: shear work over rupture dissipation
     plus the change of kinetic and potential energy against the rate, per seed and
-    combined (:mod:`wetgran.balance`);
+    combined (:mod:`wetgran.analyse.balance`);
 ``fig3_sigma_phi.png``
     if at least two measurements share ``eps`` at different ``phi``: ``sigma_y(phi)``
     per ``eps`` with the Eq. 6 fit, and ``sigma_y / eq6_scaling(phi)``;
@@ -62,7 +62,7 @@ from matplotlib.ticker import NullFormatter
 from matplotlib.tri import LinearTriInterpolator, Triangulation
 from numpy.typing import ArrayLike
 
-from .balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
+from .analyse.balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
 from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from .fitting import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
 from .flags import SHEAR_BANDING
@@ -459,7 +459,7 @@ def read_profiles(rf: ResultsFile, m: Measurement) -> list[dict[str, Any]]:
     """Velocity profile at the slowest rate of every run of ``m`` that stored one.
 
     Returns one dict per run: ``y`` and ``vx`` (bin centres and mean v_x),
-    ``rate``, ``max_deviation`` and ``banded``, as :mod:`wetgran.trajectory`
+    ``rate``, ``max_deviation`` and ``banded``, as :mod:`wetgran.analyse.trajectory`
     wrote them.
     """
     profiles = []

@@ -3,7 +3,7 @@
 Every name of the module resolves to the one of :mod:`wetgran.simulate.run` (and
 ``RateSeries``, ``LadderRun`` to those of :mod:`wetgran.simulate.series`), except
 :func:`run_ladder`, which keeps its former default rung-stopping rule
-(:func:`wetgran.ladder.rung_converged`).
+(:func:`wetgran.analyse.ladder.rung_converged`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from .ladder import rung_converged
+from .analyse.ladder import rung_converged
 from .params import RunParams
 from .simulate import run as _moved
 from .simulate.series import LadderRun, RateSeries
@@ -25,7 +25,7 @@ warnings.warn("wetgran.run is deprecated: import from wetgran.simulate.run (Rate
 
 def run_ladder(params: RunParams, workdir: Path | None = None, **kwargs: Any) -> LadderRun:
     """:func:`wetgran.simulate.run.run_ladder`, with ``rung_done`` defaulting to
-    :func:`wetgran.ladder.rung_converged`."""
+    :func:`wetgran.analyse.ladder.rung_converged`."""
     kwargs.setdefault("rung_done", rung_converged)
     return _moved.run_ladder(params, workdir, **kwargs)
 

@@ -17,8 +17,8 @@ Adaptive rungs
 --------------
 With ``ladder.block_error > 0`` each rung first runs its ``strain_per_rate``;
 then, while the rung-stopping rule passed as ``rung_done`` says no (the
-package's rule, :func:`wetgran.ladder.rung_converged`: the relative errors of
-:func:`wetgran.ladder.rung_errors` of its samples so far at or below
+package's rule, :func:`wetgran.analyse.ladder.rung_converged`: the relative errors of
+:func:`wetgran.analyse.ladder.rung_errors` of its samples so far at or below
 ``block_error``) and less than ``max_strain_per_rate`` has been run at this
 rate, ``shear_rate.lmp`` runs another ``strain_chunk`` at the same rate
 (``prev_rate = rate``: no velocity changes).  The chunks of a rate are one
@@ -131,7 +131,7 @@ def run_ladder(
         ``1 .. len(rates) - 1``).
     rung_done
         The rung-stopping rule of an adaptive ladder (``params.ladder.block_error >
-        0``), asked after each chunk of a rung (e.g. :func:`wetgran.ladder.rung_converged`);
+        0``), asked after each chunk of a rung (e.g. :func:`wetgran.analyse.ladder.rung_converged`);
         needed for an adaptive ladder, unused for fixed rungs.
 
     Returns
@@ -160,7 +160,7 @@ def run_ladder(
     if params.ladder.adaptive and rung_done is None:
         raise ValueError(f"the ladder's rungs are adaptive (block_error = "
                          f"{params.ladder.block_error:g}): pass the rung-stopping rule as "
-                         "rung_done, e.g. wetgran.ladder.rung_converged")
+                         "rung_done, e.g. wetgran.analyse.ladder.rung_converged")
     if workdir is None:
         with tempfile.TemporaryDirectory(prefix="wetgran-") as tmp:
             return run_ladder(params, Path(tmp), dump_every=dump_every, progress=progress,

@@ -2,7 +2,7 @@
 
 The data types shared by the simulation (:mod:`wetgran.simulate.run`), its run
 guards (:mod:`wetgran.simulate.guard`) and the analysis of the samples
-(:mod:`wetgran.ladder`): a :class:`RateSeries` per rate, the :class:`LadderRun`
+(:mod:`wetgran.analyse.ladder`): a :class:`RateSeries` per rate, the :class:`LadderRun`
 of a whole ladder, and the :class:`Violation` of a run guard that stopped it.
 They hold data only; nothing here runs LAMMPS or analyses a sample.
 """
@@ -137,4 +137,4 @@ class LadderRun:
 
 RungRule = Callable[[RateSeries, RunParams, int], bool]
 """Whether an adaptive rung has run long enough: ``rule(series, params, n_atoms)`` on the
-samples of the rung so far (:func:`wetgran.ladder.rung_converged` is the package's rule)."""
+samples of the rung so far (:func:`wetgran.analyse.ladder.rung_converged` is the package's rule)."""
