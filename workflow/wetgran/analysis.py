@@ -5,16 +5,8 @@ Every name of the module resolves to the one of :mod:`wetgran.analyse.timeseries
 
 from __future__ import annotations
 
-import warnings
-from typing import Any
-
 from .analyse import timeseries as _moved
+from .deprecation import forward
 
 __all__ = [*_moved.__all__]
-
-warnings.warn("wetgran.analysis is deprecated: import from wetgran.analyse.timeseries",
-              DeprecationWarning, stacklevel=2)
-
-
-def __getattr__(name: str) -> Any:
-    return getattr(_moved, name)
+__getattr__ = forward(_moved, "wetgran.analysis")

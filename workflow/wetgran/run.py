@@ -8,19 +8,18 @@ Every name of the module resolves to the one of :mod:`wetgran.simulate.run` (and
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import Any
 
 from .analyse.ladder import rung_converged
+from .deprecation import forward
 from .params import RunParams
 from .simulate import run as _moved
 from .simulate.series import LadderRun, RateSeries
 
 __all__ = [*_moved.__all__, "LadderRun", "RateSeries"]
-
-warnings.warn("wetgran.run is deprecated: import from wetgran.simulate.run (RateSeries and "
-              "LadderRun from wetgran.simulate.series)", DeprecationWarning, stacklevel=2)
+__getattr__ = forward(_moved, "wetgran.run",
+                      " (RateSeries and LadderRun from wetgran.simulate.series)")
 
 
 def run_ladder(params: RunParams, workdir: Path | None = None, **kwargs: Any) -> LadderRun:
@@ -28,7 +27,3 @@ def run_ladder(params: RunParams, workdir: Path | None = None, **kwargs: Any) ->
     :func:`wetgran.analyse.ladder.rung_converged`."""
     kwargs.setdefault("rung_done", rung_converged)
     return _moved.run_ladder(params, workdir, **kwargs)
-
-
-def __getattr__(name: str) -> Any:
-    return getattr(_moved, name)

@@ -1,0 +1,41 @@
+"""Module paths kept for one release after their module moved.
+
+A module left at its old path names the moved module and calls :func:`forward`: it
+warns once, at the first import of the old path, and every name of the old module
+resolves to the one of the moved module.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from types import ModuleType
+from typing import Any
+
+__all__ = ["forward"]
+
+
+def forward(module: ModuleType, old: str, note: str = "") -> Callable[[str], Any]:
+    """Warn that ``old`` moved to ``module``; the ``__getattr__`` of the old module.
+
+    Parameters
+    ----------
+    module
+        The module at its new path.
+    old
+        The old path, e.g. ``"wetgran.balance"``.
+    note
+        Appended to the warning, e.g. where some of the names went instead.
+
+    Returns
+    -------
+    callable
+        A module-level ``__getattr__`` (PEP 562) that resolves every name in ``module``.
+    """
+    warnings.warn(f"{old} is deprecated: import from {module.__name__}{note}",
+                  DeprecationWarning, stacklevel=3)
+
+    def getattr_moved(name: str) -> Any:
+        return getattr(module, name)
+
+    return getattr_moved
