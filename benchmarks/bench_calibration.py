@@ -92,10 +92,10 @@ from typing import Any
 
 import numpy as np
 
-from wetgran import fitting
 from wetgran.measure import Measurement, StatePoint, aggregate, measure, run_params
 from wetgran.params import LadderParams, RunParams, preset
 from wetgran.phase_data import write_json_atomic
+from wetgran.reduce.scaling import ScalingFit, fit_eq7, fit_eq7_free
 from wetgran.storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from wetgran.target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ContactModel, ErrorModel
 from wetgran.versions import versions
@@ -812,8 +812,8 @@ def _prefix(prefix: str, phi: float, eps: float) -> str:
     return {"own": own, "large": large}.get(prefix, prefix)
 
 
-def _b(sel: Sequence[Mapping[str, Any]]) -> fitting.ScalingFit:
-    return fitting.fit_eq7([r["phi"] for r in sel], [r["eps"] for r in sel],
+def _b(sel: Sequence[Mapping[str, Any]]) -> ScalingFit:
+    return fit_eq7([r["phi"] for r in sel], [r["eps"] for r in sel],
                            [r["sigma_y"] for r in sel], [r["sigma_y_err"] for r in sel])
 
 
@@ -867,7 +867,7 @@ def free_fits(rows: Mapping[str, Mapping[str, Any] | None]) -> list[dict[str, An
             continue
         fits = []
         for sel in ([p[0] for p in pairs], [p[1] for p in pairs]):
-            f = fitting.fit_eq7_free([r["phi"] for r in sel], [r["eps"] for r in sel],
+            f = fit_eq7_free([r["phi"] for r in sel], [r["eps"] for r in sel],
                                      [r["sigma_y"] for r in sel],
                                      [r["sigma_y_err"] for r in sel], free_phi_rcp=True)
             fits.append({k: {"value": f.params[k], "err": f.scaled_error(k)}

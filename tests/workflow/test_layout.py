@@ -16,8 +16,14 @@ MOVED = {
     "wetgran.balance": "wetgran.analyse.balance",
     "wetgran.ladder": "wetgran.analyse.ladder",
     "wetgran.trajectory": "wetgran.analyse.trajectory",
+    "wetgran.stress": "wetgran.reduce.stress",
+    "wetgran.fitting": "wetgran.reduce.offsets",
 }
-"""Old path -> new path of every module that moved."""
+"""Old path -> new path of every module that moved (``wetgran.fitting``: split into
+``wetgran.reduce.offsets`` and ``wetgran.reduce.scaling``)."""
+
+SPLIT = {"wetgran.fitting": "wetgran.reduce.scaling"}
+"""Old path -> the further module that holds the rest of its names."""
 
 
 def _python(code: str) -> subprocess.CompletedProcess[str]:
@@ -52,6 +58,11 @@ assert any(issubclass(w.category, DeprecationWarning) and {new!r} in str(w.messa
 same = [name for name in new.__all__ if name != "run_ladder"]
 assert same and all(getattr(old, name) is getattr(new, name) for name in same)
 assert set(new.__all__) <= set(old.__all__)
+rest = {SPLIT.get(old)!r}
+if rest is not None:
+    rest = importlib.import_module(rest)
+    assert all(getattr(old, name) is getattr(rest, name) for name in rest.__all__)
+    assert set(rest.__all__) <= set(old.__all__)
 """
     res = _python(code)
     assert res.returncode == 0, res.stderr

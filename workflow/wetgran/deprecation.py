@@ -8,14 +8,15 @@ resolves to the one of the moved module.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any
 
 __all__ = ["forward"]
 
 
-def forward(module: ModuleType, old: str, note: str = "") -> Callable[[str], Any]:
+def forward(module: ModuleType, old: str, note: str = "",
+            also: Sequence[ModuleType] = ()) -> Callable[[str], Any]:
     """Warn that ``old`` moved to ``module``; the ``__getattr__`` of the old module.
 
     Parameters
@@ -26,16 +27,23 @@ def forward(module: ModuleType, old: str, note: str = "") -> Callable[[str], Any
         The old path, e.g. ``"wetgran.balance"``.
     note
         Appended to the warning, e.g. where some of the names went instead.
+    also
+        Further modules that hold names of the old module (looked up in order after
+        ``module``), for a module that was split.
 
     Returns
     -------
     callable
-        A module-level ``__getattr__`` (PEP 562) that resolves every name in ``module``.
+        A module-level ``__getattr__`` (PEP 562) that resolves every name in ``module``
+        or ``also``.
     """
     warnings.warn(f"{old} is deprecated: import from {module.__name__}{note}",
                   DeprecationWarning, stacklevel=3)
 
     def getattr_moved(name: str) -> Any:
-        return getattr(module, name)
+        for held in (module, *also):
+            if hasattr(held, name):
+                return getattr(held, name)
+        raise AttributeError(f"module {old!r} has no attribute {name!r}")
 
     return getattr_moved

@@ -4,8 +4,8 @@
 box length) into a yield stress: one ladder run per seed, each stored
 atomically in the results file the moment it finishes, then the seed
 average of every stress component at every rate, the offsets at vanishing
-shear rate (:mod:`wetgran.fitting`), the principal stresses (Eq. 1) and the
-von Mises yield stress (Eq. 2, :mod:`wetgran.stress`), and the energy balance
+shear rate (:mod:`wetgran.reduce.offsets`), the principal stresses (Eq. 1) and the
+von Mises yield stress (Eq. 2, :mod:`wetgran.reduce.stress`), and the energy balance
 of every rate (:mod:`wetgran.analyse.balance`).  :func:`sweep` does
 this for a grid of state points, runs all of their seeds in one pool of
 workers, and fits Eqs. 6 and 7 to the result.
@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 
-from . import fitting
 from .analyse.balance import NO_SERIES, RateBalance, combine_seeds, energy_balance
 from .analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
 from .constants import PHI_SHEAR_BANDS
@@ -59,10 +58,12 @@ from .params import (
     RunParams,
     SystemParams,
 )
+from .reduce.offsets import OffsetFit, bootstrap_offsets, fit_offset
+from .reduce.scaling import ScalingFit, fit_eq6, fit_eq7
+from .reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .simulate.run import run_ladder
 from .simulate.series import LadderRun, Violation
 from .storage import ResultsFile
-from .stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .versions import versions
 
 __all__ = [
@@ -117,7 +118,7 @@ class Measurement:
         The ladder (fast to slow).
     curves : dict
         ``name -> (mean, error)`` arrays over seeds, for :data:`CURVES`.
-    fits : dict of str to fitting.OffsetFit
+    fits : dict of str to OffsetFit
         Offset fit per stress component.
     offsets : dict
         ``component -> (offset, error)``; errors from the bootstrap over seeds.
@@ -136,7 +137,7 @@ class Measurement:
     seeds: tuple[int, ...]
     rates: np.ndarray
     curves: dict[str, tuple[np.ndarray, np.ndarray]]
-    fits: dict[str, fitting.OffsetFit]
+    fits: dict[str, OffsetFit]
     offsets: dict[str, tuple[float, float]]
     yield_stress: Any
     flags: tuple[str, ...]
@@ -220,8 +221,8 @@ class PhaseDiagram:
     """Fits of Eq. 6 (per capillary energy) and Eq. 7 (all points) to a sweep."""
 
     measurements: tuple[Measurement, ...]
-    eq6: dict[float, fitting.ScalingFit]
-    eq7: fitting.ScalingFit | None
+    eq6: dict[float, ScalingFit]
+    eq7: ScalingFit | None
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/phase_diagram`` in the results file."""
@@ -704,13 +705,13 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     rng = np.random.default_rng(rng_seed)
     for comp in COMPONENTS:
         mean, err = curves[comp]
-        fit = fitting.fit_offset(rates, mean, err)
+        fit = fit_offset(rates, mean, err)
         fits[comp] = fit
         flags += [of_component(comp, f) for f in fit.flags]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                value, boot_err = fitting.bootstrap_offsets(
+                value, boot_err = bootstrap_offsets(
                     rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
                     models=[fit.model])
         except RuntimeError:  # most replicas could not be fitted
@@ -818,12 +819,12 @@ def _phase_diagram(measurements: Sequence[Measurement]) -> PhaseDiagram:
     for eps in sorted({m.point.eps for m in usable}):
         group = [m for m in usable if m.point.eps == eps]
         if len({m.point.phi for m in group}) >= 2:
-            eq6[eps] = fitting.fit_eq6([m.point.phi for m in group],
+            eq6[eps] = fit_eq6([m.point.phi for m in group],
                                        [m.yield_stress.sigma_y for m in group],
                                        [m.yield_stress.sigma_y_err for m in group])
     eq7 = None
     if len(usable) >= 2 and len({(m.point.phi, m.point.eps) for m in usable}) >= 2:
-        eq7 = fitting.fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
+        eq7 = fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
                               [m.yield_stress.sigma_y for m in usable],
                               [m.yield_stress.sigma_y_err for m in usable])
     return PhaseDiagram(measurements=tuple(measurements), eq6=eq6, eq7=eq7)

@@ -99,15 +99,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import fitting
 from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from .flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
 from .flags import is_no_plateau, is_target_not_met, target_not_met
 from .options import target_options, target_plans
 from .params import PRESETS, RunParams
 from .records import Measurement, PhaseDiagram, RunInfo
+from .reduce.scaling import (
+    EQ7_EXPONENTS,
+    ScalingFit,
+    fit_eps_exponent,
+    fit_eq6,
+    fit_eq7,
+    fit_eq7_free,
+)
+from .reduce.stress import COMPONENTS
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
-from .stress import COMPONENTS
 from .versions import versions as current_versions
 
 if TYPE_CHECKING:
@@ -668,7 +675,7 @@ def resplit(document: Mapping[str, Any],
 # --------------------------------------------------------------------------------------
 
 
-def _fit_json(fit: fitting.ScalingFit, keys: Sequence[str]) -> dict[str, Any]:
+def _fit_json(fit: ScalingFit, keys: Sequence[str]) -> dict[str, Any]:
     return _clean({
         "model": fit.model,
         "params": dict(fit.params),
@@ -729,9 +736,9 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         return [str(p["key"]) for p in sel]
 
     out: dict[str, Any] = {"paper": {"B": PAPER_B, "B_err": PAPER_B_ERR, "phi_rcp": PHI_RCP,
-                                     **fitting.EQ7_EXPONENTS}}
+                                     **EQ7_EXPONENTS}}
     phi, eps, sig, err = arrays(usable)
-    eq7 = (_attempt("eq7", lambda: fitting.fit_eq7(phi, eps, sig, err, phi_rcp), notes)
+    eq7 = (_attempt("eq7", lambda: fit_eq7(phi, eps, sig, err, phi_rcp), notes)
            if len(usable) >= 2 else None)
     if len(usable) < 2:
         notes["eq7"] = f"needs at least 2 points with a yield stress, got {len(usable)}"
@@ -741,7 +748,7 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         sel = [p for p in usable if p["eps"] == e]
         if len({p["phi"] for p in sel}) >= 2:
             a = arrays(sel)
-            fit = _attempt(f"eq6@{e:g}", lambda a=a: fitting.fit_eq6(a[0], a[2], a[3], phi_rcp),
+            fit = _attempt(f"eq6@{e:g}", lambda a=a: fit_eq6(a[0], a[2], a[3], phi_rcp),
                            notes)
             if fit is not None:
                 out["eq6"][f"{e:g}"] = _fit_json(fit, keys(sel))
@@ -751,11 +758,11 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         if len({p["eps"] for p in sel}) >= 3:
             a = arrays(sel)
             fit = _attempt(f"eps_exponent@{ph:g}",
-                           lambda a=a: fitting.fit_eps_exponent(a[1], a[2], a[3]), notes)
+                           lambda a=a: fit_eps_exponent(a[1], a[2], a[3]), notes)
             if fit is not None:
                 out["eps_exponent"][f"{ph:g}"] = _fit_json(fit, keys(sel))
     for name, free in (("free_exponents", False), ("free_exponents_phi_rcp", True)):
-        fit = (_attempt(name, lambda free=free: fitting.fit_eq7_free(
+        fit = (_attempt(name, lambda free=free: fit_eq7_free(
             phi, eps, sig, err, phi_rcp, free_phi_rcp=free), notes) if usable else None)
         if not usable:
             notes[name] = "no point with a yield stress"

@@ -22,10 +22,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analyse.balance import RateBalance, combine_seeds
-from .fitting import MODELS, eq6_scaling
 from .flags import of_component
+from .reduce.offsets import MODELS
+from .reduce.scaling import eq6_scaling
+from .reduce.stress import COMPONENTS, YieldStress
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
-from .stress import COMPONENTS, YieldStress
 
 __all__ = [
     "MODEL_ALIASES",
@@ -104,12 +105,12 @@ class ComponentFit:
     component : str
         ``"Sxx"``, ``"Syy"`` or ``"Sxy"``.
     model : str
-        Model name as stored (a key of :data:`wetgran.fitting.MODELS` or of
+        Model name as stored (a key of :data:`wetgran.reduce.offsets.MODELS` or of
         :data:`MODEL_ALIASES`).
     offset, offset_err : float
         ``S0`` and its standard error.
     params : Mapping[str, float]
-        Model parameters by the names of :data:`wetgran.fitting.MODELS`.
+        Model parameters by the names of :data:`wetgran.reduce.offsets.MODELS`.
     flags : tuple[str, ...]
         Fit flags, e.g. ``"no_plateau"``.
     """
@@ -180,7 +181,7 @@ class Measurement:
         Runs that entered the averages.
     flags : tuple[str, ...]
         Flags of the measurement.
-    stress : wetgran.stress.YieldStress
+    stress : wetgran.reduce.stress.YieldStress
         Yield stress (Eq. 2) and principal stresses (Eq. 1) with standard errors.
     rate : ndarray
         Shear rates of the seed-averaged curves (ladder order).

@@ -24,7 +24,7 @@ output directory
     per ``phi`` (log--log) with the ``eps**(1/2)`` line, and ``sigma_y / eps**(1/2)``;
 ``fig5_collapse.png``
     if there are at least two measurements: ``sigma_y / (eps**(1/2) eq6_scaling(phi))``
-    with ``B`` (``/phase_diagram``, else :func:`wetgran.fitting.fit_eq7`) and the
+    with ``B`` (``/phase_diagram``, else :func:`wetgran.reduce.scaling.fit_eq7`) and the
     paper's ``B = 9.1 +- 1.1``;
 ``fig_phase_diagram.png``
     if the measurements span at least two ``phi`` and two ``eps > 0``: the jamming
@@ -64,7 +64,6 @@ from numpy.typing import ArrayLike
 
 from .analyse.balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
 from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
-from .fitting import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
 from .flags import SHEAR_BANDING
 from .phase_data import load_phase_json, scaling_fits
 from .records import (
@@ -80,8 +79,9 @@ from .records import (
     load_measurements,
     read_results,
 )
+from .reduce.scaling import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
+from .reduce.stress import COMPONENTS
 from .storage import ResultsFile
-from .stress import COMPONENTS
 
 __all__ = [
     "DPI",
@@ -217,7 +217,8 @@ class Prefactor:
     ----------
     value, error : float
     source : str
-        ``"phase_diagram"`` (read from the file) or ``"fitted here"`` (wetgran.fitting).
+        ``"phase_diagram"`` (read from the file) or ``"fitted here"``
+        (:mod:`wetgran.reduce.scaling`).
     chi2 : float
         Chi-square of the fit (NaN if unknown).
     dof : int

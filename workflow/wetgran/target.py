@@ -88,7 +88,6 @@ from typing import Any
 
 import numpy as np
 
-from . import fitting
 from .flags import SHEAR_BANDING, is_no_plateau, is_target_not_met, target_not_met
 from .measure import Measurement, StatePoint, aggregate, json_safe, run_all
 from .params import (
@@ -100,8 +99,9 @@ from .params import (
     n_particles,
     preset,
 )
+from .reduce.offsets import MIN_POINTS, fit_offset
+from .reduce.stress import COMPONENTS, yield_stress
 from .storage import ResultsFile
-from .stress import COMPONENTS, yield_stress
 from .versions import versions
 
 __all__ = [
@@ -321,7 +321,7 @@ class LadderRule:
     ``initial_lowest``; an extension appends ``ratio`` times the lowest rate while
     it is not below ``floor``.  The initial ladder has at least ``min_rates`` rates
     (continued below ``initial_lowest``, not below ``floor``): the plateau test refits
-    without the lowest rate, and below :data:`wetgran.fitting.MIN_POINTS` rates only
+    without the lowest rate, and below :data:`wetgran.reduce.offsets.MIN_POINTS` rates only
     the linear fallback is fitted, so with fewer the two fits would not be alike.
     Each rung runs at least ``strain_min``, extends in chunks of ``strain_chunk`` up
     to ``strain_max`` while its block error is above the planned ``block_error``
@@ -339,7 +339,7 @@ class LadderRule:
     strain_chunk: float
     strain_max: float
     sample_time: float = 0.1
-    min_rates: float = fitting.MIN_POINTS + 1
+    min_rates: float = MIN_POINTS + 1
     block_factor: float = 1.0
 
     def __post_init__(self) -> None:
@@ -1570,13 +1570,13 @@ def extrapolation_change(m: Measurement) -> tuple[float, float]:
     """The change of sigma_y when the lowest rate is dropped, and the noise of that change.
 
     ``change = |sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y``, both from
-    offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`), the one
+    offset fits of the seed-averaged curves (:func:`wetgran.reduce.offsets.fit_offset`), the one
     without the lowest rate with the model selected on all rates (the linear fallback
-    when fewer than :data:`wetgran.fitting.MIN_POINTS` rates remain).  ``noise``: per
+    when fewer than :data:`wetgran.reduce.offsets.MIN_POINTS` rates remain).  ``noise``: per
     component ``sqrt(err_cut^2 - err_all^2)`` of the two fits' offset errors (the fit
     without a point is the fit with it plus an independent part, so the variance of the
     difference is the difference of the variances), propagated to sigma_y like the
-    offsets (:func:`wetgran.stress.yield_stress`), relative.  Both infinite when a fit
+    offsets (:func:`wetgran.reduce.stress.yield_stress`), relative.  Both infinite when a fit
     fails or sigma_y is not positive.
     """
     rates = np.asarray(m.rates, dtype=float)
@@ -1587,7 +1587,7 @@ def extrapolation_change(m: Measurement) -> tuple[float, float]:
         cut = {}
         for c in COMPONENTS:
             mean, err = m.curves[c]
-            fit = fitting.fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
+            fit = fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
             extra = fit.offset_err**2 - m.fits[c].offset_err**2
             cut[c] = (fit.offset, math.sqrt(max(extra, 0.0)) if math.isfinite(extra)
                       else math.inf)

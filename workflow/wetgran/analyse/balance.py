@@ -62,7 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..flags import energy_imbalance as imbalance_flag
-from ..stress import seed_average
+from ..reduce.stress import seed_average
 from .timeseries import MIN_SAMPLES, block_average
 
 __all__ = [
@@ -234,7 +234,7 @@ class RateBalance:
     rate : float
     ratio, error : float
         Seed mean of the per-run ratios and its error
-        (:func:`wetgran.stress.seed_average` with ``floor=True``: the seed scatter,
+        (:func:`wetgran.reduce.stress.seed_average` with ``floor=True``: the seed scatter,
         never less than the combined per-run errors).
     per_seed, per_seed_err : tuple of float
         The per-run ratios and errors, in seed order.
