@@ -3,7 +3,7 @@
 One small ladder (phi = 0.8, eps = 0.01, L = 10 by default; rates 0.05, 0.02,
 0.005, strain 1 per rate) is run at several time steps with samples every
 0.01 tau, and at dt = 0.001 with samples every step.  The ratio of shear work
-to rupture dissipation plus Delta U (wetgran.balance) is 1 up to the errors of
+to rupture dissipation plus Delta U (wetgran.analyse.balance) is 1 up to the errors of
 the integrator and of the quadrature of the sampled stress: the first falls
 with dt, the second with the sample spacing.
 
@@ -20,9 +20,9 @@ from pathlib import Path
 
 from bench_pair import RESULTS, command_line, machine, write_result
 
-from wetgran.ladder import LadderAnalysis
+from wetgran.analyse.ladder import LadderAnalysis, rung_converged
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
-from wetgran.run import run_ladder
+from wetgran.simulate.run import run_ladder
 
 RATES = (0.05, 0.02, 0.005)
 CASES = ((1e-3, 10), (1e-3, 1), (5e-4, 20), (2.5e-4, 40))
@@ -46,7 +46,7 @@ def main() -> None:
                            integration=IntegrationParams(dt=dt),
                            ladder=LadderParams(rates=RATES, strain_per_rate=1.0,
                                                sample_every=every, transient_strain=0.2))
-        summary = LadderAnalysis(run_ladder(params)).run()
+        summary = LadderAnalysis(run_ladder(params, rung_done=rung_converged)).run()
         cells = [f"{b.ratio:.4f} +- {b.error:.4f}" for b in summary.balance]
         print(f"{dt:<9g} {dt * every:<10g} " + "  ".join(f"{c:<18}" for c in cells))
         rows.append({"dt": dt, "sample_every": every, "rates": list(RATES),

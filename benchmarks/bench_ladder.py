@@ -7,7 +7,7 @@ and protocol the benchmark reports the seed-averaged S_xy over successive
 strain windows after the start, against its stationary value (the second
 half of the run), so the length of the transient -- the strain that must be
 discarded -- can be read off; and the wall time of each protocol, packing
-included.  (The MSER rule of wetgran.analysis is blind to these transients,
+included.  (The MSER rule of wetgran.analyse.timeseries is blind to these transients,
 whose amplitude is within the stress noise of one run; this is why the
 presets discard a prescribed strain.)
 
@@ -27,8 +27,9 @@ from pathlib import Path
 import numpy as np
 from bench_pair import RESULTS, command_line, machine, write_result
 
+from wetgran.analyse.ladder import rung_converged
 from wetgran.params import LadderParams, RunParams, SystemParams
-from wetgran.run import run_ladder
+from wetgran.simulate.run import run_ladder
 
 WINDOWS = ((0.0, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.5))
 """Strain windows after the start of a rate in which S_xy is averaged."""
@@ -44,7 +45,7 @@ def _profile(sxy: np.ndarray, strain_per_sample: float) -> list[float]:
 def _measure(params: RunParams) -> tuple[list[list[float]], float]:
     """Windowed S_xy per rate and the wall time (packing included)."""
     start = time.perf_counter()
-    run = run_ladder(params)
+    run = run_ladder(params, rung_done=rung_converged)
     wall = time.perf_counter() - start
     if run.failure is not None:  # a partial ladder would be compared as a whole one
         raise RuntimeError(f"run {params.run_id}: {run.failure.flag}")

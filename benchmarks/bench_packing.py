@@ -22,7 +22,7 @@ from pathlib import Path
 
 from bench_pair import RESULTS, command_line, machine, write_result
 
-from wetgran.packing import build_packing
+from wetgran.simulate.packing import build_packing
 
 PHI = 0.8
 LENGTHS = (10.0, 20.0, 40.0)

@@ -1,7 +1,7 @@
 """Throughput of ``pair_style hertz/capillary`` against LAMMPS's granular Hertz styles.
 
 All variants run side by side, one after another, on the same sheared 2D
-bidisperse packing at phi = 0.8 (:func:`wetgran.packing.build_packing`, then
+bidisperse packing at phi = 0.8 (:func:`wetgran.simulate.packing.build_packing`, then
 pre-sheared with bridges so that contacts and bridges exist), with the same
 time step, neighbour settings (``neighbor 0.3 bin``,
 ``neigh_modify every 1 delay 0 check yes``), ``comm_modify vel yes``
@@ -68,8 +68,8 @@ from typing import Any
 
 import lammps
 
-from wetgran.engine import _mpi_library, lammps_version, plugin_path
-from wetgran.packing import build_packing
+from wetgran.engine import lammps_version, mpi_library, plugin_path
+from wetgran.simulate.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -295,7 +295,7 @@ def run_lammps(deck: str, workdir: Path, name: str, procs: int = 1,
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     if plugin_dir is not None:
         env["LAMMPS_PLUGIN_PATH"] = str(plugin_dir)
-        mpi = _mpi_library()
+        mpi = mpi_library()
         if mpi is not None:
             env["LD_LIBRARY_PATH"] = f"{mpi.parent}:{env.get('LD_LIBRARY_PATH', '')}"
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,

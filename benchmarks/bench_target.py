@@ -71,7 +71,7 @@ from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study, tabl
 from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine, portable_path
 
-from wetgran.measure import StatePoint, _json_safe, aggregate
+from wetgran.measure import StatePoint, aggregate, json_safe
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
@@ -429,7 +429,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             cases.append(case)
         doc["points"][key] = {"presets": fixed, "long_reference": ref, "cases": cases}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(_json_safe(doc), RESULTS)
+    write_json_atomic(json_safe(doc), RESULTS)
     text = markdown(doc)
     DOC.write_text(text)
     print(text)

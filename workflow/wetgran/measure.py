@@ -4,16 +4,16 @@
 box length) into a yield stress: one ladder run per seed, each stored
 atomically in the results file the moment it finishes, then the seed
 average of every stress component at every rate, the offsets at vanishing
-shear rate (:mod:`wetgran.fitting`), the principal stresses (Eq. 1) and the
-von Mises yield stress (Eq. 2, :mod:`wetgran.stress`), and the energy balance
-of every rate (:mod:`wetgran.balance`).  :func:`sweep` does
+shear rate (:mod:`wetgran.reduce.offsets`), the principal stresses (Eq. 1) and the
+von Mises yield stress (Eq. 2, :mod:`wetgran.reduce.stress`), and the energy balance
+of every rate (:mod:`wetgran.analyse.balance`).  :func:`sweep` does
 this for a grid of state points, runs all of their seeds in one pool of
 workers, and fits Eqs. 6 and 7 to the result.
 
 Runs already in the results file (same parameters, hence the same run id)
 are never recomputed: rerunning an interrupted measurement resumes it.
 
-Every run is guarded (:mod:`wetgran.guard`).  A run that breaks a guard is
+Every run is guarded (:mod:`wetgran.simulate.guard`).  A run that breaks a guard is
 stored as *failed* (status, the violation with its reason, step and rate,
 the guard bounds, parameters and versions, and the samples up to the
 failure), is never counted into a yield stress, and makes its measurement
@@ -38,10 +38,18 @@ from typing import Any
 
 import numpy as np
 
-from . import fitting
-from .balance import NO_SERIES, RateBalance, combine_seeds, energy_balance, imbalance_flag
-from .guard import Violation
-from .ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis
+from .analyse.balance import NO_SERIES, RateBalance, combine_seeds, energy_balance
+from .analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT, LadderAnalysis, rung_converged
+from .constants import PHI_SHEAR_BANDS
+from .flags import (
+    BOOTSTRAP_FAILED,
+    LOW_PHI,
+    NO_PLATEAU,
+    SHEAR_BANDING,
+    energy_imbalance,
+    not_stationary,
+    of_component,
+)
 from .params import (
     GuardParams,
     IntegrationParams,
@@ -50,9 +58,12 @@ from .params import (
     RunParams,
     SystemParams,
 )
-from .run import LadderRun, run_ladder
+from .reduce.offsets import OffsetFit, bootstrap_offsets, fit_offset
+from .reduce.scaling import ScalingFit, fit_eq6, fit_eq7
+from .reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
+from .simulate.run import run_ladder
+from .simulate.series import LadderRun, Violation
 from .storage import ResultsFile
-from .stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .versions import versions
 
 __all__ = [
@@ -61,8 +72,10 @@ __all__ = [
     "StatePoint",
     "execute_run",
     "extend_runs",
+    "json_safe",
     "measure",
     "measurement_key",
+    "run_params",
     "sweep",
 ]
 
@@ -105,7 +118,7 @@ class Measurement:
         The ladder (fast to slow).
     curves : dict
         ``name -> (mean, error)`` arrays over seeds, for :data:`CURVES`.
-    fits : dict of str to fitting.OffsetFit
+    fits : dict of str to OffsetFit
         Offset fit per stress component.
     offsets : dict
         ``component -> (offset, error)``; errors from the bootstrap over seeds.
@@ -124,7 +137,7 @@ class Measurement:
     seeds: tuple[int, ...]
     rates: np.ndarray
     curves: dict[str, tuple[np.ndarray, np.ndarray]]
-    fits: dict[str, fitting.OffsetFit]
+    fits: dict[str, OffsetFit]
     offsets: dict[str, tuple[float, float]]
     yield_stress: Any
     flags: tuple[str, ...]
@@ -143,7 +156,7 @@ class Measurement:
         are ``null``.
         """
         ys = self.yield_stress
-        return _json_safe({
+        return json_safe({
             "phi": self.point.phi,
             "eps": self.point.eps,
             "length": self.point.length,
@@ -192,14 +205,14 @@ class Measurement:
         return tree
 
 
-def _json_safe(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
     """Replace NaN and infinities by ``None`` (strict JSON has no NaN)."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -208,8 +221,8 @@ class PhaseDiagram:
     """Fits of Eq. 6 (per capillary energy) and Eq. 7 (all points) to a sweep."""
 
     measurements: tuple[Measurement, ...]
-    eq6: dict[float, fitting.ScalingFit]
-    eq7: fitting.ScalingFit | None
+    eq6: dict[float, ScalingFit]
+    eq7: ScalingFit | None
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/phase_diagram`` in the results file."""
@@ -236,7 +249,7 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
     ``guard_dict`` is :meth:`GuardParams.to_dict` (default bounds if ``None``).
     With ``state`` (the stored final state of a run of the first ``first_rung``
     rungs), only rungs ``first_rung, ...`` are run, from that state
-    (:func:`~wetgran.run.run_ladder`); the result then holds those rungs only
+    (:func:`~wetgran.simulate.run.run_ladder`); the result then holds those rungs only
     (series numbered from ``first_rung``), for :func:`extend_runs` to join.
 
     Returns
@@ -257,7 +270,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
         run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
-                         guard=guard, restart=state, first_rung=first_rung)
+                         guard=guard, restart=state, first_rung=first_rung,
+                         rung_done=rung_converged)
         if run.failure is not None:
             return _failed_run(run)
         summary = LadderAnalysis(run).run()
@@ -308,7 +322,7 @@ def _failed_run(run: LadderRun) -> dict[str, Any]:
 
 def _profiles(run: Any) -> dict[str, Any]:
     """Velocity profile and coordination from the dumps, one group per rate."""
-    from .trajectory import Coordination, VelocityProfile, load_dump
+    from .analyse.trajectory import Coordination, VelocityProfile, load_dump
 
     m = run.params.model
     s_c = m.eps / m.Fc if m.Fc > 0 else 0.0
@@ -587,8 +601,13 @@ def extend_runs(
     return children
 
 
-def _run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,
-                integration: IntegrationParams) -> RunParams:
+def run_params(point: StatePoint, seed: int, ladder: LadderParams, model: ModelParams,
+               integration: IntegrationParams) -> RunParams:
+    """The run of one seed of ``point`` (``model`` with the point's ``eps``).
+
+    A packing fraction below :data:`wetgran.constants.PHI_SHEAR_BANDS` does not warn
+    here: the measurement carries the ``low_phi`` flag.
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # low phi is flagged per measurement
         return RunParams(model=replace(model, eps=point.eps),
@@ -602,7 +621,7 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
 
     Read from the run's summary; a run stored before the energy balance existed
     gets it from its stored series over the same windows, with the terms those
-    series allow (see :func:`wetgran.balance.energy_balance`); a run without
+    series allow (see :func:`wetgran.analyse.balance.energy_balance`); a run without
     stored series gets NaN.
     """
     summary = data["summary"]
@@ -686,24 +705,24 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     rng = np.random.default_rng(rng_seed)
     for comp in COMPONENTS:
         mean, err = curves[comp]
-        fit = fitting.fit_offset(rates, mean, err)
+        fit = fit_offset(rates, mean, err)
         fits[comp] = fit
-        flags += [f"{comp}:{f}" for f in fit.flags]
+        flags += [of_component(comp, f) for f in fit.flags]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                value, boot_err = fitting.bootstrap_offsets(
+                value, boot_err = bootstrap_offsets(
                     rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
                     models=[fit.model])
         except RuntimeError:  # most replicas could not be fitted
             value, boot_err = fit.offset, float("nan")
-            flags.append(f"{comp}:bootstrap_failed")
+            flags.append(of_component(comp, BOOTSTRAP_FAILED))
         # the bootstrap over a few seeds is coarse: never report less than the
         # fit's own error of the offset
         err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
         offsets[comp] = (float(value), float(err))
     ys = yield_stress(offsets)
-    no_plateau = [c for c in COMPONENTS if "no_plateau" in fits[c].flags]
+    no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
     banded = any(bool(p["banded"]) for s in stored for p in s.get("profile", {}).values())
     extra_ys: dict[str, Any] = {}
     if no_plateau or banded:
@@ -717,20 +736,20 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
             offsets[c] = (nan, nan)
         ys = YieldStress(nan, nan, nan, nan, nan, nan)
 
-    if point.phi < 0.54:
-        flags.append("low_phi")
+    if point.phi < PHI_SHEAR_BANDS:
+        flags.append(LOW_PHI)
     for s in stored:
         drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))
         for k in np.flatnonzero(drift > DRIFT_LIMIT):
-            flag = f"not_stationary@{rates[k]:g}"
+            flag = not_stationary(rates[k])
             if flag not in flags:
                 flags.append(flag)
     balances = [run_balance(s, p) for s, p in zip(stored, runs, strict=True)]
     energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
                            [b[2] for b in balances])
-    flags += [imbalance_flag(b.rate) for b in energy if b.flagged]
+    flags += [energy_imbalance(b.rate) for b in energy if b.flagged]
     if banded:
-        flags.append("shear_banding")
+        flags.append(SHEAR_BANDING)
     extra: dict[str, Any] = {
         **extra_ys,
         "phi_realised": float(stored[0]["phi_realised"]),
@@ -773,7 +792,7 @@ def sweep(
     model = model or ModelParams()
     integration = integration or IntegrationParams()
     points = list(points)
-    plan = {pt: [_run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
+    plan = {pt: [run_params(pt, s, ladder, model, integration) for s in seeds] for pt in points}
     results = ResultsFile(out)
     run_all([p for runs in plan.values() for p in runs], results, jobs=jobs,
             dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,
@@ -800,12 +819,12 @@ def _phase_diagram(measurements: Sequence[Measurement]) -> PhaseDiagram:
     for eps in sorted({m.point.eps for m in usable}):
         group = [m for m in usable if m.point.eps == eps]
         if len({m.point.phi for m in group}) >= 2:
-            eq6[eps] = fitting.fit_eq6([m.point.phi for m in group],
+            eq6[eps] = fit_eq6([m.point.phi for m in group],
                                        [m.yield_stress.sigma_y for m in group],
                                        [m.yield_stress.sigma_y_err for m in group])
     eq7 = None
     if len(usable) >= 2 and len({(m.point.phi, m.point.eps) for m in usable}) >= 2:
-        eq7 = fitting.fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
+        eq7 = fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
                               [m.yield_stress.sigma_y for m in usable],
                               [m.yield_stress.sigma_y_err for m in usable])
     return PhaseDiagram(measurements=tuple(measurements), eq6=eq6, eq7=eq7)

@@ -37,6 +37,8 @@ from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from functools import partial
 from typing import Any, ClassVar, Self
 
+from .constants import PHI_RCP, PHI_SHEAR_BANDS
+
 __all__ = [
     "PHI_RCP",
     "PHI_SHEAR_BANDS",
@@ -56,12 +58,6 @@ __all__ = [
     "realised_phi",
     "stable_id",
 ]
-
-PHI_RCP = 0.84
-"""Random close packing of the 1:1 bidisperse disk mixture (paper, Fig. 3)."""
-
-PHI_SHEAR_BANDS = 0.54
-"""Below this packing fraction the disks may condense into shear bands."""
 
 INTEGRATORS = ("verlet", "gear")
 """Time integrators: velocity Verlet (``fix nve``) and Gear (``fix nve/gear``)."""
@@ -597,12 +593,12 @@ class LadderParams(_Section):
         rung runs exactly its ``strain_per_rate``, the fixed-strain ladder).
         When positive, ``strain_per_rate[k]`` is the *minimum* strain of rung
         ``k``: after it, the run analyses the rung's samples as
-        :class:`~wetgran.ladder.LadderAnalysis` does and, while the relative
+        :class:`~wetgran.analyse.ladder.LadderAnalysis` does and, while the relative
         blocking error of the mean of ``Sxy`` or of the pressure
         ``(Sxx + Syy) / 2`` is above ``block_error`` (or the blocking has not
         converged) and less than :attr:`max_strain_per_rate` has been run at
         this rate, it runs another :attr:`strain_chunk` at the same rate
-        (:func:`wetgran.run.run_ladder`).
+        (:func:`wetgran.simulate.run.run_ladder`).
     strain_chunk : float
         Strain added per extension of a rung (only with ``block_error > 0``).
     max_strain_per_rate : float
@@ -793,7 +789,7 @@ class LadderParams(_Section):
 
 @dataclass(frozen=True)
 class GuardParams(_Section):
-    """Bounds of the run guards (:mod:`wetgran.guard`), checked while LAMMPS runs.
+    """Bounds of the run guards (:mod:`wetgran.simulate.guard`), checked while LAMMPS runs.
 
     Not part of :class:`RunParams`: the guards do not change a run that stays
     within them (they only read energies and stresses), so they do not enter

@@ -57,19 +57,20 @@ re-measured point wins, whatever the order of the sources; listed in ``replaced`
 the same point in two results files, or in two JSON sources, is an error.  The fits
 are recomputed over the final points.
 
-**Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The
-plan of every target point with a ``sigma_y`` is rebuilt from its ``command`` by the
-CLI's parser and planner (:func:`replan`, the code path of ``--dry-run``) with the
-new error model; its model, finite-size and protocol terms replace those of
-``target.split`` (the previous split is kept as ``target.split_before``), statistics
-and extrapolation stay as measured, and ``target.counted``, ``systematic``,
+**Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The plan
+of every target point with a ``sigma_y`` is rebuilt from its ``command``: its options
+are read back (:func:`wetgran.options.target_options`) and planned as the CLI plans
+them (:func:`wetgran.options.target_plans`, the code path of ``--dry-run``) with the
+new error model (:func:`replan`); its model, finite-size and protocol terms replace
+those of ``target.split`` (the previous split is kept as ``target.split_before``),
+statistics and extrapolation stay as measured, and ``target.counted``, ``systematic``,
 ``total``, ``met``, ``sigma_y_sys_err`` and ``sigma_y_total_err`` are recomputed;
 ``sigma_y_err`` changes only for ``--systematics count`` (it is the total there).
-``target.resplit`` names the error model (``path``, ``sha256``, ``source``), says
-what happened to ``sigma_y_err`` and holds the numbers before (with an earlier
+``target.resplit`` names the error model (``path``, ``sha256``, ``source``), says what
+happened to ``sigma_y_err`` and holds the numbers before (with an earlier
 re-evaluation's record).  The ``command`` is kept: it names the error model the
-measurement ran with, on which its rounds depend.  Points without a target record
-or without a ``sigma_y`` are left as they are.
+measurement ran with, on which its rounds depend.  Points without a target record or
+without a ``sigma_y`` are left as they are.
 
 Strict JSON: a number that was not measured is ``null``.  **No number without a
 plateau or with shear banding**: a point flagged ``shear_banding`` gets
@@ -79,7 +80,7 @@ its history; its offsets stay (they are measured stresses).  No time series is
 exported; the file stays at a few kB per point.
 
 :func:`load_phase_json` reads such a document back into the objects of
-:mod:`wetgran.report` (``wetgran report FILE.json``).
+:mod:`wetgran.records` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
 """
 
 from __future__ import annotations
@@ -98,10 +99,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import fitting
+from .constants import PAPER_B, PAPER_B_ERR, PHI_RCP
+from .flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
+from .flags import is_no_plateau, is_target_not_met, target_not_met
+from .options import target_options, target_plans
 from .params import PRESETS, RunParams
+from .records import Measurement, PhaseDiagram, RunInfo
+from .reduce.scaling import (
+    EQ7_EXPONENTS,
+    ScalingFit,
+    fit_eps_exponent,
+    fit_eq6,
+    fit_eq7,
+    fit_eq7_free,
+)
+from .reduce.stress import COMPONENTS
 from .storage import MEASUREMENTS, ResultsFile, ResultsFileError
-from .stress import COMPONENTS
 from .versions import versions as current_versions
 
 if TYPE_CHECKING:
@@ -129,8 +142,6 @@ TARGETS = "targets"
 """Group of the target records (:mod:`wetgran.target`)."""
 FORMAT = "wetgran-phase-diagram"
 FORMAT_VERSION = 1
-FLAG_SHEAR_BANDING = "shear_banding"
-"""A point with this flag is exported without a yield stress."""
 CURVE_NAMES = (*COMPONENTS, "T_G", "z_bridge")
 """Seed-averaged curves exported per point (with ``<name>_err``)."""
 UNITS = {"stress": "F_c/D", "rate": "1/tau", "eps": "F_c D", "T_G": "F_c D",
@@ -468,8 +479,9 @@ def _term_settings(p: Plan) -> tuple[Any, ...]:
 def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     """The plan of an exported target point, rebuilt from its ``command`` with ``error_model``.
 
-    The command is parsed by the CLI's own parser and planned by
-    :func:`wetgran.cli.target_plans` (the path of ``--dry-run``), with two changes: the
+    The command's options are read back by :func:`wetgran.options.target_options` and
+    planned by :func:`wetgran.options.target_plans` (the path of ``--dry-run``), with
+    two changes: the
     error model is ``error_model`` instead of the one the command names, and the budget
     (``--max-cpu-hours``) is left out: it caps the seeds only, not the error terms, and
     the costs of another error model could refuse a budget the measurement ran within.
@@ -494,34 +506,19 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
         it with ``error_model`` (one line naming the point), it plans another point, or a
         setting it chose differs from the measured one.
     """
-    import contextlib
-    import io
-
-    from . import cli
     from .target import load_error_model
 
     key = entry.get("key")
-    argv = shlex.split(str(entry.get("command") or ""))
-    if argv[:2] != ["wetgran", "measure"]:
-        raise ValueError(f"point {key}: its command {entry.get('command')!r} is not a "
-                         "'wetgran measure' line")
-    stderr = io.StringIO()
     try:
-        with contextlib.redirect_stderr(stderr):
-            args = cli.build_parser().parse_args(argv[1:])
-    except SystemExit:
-        why = (stderr.getvalue().strip().splitlines() or ["invalid options"])[-1]
-        raise ValueError(f"point {key}: its command cannot be parsed ({why})") from None
-    opts = cli._merged(args)
-    if "target_error" not in opts:
-        raise ValueError(f"point {key}: its command has no --target-error: not a target "
-                         "measurement")
+        opts = target_options(str(entry.get("command") or ""))
+    except ValueError as exc:
+        raise ValueError(f"point {key}: {exc}") from None
     opts.pop("max_cpu_hours", None)
     own = opts.pop("error_model", None)
 
     def planned(em: ErrorModel) -> Plan:
         try:
-            return cli.target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
+            return target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
         except ValueError as exc:
             raise ValueError(f"point {key}: cannot re-plan with the error model "
                              f"'{em.path or '(object)'}': {str(exc).splitlines()[0]}") from None
@@ -553,7 +550,7 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
                    ) -> tuple[dict[str, Any], str | None]:
     """``entry`` with its systematic terms from ``em``, and None; or ``entry`` unchanged and
     the reason it is not re-evaluated."""
-    from .target import PRECISION_TERMS, SYSTEMATIC_TERMS, TERMS, _quadrature
+    from .target import PRECISION_TERMS, SYSTEMATIC_TERMS, TERMS, quadrature
 
     tgt = entry.get("target")
     if not isinstance(tgt, Mapping):
@@ -574,11 +571,11 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
     values = {t: _number(split[t]["value"]) for t in split}
     if not all(math.isfinite(values.get(t, math.nan)) for t in PRECISION_TERMS):
         return dict(entry), "its statistics or extrapolation term is null"
-    counted = _quadrature(*(values[t] for t in p.counted))
-    systematic = _quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
-    total = _quadrature(*(values[t] for t in TERMS))
+    counted = quadrature(*(values[t] for t in p.counted))
+    systematic = quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
+    total = quadrature(*(values[t] for t in TERMS))
     sigma = float(entry["sigma_y"])
-    no_plateau = any(str(f).endswith(":no_plateau") for f in entry.get("flags", ()))
+    no_plateau = any(is_no_plateau(f) for f in entry.get("flags", ()))
     met = counted <= float(tgt["target"]) and not no_plateau
     old = {k: tgt.get(k) for k in ("counted", "systematic", "total", "met", "flags")}
     old.update({k: entry.get(k) for k in ("sigma_y_err", "sigma_y_sys_err",
@@ -588,10 +585,11 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
             old[k] = tgt[k]
     flags = list(tgt.get("flags", []))
     if met and not tgt.get("met"):
-        flags = [f for f in flags if not str(f).startswith("target_not_met")]
+        flags = [f for f in flags if not is_target_not_met(f)]
     elif tgt.get("met") and not met:
-        flags.append(f"target_not_met: {100 * counted:.3g} % above the target "
-                     f"{100 * float(tgt['target']):.3g} % with the error model {info['path']}")
+        flags.append(target_not_met(f"{100 * counted:.3g} % above the target "
+                                    f"{100 * float(tgt['target']):.3g} % with the error "
+                                    f"model {info['path']}"))
     out = dict(entry)
     if p.systematics == "count":
         out["sigma_y_err"] = counted * sigma
@@ -677,7 +675,7 @@ def resplit(document: Mapping[str, Any],
 # --------------------------------------------------------------------------------------
 
 
-def _fit_json(fit: fitting.ScalingFit, keys: Sequence[str]) -> dict[str, Any]:
+def _fit_json(fit: ScalingFit, keys: Sequence[str]) -> dict[str, Any]:
     return _clean({
         "model": fit.model,
         "params": dict(fit.params),
@@ -700,7 +698,7 @@ def _attempt(name: str, run: Any, notes: dict[str, str]) -> Any:
 
 
 def scaling_fits(points: Sequence[Mapping[str, Any]],
-                 phi_rcp: float = fitting.PHI_RCP) -> dict[str, Any]:
+                 phi_rcp: float = PHI_RCP) -> dict[str, Any]:
     """Eq. 6 per ``eps``, Eq. 7 (``B``), ``eps`` exponents per ``phi`` and the free fits.
 
     Parameters
@@ -737,10 +735,10 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
     def keys(sel: Sequence[Mapping[str, Any]]) -> list[str]:
         return [str(p["key"]) for p in sel]
 
-    out: dict[str, Any] = {"paper": {"B": 9.1, "B_err": 1.1, "phi_rcp": 0.84,
-                                     **fitting.EQ7_EXPONENTS}}
+    out: dict[str, Any] = {"paper": {"B": PAPER_B, "B_err": PAPER_B_ERR, "phi_rcp": PHI_RCP,
+                                     **EQ7_EXPONENTS}}
     phi, eps, sig, err = arrays(usable)
-    eq7 = (_attempt("eq7", lambda: fitting.fit_eq7(phi, eps, sig, err, phi_rcp), notes)
+    eq7 = (_attempt("eq7", lambda: fit_eq7(phi, eps, sig, err, phi_rcp), notes)
            if len(usable) >= 2 else None)
     if len(usable) < 2:
         notes["eq7"] = f"needs at least 2 points with a yield stress, got {len(usable)}"
@@ -750,7 +748,7 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         sel = [p for p in usable if p["eps"] == e]
         if len({p["phi"] for p in sel}) >= 2:
             a = arrays(sel)
-            fit = _attempt(f"eq6@{e:g}", lambda a=a: fitting.fit_eq6(a[0], a[2], a[3], phi_rcp),
+            fit = _attempt(f"eq6@{e:g}", lambda a=a: fit_eq6(a[0], a[2], a[3], phi_rcp),
                            notes)
             if fit is not None:
                 out["eq6"][f"{e:g}"] = _fit_json(fit, keys(sel))
@@ -760,11 +758,11 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         if len({p["eps"] for p in sel}) >= 3:
             a = arrays(sel)
             fit = _attempt(f"eps_exponent@{ph:g}",
-                           lambda a=a: fitting.fit_eps_exponent(a[1], a[2], a[3]), notes)
+                           lambda a=a: fit_eps_exponent(a[1], a[2], a[3]), notes)
             if fit is not None:
                 out["eps_exponent"][f"{ph:g}"] = _fit_json(fit, keys(sel))
     for name, free in (("free_exponents", False), ("free_exponents_phi_rcp", True)):
-        fit = (_attempt(name, lambda free=free: fitting.fit_eq7_free(
+        fit = (_attempt(name, lambda free=free: fit_eq7_free(
             phi, eps, sig, err, phi_rcp, free_phi_rcp=free), notes) if usable else None)
         if not usable:
             notes[name] = "no point with a yield stress"
@@ -1014,7 +1012,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         "sources": described,
         "versions": [{"versions": v, "n_runs": n}
                      for v, n in zip(version_sets, version_counts, strict=True)],
-        "phi_rcp": fitting.PHI_RCP, "units": UNITS,
+        "phi_rcp": PHI_RCP, "units": UNITS,
     }
     if documents:
         doc["replaced"] = replaced
@@ -1053,24 +1051,24 @@ def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
 
 @dataclass(frozen=True, eq=False)
 class PhaseJSON:
-    """A phase-diagram document read back into the objects of :mod:`wetgran.report`.
+    """A phase-diagram document read back into the objects of :mod:`wetgran.records`.
 
     Attributes
     ----------
     path : Path
     document : dict
         The parsed JSON.
-    measurements : list[wetgran.report.Measurement]
-    phase_diagram : wetgran.report.PhaseDiagram or None
+    measurements : list[wetgran.records.Measurement]
+    phase_diagram : wetgran.records.PhaseDiagram or None
         Eq. 7 ``B`` and Eq. 6 ``K`` of ``fits`` (None if Eq. 7 was not fitted).
-    runs : list[wetgran.report.RunInfo]
+    runs : list[wetgran.records.RunInfo]
     """
 
     path: Path
     document: dict[str, Any]
-    measurements: list[Any]
-    phase_diagram: Any
-    runs: list[Any]
+    measurements: list[Measurement]
+    phase_diagram: PhaseDiagram | None
+    runs: list[RunInfo]
 
 
 def _tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
@@ -1151,8 +1149,6 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
         If the file is missing, not JSON, not a wetgran phase-diagram document, of a
         newer format version, or a point lacks a required entry.
     """
-    from .report import Measurement, PhaseDiagram, RunInfo
-
     source = Path(path)
     doc = _read_document(source)
     points = doc["points"]

@@ -88,8 +88,8 @@ from typing import Any
 
 import numpy as np
 
-from . import fitting
-from .measure import Measurement, StatePoint, _json_safe, aggregate, run_all
+from .flags import SHEAR_BANDING, is_no_plateau, is_target_not_met, target_not_met
+from .measure import Measurement, StatePoint, aggregate, json_safe, run_all
 from .params import (
     IntegrationParams,
     LadderParams,
@@ -99,8 +99,9 @@ from .params import (
     n_particles,
     preset,
 )
+from .reduce.offsets import MIN_POINTS, fit_offset
+from .reduce.stress import COMPONENTS, yield_stress
 from .storage import ResultsFile
-from .stress import COMPONENTS, yield_stress
 from .versions import versions
 
 __all__ = [
@@ -116,6 +117,7 @@ __all__ = [
     "load_error_model",
     "measure_to_target",
     "plan",
+    "quadrature",
     "sweep_to_target",
 ]
 
@@ -157,7 +159,8 @@ def _close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
-def _quadrature(*terms: float) -> float:
+def quadrature(*terms: float) -> float:
+    """Independent relative errors added in quadrature: ``sqrt(sum(t**2))``."""
     return math.sqrt(sum(t * t for t in terms))
 
 
@@ -238,7 +241,7 @@ class BiasEntry:
     @property
     def combined(self) -> float:
         """``sqrt(value^2 + noise^2)``: the bias together with the noise of its measurement."""
-        return _quadrature(self.value, self.noise)
+        return quadrature(self.value, self.noise)
 
     @property
     def bound(self) -> float:
@@ -318,7 +321,7 @@ class LadderRule:
     ``initial_lowest``; an extension appends ``ratio`` times the lowest rate while
     it is not below ``floor``.  The initial ladder has at least ``min_rates`` rates
     (continued below ``initial_lowest``, not below ``floor``): the plateau test refits
-    without the lowest rate, and below :data:`wetgran.fitting.MIN_POINTS` rates only
+    without the lowest rate, and below :data:`wetgran.reduce.offsets.MIN_POINTS` rates only
     the linear fallback is fitted, so with fewer the two fits would not be alike.
     Each rung runs at least ``strain_min``, extends in chunks of ``strain_chunk`` up
     to ``strain_max`` while its block error is above the planned ``block_error``
@@ -336,7 +339,7 @@ class LadderRule:
     strain_chunk: float
     strain_max: float
     sample_time: float = 0.1
-    min_rates: float = fitting.MIN_POINTS + 1
+    min_rates: float = MIN_POINTS + 1
     block_factor: float = 1.0
 
     def __post_init__(self) -> None:
@@ -552,7 +555,7 @@ class ErrorModel:
                      f"{100 * noise:.2g} % ("
                      + ("measured" if ref_measured else "estimated, not measured") + ")")
         measured = self.measured and ref_measured and term.measured
-        return ErrorTerm(term.name, _quadrature(term.value, value, noise),
+        return ErrorTerm(term.name, quadrature(term.value, value, noise),
                          "measured" if measured else "estimated", term.source + extra,
                          term.bias, term.noise)
 
@@ -877,17 +880,17 @@ class Plan:
     @property
     def predicted_total(self) -> float:
         """Quadrature sum of all five predicted terms."""
-        return _quadrature(*(self.terms[t].value for t in TERMS))
+        return quadrature(*(self.terms[t].value for t in TERMS))
 
     @property
     def predicted_counted(self) -> float:
         """Quadrature sum of the predicted terms counted toward the target."""
-        return _quadrature(*(self.terms[t].value for t in self.counted))
+        return quadrature(*(self.terms[t].value for t in self.counted))
 
     @property
     def predicted_systematic(self) -> float:
         """Quadrature sum of the predicted model, finite-size and protocol terms."""
-        return _quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
+        return quadrature(*(self.terms[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def wall_seconds(self) -> float:
@@ -918,7 +921,7 @@ class Plan:
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible record: settings, what was fixed, predicted split and cost."""
         lad = self.ladder
-        return _json_safe({
+        return json_safe({
             "target": self.target,
             "settings": {
                 "contact_model": self.contact.name, "integrator": self.integration.integrator,
@@ -1373,7 +1376,7 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
                      fixed: Mapping[str, Any], protocol: ErrorTerm | None = None) -> None:
     """Refuse a target below the fixed error terms (one line, naming the fix)."""
     prot = protocol.value if protocol is not None else 0.0
-    floor = _quadrature(model.value, fs.value, prot)
+    floor = quadrature(model.value, fs.value, prot)
     if floor < target:
         return
     causes = []
@@ -1422,7 +1425,7 @@ class Round:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible form."""
-        return _json_safe({"index": self.index, "n_rates": len(self.rates),
+        return json_safe({"index": self.index, "n_rates": len(self.rates),
                            "lowest_rate": self.rates[-1], "n_seeds": len(self.seeds),
                            "sigma_y": self.sigma_y, "errors": dict(self.errors),
                            "cpu_seconds": self.cpu_seconds, "decision": self.decision,
@@ -1482,19 +1485,19 @@ class TargetResult:
     @property
     def total(self) -> float:
         """The achieved total relative error (all five terms)."""
-        return _quadrature(*(self.split[t].value for t in TERMS))
+        return quadrature(*(self.split[t].value for t in TERMS))
 
     @property
     def counted(self) -> float:
         """The achieved relative error counted toward the target (:attr:`Plan.counted`):
         the total with ``systematics="count"``, statistics (+) extrapolation with
         ``"report"``; ``sigma_y_err = counted x sigma_y``."""
-        return _quadrature(*(self.split[t].value for t in self.plan.counted))
+        return quadrature(*(self.split[t].value for t in self.plan.counted))
 
     @property
     def systematic(self) -> float:
         """The achieved model (+) finite-size (+) protocol relative error."""
-        return _quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
+        return quadrature(*(self.split[t].value for t in SYSTEMATIC_TERMS))
 
     @property
     def sys_err(self) -> float:
@@ -1517,7 +1520,7 @@ class TargetResult:
     def record(self) -> dict[str, Any]:
         """The ``target`` object of ``--json`` and of ``targets/<key>``."""
         planned = self.plan.to_dict()
-        return _json_safe({
+        return json_safe({
             "target": self.plan.target, "met": self.met,
             "systematics": self.plan.systematics, "counted": planned["counted"],
             "sigma_y_err_is": ("total: statistics (+) extrapolation (+) model (+) finite size "
@@ -1538,7 +1541,7 @@ class TargetResult:
             "cpu_seconds": self.cpu_seconds, "cpu_hours": self.cpu_seconds / 3600,
             "predicted_cost": planned["cost"],
             "ladder_options": planned["ladder_options"],
-            "flags": [f for f in self.flags if f.startswith("target_not_met")],
+            "flags": [f for f in self.flags if is_target_not_met(f)],
             "error_model": self.plan.error_model_path,
         })
 
@@ -1551,7 +1554,7 @@ class TargetResult:
         out = self.measurement.to_json()
         out.update(sigma_y=self.sigma_y, **self.errors_json(), flags=list(self.flags),
                    run_ids=list(self.run_ids), target=self.record())
-        return _json_safe(out)
+        return json_safe(out)
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/targets/<key>`` in the results file."""
@@ -1567,13 +1570,13 @@ def extrapolation_change(m: Measurement) -> tuple[float, float]:
     """The change of sigma_y when the lowest rate is dropped, and the noise of that change.
 
     ``change = |sigma_y(all rates) - sigma_y(without the lowest)| / sigma_y``, both from
-    offset fits of the seed-averaged curves (:func:`wetgran.fitting.fit_offset`), the one
+    offset fits of the seed-averaged curves (:func:`wetgran.reduce.offsets.fit_offset`), the one
     without the lowest rate with the model selected on all rates (the linear fallback
-    when fewer than :data:`wetgran.fitting.MIN_POINTS` rates remain).  ``noise``: per
+    when fewer than :data:`wetgran.reduce.offsets.MIN_POINTS` rates remain).  ``noise``: per
     component ``sqrt(err_cut^2 - err_all^2)`` of the two fits' offset errors (the fit
     without a point is the fit with it plus an independent part, so the variance of the
     difference is the difference of the variances), propagated to sigma_y like the
-    offsets (:func:`wetgran.stress.yield_stress`), relative.  Both infinite when a fit
+    offsets (:func:`wetgran.reduce.stress.yield_stress`), relative.  Both infinite when a fit
     fails or sigma_y is not positive.
     """
     rates = np.asarray(m.rates, dtype=float)
@@ -1584,7 +1587,7 @@ def extrapolation_change(m: Measurement) -> tuple[float, float]:
         cut = {}
         for c in COMPONENTS:
             mean, err = m.curves[c]
-            fit = fitting.fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
+            fit = fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
             extra = fit.offset_err**2 - m.fits[c].offset_err**2
             cut[c] = (fit.offset, math.sqrt(max(extra, 0.0)) if math.isfinite(extra)
                       else math.inf)
@@ -1603,7 +1606,7 @@ def extrapolation_error(m: Measurement) -> float:
     """The extrapolation term of a measurement: ``sqrt(change^2 + noise^2)`` of
     :func:`extrapolation_change` (the change with the noise of its measurement, the rule
     of the model and finite-size terms: never more precise than measured)."""
-    return _quadrature(*extrapolation_change(m))
+    return quadrature(*extrapolation_change(m))
 
 
 @dataclass
@@ -1641,7 +1644,7 @@ def _split(track: _Track, m: Measurement) -> dict[str, ErrorTerm]:
     return {
         "statistics": ErrorTerm("statistics", stat, "measured",
                                 f"bootstrap over {n} seeds (never below the fit's error)"),
-        "extrapolation": ErrorTerm("extrapolation", _quadrature(change, noise), "measured",
+        "extrapolation": ErrorTerm("extrapolation", quadrature(change, noise), "measured",
                                    f"|sigma_y(all {len(m.rates)} rates) - sigma_y(without "
                                    f"{m.rates[-1]:g})| / sigma_y = {100 * change:.2g} % with "
                                    f"its noise {100 * noise:.2g} % in quadrature",
@@ -1659,10 +1662,10 @@ def _decide(track: _Track, results: ResultsFile) -> None:
     track.new_seeds, track.new_rate = [], None
     split = _split(track, m)
     track.split = split
-    total = _quadrature(*(split[t].value for t in p.counted))  # against the target
+    total = quadrature(*(split[t].value for t in p.counted))  # against the target
     errors = {t: split[t].value for t in TERMS} | _totals(
-        total, _quadrature(*(split[t].value for t in SYSTEMATIC_TERMS)),
-        _quadrature(*(split[t].value for t in TERMS)))
+        total, quadrature(*(split[t].value for t in SYSTEMATIC_TERMS)),
+        quadrature(*(split[t].value for t in TERMS)))
     used = _cpu_used(results, track)
     record = Round(index=len(track.rounds), rates=tuple(track.ladder.rates),
                    seeds=tuple(sorted(track.runs)), sigma_y=m.yield_stress.sigma_y,
@@ -1674,17 +1677,17 @@ def _decide(track: _Track, results: ResultsFile) -> None:
 
     if m.failed_runs:
         return stop("stop", "a run guard stopped a run: no sigma_y", None)
-    if "shear_banding" in m.flags:
+    if SHEAR_BANDING in m.flags:
         return stop("stop", "shear bands: no single yield stress",
-                    "target_not_met: shear banding")
-    no_plateau = [f for f in m.flags if f.endswith(":no_plateau")]
+                    target_not_met("shear banding"))
+    no_plateau = [f for f in m.flags if is_no_plateau(f)]
     what = "total error" if p.systematics == "count" else \
         "statistics (+) extrapolation"
     if total <= p.target and not no_plateau:
         return stop("stop", f"{what} {100 * total:.3g} % <= target "
                     f"{100 * p.target:.3g} %")
     if len(track.rounds) + 1 >= MAX_ROUNDS:
-        return stop("stop", f"{MAX_ROUNDS} rounds", f"target_not_met: {MAX_ROUNDS} rounds")
+        return stop("stop", f"{MAX_ROUNDS} rounds", target_not_met(f"{MAX_ROUNDS} rounds"))
 
     reasons: list[str] = []
     ext, ext_share = split["extrapolation"], p.shares["extrapolation"]
@@ -1710,23 +1713,24 @@ def _decide(track: _Track, results: ResultsFile) -> None:
             where = (f"the floor {p.rule.floor:g}" if p.extend_rates
                      else "the end of the fixed ladder")
             return stop("stop", f"{why_rate} at {where}",
-                        f"target_not_met: {why_rate} at {where}")
+                        target_not_met(f"{why_rate} at {where}"))
     n = len(track.runs)
     if needs_seeds and math.isfinite(stat):
         if not p.add_seeds:
             if track.new_rate is None:
                 return stop("stop", f"{what_seeds} {100 * stat:.3g} % > {100 * share:.3g} % "
                             f"with the fixed {n} seeds",
-                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
-                            f"{100 * share:.3g} % with the fixed --seeds {n}")
+                            target_not_met(f"{what_seeds} {100 * stat:.3g} % above "
+                                           f"{100 * share:.3g} % with the fixed --seeds {n}"))
         else:
             want = min(2 * n, math.ceil(n * (stat / share) ** 2 - 1e-9))
             if p.seed_cap is not None:
                 want = min(want, p.seed_cap)
             if want <= n and track.new_rate is None:
                 return stop("stop", f"seed cap {p.seed_cap} reached",
-                            f"target_not_met: {what_seeds} {100 * stat:.3g} % above "
-                            f"{100 * share:.3g} % at the {n} seeds the budget allows")
+                            target_not_met(f"{what_seeds} {100 * stat:.3g} % above "
+                                           f"{100 * share:.3g} % at the {n} seeds the budget "
+                                           "allows"))
             first = max(track.runs) + 1
             track.new_seeds = list(range(first, first + max(0, want - n)))
             if track.new_seeds:
@@ -1740,15 +1744,15 @@ def _decide(track: _Track, results: ResultsFile) -> None:
             reasons.append(f"total {100 * total:.3g} % > target: {n} -> {want} seeds")
         else:
             return stop("stop", f"total {100 * total:.3g} % above the target, nothing left "
-                        "to add", f"target_not_met: total {100 * total:.3g} % above "
-                        f"{100 * p.target:.3g} %")
+                        "to add", target_not_met(f"total {100 * total:.3g} % above "
+                                                 f"{100 * p.target:.3g} %"))
     if p.max_cpu_hours is not None:
         cost = _next_cost(track, results, used)
         if used + cost > p.max_cpu_hours * 3600:
             return stop("stop", f"next round ({cost / 3600:.3g} CPU-h) would exceed the budget",
-                        f"target_not_met: budget: the next round ({cost / 3600:.2g} CPU-h) "
-                        f"would take the {used / 3600:.2g} CPU-h used beyond --max-cpu-hours "
-                        f"{p.max_cpu_hours:g}")
+                        target_not_met(f"budget: the next round ({cost / 3600:.2g} CPU-h) "
+                                       f"would take the {used / 3600:.2g} CPU-h used beyond "
+                                       f"--max-cpu-hours {p.max_cpu_hours:g}"))
     track.rounds.append(replace(record, decision=" + ".join(
         d for d, on in (("extend", track.new_rate is not None),
                         ("add_seeds", bool(track.new_seeds))) if on), reason="; ".join(reasons)))
@@ -1768,7 +1772,7 @@ def extrapolation_action(change: float, noise: float, share: float,
     """
     if no_plateau or not math.isfinite(change):
         return "rate"
-    if _quadrature(change, noise) <= share:
+    if quadrature(change, noise) <= share:
         return None
     return "rate" if change > noise else "seeds"
 
@@ -1859,7 +1863,7 @@ def _result(t: _Track, results: ResultsFile) -> TargetResult:
     m = t.measurement
     assert m is not None
     sigma = m.yield_stress.sigma_y
-    total = _quadrature(*(t.split[k].value for k in t.plan.counted)) if t.split else math.inf
+    total = quadrature(*(t.split[k].value for k in t.plan.counted)) if t.split else math.inf
     valid = math.isfinite(sigma) and math.isfinite(total)
     flags = tuple(m.flags) + ((t.flag,) if t.flag else ())
     return TargetResult(plan=t.plan, measurement=m, sigma_y=sigma if valid else math.nan,
