@@ -794,7 +794,7 @@ class GuardParams(_Section):
     Not part of :class:`RunParams`: the guards do not change a run that stays
     within them (they only read energies and stresses), so they do not enter
     the run id; they are stored with every run instead.  See
-    ``docs/run_guards.md`` for why each default is what it is.
+    ``docs/reference/guards.md`` for why each default is what it is.
 
     Attributes
     ----------

@@ -386,7 +386,7 @@ class LadderRule:
 
 @dataclass(frozen=True)
 class ErrorModel:
-    """The measured error model (schema in ``docs/target.md``).
+    """The measured error model (schema in ``docs/reference/error_model.md``).
 
     Attributes
     ----------
@@ -487,8 +487,8 @@ class ErrorModel:
                                      "point or the single value of the older schema")
                 reference["converged"] = {**conv, "points": points}
         except KeyError as exc:
-            raise ValueError(f"{where} lacks the key {exc.args[0]!r}: see docs/target.md for "
-                             "the schema") from None
+            raise ValueError(f"{where} lacks the key {exc.args[0]!r}: see "
+                             "docs/reference/error_model.md for the schema") from None
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{where}: {str(exc).splitlines()[0]}") from None
         if not models:

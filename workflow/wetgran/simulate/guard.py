@@ -10,7 +10,7 @@ the same bounds in Python: :func:`deck_variables` turns
 :func:`last_check` reads the checked values where the run stopped (the
 deck ends the guard file with the last check of the rate), and
 :func:`decide` names the first broken bound (the reason and the step stored
-with a failed run).  ``docs/run_guards.md`` explains each bound.
+with a failed run).  ``docs/reference/guards.md`` explains each bound.
 
 Checks after a rate
 -------------------
