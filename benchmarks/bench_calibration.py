@@ -8,7 +8,7 @@ of :mod:`wetgran.target` (schema in ``docs/reference/error_model.md``)::
     nice .venv/bin/python benchmarks/bench_calibration.py --jobs 2          # run + reduce
     .venv/bin/python benchmarks/bench_calibration.py --reduce-only --out /tmp/cal.h5
 
-The studies (``STUDIES``; the names are those of the lead's ``cal.sh``, and the
+The studies (``STUDIES``; the names are those of ``cal.sh``, and the
 runs have the same ids as ``wetgran measure`` with the same options) at the
 points phi = 0.8, eps = 0.01 and phi = 0.7, eps = 0.05, L = 20:
 
@@ -70,7 +70,7 @@ Reduction (every number with its seeds; relative numbers are fractions of sigma_
   smaller of the two points;
 * ``reference.converged``: the reference's own distance from the converged
   contact model, ``stiff_quick / ref_quick - 1`` per point (the model-bias noise
-  rule); **estimated** from the issue-8 leads while no ``stiff_quick`` is stored.
+  rule); **estimated** from the exploratory runs while no ``stiff_quick`` is stored.
 
 Writes ``workflow/wetgran/data/error_model.json`` (``--model-out``), the table
 ``benchmarks/results/bench_calibration.json`` (every study: sigma_y, error, seeds,
@@ -164,9 +164,9 @@ SOFT30 = _model("soft30", "verlet", 0.004, 30.0)
 SOFT10 = _model("soft10", "verlet", 0.008, 10.0)
 STIFF = _model("stiff", "verlet", 0.0005, 1000.0)
 HERTZ = ContactModel("hertz", "verlet", 0.001, 1e5, 1.5, cpu_per_atom_step=math.nan)
-"""The Hertz law, n = 3/2 (C 1e5, dt 0.001: the issue-8 lead), against the paper's
+"""The Hertz law, n = 3/2 (C 1e5, dt 0.001: an exploratory run), against the paper's
 n = 1/2 reference: how much B depends on the force law."""
-"""The converged model's stand-in: C 1000 at dt 0.0005 (the issue-8 leads: C 3000 at dt
+"""The converged model's stand-in: C 1000 at dt 0.0005 (the exploratory runs: C 3000 at dt
 0.0002 gives the same sigma_y at phi 0.8, eps 0.01), for ``reference.converged``."""
 REFERENCE = GEAR
 CANDIDATES = (SOFT, DEFAULT, SOFT30, SOFT10)
@@ -247,7 +247,7 @@ class RecordStudy(Study):
 SEEDS = {(0.8, 0.01): (16, 16, 4), (0.7, 0.05): (32, 48, 16)}
 """Seeds of ref_quick, cheap_quick and cheap_L40 per point: phi 0.7, eps 0.05 has a
 seed scatter of about 19 % per seed (quick ladder), so 16 seeds left the soft model's
-bias (-5.1 +- 4.8 %) and the finite-size term (+10 +- 16 %) unresolved; the lead's
+bias (-5.1 +- 4.8 %) and the finite-size term (+10 +- 16 %) unresolved;
 ``cal2.sh`` added seeds there (ids as ``wetgran measure --seeds N`` gives them)."""
 
 
@@ -352,7 +352,7 @@ CONVERGED = {
     "noise": max(math.hypot(0.0017 / 0.1115, 0.0016 / 0.1131),
                  math.hypot(0.0018 / 0.1115, 0.0016 / 0.1131)),
     "measured": False,
-    "source": "estimated, not run by this calibration: issue-8 leads at phi 0.8, eps 0.01, "
+    "source": "estimated, not run by this calibration: exploratory runs at phi 0.8, eps 0.01, "
               "L 20, quick ladder, seeds 1-4, Verlet: C = 1000 (dt 0.0005) and C = 3000 "
               "(dt 0.0002) give 0.1115 +- 0.0017 and 0.1115 +- 0.0018 against 0.1131 +- "
               "0.0016 at C = 300; value 0.1115/0.1131 - 1, noise the larger "
@@ -528,8 +528,8 @@ def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
                       f"- 1, {CONVERGED_SEEDS} seeds, at {len(points)} point(s) (quick ladder; "
                       "the extendable ladder where the reference has no sigma_y on the quick "
                       "one: each point's 'ladder'); "
-                      "elsewhere the largest |bias| + noise over them (estimated); the issue-8 "
-                      "leads give C 3000 (dt 0.0002) = C 1000 (dt 0.0005) within 1.6 % at phi "
+                      "elsewhere the largest |bias| + noise over them (estimated); the exploratory "
+                      "runs give C 3000 (dt 0.0002) = C 1000 (dt 0.0005) within 1.6 % at phi "
                       "0.8, eps 0.01"}
 
 
@@ -684,7 +684,7 @@ def reduce(results: Runs, model_out: Path, results_out: Path,
               + (f"; not yet stored: {', '.join(missing)}" if missing else "")
               + (f"; failed the run guards, not candidates: {', '.join(unstable)}"
                  if unstable else "")
-              + ("; reference.converged is estimated from the issue-8 leads"
+              + ("; reference.converged is estimated from the exploratory runs"
                  if converged(rows) is CONVERGED else "; reference.converged measured"))
     doc = error_model(rows, source)
     ErrorModel.from_dict(doc)  # the target mode must read it
@@ -971,7 +971,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "name, e.g. cheap_L40 or soft30_0.8_0.01)")
     ap.add_argument("--runs-from", type=Path, nargs="*", default=(),
                     help="more results files to read runs from (read only; e.g. a copy of "
-                    "the lead's cal.h5 next to an --out with runs it lacks)")
+                    "a cal.h5 next to an --out with runs it lacks)")
     ap.add_argument("--rows-from", type=Path, default=None,
                     help="table of an earlier reduction (e.g. a copy of "
                     "benchmarks/results/bench_calibration.json): the rows of studies whose runs "

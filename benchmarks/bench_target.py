@@ -8,7 +8,7 @@ its total error and split, seeds, rates, rounds, flags.  A target the planner
 refuses (the model and finite-size terms alone reach it) is recorded as refused.
 
 **The fixed preset.**  The quick preset with the default model (Verlet dt 0.001,
-C 300, L 20), seeds 1..n for n = 1, 2, 4, 8: subsets of the lead's 8-seed
+C 300, L 20), seeds 1..n for n = 1, 2, 4, 8: subsets of the 8-seed
 ``default_quick`` runs of the calibration (``--cal``, a copy of ``cal.h5``),
 aggregated with :func:`wetgran.measure.aggregate`; cost = sum of the runs'
 ``cpu_time``.  A setting **reaches +-x** when
@@ -44,7 +44,7 @@ first 1, 2, 3, 4 and 8 seeds.
         [--systematics count report] [--max-cpu-hours 0.3]
     .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --report   # no runs
 
-Without the lead's ``cal.h5``: make the presets' runs with
+Without ``cal.h5``: make the presets' runs with
 ``python benchmarks/bench_calibration.py --only default_quick_0.8_0.01
 default_quick_0.7_0.05 --out presets.h5`` (about 450 CPU s), give ``--cal presets.h5``
 and take the long references from the calibration's table with ``--rows-from

@@ -476,7 +476,7 @@ def test_restart_mid_run(
 
 
 LOAD_REPEATS = 30
-"""Repetitions of the 2-rank restart test under MPI load (issue 6, part 4)."""
+"""Repetitions of the 2-rank restart test under MPI load."""
 
 
 @pytest.mark.slow

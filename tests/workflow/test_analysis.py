@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from wetgran.analysis import (
+from wetgran.analyse.timeseries import (
     MIN_SAMPLES,
     StationaryAverages,
     block_average,
@@ -232,7 +232,7 @@ def test_stationary_averages_invalid_input(
 
 
 def test_drift_z_detects_a_drifting_window() -> None:
-    from wetgran.ladder import DRIFT_LIMIT, drift_z
+    from wetgran.analyse.ladder import DRIFT_LIMIT, drift_z
 
     rng = np.random.default_rng(11)
     noise = rng.normal(0.0, 1.0, 4000)

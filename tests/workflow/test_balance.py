@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from wetgran.balance import (
+from wetgran.analyse.balance import (
     BALANCE_SIGMAS,
     BALANCE_TOLERANCE,
     NO_DELTA_U,

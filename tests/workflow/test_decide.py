@@ -23,10 +23,10 @@ import pytest
 
 import wetgran.target as target
 from test_target import ERROR_MODEL, POINT
-from wetgran import fitting
 from wetgran.measure import Measurement, StatePoint
+from wetgran.reduce import offsets
+from wetgran.reduce.stress import COMPONENTS, YieldStress
 from wetgran.storage import ResultsFile
-from wetgran.stress import COMPONENTS, YieldStress
 from wetgran.target import MAX_ROUNDS, ErrorModel, Plan, Round, plan
 
 SHARE = math.sqrt(0.2**2 - 4e-4) / math.sqrt(2)
@@ -285,7 +285,7 @@ def test_extrapolation_change_noise_rule() -> None:
     err = np.full(3, 0.1)
     values = {"Sxx": np.zeros(3), "Syy": np.zeros(3), "Sxy": np.array([1.4, 1.2, 1.2])}
     curves = {c: (values[c], err) for c in COMPONENTS}
-    fits = {c: fitting.fit_offset(rates, values[c], err) for c in COMPONENTS}
+    fits = {c: offsets.fit_offset(rates, values[c], err) for c in COMPONENTS}
     assert fits["Sxy"].model == "linear"
     assert fits["Sxy"].offset == pytest.approx(1.1)
     assert fits["Sxy"].offset_err == pytest.approx(math.sqrt(0.015))

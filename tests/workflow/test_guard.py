@@ -22,18 +22,18 @@ import pytest
 
 from tiny_setup import TINY_CLI, TINY_INTEGRATION, TINY_LADDER, TINY_MODEL, run_deck
 from wetgran.cli import main
-from wetgran.guard import (
+from wetgran.measure import StatePoint, measure, sweep
+from wetgran.params import GuardParams, IntegrationParams, ModelParams, RunParams, SystemParams
+from wetgran.simulate.guard import (
     GuardSample,
-    Violation,
     decide,
     deck_variables,
     lammps_failure,
     last_check,
     overlap_bound,
 )
-from wetgran.measure import StatePoint, measure, sweep
-from wetgran.params import GuardParams, IntegrationParams, ModelParams, RunParams, SystemParams
-from wetgran.run import run_ladder
+from wetgran.simulate.run import run_ladder
+from wetgran.simulate.series import Violation
 from wetgran.storage import ResultsFile
 
 GUARD = GuardParams()

@@ -15,7 +15,7 @@ import pytest
 from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR, LMP_TYPE_VECTOR
 
 from wetgran.decks import deck_path
-from wetgran.packing import (
+from wetgran.simulate.packing import (
     PHI_START,
     Packing,
     build_packing,

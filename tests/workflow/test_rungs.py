@@ -1,4 +1,4 @@
-"""Adaptive rungs and the continuation of stored runs to lower rates (issue 8).
+"""Adaptive rungs and the continuation of stored runs to lower rates.
 
 Real LAMMPS, boxes of L = 6 (28 disks): every run takes well under a second.
 """
@@ -7,19 +7,28 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
 
 from tiny_setup import TINY_INTEGRATION, TINY_MODEL
+from wetgran.analyse.ladder import rung_converged, rung_errors
 from wetgran.decks import deck_path, set_variables
 from wetgran.engine import launch
-from wetgran.ladder import rung_errors
 from wetgran.measure import StatePoint, aggregate, extend_runs, run_all
 from wetgran.params import GuardParams, LadderParams, RunParams, SystemParams
-from wetgran.run import run_ladder, setup_variables
+from wetgran.simulate import run as simulate_run
+from wetgran.simulate.run import setup_variables
+from wetgran.simulate.series import LadderRun
 from wetgran.storage import ResultsFile
+
+
+def run_ladder(params: RunParams, **kwargs: Any) -> LadderRun:
+    """One ladder with the rung-stopping rule of a measurement (``measure.run_all``)."""
+    return simulate_run.run_ladder(params, rung_done=rung_converged, **kwargs)
+
 
 # a parent of two rungs and a short extra rung of 150 steps (75 samples)
 PARENT_LADDER = LadderParams(rates=(0.1, 0.05), strain_per_rate=0.2, sample_every=2,

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-import wetgran.trajectory as tj
+import wetgran.analyse.trajectory as tj
 
 MakeLmp = Callable[..., Any]
 
