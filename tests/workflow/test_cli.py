@@ -51,6 +51,27 @@ BAD = [
 ]
 
 
+HELP_GROUPS = ("state point", "protocol (the shear-rate ladder)", "contact model",
+               "integration", "run guards", "target mode", "execution", "output")
+"""The option groups of ``wetgran measure --help``, in order."""
+
+
+@pytest.mark.parametrize("command", ["measure", "sweep"])
+def test_help_is_grouped(command: str) -> None:
+    """Every option of ``measure`` and ``sweep`` but help (and sweep's --config) is in a
+    named group, and the groups come in the order of the pipeline."""
+    from wetgran.options import build_parser  # noqa: PLC0415
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    parser = sub.choices[command]
+    titles = [g.title for g in parser._action_groups]
+    named = [t for t in titles if t in HELP_GROUPS]
+    assert named == list(HELP_GROUPS)
+    loose = [a.dest for g in parser._action_groups if g.title not in HELP_GROUPS
+             for a in g._group_actions]
+    assert sorted(loose) == (["config", "help"] if command == "sweep" else ["help"])
+
+
 @pytest.mark.parametrize(("args", "message"), BAD)
 def test_bad_input_one_line(args: list[str], message: str, tmp_path: Path) -> None:
     res = subprocess.run([sys.executable, "-m", "wetgran.cli", *args], capture_output=True,

@@ -93,65 +93,80 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _run_options(p: argparse.ArgumentParser, *, lists: bool) -> None:
+def _run_options(p: argparse.ArgumentParser, *, lists: bool, target: bool = False) -> None:
     many = "comma-separated list" if lists else "value"
-    p.add_argument("--phi", type=_floats if lists else float, required=not lists,
-                   help=f"packing fraction(s) in (0, {PHI_RCP:g}) ({many})")
-    p.add_argument("--eps", type=_floats if lists else float, required=not lists,
-                   help=f"capillary energy/energies eps >= 0, in units Fc*D ({many})")
-    p.add_argument("--length", type=float, default=None, help="box length L in D (default 20)")
-    p.add_argument("--seeds", type=_positive_int, default=None,
-                   help="number of initial conditions (seeds 1..N; default 1)")
-    p.add_argument("--first-seed", type=_positive_int, default=None, help="first seed (default 1)")
-    p.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                   help="rate ladder and averaging lengths (default quick)")
-    p.add_argument("--rates", type=_floats, default=None,
-                   help="shear rates in 1/tau, strictly decreasing, e.g. 0.1,0.05,0.02")
-    p.add_argument("--strain-per-rate", type=float, default=None, help="strain run at each rate")
-    p.add_argument("--sample-every", type=_positive_int, default=None,
-                   help="time steps between samples")
-    p.add_argument("--transient-strain", type=float, default=None,
-                   help="strain discarded at each rate before transient detection")
-    p.add_argument("--C", type=float, default=None, dest="C", help="hardness C of Eq. 3b")
-    p.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
-    p.add_argument("--dt", type=float, default=None, help="time step in tau")
-    p.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
-    p.add_argument("--dt-rate", type=float, default=None,
-                   help="shear rate below which dt shrinks as (rate/dt_rate)^dt_exponent "
-                        "(default 0: one dt for all rates)")
-    p.add_argument("--dt-exponent", type=float, default=None,
-                   help="exponent of the time-step scaling (default 0.5)")
-    p.add_argument("--integrator", choices=INTEGRATORS, default=None,
-                   help="time integrator: verlet (fix nve, default) or gear (fix nve/gear, "
-                        "fifth-order Gear predictor-corrector)")
-    p.add_argument("--guard-sample", type=float, default=None,
-                   help="run guards: time between samples of the shear work in tau "
-                        "(default 0.1)")
-    p.add_argument("--guard-every", type=float, default=None,
-                   help="run guards: time between checks in tau (default 0.1)")
-    p.add_argument("--guard-trace", type=float, default=None,
-                   help="run guards: time between recorded checks in tau (default 1)")
-    p.add_argument("--guard-overlap", type=float, default=None,
-                   help="run guards: largest overlap in D (default 0.05)")
-    p.add_argument("--guard-drift", type=float, default=None,
-                   help="run guards: largest energy drift per particle, F_c D/tau (default 0.01)")
-    p.add_argument("--guard-window", type=float, default=None,
-                   help="run guards: time before the drift is judged, tau (default 3)")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="rerun runs stored as failed (stopped by a run guard)")
-    p.add_argument("--jobs", type=_positive_int, default=None, help="parallel runs (default 1)")
-    p.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
-                   help="send runs to an existing Dask distributed scheduler")
-    p.add_argument("--dump-frames", type=int, default=None,
-                   help="trajectory frames per rate for the velocity profile (0: none; default 20)")
-    p.add_argument("--out", type=Path, default=None, help="results file (HDF5)")
-    p.add_argument("--figures", type=Path, default=None, metavar="DIR",
-                   help="also write the figures and report.md to DIR")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    state = p.add_argument_group("state point")
+    state.add_argument("--phi", type=_floats if lists else float, required=not lists,
+                       help=f"packing fraction(s) in (0, {PHI_RCP:g}) ({many})")
+    state.add_argument("--eps", type=_floats if lists else float, required=not lists,
+                       help=f"capillary energy/energies eps >= 0, in units Fc*D ({many})")
+    state.add_argument("--length", type=float, default=None, help="box length L in D (default 20)")
+    state.add_argument("--seeds", type=_positive_int, default=None,
+                       help="number of initial conditions (seeds 1..N; default 1)")
+    state.add_argument("--first-seed", type=_positive_int, default=None,
+                       help="first seed (default 1)")
+    protocol = p.add_argument_group("protocol (the shear-rate ladder)")
+    protocol.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                          help="rate ladder and averaging lengths (default quick)")
+    protocol.add_argument("--rates", type=_floats, default=None,
+                          help="shear rates in 1/tau, strictly decreasing, e.g. 0.1,0.05,0.02")
+    protocol.add_argument("--strain-per-rate", type=float, default=None,
+                          help="strain run at each rate")
+    protocol.add_argument("--sample-every", type=_positive_int, default=None,
+                          help="time steps between samples")
+    protocol.add_argument("--transient-strain", type=float, default=None,
+                          help="strain discarded at each rate before transient detection")
+    model = p.add_argument_group("contact model")
+    model.add_argument("--C", type=float, default=None, dest="C", help="hardness C of Eq. 3b")
+    model.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
+    integration = p.add_argument_group("integration")
+    integration.add_argument("--dt", type=float, default=None, help="time step in tau")
+    integration.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
+    integration.add_argument("--dt-rate", type=float, default=None,
+                             help="shear rate below which dt shrinks as (rate/dt_rate)^dt_exponent "
+                                  "(default 0: one dt for all rates)")
+    integration.add_argument("--dt-exponent", type=float, default=None,
+                             help="exponent of the time-step scaling (default 0.5)")
+    integration.add_argument("--integrator", choices=INTEGRATORS, default=None,
+                             help="time integrator: verlet (fix nve, default) or gear "
+                                  "(fix nve/gear, fifth-order Gear predictor-corrector)")
+    guards = p.add_argument_group("run guards")
+    guards.add_argument("--guard-sample", type=float, default=None,
+                        help="run guards: time between samples of the shear work in tau "
+                             "(default 0.1)")
+    guards.add_argument("--guard-every", type=float, default=None,
+                        help="run guards: time between checks in tau (default 0.1)")
+    guards.add_argument("--guard-trace", type=float, default=None,
+                        help="run guards: time between recorded checks in tau (default 1)")
+    guards.add_argument("--guard-overlap", type=float, default=None,
+                        help="run guards: largest overlap in D (default 0.05)")
+    guards.add_argument("--guard-drift", type=float, default=None,
+                        help="run guards: largest energy drift per particle, F_c D/tau "
+                             "(default 0.01)")
+    guards.add_argument("--guard-window", type=float, default=None,
+                        help="run guards: time before the drift is judged, tau (default 3)")
+    guards.add_argument("--retry-failed", action="store_true",
+                        help="rerun runs stored as failed (stopped by a run guard)")
+    if target:
+        _target_options(p)
+    execution = p.add_argument_group("execution")
+    execution.add_argument("--jobs", type=_positive_int, default=None,
+                           help="parallel runs (default 1)")
+    execution.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
+                           help="send runs to an existing Dask distributed scheduler")
+    output = p.add_argument_group("output")
+    output.add_argument("--dump-frames", type=int, default=None,
+                        help="trajectory frames per rate for the velocity profile (0: none; "
+                             "default 20)")
+    output.add_argument("--out", type=Path, default=None, help="results file (HDF5)")
+    output.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                        help="also write the figures and report.md to DIR")
+    output.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    output.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _target_options(p: argparse.ArgumentParser) -> None:
+def _target_options(parser: argparse.ArgumentParser) -> None:
+    p = parser.add_argument_group("target mode")
     p.add_argument("--target-error", type=float, default=None, metavar="REL",
                    help="target mode: measure sigma_y to this relative error (e.g. 0.05 for "
                         "+-5 %%) at least cost; settings not given are chosen from the error "
@@ -181,14 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("measure", help="one yield-stress measurement",
                        description="Measure sigma_y at one (phi, eps, L), averaged over seeds; "
                        "with --target-error, to a requested precision at least cost.")
-    _run_options(p, lists=False)
-    _target_options(p)
+    _run_options(p, lists=False, target=True)
 
     p = sub.add_parser("sweep", help="a grid of measurements and the phase diagram",
                        description="Measure sigma_y on a grid of phi and eps; fit Eqs. 6 and 7. "
                        "Rerunning the same command skips finished runs.")
-    _run_options(p, lists=True)
-    _target_options(p)
+    _run_options(p, lists=True, target=True)
     p.add_argument("--config", type=Path, default=None,
                    help="TOML (.toml) or JSON (.json) file with the same options "
                    "(command line wins)")
