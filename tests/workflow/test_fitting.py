@@ -8,17 +8,19 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from wetgran.fitting import (
+from wetgran.reduce.offsets import (
     FLAG_FEW_POINTS,
     FLAG_NO_PLATEAU,
     FLAG_POOR_FIT,
     bootstrap_offsets,
+    fit_offset,
+)
+from wetgran.reduce.scaling import (
     eq6_scaling,
     fit_eps_exponent,
     fit_eq6,
     fit_eq7,
     fit_eq7_free,
-    fit_offset,
 )
 
 RATES = np.logspace(-4, -1, 10)
@@ -423,7 +425,7 @@ def test_bootstrap_offset_uses_the_floored_weights() -> None:
     the measurement's own fit, the offsets lie within the data and equal that
     fit.
     """
-    from wetgran.stress import seed_average
+    from wetgran.reduce.stress import seed_average
 
     rates = np.array([0.05, 0.0286, 0.0164, 0.00935, 0.00535, 0.00306, 0.00175, 0.001])
     sxx = np.array([[0.3786333, 0.1500484, 0.1492683, 0.1188864, 0.1241024, 0.1178204,

@@ -16,8 +16,8 @@ import pytest
 
 from tiny_setup import TINY_CLI
 from wetgran.measure import StatePoint, measure, sweep
+from wetgran.reduce.stress import von_mises_from_components
 from wetgran.storage import ResultsFile
-from wetgran.stress import von_mises_from_components
 
 
 def test_measurement_end_to_end(tmp_path: Path, tiny: dict[str, object]) -> None:
@@ -256,7 +256,7 @@ def test_energy_balance_through_lammps(tmp_path: Path, tiny: dict[str, object]) 
     0.02), well inside the 5 % the flag allows.  At rate 0.05 the tiny run covers a
     strain of 0.4 (8 tau), many rupture times, after the 0.1 rate before it.
     """
-    from wetgran.balance import BALANCE_TOLERANCE
+    from wetgran.analyse.balance import BALANCE_TOLERANCE
     from wetgran.measure import aggregate
     from wetgran.params import RunParams
 
@@ -315,9 +315,9 @@ def test_time_step_per_rate_through_lammps(tmp_path: Path) -> None:
     """With dt_rate, LAMMPS runs every rung at dt_at(rate): the strain per sample
     interval is rate * sample_every * dt_at(rate), the energy still balances."""
     from tiny_setup import TINY_LADDER, TINY_MODEL
-    from wetgran.ladder import LadderAnalysis
+    from wetgran.analyse.ladder import LadderAnalysis
     from wetgran.params import IntegrationParams, RunParams, SystemParams
-    from wetgran.run import run_ladder
+    from wetgran.simulate.run import run_ladder
 
     integ = IntegrationParams(dt=1e-3, dt_rate=0.05, dt_exponent=1.0)
     params = RunParams(model=TINY_MODEL, system=SystemParams(phi=0.8, length=6.0, seed=1),

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 import wetgran.report as report_module
-from wetgran.fitting import MODELS, fit_eq7
 from wetgran.params import ModelParams, RunParams, SystemParams, preset
+from wetgran.reduce.offsets import MODELS
+from wetgran.reduce.scaling import fit_eq7
+from wetgran.reduce.stress import principal_stresses, von_mises_from_components
 from wetgran.report import ReportResult, format_pm, make_report
 from wetgran.storage import ResultsFile, ResultsFileError
-from wetgran.stress import principal_stresses, von_mises_from_components
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 RATES = np.geomspace(0.2, 0.001, 8)  # ladder order: fast -> slow
@@ -136,7 +137,8 @@ def assert_png(path: Path) -> None:
 def test_figures_exist_and_are_valid_pngs(report: tuple[ReportResult, Path]) -> None:
     result, out = report
     keys = [key_of(phi, eps) for phi, eps, _ in CASES]
-    expected = {f"fig2_{k}.png" for k in keys} | {f"fig_ladder_{k}.png" for k in keys} \
+    expected = {f"fig1_{k}.png" for k in keys} | {f"fig2_{k}.png" for k in keys} \
+        | {f"fig_ladder_{k}.png" for k in keys} \
         | {"fig3_sigma_phi.png", "fig4_sigma_eps.png", "fig5_collapse.png",
            "fig_phase_diagram.png"} \
         | {f"fig_energy_{key_of(*ENERGY_CASE)}.png"}  # 2 phi x 2 eps: the plane is drawn
@@ -236,8 +238,8 @@ def test_single_measurement_makes_only_per_measurement_figures(
     build(tmp_path / "one.h5", CASES[1:2], phase_diagram=False)
     result = make_report(tmp_path / "one.h5", tmp_path / "out")
     assert sorted(f.name for f in result.figures) == [
-        "fig2_phi0.8_eps0.01_L20.png", "fig_energy_phi0.8_eps0.01_L20.png",
-        "fig_ladder_phi0.8_eps0.01_L20.png"]
+        "fig1_phi0.8_eps0.01_L20.png", "fig2_phi0.8_eps0.01_L20.png",
+        "fig_energy_phi0.8_eps0.01_L20.png", "fig_ladder_phi0.8_eps0.01_L20.png"]
     assert "[fig2_phi0.8_eps0.01_L20.png](fig2_phi0.8_eps0.01_L20.png)" in \
         result.markdown.read_text(encoding="utf-8")
 
@@ -299,3 +301,36 @@ def test_velocity_profiles_from_real_runs(tmp_path: Path, tiny: dict[str, object
     result = make_report(out, tmp_path / "fig")
     png = tmp_path / "fig" / f"fig_profile_{m.key}.png"
     assert png in result.figures and matplotlib.image.imread(png).shape[0] > 100
+
+
+def test_von_mises_ellipse_is_eq2() -> None:
+    """Every point of the drawn yield surface has the von Mises stress sigma_y (Eq. 2),
+    and the curve reaches the uniaxial points (sigma_y, 0) and (0, sigma_y)."""
+    from wetgran.reduce.stress import von_mises  # noqa: PLC0415
+
+    s1, s2 = report_module.von_mises_ellipse(0.3, n=721)
+    np.testing.assert_allclose(von_mises(s1, s2), 0.3, rtol=1e-12)
+    for point in ((0.3, 0.0), (0.0, 0.3), (-0.3, 0.0)):
+        assert float(np.min(np.hypot(s1 - point[0], s2 - point[1]))) < 1e-3
+
+
+def test_principal_path_is_eq1_rate_by_rate() -> None:
+    """Fig. 1's points: the principal stresses of the components at each rate, with the
+    errors of a pure shear state known by hand (sigma_1,2 = +-|Sxy|, error of sigma_1 =
+    sqrt(e_xx^2/4 + e_yy^2/4 + e_xy^2))."""
+    from wetgran.records import Measurement  # noqa: PLC0415
+    from wetgran.reduce.stress import YieldStress  # noqa: PLC0415
+
+    nan = math.nan
+    m = Measurement(key="k", phi=0.8, eps=0.01, length=20.0, n_seeds=2, run_ids=(),
+                    flags=(), stress=YieldStress(nan, nan, nan, nan, nan, nan),
+                    rate=np.array([0.1, 0.01]),
+                    values={"Sxx": np.array([0.0, 0.3]), "Syy": np.array([0.0, 0.1]),
+                            "Sxy": np.array([-0.2, 0.0])},
+                    errors={"Sxx": np.array([0.02, 0.01]), "Syy": np.array([0.04, 0.01]),
+                            "Sxy": np.array([0.01, 0.01])}, fits={})
+    shear, normal = report_module.principal_path(m)
+    assert (shear.sigma1, shear.sigma2) == pytest.approx((0.2, -0.2))
+    assert shear.sigma1_err == pytest.approx(math.sqrt(0.02**2 / 4 + 0.04**2 / 4 + 0.01**2))
+    assert shear.sigma_y == pytest.approx(math.sqrt(3.0) * 0.2)
+    assert (normal.sigma1, normal.sigma2) == pytest.approx((0.3, 0.1))

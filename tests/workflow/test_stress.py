@@ -8,7 +8,7 @@ from dataclasses import FrozenInstanceError
 import numpy as np
 import pytest
 
-from wetgran.stress import (
+from wetgran.reduce.stress import (
     YieldStress,
     principal_stresses,
     seed_average,

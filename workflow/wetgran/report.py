@@ -4,6 +4,10 @@
 of a results file written by :class:`wetgran.storage.ResultsFile` and writes into an
 output directory
 
+``fig1_<key>.png``
+    per measurement: the principal stresses (Eq. 1) of the seed-averaged components,
+    rate by rate with error bars, as the rate falls toward the offsets, and the von
+    Mises ellipse of the measured ``sigma_y`` (Eq. 2): the paper's Fig. 1 with data;
 ``fig2_<key>.png``
     per measurement: the stress components minus their offsets against the shear rate
     (paper, Fig. 2; ``Sxy`` red squares, ``Sxx`` black circles, ``Syy`` blue diamonds)
@@ -80,7 +84,7 @@ from .records import (
     read_results,
 )
 from .reduce.scaling import ScalingFit, eq6_scaling, fit_eps_exponent, fit_eq6, fit_eq7
-from .reduce.stress import COMPONENTS
+from .reduce.stress import COMPONENTS, YieldStress, yield_stress
 from .storage import ResultsFile
 
 __all__ = [
@@ -100,7 +104,9 @@ __all__ = [
     "load_measurements",
     "make_report",
     "plot_energy_balance",
+    "plot_fig1",
     "plot_phase_map",
+    "principal_path",
 ]
 
 DPI: int = 150
@@ -352,6 +358,91 @@ def _errorbar(ax: Axes, x: ArrayLike, y: ArrayLike, yerr: ArrayLike | None, mark
               color: str, label: str | None = None, open_marker: bool = False) -> None:
     ax.errorbar(x, y, yerr=yerr, fmt=marker, color=color, ms=5, capsize=2.5, lw=1.0,
                 mfc="white" if open_marker else color, label=label)
+
+
+def principal_path(m: Measurement) -> list[YieldStress]:
+    """Principal stresses (Eq. 1) and sigma_y (Eq. 2) of the seed-averaged components at
+    each rate of ``m`` (ladder order), with their errors propagated from the components'
+    standard errors as if independent (no covariance is stored per rate)."""
+    return [yield_stress({c: (float(m.values[c][i]), float(m.errors[c][i]))
+                          for c in COMPONENTS})
+            for i in range(len(m.rate))]
+
+
+def von_mises_ellipse(sigma_y: float, n: int = 361) -> tuple[FloatArray, FloatArray]:
+    """The curve sigma_1^2 + sigma_2^2 - sigma_1 sigma_2 = sigma_y^2 (Eq. 2), closed."""
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    a, b = np.cos(t), np.sin(t) / np.sqrt(3.0)
+    return sigma_y * (a + b), sigma_y * (a - b)
+
+
+def plot_fig1(m: Measurement, path: Path) -> Path:
+    """The principal stresses approaching the yield surface as the rate falls (Fig. 1).
+
+    One point per rate, coloured by the rate, with the errors of sigma_1 and sigma_2;
+    the offsets (rate -> 0) as a star; the von Mises ellipse of the measured sigma_y,
+    with dotted ellipses at sigma_y +- its error.
+    """
+    import matplotlib  # noqa: PLC0415  (colour map only)
+
+    fig, axes = _figure(1, width=5.8, height=5.4)
+    ax = axes[0]
+    path_points = principal_path(m)
+    rate = np.asarray(m.rate, dtype=float)
+    norm = matplotlib.colors.LogNorm(vmin=float(np.min(rate)), vmax=float(np.max(rate)))
+    cmap = matplotlib.colormaps["viridis"]
+    for r, p in zip(rate, path_points, strict=True):
+        ax.errorbar(p.sigma1, p.sigma2, xerr=p.sigma1_err, yerr=p.sigma2_err, fmt="o",
+                    color=cmap(norm(r)), ms=5, capsize=2.5, lw=1.0)
+    ax.plot([p.sigma1 for p in path_points], [p.sigma2 for p in path_points], "-",
+            color="0.6", lw=0.8, zorder=0)
+    st = m.stress
+    if math.isfinite(st.sigma_y):
+        ex, ey = von_mises_ellipse(st.sigma_y)
+        ax.plot(ex, ey, "-", color="saddlebrown", lw=1.4,
+                label=rf"yield surface, $\sigma_y$ = {format_pm(st.sigma_y, st.sigma_y_err)}")
+        if math.isfinite(st.sigma_y_err) and st.sigma_y_err > 0:
+            for sy in (st.sigma_y - st.sigma_y_err, st.sigma_y + st.sigma_y_err):
+                ex, ey = von_mises_ellipse(sy)
+                ax.plot(ex, ey, ":", color="saddlebrown", lw=0.8)
+        ax.errorbar(st.sigma1, st.sigma2, xerr=st.sigma1_err, yerr=st.sigma2_err, fmt="*",
+                    color="black", ms=11, capsize=2.5, lw=1.0,
+                    label=r"offsets ($\dot\gamma \to 0$)")
+    else:
+        ax.text(0.5, 0.05, "no sigma_y: no yield surface drawn", transform=ax.transAxes,
+                ha="center")
+    ax.axhline(0.0, color="0.8", lw=0.6)
+    ax.axvline(0.0, color="0.8", lw=0.6)
+    ax.set_aspect("equal", adjustable="datalim")
+    # the slow rates close to the yield surface, enlarged
+    slow = path_points[len(path_points) // 2:]
+    if math.isfinite(st.sigma_y) and slow:
+        xs = [p.sigma1 for p in slow] + [st.sigma1]
+        ys = [p.sigma2 for p in slow] + [st.sigma2]
+        pad = 0.25 * max(max(xs) - min(xs), max(ys) - min(ys), 1e-3 * st.sigma_y)
+        inset = ax.inset_axes((0.58, 0.05, 0.4, 0.4))
+        for r, p in zip(rate[len(path_points) // 2:], slow, strict=True):
+            inset.errorbar(p.sigma1, p.sigma2, xerr=p.sigma1_err, yerr=p.sigma2_err,
+                           fmt="o", color=cmap(norm(r)), ms=4, capsize=2, lw=0.8)
+        inset.errorbar(st.sigma1, st.sigma2, xerr=st.sigma1_err, yerr=st.sigma2_err,
+                       fmt="*", color="black", ms=9, capsize=2, lw=0.8)
+        for sy, ls in ((st.sigma_y, "-"), (st.sigma_y - st.sigma_y_err, ":"),
+                       (st.sigma_y + st.sigma_y_err, ":")):
+            if math.isfinite(sy):
+                ex, ey = von_mises_ellipse(sy, n=3601)
+                inset.plot(ex, ey, ls, color="saddlebrown", lw=1.0)
+        inset.set_xlim(min(xs) - pad, max(xs) + pad)
+        inset.set_ylim(min(ys) - pad, max(ys) + pad)
+        inset.tick_params(labelsize="x-small")
+        ax.indicate_inset_zoom(inset, edgecolor="0.5")
+    ax.set_xlabel(rf"$\sigma_1$ {STRESS_UNIT}")
+    ax.set_ylabel(rf"$\sigma_2$ {STRESS_UNIT}")
+    if math.isfinite(st.sigma_y):
+        ax.legend(fontsize="small", loc="upper left")
+    bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax)
+    bar.set_label(RATE_LABEL)
+    fig.suptitle(f"Principal stresses toward the yield surface: {m.label}")
+    return _save(fig, path)
 
 
 def plot_fig2(m: Measurement, path: Path) -> Path:
@@ -1023,6 +1114,7 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         while slug in slugs:
             slug += "_"
         slugs.add(slug)
+        figures.append(plot_fig1(m, out / f"fig1_{slug}.png"))
         figures.append(plot_fig2(m, out / f"fig2_{slug}.png"))
         figures.append(plot_ladder(m, out / f"fig_ladder_{slug}.png"))
         if m.energy_balance:
