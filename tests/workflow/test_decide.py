@@ -1,6 +1,6 @@
 """Known answers of the target controller's decision after a round, one case per exit.
 
-The decision function (``wetgran.target._decide``) is driven with synthetic
+The decision function (``wetgran.target.controller._decide``) is driven with synthetic
 measurements: a statistical error, an extrapolation change with its noise, flags,
 the seeds and the ladder so far, and runs stored with a given ``cpu_time`` (a real
 results file).  The extrapolation change is given directly (its own rule has the
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import wetgran.target as target
+import wetgran.target.controller as controller
 from test_target import ERROR_MODEL, POINT
 from wetgran.measure import Measurement, StatePoint
 from wetgran.reduce import offsets
@@ -49,7 +49,7 @@ def _plan(em: ErrorModel, **kwargs: Any) -> Plan:
 def decide(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, p: Plan, *, stat: float,
            change: float, noise: float, flags: tuple[str, ...] = (), failed: bool = False,
            seeds: int | None = None, extra_rates: tuple[float, ...] = (),
-           cpu_per_run: float | None = None, rounds: int = 0) -> target._Track:
+           cpu_per_run: float | None = None, rounds: int = 0) -> controller._Track:
     """Run the decision after a round on a synthetic measurement; return the track.
 
     ``stat``: relative statistical error; ``change``, ``noise``: the extrapolation
@@ -69,11 +69,11 @@ def decide(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, p: Plan, *, stat: fl
                     seeds=tuple(runs), rates=np.asarray(ladder.rates), curves={}, fits={},
                     offsets={}, yield_stress=YieldStress(sigma, stat * sigma, *(math.nan,) * 4),
                     flags=flags, extra={"failed_runs": [{"seed": 1}]} if failed else {})
-    monkeypatch.setattr(target, "extrapolation_change", lambda _: (change, noise))
-    track = target._Track(plan=p, ladder=ladder, runs=runs, measurement=m)
+    monkeypatch.setattr(controller, "extrapolation_change", lambda _: (change, noise))
+    track = controller._Track(plan=p, ladder=ladder, runs=runs, measurement=m)
     track.rounds = [Round(k, ladder.rates, tuple(runs), sigma, {}, 0.0, "add_seeds", "")
                     for k in range(rounds)]
-    target._decide(track, results)
+    controller._decide(track, results)
     assert len(track.rounds) == rounds + 1
     return track
 
@@ -292,8 +292,8 @@ def test_extrapolation_change_noise_rule() -> None:
     m = Measurement(point=StatePoint(*POINT, 6.0), run_ids=(), seeds=(1, 2, 3), rates=rates,
                     curves=curves, fits=fits, offsets={},
                     yield_stress=YieldStress(*(math.nan,) * 6), flags=())
-    change, noise = target.extrapolation_change(m)
+    change, noise = controller.extrapolation_change(m)
     assert change == pytest.approx(0.1 / 1.1, rel=1e-9)
     assert noise == pytest.approx(math.sqrt(0.035) / 1.1, rel=1e-9)
-    assert target.extrapolation_error(m) == pytest.approx(math.hypot(0.1, math.sqrt(0.035))
-                                                          / 1.1, rel=1e-9)
+    assert controller.extrapolation_error(m) == pytest.approx(math.hypot(0.1, math.sqrt(0.035))
+                                                              / 1.1, rel=1e-9)

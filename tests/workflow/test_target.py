@@ -893,7 +893,7 @@ def test_sweep_runs_points_in_lockstep(tmp_path: Path, em: ErrorModel,
     many calls as rounds of the longer point.
 
     Fails when the points are measured one after the other (checked)."""
-    import wetgran.target as wt
+    import wetgran.target.controller as wt
     from wetgran.target import sweep_to_target
 
     calls: list[list[tuple[float, int]]] = []
