@@ -19,6 +19,13 @@ BUILD ?= build
 PYTEST_ARGS ?=
 STAMP := $(VENV)/.wetgran-installed
 PLUGIN_SOURCES := CMakeLists.txt cmake/lammps_wheel.py $(wildcard lammps_plugin/*.cpp lammps_plugin/*.h)
+# The editable install maps every module of the package to its file: a module
+# added, removed or turned into a package needs a new install.  The list of
+# modules is kept in $(MODULE_LIST), rewritten only when it changes.
+MODULE_LIST := $(VENV)/.wetgran-modules
+MODULES := $(sort $(shell find workflow/wetgran -name '*.py' -not -path '*/__pycache__/*'))
+$(shell mkdir -p $(VENV) && echo '$(MODULES)' | cmp -s - $(MODULE_LIST) \
+	|| echo '$(MODULES)' > $(MODULE_LIST))
 DOCS_STAMP := $(VENV)/.wetgran-docs
 DOCS_REQUIRES = $(shell $(PY) -c 'import shlex, tomllib; \
 	print(shlex.join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["docs"]))')
@@ -33,7 +40,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml $(PLUGIN_SOURCES) | $(PY)
+$(STAMP): pyproject.toml $(PLUGIN_SOURCES) $(MODULE_LIST) | $(PY)
 	$(PY) -m pip install --quiet $(BUILD_REQUIRES) cmake ninja
 	$(PY) -m pip install --quiet --no-build-isolation \
 		--config-settings=build-dir=$(BUILD) --editable ".[test]"
