@@ -25,6 +25,8 @@ import numpy as np
 import pytest
 
 import wetgran.report as report_module
+import wetgran.report.figures as report_figures
+import wetgran.report.markdown as report_markdown
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 from wetgran import cli, options
 from wetgran.measure import StatePoint, sweep
@@ -349,12 +351,12 @@ def test_phase_map_marks_flagged_points(exported: tuple[Path, dict[str, Any]],
     out = tmp_path / "edited.json"
     out.write_text(json.dumps(edited))
     ms = load_phase_json(out).measurements
-    assert [report_module._point_class(m) for m in ms[:4]] == [
+    assert [report_figures._point_class(m) for m in ms[:4]] == [
         "no number", "banded", "flagged", "clean"]
     figure = report_module.plot_phase_map(ms, tmp_path / "map.png")
     image = matplotlib.image.imread(figure)
     assert image.shape[0] > 100 and float(np.ptp(image[..., :3])) > 0
-    section = report_module._free_exponent_section(ms)
+    section = report_markdown.free_exponent_section(ms)
     assert "| a, b free |" in section and "4 points" in section
 
 
