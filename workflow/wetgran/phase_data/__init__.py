@@ -1,0 +1,113 @@
+"""The phase diagram as data: results files -> one small JSON file, and back.
+
+:func:`export_phase_diagram` (``wetgran export``) reads the measurements of one or
+more results files (:class:`wetgran.storage.ResultsFile`) and of phase-diagram
+documents it wrote before, and writes one JSON document, atomically (temporary file
+in the same directory, fsync, rename):
+
+``format``, ``format_version``
+    ``"wetgran-phase-diagram"``, :data:`FORMAT_VERSION`.
+``created_utc``, ``exported_with``, ``sources``
+    Time of the export, the versions of the exporting software, and per results
+    file its path, number of runs and of measurements (per JSON source: its path,
+    ``format``, ``n_points``, ``n_replaced``, ``created_utc`` and its ``error_model``
+    if it had one).
+``replaced``
+    Only with a JSON source: the points of a JSON source replaced by the same point
+    of a results file (``key``, ``source``, ``by``).
+``error_model``
+    Only with ``error_model`` (``--error-model``): the error model the systematic
+    terms were re-evaluated with (``path``, ``sha256``, ``source``) and the keys
+    ``re_evaluated``, ``not_re_evaluated`` (with the reason) and
+    ``sigma_y_err_changed``.
+``versions``
+    The distinct sets of versions (LAMMPS, plugin, wetgran, ...) of the runs, each
+    with its number of runs; ``points[i].runs[j].versions`` indexes this list.
+``phi_rcp``, ``units``
+    The random close packing of Eqs. 6--7 and the units of the numbers.
+``points``
+    One entry per measured state point, sorted by ``(phi, eps, length)``:
+    ``key, phi, eps, length, seeds, n_seeds, run_ids``; ``sigma_y, sigma_y_err``
+    (Eq. 2); ``offsets`` (``{component: {value, error}}``); ``principal`` (Eq. 1);
+    ``energy_balance`` (the measurement's stored energy balance per rate, or null if
+    it has none); ``flags``; ``cpu_seconds`` (sum of the stored ``wall_time`` of its
+    runs: each run is one serial LAMMPS process, so this is the core time it used,
+    including waits on a shared core); ``command`` (the ``wetgran measure`` line
+    that reproduces the point from scratch, built from the stored parameters of its
+    runs; for a target measurement the ``wetgran measure --target-error ...`` line
+    of :func:`target_command`; null with ``command_note`` if the CLI cannot express
+    them); for a target measurement also ``target`` (target, met, systematics, the
+    achieved split: statistics, extrapolation, model, finite size, protocol, each with its
+    measured/estimated status, and the sums ``counted``, ``systematic``, ``total``)
+    and ``sigma_y_stat_err``, ``sigma_y_sys_err``, ``sigma_y_total_err``; ``curves``
+    (seed-averaged ``Sxx, Syy, Sxy, T_G, z_bridge`` with errors per rate) and
+    ``fits`` (the offset fit per component: model, parameters, flags) -- all that
+    :mod:`wetgran.report` needs to redraw the figures; ``runs`` (id, seed, finish
+    time, wall time, status, version set); ``failed_runs`` (runs stopped by a run
+    guard, never counted into ``sigma_y``); ``phi_realised``, ``n_atoms``; ``source``.
+``fits``
+    :func:`scaling_fits` of the points with a number.
+
+**JSON sources.**  A source with the suffix ``.json``, or whose ``format`` is
+:data:`FORMAT`, is a document written before (its HDF5 files need not exist any
+more): its points are carried over as they are (``source``, ``runs``, ``command``,
+``target``, ...), the version indices of their runs remapped into this document's
+``versions``.  A point that is also in a results file is replaced by that one (the
+re-measured point wins, whatever the order of the sources; listed in ``replaced``);
+the same point in two results files, or in two JSON sources, is an error.  The fits
+are recomputed over the final points.
+
+**Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The plan
+of every target point with a ``sigma_y`` is rebuilt from its ``command``: its options
+are read back (:func:`wetgran.options.target_options`) and planned as the CLI plans
+them (:func:`wetgran.options.target_plans`, the code path of ``--dry-run``) with the
+new error model (:func:`replan`); its model, finite-size and protocol terms replace
+those of ``target.split`` (the previous split is kept as ``target.split_before``),
+statistics and extrapolation stay as measured, and ``target.counted``, ``systematic``,
+``total``, ``met``, ``sigma_y_sys_err`` and ``sigma_y_total_err`` are recomputed;
+``sigma_y_err`` changes only for ``--systematics count`` (it is the total there).
+``target.resplit`` names the error model (``path``, ``sha256``, ``source``), says what
+happened to ``sigma_y_err`` and holds the numbers before (with an earlier
+re-evaluation's record).  The ``command`` is kept: it names the error model the
+measurement ran with, on which its rounds depend.  Points without a target record or
+without a ``sigma_y`` are left as they are.
+
+Strict JSON: a number that was not measured is ``null``.  **No number without a
+plateau or with shear banding**: a point flagged ``shear_banding`` gets
+``sigma_y = null`` (and null principal stresses) in the export even where the
+results file holds a value, since a yield stress of a banded packing depends on
+its history; its offsets stay (they are measured stresses).  No time series is
+exported; the file stays at a few kB per point.
+
+:func:`load_phase_json` reads such a document back into the objects of
+:mod:`wetgran.records` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
+"""
+
+
+from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
+from .commands import measure_command, target_command
+from .common import FORMAT, FORMAT_VERSION
+from .export import build_document, export_phase_diagram, write_json_atomic
+from .fits import scaling_fits
+from .load import PhaseJSON, load_phase_json
+from .load import tree_of as _tree_of  # noqa: F401  (read by the tests)
+from .resplit import PACKAGE_ERROR_MODEL, error_model_record, replan, resplit
+
+__all__ = [
+    "FLAG_SHEAR_BANDING",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "PACKAGE_ERROR_MODEL",
+    "PhaseJSON",
+    "build_document",
+    "error_model_record",
+    "export_phase_diagram",
+    "load_phase_json",
+    "measure_command",
+    "replan",
+    "resplit",
+    "scaling_fits",
+    "target_command",
+    "write_json_atomic",
+]
+

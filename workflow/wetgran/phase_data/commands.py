@@ -1,0 +1,225 @@
+"""The commands that reproduce a point of the phase-diagram document.
+
+:func:`measure_command` writes the ``wetgran measure`` line of the runs of a point,
+:func:`target_command` the ``wetgran measure --target-error ...`` line of a target
+measurement, and :func:`target_fields` the export's ``target`` of a target point.
+"""
+
+from __future__ import annotations
+
+import shlex
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import MISSING, fields
+from typing import Any
+
+from ..params import PRESETS, RunParams
+
+__all__ = [
+    "SHIPPED_ERROR_MODEL",
+    "measure_command",
+    "target_command",
+    "target_fields",
+]
+
+# run parameter -> option of 'wetgran measure'; parameters not listed here (and not
+# handled below: seed, the ladder, the integrator) must have their default value
+_OPTIONS = {("system", "phi"): "--phi", ("model", "eps"): "--eps",
+            ("system", "length"): "--length", ("model", "C"): "--C",
+            ("model", "exponent"): "--exponent", ("integration", "dt"): "--dt",
+            ("integration", "skin"): "--skin"}
+_LADDER_OPTIONS = {"sample_every": "--sample-every", "transient_strain": "--transient-strain"}
+
+
+
+def _arg(value: float) -> str:
+    """Shortest round-trip text of a number, without a trailing ``.0``."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+# --------------------------------------------------------------------------------------
+# the command that reproduces a point
+# --------------------------------------------------------------------------------------
+
+
+def _default(section: str, name: str) -> Any:
+    cls = RunParams.SECTIONS[section]
+    for f in fields(cls):
+        if f.name == name:
+            if f.default is not MISSING:
+                return f.default
+            if f.default_factory is not MISSING:
+                return f.default_factory()
+    return MISSING
+
+
+def _ladder_args(ladder: Mapping[str, Any]) -> tuple[list[str], str | None]:
+    for name, factory in PRESETS.items():
+        if factory().to_dict() == dict(ladder):
+            return ["--preset", name], None
+    if float(ladder.get("block_error", 0.0)) > 0:
+        return [], ("the ladder's rungs are adaptive (block_error, e.g. of a target "
+                    "measurement), which the options of 'wetgran measure' cannot express")
+    strains = {float(s) for s in ladder["strain_per_rate"]}
+    if len(strains) != 1:
+        return [], ("the ladder runs different strains per rate, which --strain-per-rate "
+                    "cannot express")
+    args = ["--rates", ",".join(_arg(r) for r in ladder["rates"]),
+            "--strain-per-rate", _arg(strains.pop())]
+    for name, option in _LADDER_OPTIONS.items():
+        value = ladder[name]
+        args += [option, str(value) if isinstance(value, int) else _arg(value)]
+    return args, None
+
+
+def measure_command(params: Sequence[Mapping[str, Any]],
+                    out: str | None = None) -> tuple[str | None, str | None]:
+    """The ``wetgran measure`` line that reruns the runs of one state point.
+
+    Every parameter the command line can set is written out (not left to the
+    defaults, which may change); the ladder as ``--preset`` if it is one, else
+    as ``--rates``, ``--strain-per-rate``, ``--sample-every``, ``--transient-strain``.
+
+    Parameters
+    ----------
+    params
+        ``RunParams.to_dict()`` of every run of the point (one per seed).
+    out
+        Results file of the command (default ``<key>.h5``).
+
+    Returns
+    -------
+    command, note : str or None
+        The command, or None and the reason why the command line cannot express
+        the runs (seeds that are not consecutive, runs that differ in more than the
+        seed, a parameter without an option that differs from its default).
+    """
+    if not params:
+        return None, "the point has no stored runs"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # low phi: flagged per measurement
+        runs = [RunParams.from_dict(p).to_dict() for p in params]
+    seeds = sorted(int(r["system"]["seed"]) for r in runs)
+    if seeds != list(range(seeds[0], seeds[0] + len(seeds))):
+        return None, (f"the seeds {seeds} are not consecutive: 'wetgran measure' runs seeds "
+                      "FIRST..FIRST+N-1")
+    base = {s: {k: v for k, v in sec.items() if not (s == "system" and k == "seed")}
+            for s, sec in runs[0].items()}
+    for r in runs[1:]:
+        other = {s: {k: v for k, v in sec.items() if not (s == "system" and k == "seed")}
+                 for s, sec in r.items()}
+        if other != base:
+            return None, "the runs of the point differ in more than the seed"
+    args = ["wetgran", "measure"]
+    for (section, name), option in _OPTIONS.items():
+        args += [option, _arg(base[section][name])]
+    args += ["--seeds", str(len(seeds)), "--first-seed", str(seeds[0])]
+    ladder_args, note = _ladder_args(base["ladder"])
+    if note is not None:
+        return None, note
+    args += ladder_args
+    for section, values in base.items():
+        for name, value in values.items():
+            if (section, name) in _OPTIONS or section == "ladder":
+                continue
+            if section == "integration" and name == "integrator":
+                if value != _default(section, name):
+                    args += ["--integrator", str(value)]
+                continue
+            if value != _default(section, name):
+                return None, (f"{section}.{name} = {value!r} differs from its default and "
+                              "has no option of 'wetgran measure'")
+    from ..measure import measurement_key
+
+    key = measurement_key(base["system"]["phi"], base["model"]["eps"], base["system"]["length"])
+    args += ["--out", out or f"{key}.h5"]
+    return shlex.join(args), None
+
+
+SHIPPED_ERROR_MODEL = "wetgran/data/error_model.json"
+"""How a target record names the error model shipped in the package."""
+
+
+def _option_value(key: str, value: Any) -> str:
+    if key == "rates":
+        return ",".join(_arg(r) for r in value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
+    return _arg(value)
+
+
+def target_command(record: Mapping[str, Any], phi: float, eps: float,
+                   out: str | None = None) -> tuple[str | None, str | None]:
+    """The ``wetgran measure --target-error ...`` line that reruns a target measurement.
+
+    The controller is deterministic (module :mod:`wetgran.target`), so the same
+    options give the same plan, rounds and runs: ``--phi``, ``--eps``,
+    ``--target-error``, every fixed setting as given, ``--first-seed``,
+    ``--min-seeds``, ``--systematics``, ``--max-cpu-hours``, ``--dump-frames`` and
+    the error model
+    (``--error-model`` unless it is the one shipped with this wetgran version).
+
+    Parameters
+    ----------
+    record
+        The ``targets/<key>`` record (:meth:`wetgran.target.TargetResult.record`).
+    phi, eps
+        The state point.
+    out
+        Results file of the command (default ``<key>.h5``).
+
+    Returns
+    -------
+    command, note : str or None
+        The command, or None and the reason it cannot be written.
+    """
+    from ..measure import measurement_key
+    from ..target import TARGET_FIXABLE
+
+    if "fixed_values" not in record:
+        return None, ("the target record predates fixed_values (the values of the fixed "
+                      "settings): rerun it with this wetgran to record them")
+    model_file = str(record.get("error_model") or "")
+    if not model_file:
+        return None, ("the target measurement's error model was passed as an object, not a "
+                      "file: no command line can name it")
+    settings, fixed = record["settings"], record["fixed_values"]
+    args = ["wetgran", "measure", "--phi", _arg(phi), "--eps", _arg(eps),
+            "--target-error", _arg(record["target"])]
+    for key in TARGET_FIXABLE:
+        if key in fixed and key != "first_seed":
+            args += ["--" + key.replace("_", "-"), _option_value(key, fixed[key])]
+    args += ["--first-seed", str(int(settings["seeds"][0]))]
+    if settings.get("min_seeds") is not None:
+        args += ["--min-seeds", str(int(settings["min_seeds"]))]
+    args += ["--systematics", str(record.get("systematics", "count"))]
+    if record.get("max_cpu_hours") is not None:
+        args += ["--max-cpu-hours", _arg(record["max_cpu_hours"])]
+    if "dump_frames" in record:  # the shear-banding flag (a stop) depends on them
+        args += ["--dump-frames", str(int(record["dump_frames"]))]
+    if model_file != SHIPPED_ERROR_MODEL:
+        args += ["--error-model", model_file]
+    key = measurement_key(phi, eps, float(settings["length"]))
+    args += ["--out", out or f"{key}.h5"]
+    return shlex.join(args), None
+
+
+def target_fields(record: Mapping[str, Any]) -> dict[str, Any]:
+    """The export's ``target`` of a target point: target, met, systematics, the achieved
+    error split (each term's value and measured/estimated status) and its sums."""
+    from ..target import TERMS
+
+    achieved = record["achieved"]
+    terms = [t for t in TERMS if t in achieved]  # a record before the protocol term: four
+    return {"target": record["target"], "met": record["met"],
+            "systematics": record.get("systematics", "count"),
+            "sigma_y_err_is": record.get("sigma_y_err_is", "total"),
+            "split": {t: {k: achieved[t].get(k) for k in ("value", "status", "measured",
+                                                          "source")} for t in terms},
+            **{k: achieved.get(k) for k in ("counted", "systematic", "total")},
+            "flags": record.get("flags", []), "n_rounds": len(record.get("rounds", []))}
+
+

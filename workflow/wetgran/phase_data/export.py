@@ -1,0 +1,355 @@
+"""Results files and exported documents -> one phase-diagram JSON document.
+
+:func:`build_document` builds the document (the layout is described in
+:mod:`wetgran.phase_data`), :func:`export_phase_diagram` writes it with
+:func:`write_json_atomic`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..constants import PHI_RCP
+from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
+from ..reduce.stress import COMPONENTS
+from ..storage import MEASUREMENTS, ResultsFile, ResultsFileError
+from ..versions import versions as current_versions
+from .commands import measure_command, target_command, target_fields
+from .common import FORMAT, FORMAT_VERSION, clean, json_field, number
+from .fits import scaling_fits
+from .load import read_document
+from .resplit import resplit_points
+
+if TYPE_CHECKING:
+    from ..target import ErrorModel
+
+
+__all__ = [
+    "CURVE_NAMES",
+    "TARGETS",
+    "UNITS",
+    "build_document",
+    "export_phase_diagram",
+    "write_json_atomic",
+]
+
+TARGETS = "targets"
+"""Group of the target records (:mod:`wetgran.target`)."""
+CURVE_NAMES = (*COMPONENTS, "T_G", "z_bridge")
+"""Seed-averaged curves exported per point (with ``<name>_err``)."""
+UNITS = {"stress": "F_c/D", "rate": "1/tau", "eps": "F_c D", "T_G": "F_c D",
+         "length": "D", "cpu_seconds": "s"}
+
+
+
+def write_json_atomic(document: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write ``document`` as strict JSON to ``path`` atomically.
+
+    The text goes to a temporary file in the same directory, which is fsynced and
+    renamed over ``path``; a crash leaves the old file or the new one, never a
+    partial one.
+
+    Raises
+    ------
+    ValueError
+        If ``document`` holds NaN or infinities (strict JSON has none).
+    OSError
+        If the directory does not exist or is not writable.
+    """
+    out = Path(path)
+    text = json.dumps(document, indent=1, allow_nan=False) + "\n"
+    fd, name = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(name, 0o644)
+        os.replace(name, out)
+    except BaseException:
+        Path(name).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(out.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# export
+# --------------------------------------------------------------------------------------
+
+
+def _energy_balance(tree: Any) -> Any:
+    """The measurement's stored energy balance as JSON, or None if it has none."""
+    return clean(tree) if isinstance(tree, Mapping) else None
+
+
+def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, Any]],
+           version_index: dict[str, int], source: Path,
+           target: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    where = f"/{MEASUREMENTS}/{key}"
+    for name in ("phi", "eps", "length", "rate", "sigma_y"):
+        if name not in tree:
+            raise ResultsFileError(f"'{where}' in results file '{source}' lacks {name!r}: "
+                                   "rerun 'wetgran measure' or 'wetgran sweep' to rewrite it")
+    run_ids = [str(r) for r in json_field(tree.get("run_ids", "[]"))]
+    missing = [r for r in run_ids if r not in meta]
+    if missing:
+        raise ResultsFileError(f"'{where}' in results file '{source}' names runs that are "
+                               f"not stored ({', '.join(missing[:3])}): rerun the sweep")
+    runs = [meta[r] for r in run_ids]
+    flags = [str(f) for f in json_field(tree.get("flags", "[]"))]
+    banded = FLAG_SHEAR_BANDING in flags
+    ys = {n: (math.nan if banded else number(tree.get(n)))
+          for n in ("sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err")}
+    fits_tree = tree.get("fits", {})
+    fits, offsets = {}, {}
+    for comp in COMPONENTS:
+        f = fits_tree.get(comp)
+        if not isinstance(f, Mapping):
+            continue
+        params = json_field(f.get("params", "{}"))
+        fits[comp] = {"model": str(f["model"]), "offset": number(f.get("offset")),
+                      "offset_err": number(f.get("offset_err")),
+                      "fit_offset_err": number(f.get("fit_offset_err")),
+                      "params": params if isinstance(params, Mapping) else {},
+                      "flags": [str(x) for x in json_field(f.get("flags", "[]"))],
+                      "reduced_chi2": number(f.get("reduced_chi2"))}
+        offsets[comp] = {"value": fits[comp]["offset"], "error": fits[comp]["offset_err"]}
+    curves: dict[str, Any] = {"rate": np.asarray(tree["rate"], dtype=float)}
+    for name in CURVE_NAMES:
+        if name in tree:
+            curves[name] = np.asarray(tree[name], dtype=float)
+            curves[f"{name}_err"] = np.asarray(tree.get(f"{name}_err", np.nan), dtype=float)
+    record = json_field(target["record"]) if target is not None else None
+    if isinstance(record, Mapping):
+        command, note = target_command(record, float(tree["phi"]), float(tree["eps"]))
+    else:
+        command, note = measure_command([r["params"] for r in runs])
+    seeds = json_field(tree.get("seeds")) if "seeds" in tree else \
+        [int(r["params"]["system"]["seed"]) for r in runs]
+    attrs0 = runs[0]["attrs"] if runs else {}
+    entry = {
+        "key": key, "phi": float(tree["phi"]), "eps": float(tree["eps"]),
+        "length": float(tree["length"]), "seeds": [int(s) for s in seeds],
+        "n_seeds": int(tree.get("n_seeds", len(run_ids))), "run_ids": run_ids,
+        "sigma_y": ys["sigma_y"], "sigma_y_err": ys["sigma_y_err"],
+        "offsets": offsets,
+        "principal": {n: ys[n] for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
+        "energy_balance": _energy_balance(tree.get("energy_balance")),
+        "flags": flags,
+        "cpu_seconds": float(sum(number(r["attrs"].get("wall_time")) for r in runs)),
+        "command": command,
+        "curves": curves, "fits": fits,
+        "failed_runs": json_field(tree.get("failed_runs", "[]")),
+        "runs": [{"run_id": rid, "seed": int(r["params"]["system"]["seed"]),
+                  "status": str(r["attrs"].get("status", "finished")),
+                  "finished_utc": str(r["finished_utc"]),
+                  "wall_time": number(r["attrs"].get("wall_time")),
+                  "versions": version_index[json.dumps(r["versions"], sort_keys=True)]}
+                 for rid, r in zip(run_ids, runs, strict=True)],
+        "phi_realised": number(attrs0.get("phi_realised")),
+        "n_atoms": int(attrs0["n_atoms"]) if "n_atoms" in attrs0 else None,
+        "source": str(source),
+    }
+    if note is not None:
+        entry["command_note"] = note
+    if isinstance(record, Mapping):
+        entry["target"] = target_fields(record)
+        for name in ("sigma_y_stat_err", "sigma_y_sys_err", "sigma_y_total_err"):
+            entry[name] = math.nan if banded else number(record.get(name))
+    if banded:
+        entry["withheld"] = "sigma_y and the principal stresses: shear banding"
+    return entry
+
+
+def _is_phase_json(path: Path) -> bool:
+    """Whether ``path`` is a phase-diagram JSON document (suffix ``.json``, or a file that
+    starts like JSON and whose ``format`` is :data:`FORMAT`) rather than a results file."""
+    if path.suffix.lower() == ".json":
+        return True
+    try:
+        with path.open("rb") as f:
+            head = f.read(64).lstrip()
+    except OSError:
+        return False  # ResultsFile names the problem
+    if not head.startswith(b"{"):
+        return False
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def build_document(sources: Iterable[str | os.PathLike[str]], *,
+                   error_model: ErrorModel | str | os.PathLike[str] | None = None
+                   ) -> dict[str, Any]:
+    """The phase-diagram document of results files and exported documents (module docstring).
+
+    Parameters
+    ----------
+    sources
+        Results files (HDF5) and phase-diagram JSON documents written by
+        :func:`export_phase_diagram` (suffix ``.json``, or a file whose ``format`` is
+        :data:`FORMAT`).  The points of a JSON source are carried over as they are
+        (``source``, ``runs``, ``command``, ...; the version indices of their runs
+        remapped into this document's ``versions``); a point that is also in a results
+        file is replaced by the results file's one (listed in ``replaced``).
+    error_model
+        ``None`` (default): nothing is re-evaluated.  Otherwise the error model whose
+        model, finite-size and protocol terms replace those of every target point
+        (:func:`resplit`): a :class:`wetgran.target.ErrorModel`, a path, or
+        :data:`PACKAGE_ERROR_MODEL` (``"package"``) for the one shipped in the package.
+
+    Raises
+    ------
+    ResultsFileError
+        If a file is missing, foreign, or a measurement lacks a required entry.
+    ValueError
+        If no file holds a measurement, two results files (or two JSON documents) hold
+        the same state point, or a target point cannot be re-planned with
+        ``error_model``.
+    """
+    paths = [Path(s) for s in sources]
+    if not paths:
+        raise ValueError("no results file given: name at least one RESULTS.h5")
+    version_sets: list[dict[str, str]] = []
+    version_counts: list[int] = []
+    version_index: dict[str, int] = {}
+    points: dict[str, dict[str, Any]] = {}
+    described: list[dict[str, Any]] = []
+    documents: list[tuple[Path, dict[str, Any], dict[str, Any]]] = []
+
+    def version_of(text: str, versions: Mapping[str, Any]) -> int:
+        if text not in version_index:
+            version_index[text] = len(version_sets)
+            version_sets.append(dict(versions))
+            version_counts.append(0)
+        return version_index[text]
+
+    for path in paths:
+        if _is_phase_json(path):
+            doc = read_document(path)
+            entry = {"path": str(path), "format": FORMAT, "n_points": len(doc["points"]),
+                     "created_utc": doc.get("created_utc")}
+            if "error_model" in doc:
+                entry["error_model"] = doc["error_model"]
+            described.append(entry)
+            documents.append((path, doc, entry))
+            continue
+        rf = ResultsFile(path)
+        meta = rf.run_metadata()  # also raises for a missing file
+        try:
+            groups = rf.read_group(MEASUREMENTS)
+        except ResultsFileError:
+            groups = {}
+        groups = {k: v for k, v in groups.items() if isinstance(v, Mapping)}
+        try:
+            targets = rf.read_group(TARGETS)
+        except ResultsFileError:
+            targets = {}
+        used = {r for g in groups.values() for r in json_field(g.get("run_ids", "[]"))}
+        for rid in sorted(used & set(meta)):
+            version_counts[version_of(json.dumps(meta[rid]["versions"], sort_keys=True),
+                                      meta[rid]["versions"])] += 1
+        for key, tree in groups.items():
+            tgt = targets.get(key)
+            entry = _point(key, tree, meta, version_index, path,
+                           tgt if isinstance(tgt, Mapping) else None)
+            if key in points:
+                raise ValueError(f"state point {key} is in both '{points[key]['source']}' and "
+                                 f"'{path}': export them separately or remove one")
+            points[key] = entry
+        described.append({"path": str(path), "n_runs": len(meta),
+                          "n_measurements": len(groups)})
+    from_results = set(points)
+    carried: dict[str, Path] = {}
+    replaced: list[dict[str, str]] = []
+    for path, doc, entry in documents:
+        sets = [s.get("versions", {}) if isinstance(s, Mapping) else {}
+                for s in doc.get("versions", [])]
+        kept, counted_runs = 0, set()
+        for i, point in enumerate(doc["points"]):
+            for name in ("key", "phi", "eps", "length"):
+                if not isinstance(point, Mapping) or name not in point:
+                    raise ResultsFileError(f"point {i} of phase-diagram file '{path}' lacks "
+                                           f"{name!r}: rerun 'wetgran export'")
+            key = str(point["key"])
+            if key in from_results:
+                replaced.append({"key": key, "source": str(path),
+                                 "by": str(points[key]["source"])})
+                continue
+            if key in carried:
+                raise ValueError(f"state point {key} is in both '{carried[key]}' and '{path}': "
+                                 "export them separately or remove one")
+            carried[key] = path
+            new = dict(point)
+            runs = []
+            for run in point.get("runs", []):
+                run = dict(run)
+                index = run.get("versions")
+                if isinstance(index, int) and 0 <= index < len(sets):
+                    run["versions"] = version_of(json.dumps(sets[index], sort_keys=True),
+                                                 sets[index])
+                    if run.get("run_id") not in counted_runs:
+                        counted_runs.add(run.get("run_id"))
+                        version_counts[run["versions"]] += 1
+                runs.append(run)
+            new["runs"] = runs
+            points[key] = new
+            kept += 1
+        entry["n_replaced"] = entry["n_points"] - kept
+    if not points:
+        raise ValueError(f"no measurements in {', '.join(str(p) for p in paths)}: a sweep "
+                         "writes them when all of its runs are finished")
+    ordered = sorted(points.values(), key=lambda p: (p["phi"], p["eps"], p["length"], p["key"]))
+    doc = {
+        "format": FORMAT, "format_version": FORMAT_VERSION,
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "exported_with": current_versions(),
+        "sources": described,
+        "versions": [{"versions": v, "n_runs": n}
+                     for v, n in zip(version_sets, version_counts, strict=True)],
+        "phi_rcp": PHI_RCP, "units": UNITS,
+    }
+    if documents:
+        doc["replaced"] = replaced
+    if error_model is not None:
+        ordered, doc["error_model"] = resplit_points(ordered, error_model)
+    doc.update(points=ordered, fits=scaling_fits(ordered))
+    return clean(doc)
+
+
+def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
+                         out: str | os.PathLike[str], *,
+                         error_model: ErrorModel | str | os.PathLike[str] | None = None
+                         ) -> dict[str, Any]:
+    """Export the measurements of ``sources`` to the JSON file ``out`` (atomically).
+
+    ``sources`` and ``error_model`` as for :func:`build_document`.
+
+    Returns
+    -------
+    dict
+        The document written.
+    """
+    doc = build_document(sources, error_model=error_model)
+    target = Path(out)
+    if not target.parent.is_dir():
+        raise ResultsFileError(f"cannot write '{target}': directory '{target.parent}' does not "
+                               "exist; create it or choose another --out")
+    write_json_atomic(doc, target)
+    return doc

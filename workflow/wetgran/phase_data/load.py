@@ -1,0 +1,159 @@
+"""Reading a phase-diagram document back into the objects of :mod:`wetgran.records`.
+
+:func:`load_phase_json` gives what :mod:`wetgran.report` draws
+(``wetgran report FILE.json``); :func:`read_document` reads and checks the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..records import Measurement, PhaseDiagram, RunInfo
+from ..storage import ResultsFileError
+from .common import FORMAT, FORMAT_VERSION, number
+
+__all__ = [
+    "load_phase_json",
+    "read_document",
+    "tree_of",
+    "PhaseJSON",
+]
+
+
+# --------------------------------------------------------------------------------------
+# reading it back for the report
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class PhaseJSON:
+    """A phase-diagram document read back into the objects of :mod:`wetgran.records`.
+
+    Attributes
+    ----------
+    path : Path
+    document : dict
+        The parsed JSON.
+    measurements : list[wetgran.records.Measurement]
+    phase_diagram : wetgran.records.PhaseDiagram or None
+        Eq. 7 ``B`` and Eq. 6 ``K`` of ``fits`` (None if Eq. 7 was not fitted).
+    runs : list[wetgran.records.RunInfo]
+    """
+
+    path: Path
+    document: dict[str, Any]
+    measurements: list[Measurement]
+    phase_diagram: PhaseDiagram | None
+    runs: list[RunInfo]
+
+
+def tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """A measurement entry in the layout of ``/measurements/<key>`` (nulls as NaN)."""
+    def nan_for_null(values: Any) -> Any:
+        if isinstance(values, list):
+            return [nan_for_null(v) for v in values]
+        return number(values)
+
+    def arr(values: Any) -> np.ndarray:
+        return np.atleast_1d(np.asarray(nan_for_null(values), dtype=float))
+
+    tree: dict[str, Any] = {
+        "phi": entry["phi"], "eps": entry["eps"], "length": entry["length"],
+        "n_seeds": entry.get("n_seeds", len(entry.get("run_ids", []))),
+        "run_ids": list(entry.get("run_ids", [])), "flags": list(entry.get("flags", [])),
+        "sigma_y": number(entry.get("sigma_y")), "sigma_y_err": number(entry.get("sigma_y_err")),
+        **{n: number(entry.get("principal", {}).get(n))
+           for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
+    }
+    for name, values in entry["curves"].items():
+        tree[name] = arr(values)
+    tree["fits"] = {c: {"model": f["model"], "offset": number(f.get("offset")),
+                        "offset_err": number(f.get("offset_err")),
+                        "params": {k: number(v) for k, v in f.get("params", {}).items()},
+                        "flags": list(f.get("flags", []))}
+                    for c, f in entry.get("fits", {}).items()}
+    eb = entry.get("energy_balance")
+    if isinstance(eb, Mapping):
+        tree["energy_balance"] = {k: arr(v) if isinstance(v, list) else v for k, v in eb.items()}
+    return tree
+
+
+def read_document(source: Path) -> dict[str, Any]:
+    """The parsed phase-diagram document at ``source``, checked for its format and points.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not JSON, not a wetgran phase-diagram document, or of a
+        newer format version.
+    ValueError
+        If it has no points.
+    """
+    try:
+        text = source.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ResultsFileError(f"phase-diagram file '{source}' does not exist: check the path "
+                               "or run 'wetgran export' first") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ResultsFileError(f"cannot read phase-diagram file '{source}': {exc}") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ResultsFileError(f"phase-diagram file '{source}' is not JSON ({exc}): rerun "
+                               "'wetgran export'") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ResultsFileError(f"'{source}' is not a wetgran phase-diagram file (format "
+                               f"{doc.get('format') if isinstance(doc, dict) else None!r}, "
+                               f"expected {FORMAT!r}): give the output of 'wetgran export'")
+    version = doc.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ResultsFileError(f"phase-diagram file '{source}' has format_version {version!r}, "
+                               f"but this wetgran reads up to {FORMAT_VERSION}: upgrade wetgran")
+    points = doc.get("points")
+    if not isinstance(points, list) or not points:
+        raise ValueError(f"phase-diagram file '{source}' has no points: export a results file "
+                         "with measurements")
+    return doc
+
+
+def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
+    """Read a document written by :func:`export_phase_diagram`.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not JSON, not a wetgran phase-diagram document, of a
+        newer format version, or a point lacks a required entry.
+    """
+    source = Path(path)
+    doc = read_document(source)
+    points = doc["points"]
+    measurements = []
+    for i, entry in enumerate(points):
+        for name in ("key", "phi", "eps", "length", "curves"):
+            if not isinstance(entry, Mapping) or name not in entry:
+                raise ResultsFileError(f"point {i} of phase-diagram file '{source}' lacks "
+                                       f"{name!r}: rerun 'wetgran export'")
+        measurements.append(Measurement.from_tree(str(entry["key"]), tree_of(entry), source))
+    sets = [s.get("versions", {}) for s in doc.get("versions", [])]
+    runs = [RunInfo(str(r["run_id"]), {str(k): str(v) for k, v in sets[r["versions"]].items()}
+                    if isinstance(r.get("versions"), int) and r["versions"] < len(sets) else {},
+                    str(r.get("finished_utc", "")))
+            for p in points for r in p.get("runs", [])]
+    fits = doc.get("fits") or {}
+    pd = None
+    eq7 = fits.get("eq7")
+    if isinstance(eq7, Mapping):
+        k = {float(e): (number(f["params"]["prefactor"]), number(f["errors"]["prefactor"]))
+             for e, f in (fits.get("eq6") or {}).items()}
+        pd = PhaseDiagram(number(eq7["params"]["prefactor"]), number(eq7["errors"]["prefactor"]),
+                          number(eq7.get("chi2")), k)
+    ms = sorted(measurements, key=lambda m: (m.phi, m.eps, m.length, m.key))
+    return PhaseJSON(source, doc, ms, pd, runs)
