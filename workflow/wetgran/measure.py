@@ -59,7 +59,7 @@ from .params import (
     SystemParams,
 )
 from .reduce.offsets import OffsetFit, bootstrap_offsets, fit_offset
-from .reduce.scaling import ScalingFit, fit_eq6, fit_eq7
+from .reduce.scaling import ScalingFit, ScalingPoint, fit_phase_diagram
 from .reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from .simulate.run import run_ladder
 from .simulate.series import LadderRun, Violation
@@ -814,17 +814,11 @@ def measure(point: StatePoint, out: str | Path, **kwargs: Any) -> Measurement:
 
 
 def _phase_diagram(measurements: Sequence[Measurement]) -> PhaseDiagram:
-    usable = [m for m in measurements if m.yield_stress.sigma_y_err > 0]
-    eq6 = {}
-    for eps in sorted({m.point.eps for m in usable}):
-        group = [m for m in usable if m.point.eps == eps]
-        if len({m.point.phi for m in group}) >= 2:
-            eq6[eps] = fit_eq6([m.point.phi for m in group],
-                                       [m.yield_stress.sigma_y for m in group],
-                                       [m.yield_stress.sigma_y_err for m in group])
-    eq7 = None
-    if len(usable) >= 2 and len({(m.point.phi, m.point.eps) for m in usable}) >= 2:
-        eq7 = fit_eq7([m.point.phi for m in usable], [m.point.eps for m in usable],
-                              [m.yield_stress.sigma_y for m in usable],
-                              [m.yield_stress.sigma_y_err for m in usable])
-    return PhaseDiagram(measurements=tuple(measurements), eq6=eq6, eq7=eq7)
+    """Eqs. 6 and 7 of :func:`wetgran.reduce.scaling.fit_phase_diagram` over ``measurements``."""
+    fits = fit_phase_diagram(
+        [ScalingPoint(m.point.key, m.point.phi, m.point.eps, m.yield_stress.sigma_y,
+                      m.yield_stress.sigma_y_err, m.flags) for m in measurements],
+        free_exponents=False)
+    return PhaseDiagram(measurements=tuple(measurements),
+                        eq6={eps: g.fit for eps, g in fits.eq6.items()},
+                        eq7=fits.eq7.fit if fits.eq7 is not None else None)

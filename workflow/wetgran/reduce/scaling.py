@@ -15,13 +15,22 @@ All fits are weighted least squares with absolute errors (``chi2`` is meaningful
 are these statistical errors; :meth:`ScalingFit.scaled_error` multiplies them by
 ``sqrt(chi2 / dof)`` when that exceeds 1 (the scatter is larger than the errors say,
 so the errors are inflated until the reduced chi-square is 1; they are never shrunk).
+
+The phase diagram of a set of measurements
+------------------------------------------
+:func:`fit_phase_diagram` is the one place where the fits above are applied to stored
+measurements: by the sweep (``/phase_diagram`` of a results file), the report and the
+phase-diagram document.  Which measurements count is decided once, by
+:func:`counts_in_scaling`: a finite, positive yield stress with a finite, positive
+error, ``0 < phi < phi_rcp``, ``eps > 0`` and no :data:`wetgran.flags.SHEAR_BANDING`
+flag (other flags do not exclude a point that has a number).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -30,17 +39,24 @@ from numpy.typing import ArrayLike
 from scipy import optimize
 
 from ..constants import PHI_RCP
+from ..flags import SHEAR_BANDING
 from .offsets import FloatArray, p_value
 
 __all__ = [
     "EQ7_EXPONENTS",
     "PHI_RCP",
+    "GroupFit",
+    "PhaseDiagramFits",
     "ScalingFit",
+    "ScalingPoint",
+    "counts_in_scaling",
     "eq6_scaling",
     "fit_eps_exponent",
     "fit_eq6",
     "fit_eq7",
     "fit_eq7_free",
+    "fit_phase_diagram",
+    "value_key",
 ]
 
 
@@ -421,3 +437,178 @@ def fit_eq7_free(
                                                for j, m in enumerate(names)})
                           for i, n in enumerate(names)}),
     )
+
+
+# --------------------------------------------------------------------------------------
+# the phase diagram of a set of measurements: one selection rule, one set of fits
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ScalingPoint:
+    """What the scaling fits need of one measurement.
+
+    Attributes
+    ----------
+    key : str
+        Its name, e.g. ``"phi0.8_eps0.01_L20"`` (listed in each fit's ``keys``).
+    phi, eps : float
+        Packing fraction and capillary bridge energy.
+    sigma_y, sigma_y_err : float
+        Yield stress and its standard error (NaN: none).
+    flags : tuple[str, ...]
+        The measurement's flags.
+    """
+
+    key: str
+    phi: float
+    eps: float
+    sigma_y: float
+    sigma_y_err: float
+    flags: tuple[str, ...] = ()
+
+
+def counts_in_scaling(point: ScalingPoint, phi_rcp: float = PHI_RCP) -> bool:
+    """Whether ``point`` enters the fits of :func:`fit_phase_diagram` (the one rule).
+
+    A point counts if its yield stress is finite and positive, its error finite and
+    positive (a weight of the least squares), ``0 < phi < phi_rcp`` and ``eps > 0`` (the
+    domain of Eqs. 6 and 7), and it is not flagged
+    :data:`~wetgran.flags.SHEAR_BANDING` (a banded flow has no homogeneous yield
+    stress).  Other flags do not exclude a point that has a number.
+    """
+    return (math.isfinite(point.sigma_y) and point.sigma_y > 0
+            and math.isfinite(point.sigma_y_err) and point.sigma_y_err > 0
+            and 0.0 < point.phi < phi_rcp and point.eps > 0
+            and SHEAR_BANDING not in point.flags)
+
+
+def value_key(value: float) -> float:
+    """``value`` to 10 significant digits: the key that groups points by ``phi`` or ``eps``."""
+    return float(f"{value:.10g}")
+
+
+@dataclass(frozen=True)
+class GroupFit:
+    """A scaling fit and the keys of the points it used (in their given order)."""
+
+    fit: ScalingFit
+    keys: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class PhaseDiagramFits:
+    """Eqs. 6 and 7 fitted to the points that count (:func:`fit_phase_diagram`).
+
+    Attributes
+    ----------
+    points : tuple[ScalingPoint, ...]
+        The points that count, in their given order.
+    eq7 : GroupFit or None
+        ``B`` of Eq. 7 over all points (at least 2).
+    eq6 : Mapping[float, GroupFit]
+        ``K`` of Eq. 6 by ``eps`` (at least 2 distinct ``phi``).
+    eq7_at_phi : Mapping[float, GroupFit]
+        ``B`` of Eq. 7 at one ``phi`` (at least 2 distinct ``eps``): ``C(phi) = B
+        eq6_scaling(phi)`` of ``sigma_y = C eps**(1/2)`` (paper, Fig. 4).
+    eps_exponent : Mapping[float, GroupFit]
+        ``sigma_y = C eps**a`` by ``phi`` (at least 3 distinct ``eps``).
+    free_exponents, free_exponents_phi_rcp : GroupFit or None
+        Eq. 7 with free exponents, with ``phi_rcp`` fixed or free (None if not asked
+        for or not possible).
+    not_fitted : Mapping[str, str]
+        Why a fit that was attempted is missing, by name (``"eq7"``, ``"eq6@0.01"``,
+        ``"eps_exponent@0.8"``, ``"free_exponents"``, ...).
+    """
+
+    points: tuple[ScalingPoint, ...]
+    eq7: GroupFit | None
+    eq6: Mapping[float, GroupFit]
+    eq7_at_phi: Mapping[float, GroupFit]
+    eps_exponent: Mapping[float, GroupFit]
+    free_exponents: GroupFit | None
+    free_exponents_phi_rcp: GroupFit | None
+    not_fitted: Mapping[str, str]
+
+
+def _groups(points: Sequence[ScalingPoint], attr: str) -> dict[float, list[ScalingPoint]]:
+    groups: dict[float, list[ScalingPoint]] = {}
+    for p in points:
+        groups.setdefault(value_key(getattr(p, attr)), []).append(p)
+    return dict(sorted(groups.items()))
+
+
+def _distinct(points: Sequence[ScalingPoint], attr: str) -> int:
+    return len({value_key(getattr(p, attr)) for p in points})
+
+
+def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, *,
+                      free_exponents: bool = True) -> PhaseDiagramFits:
+    """Fit Eqs. 6 and 7 to the points that count (:func:`counts_in_scaling`).
+
+    Parameters
+    ----------
+    points : sequence of ScalingPoint
+        The measurements; the order is kept within each fit.
+    phi_rcp : float, optional
+        Random close packing of Eqs. 6 and 7 (also the start of the free fit).
+    free_exponents : bool, optional
+        Also fit Eq. 7 with free exponents, with ``phi_rcp`` fixed and free.
+
+    Returns
+    -------
+    PhaseDiagramFits
+        A fit that the points do not allow is missing; one that was attempted and
+        failed is named with its reason in ``not_fitted``.
+    """
+    usable = [p for p in points if counts_in_scaling(p, phi_rcp)]
+    notes: dict[str, str] = {}
+
+    def attempt(name: str, sel: Sequence[ScalingPoint],
+                run: Callable[[list[float], list[float], list[float], list[float]],
+                              ScalingFit]) -> GroupFit | None:
+        try:
+            fit = run([p.phi for p in sel], [p.eps for p in sel], [p.sigma_y for p in sel],
+                      [p.sigma_y_err for p in sel])
+        except (ValueError, RuntimeError) as exc:
+            notes[name] = str(exc).splitlines()[0]
+            return None
+        return GroupFit(fit, tuple(p.key for p in sel))
+
+    eq7 = None
+    if len(usable) >= 2:
+        eq7 = attempt("eq7", usable, lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, phi_rcp))
+    else:
+        notes["eq7"] = f"needs at least 2 points with a yield stress, got {len(usable)}"
+    eq6: dict[float, GroupFit] = {}
+    for e_key, sel in _groups(usable, "eps").items():
+        if _distinct(sel, "phi") >= 2:
+            fit = attempt(f"eq6@{e_key:g}", sel,
+                          lambda ph, ep, s, e: fit_eq6(ph, s, e, phi_rcp))
+            if fit is not None:
+                eq6[e_key] = fit
+    at_phi: dict[float, GroupFit] = {}
+    exponent: dict[float, GroupFit] = {}
+    for p_key, sel in _groups(usable, "phi").items():
+        if _distinct(sel, "eps") >= 2:
+            fit = attempt(f"eq7@{p_key:g}", sel,
+                          lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, phi_rcp))
+            if fit is not None:
+                at_phi[p_key] = fit
+        if _distinct(sel, "eps") >= 3:
+            fit = attempt(f"eps_exponent@{p_key:g}", sel,
+                          lambda ph, ep, s, e: fit_eps_exponent(ep, s, e))
+            if fit is not None:
+                exponent[p_key] = fit
+    free: dict[str, GroupFit | None] = {"free_exponents": None, "free_exponents_phi_rcp": None}
+    if free_exponents:
+        for name, free_rcp in (("free_exponents", False), ("free_exponents_phi_rcp", True)):
+            if not usable:
+                notes[name] = "no point with a yield stress"
+                continue
+            free[name] = attempt(name, usable, lambda ph, ep, s, e, free_rcp=free_rcp:
+                                 fit_eq7_free(ph, ep, s, e, phi_rcp, free_phi_rcp=free_rcp))
+    return PhaseDiagramFits(tuple(usable), eq7, MappingProxyType(eq6),
+                            MappingProxyType(at_phi), MappingProxyType(exponent),
+                            free["free_exponents"], free["free_exponents_phi_rcp"],
+                            MappingProxyType(notes))

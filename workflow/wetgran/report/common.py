@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..constants import PAPER_B, PAPER_B_ERR
 from ..records import Measurement, PhaseDiagram, eq6_or_nan, eq7_basis
-from ..reduce.scaling import ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
+from ..reduce.scaling import ScalingFit, ScalingPoint, fit_phase_diagram
 
 __all__ = [
     "FITTED",
@@ -137,12 +137,6 @@ FROM_FILE = "phase_diagram"
 FITTED = "fitted here"
 
 
-def _fit_points(ms: Sequence[Measurement]) -> list[Measurement]:
-    """Measurements usable in the Eq. 6/7 fits: finite basis and a positive error."""
-    return [m for m in ms if math.isfinite(m.eq7_basis) and math.isfinite(m.sigma_y)
-            and m.has_error]
-
-
 def _prefactor(fit: ScalingFit, source: str = FITTED) -> Prefactor:
     return Prefactor(fit.prefactor, fit.prefactor_err, source, fit.chi2, fit.dof)
 
@@ -198,38 +192,24 @@ def scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> Scaling:
     by_eps = {e: g for e, g in group_by(ms, "eps").items() if len({m.phi for m in g}) >= 2}
     by_phi = {p: g for p, g in group_by(ms, "phi").items()
               if len({m.eps for m in g if m.eps > 0}) >= 2}
+    fits = fit_phase_diagram([ScalingPoint(m.key, m.phi, m.eps, m.sigma_y, m.sigma_y_err,
+                                           m.flags) for m in ms], free_exponents=False)
     K: dict[float, Prefactor] = {}
-    for eps, group in group_by(ms, "eps").items():
+    for eps in group_by(ms, "eps"):
         stored = pd.K_for(eps) if pd is not None else None
-        points = _fit_points(group)
         if stored is not None:
             K[eps] = Prefactor(*stored, FROM_FILE)
-        elif points and len({m.phi for m in group}) >= 2:
-            K[eps] = _prefactor(fit_eq6([m.phi for m in points], [m.sigma_y for m in points],
-                                        [m.sigma_y_err for m in points]))
+        elif eps in fits.eq6:
+            K[eps] = _prefactor(fits.eq6[eps].fit)
     C: dict[float, Prefactor] = {}
-    exponent: dict[float, Prefactor] = {}
-    for phi, group in by_phi.items():
-        points = _fit_points(group)
-        if not points:
-            continue
-        b = fit_eq7([m.phi for m in points], [m.eps for m in points],
-                    [m.sigma_y for m in points], [m.sigma_y_err for m in points])
+    for phi, g in fits.eq7_at_phi.items():
         f = eq6_or_nan(phi)
-        C[phi] = Prefactor(b.prefactor * f, b.prefactor_err * f, FITTED, b.chi2, b.dof)
-        if len({m.eps for m in points}) >= 3:
-            try:
-                a = fit_eps_exponent([m.eps for m in points], [m.sigma_y for m in points],
-                                     [m.sigma_y_err for m in points])
-            except (ValueError, RuntimeError):
-                continue
-            exponent[phi] = Prefactor(a.params["exponent"], a.param_errors["exponent"],
-                                      FITTED, a.chi2, a.dof)
-    points = _fit_points(ms)
-    refit = None
-    if points:
-        refit = _prefactor(fit_eq7([m.phi for m in points], [m.eps for m in points],
-                                   [m.sigma_y for m in points], [m.sigma_y_err for m in points]))
+        C[phi] = Prefactor(g.fit.prefactor * f, g.fit.prefactor_err * f, FITTED, g.fit.chi2,
+                           g.fit.dof)
+    exponent = {phi: Prefactor(g.fit.params["exponent"], g.fit.param_errors["exponent"],
+                               FITTED, g.fit.chi2, g.fit.dof)
+                for phi, g in fits.eps_exponent.items()}
+    refit = _prefactor(fits.eq7.fit) if fits.eq7 is not None else None
     B = refit
     if pd is not None and math.isfinite(pd.B):
         B = Prefactor(pd.B, pd.B_err, FROM_FILE, pd.chi2)
