@@ -812,7 +812,7 @@ class GuardParams(_Section):
         Largest overlap allowed, in units of D (the mean diameter); reported in
         units of s_c.
     guard_drift : float
-        Largest |energy drift| allowed, in F_c D / tau per particle.
+        Largest absolute energy drift allowed, in F_c D / tau per particle.
     guard_window : float
         Time (tau) after the start of a rate before the drift is judged.
     """

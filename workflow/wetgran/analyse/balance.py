@@ -80,7 +80,7 @@ __all__ = [
 ]
 
 BALANCE_TOLERANCE: float = 0.05
-"""Largest |R - 1| beyond :data:`BALANCE_SIGMAS` errors before a rate is flagged."""
+"""Largest ``|R - 1|`` beyond :data:`BALANCE_SIGMAS` errors before a rate is flagged."""
 BALANCE_SIGMAS: float = 2.0
 """Number of standard errors of R added to :data:`BALANCE_TOLERANCE`."""
 

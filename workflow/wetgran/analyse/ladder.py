@@ -36,7 +36,7 @@ AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
 
 DRIFT_LIMIT = 4.0
-"""Largest |difference of the two half-window means| / its error before a rate's
+"""Largest absolute difference of the two half-window means over its error before a rate's
 stationary window is flagged as drifting (``not_stationary``)."""
 
 

@@ -26,17 +26,17 @@ follows the same convention, so ``error**2 ~ var(x) * tau_int / N``.
 
 References
 ----------
-.. [White1997] K. P. White, "An effective truncation heuristic for bias reduction in
-   simulation output", Simulation 69, 323 (1997); MSER-5: White, Cobb & Spratt,
-   Proc. Winter Simulation Conference (2000).
-.. [FP1989] H. Flyvbjerg and H. G. Petersen, "Error estimates on averages of correlated
-   data", J. Chem. Phys. 91, 461 (1989).
-.. [Wolff2004] U. Wolff, "Monte Carlo errors with less errors", Comput. Phys. Commun.
-   156, 143 (2004), Eq. 47.
-.. [Lee2011] R. M. Lee, G. J. Conduit, N. Nemec, P. Lopez Rios and N. D. Drummond,
-   Phys. Rev. E 83, 066706 (2011), Eq. 14.
-.. [Sokal1997] A. D. Sokal, "Monte Carlo methods in statistical mechanics: foundations
-   and new algorithms", in Functional Integration (Springer, 1997), Sec. 3.
+- K. P. White, "An effective truncation heuristic for bias reduction in
+  simulation output", Simulation 69, 323 (1997); MSER-5: White, Cobb & Spratt,
+  Proc. Winter Simulation Conference (2000).
+- H. Flyvbjerg and H. G. Petersen, "Error estimates on averages of correlated
+  data", J. Chem. Phys. 91, 461 (1989).
+- U. Wolff, "Monte Carlo errors with less errors", Comput. Phys. Commun.
+  156, 143 (2004), Eq. 47.
+- R. M. Lee, G. J. Conduit, N. Nemec, P. Lopez Rios and N. D. Drummond,
+  Phys. Rev. E 83, 066706 (2011), Eq. 14.
+- A. D. Sokal, "Monte Carlo methods in statistical mechanics: foundations
+  and new algorithms", in Functional Integration (Springer, 1997), Sec. 3.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def detect_transient(
 ) -> int:
     """Index at which the stationary part of a time series begins (MSER-m rule).
 
-    The marginal standard error rule [White1997]_ chooses the truncation point ``d`` that
+    The marginal standard error rule (White 1997) chooses the truncation point ``d`` that
     minimises the squared standard error of the mean of the retained data,
 
     .. math:: \\mathrm{MSER}(d) = \\frac{1}{(n-d)^2} \\sum_{j=d}^{n-1} (y_j - \\bar y_d)^2,
@@ -157,7 +157,7 @@ def integrated_autocorrelation_time(x: ArrayLike, *, c: float = 5.0) -> float:
 
     .. math:: \\hat\\tau(M) = 1 + 2 \\sum_{t=1}^{M} \\hat\\rho(t)
 
-    is evaluated at the smallest window ``M`` with ``M >= c * tau(M)`` [Sokal1997]_.
+    is evaluated at the smallest window ``M`` with ``M >= c * tau(M)`` (Sokal 1997).
     ``c = 5`` is appropriate for roughly exponential decay; the relative statistical
     error is about ``sqrt(2 (2M + 1) / N)``.  If no window satisfies the condition the
     series is too short for a reliable estimate and ``tau(N - 1)`` is returned.
@@ -248,15 +248,16 @@ def block_average(x: ArrayLike, *, min_blocks: int = 16) -> BlockAverage:
     """Mean and correlation-aware standard error by Flyvbjerg--Petersen blocking.
 
     The series is repeatedly coarse-grained by averaging neighbouring pairs (an odd
-    last sample is dropped) [FP1989]_.  At level ``k`` (block size ``B = 2**k``, ``n_k``
-    blocks) the standard error estimate is ``SE_k = std(y_k, ddof=1) / sqrt(n_k)``; it
-    grows with ``B`` until the blocks are uncorrelated and then plateaus.
+    last sample is dropped; Flyvbjerg and Petersen 1989).  At level ``k`` (block size
+    ``B = 2**k``, ``n_k`` blocks) the standard error estimate is
+    ``SE_k = std(y_k, ddof=1) / sqrt(n_k)``; it grows with ``B`` until the blocks are
+    uncorrelated and then plateaus.
 
     Plateau criterion: the chosen level is the smallest ``B`` with
 
     .. math:: B^3 > 2 N \\left(SE_B / SE_1\\right)^4,
 
-    the optimal block size ``B_opt^3 = 2 N tau_int^2`` of [Wolff2004]_ and [Lee2011]_
+    the optimal block size ``B_opt^3 = 2 N tau_int^2`` of Wolff (2004) and Lee et al. (2011)
     (as in ``pyblock``), which balances the bias ``O(tau/B)`` of too small blocks
     against the noise ``O(sqrt(B/N))`` of too few blocks.  Only levels with at least
     ``min_blocks`` blocks are considered.  If none satisfies the criterion the series

@@ -70,8 +70,8 @@ class VelocityProfile(AnalysisBase):
     nbins
         Number of bins in ``y``.
 
-    Results
-    -------
+    Attributes
+    ----------
     results.y : ndarray
         Bin centres, relative to the bottom of the box.
     results.vx : ndarray
@@ -131,8 +131,8 @@ class Coordination(AnalysisBase):
     s_c
         Rupture distance ``eps / Fc``.
 
-    Results
-    -------
+    Attributes
+    ----------
     results.z_contact : float
         Mean number of touching neighbours (s <= 0) per particle.
     results.z_bridge_max : float
