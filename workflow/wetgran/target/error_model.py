@@ -19,6 +19,7 @@ from typing import Any
 
 from ..params import IntegrationParams, ModelParams, preset
 from ..reduce.offsets import MIN_POINTS
+from .interpolation import TermSurface
 
 ERROR_MODEL_FORMAT = "wetgran-error-model"
 ERROR_MODEL_VERSION = 1
@@ -66,10 +67,14 @@ class ErrorTerm:
         statistics and extrapolation).
     status : str
         ``"measured"`` (at this point; for statistics and extrapolation: by this
-        measurement), ``"estimated"`` (from other points or models; rule in
+        measurement), ``"interpolated"`` (between the calibrated points of the term,
+        inside its calibrated region: :mod:`wetgran.target.interpolation`),
+        ``"estimated"`` (by a conservative rule from other points or models; rule in
         ``source``), or ``"predicted"`` (a planner's prediction before any run).
     source : str
         Where the number comes from, or the rule that estimated it.
+    where : str
+        A short form of ``source`` for a refusal (empty: the status says it).
     """
 
     name: str
@@ -78,6 +83,7 @@ class ErrorTerm:
     source: str
     bias: float = math.nan
     noise: float = math.nan
+    where: str = ""
 
     @property
     def measured(self) -> bool:
@@ -416,33 +422,91 @@ class ErrorModel:
             here = None
             if phi is not None and eps is not None and length is not None:
                 here = next((e for e in points if e.at(phi, eps, length)), None)
+            inter, why = (None, "")
+            if here is None and phi is not None and eps is not None:
+                inter, why = self.interpolated(
+                    "model", [e for e in points if length is None or close(e.length, length)],
+                    phi, eps, "the reference against a converged model")
+            ref_status = "estimated"
             if here is not None:
                 value, noise, ref_measured = here.value, here.noise, here.measured
                 how = (f"measured here, {here.seeds} seeds" if here.measured
                        else "placeholder number, not measured")
+                ref_status = "measured" if here.measured else "estimated"
+            elif inter is not None:
+                value, noise, ref_measured = inter.value, 0.0, False
+                how = inter.source
+                ref_status = "interpolated"
             else:
                 worst = max(points, key=lambda e: e.bound)
                 value, noise, ref_measured = worst.bound, 0.0, False
                 how = (f"estimated: the largest |bias| + noise over its {len(points)} "
-                       f"calibrated point(s), at phi {worst.phi:g}, eps {worst.eps:g}")
+                       f"calibrated point(s), at phi {worst.phi:g}, eps {worst.eps:g}"
+                       + (f"; {why}" if why else ""))
             extra = (f"; with the reference against a converged model, {100 * value:+.2g} "
                      f"+- {100 * noise:.2g} % ({how})")
+            if inter is not None:
+                extra = f"; with {how} (interpolated)"
+            ref_where = (inter.where if inter is not None else
+                         f"the reference against a converged model, {how}")
         else:
             value, noise = float(conv.get("value", 0.0)), abs(float(conv.get("noise", 0.0)))
             ref_measured = bool(conv.get("measured", True))
+            ref_status = "measured" if ref_measured else "estimated"
             extra = (f"; with the reference against a converged model, {100 * value:+.2g} +- "
                      f"{100 * noise:.2g} % ("
                      + ("measured" if ref_measured else "estimated, not measured") + ")")
+            ref_where = extra.removeprefix("; with ")
         measured = self.measured and ref_measured and term.measured
-        return ErrorTerm(term.name, quadrature(term.value, value, noise),
-                         "measured" if measured else "estimated", term.source + extra,
-                         term.bias, term.noise)
+        statuses = {term.status, ref_status if self.measured else "estimated"}
+        status = ("measured" if measured else "estimated" if "estimated" in statuses
+                  else "interpolated")
+        ref = quadrature(value, noise)
+        where = term.where if term.value >= ref else ref_where
+        return ErrorTerm(term.name, quadrature(term.value, value, noise), status,
+                         term.source + extra, term.bias, term.noise, where=where)
 
     def _label(self, measured: bool, what: str) -> tuple[str, str]:
         if measured:
             return "measured", f"{what} (error model)"
         return "estimated", f"{what.replace('measured', 'calibrated')}; placeholder number, " \
             "not measured"
+
+    def interpolated(self, name: str, entries: Sequence[BiasEntry], phi: float, eps: float,
+                     what: str) -> tuple[ErrorTerm | None, str]:
+        """``name`` interpolated at ``(phi, eps)`` from ``entries`` (one box, one ladder),
+        or ``None`` and why not (empty when ``entries`` cannot be interpolated anywhere).
+
+        Inside the calibrated region of the entries (:meth:`TermSurface.outside`) the
+        term is ``exp(mean + latent)`` of :class:`~wetgran.target.interpolation.TermSurface`
+        fitted to their ``sqrt(bias^2 + noise^2)``, *interpolated*; entries with a
+        placeholder number, or fewer than
+        :data:`~wetgran.target.interpolation.MIN_POINTS` of them, are not interpolated.
+        """
+        if not self.measured or any(not e.measured for e in entries):
+            return None, ""
+        surface = TermSurface.fit([(e.phi, e.eps) for e in entries],
+                                  [e.combined for e in entries])
+        if surface is None:
+            return None, ""
+        why = surface.outside(phi, eps)
+        if why is not None:
+            return None, f"not interpolated: {why}"
+        n = len(surface.points)
+        at = f"at phi {phi:g}, eps {eps:g}"
+        if surface.zero:
+            return ErrorTerm(name, 0.0, "interpolated",
+                             f"{what} is zero at all its {n} calibrated points; zero {at}",
+                             where=f"interpolated {at}: zero"), ""
+        pred = surface.predict(phi, eps)
+        factor = math.exp(pred.latent)
+        return ErrorTerm(
+            name, pred.value, "interpolated",
+            f"{what} {at} from its {n} calibrated points (Gaussian process "
+            f"of ln sqrt(bias^2 + noise^2) in ln(phi/(phi_rcp - phi)) and eps^(1/2)), "
+            f"{100 * pred.term:.3g} % x/ {factor:.2f}, counted one standard deviation "
+            f"above", where=f"interpolated {at} from the {n} calibrated points of {what}: "
+                            f"{100 * pred.term:.2g} % x/ {factor:.2f}"), ""
 
     def model_term(self, model: ContactModel, phi: float, eps: float,
                    length: float) -> ErrorTerm | None:
@@ -461,9 +525,13 @@ class ErrorModel:
                                               f"phi {phi:g}, eps {eps:g}, L {length:g}, "
                                               f"{e.seeds} seeds")
                     return ErrorTerm("model", e.combined, status, src, e.value, e.noise)
+            here = [e for e in model.bias if close(e.length, length)]
+            term, why = self.interpolated("model", here, phi, eps, f"model {model.name}")
+            if term is not None:
+                return term
             return _bound_term("model", model.bias,
                                f"largest |bias| + noise of model {model.name} over its "
-                               f"{len(model.bias)} calibrated point(s)")
+                               f"{len(model.bias)} calibrated point(s)", why)
         near = [m for m in self.models
                 if m.bias and m.stable and close(m.exponent, model.exponent)]
         if not near:
@@ -496,10 +564,16 @@ class ErrorModel:
                 return ErrorTerm("finite_size", e.combined, status, src, e.value, e.noise)
         nearest = max(e.length for e in below)
         group = [e for e in below if close(e.length, nearest)]
+        why = ""
+        if close(nearest, length):
+            term, why = self.interpolated("finite_size", group, phi, eps,
+                                          f"the finite-size bias of L {length:g}")
+            if term is not None:
+                return term
         rule = ("at this length" if close(nearest, length)
                 else f"at the nearest calibrated length below, L {nearest:g}")
         return _bound_term("finite_size", group, f"largest |bias| + noise over the "
-                           f"{len(group)} calibrated point(s) {rule}")
+                           f"{len(group)} calibrated point(s) {rule}", why)
 
     def protocol_term(self, strain: float, transient: float, phi: float, eps: float,
                       length: float, adaptive: bool = False) -> ErrorTerm:
@@ -537,8 +611,12 @@ class ErrorModel:
                 return ErrorTerm("protocol", e.combined, status, src, e.value, e.noise)
         what = f"ladder strain {strain:g}, transient {transient:g}"
         if mine:
+            here = [e for e in mine if close(e.length, length)]
+            term, why = self.interpolated("protocol", here, phi, eps, f"the {what}")
+            if term is not None:
+                return term
             return _bound_term("protocol", mine, f"largest |bias| + noise of the {what} over "
-                               f"its {len(mine)} calibrated point(s)")
+                               f"its {len(mine)} calibrated point(s)", why)
         ladders = {(e.strain_per_rate, e.transient_strain) for e in self.ladder_bias} | {ref}
         s, t = min(ladders, key=lambda lt: (round(abs(math.log(lt[0] / strain)), 9), lt[0],
                                             abs(lt[1] - transient)))
@@ -587,14 +665,20 @@ class ErrorModel:
         return value, f"{how}, scaled to strain {strain:g} per rate as 1/sqrt(strain)"
 
 
-def _bound_term(name: str, entries: Sequence[BiasEntry], rule: str) -> ErrorTerm:
-    """The *estimated* term ``max(|bias| + noise)`` over ``entries``, with its rule."""
+def _bound_term(name: str, entries: Sequence[BiasEntry], rule: str,
+                why: str = "") -> ErrorTerm:
+    """The *estimated* term ``max(|bias| + noise)`` over ``entries``, with its rule and, if
+    given, why it was not interpolated."""
     worst = max(entries, key=lambda e: e.bound)
     against = f", against L {worst.against:g}" if math.isfinite(worst.against) else ""
     placeholder = "" if worst.measured else " (placeholder number, not measured)"
+    largest = f"at phi {worst.phi:g}, eps {worst.eps:g}, L {worst.length:g}{against}"
+    reason = f"; {why}" if why else ""
     return ErrorTerm(name, worst.bound, "estimated",
-                     f"estimated: {rule} (largest at phi {worst.phi:g}, eps {worst.eps:g}, "
-                     f"L {worst.length:g}{against}){placeholder}", worst.value, worst.noise)
+                     f"estimated: {rule} (largest {largest}){placeholder}{reason}",
+                     worst.value, worst.noise,
+                     where=f"estimated: the largest |bias| + noise of its {len(entries)} "
+                           f"calibrated point(s), {largest}{reason}")
 
 
 def load_error_model(path: str | Path | None = None) -> ErrorModel:

@@ -692,14 +692,19 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
     floor = quadrature(model.value, fs.value, prot)
     if floor < target:
         return
+    def cause(what: str, term: ErrorTerm) -> str:
+        # a measured term says so; another names the rule or the interpolation behind it
+        how = term.where if term.where and term.status != "measured" else term.status
+        return f"{what} error {100 * term.value:.2g} % ({how})"
+
     causes = []
     if set(ContactModel.SETTINGS) & set(fixed) or model.value >= max(fs.value, prot):
-        causes.append(f"model error {100 * model.value:.2g} % ({model.status})")
+        causes.append(cause("model", model))
     if "length" in fixed or fs.value > max(model.value, prot):
-        causes.append(f"finite-size error {100 * fs.value:.2g} % ({fs.status})")
+        causes.append(cause("finite-size", fs))
     if protocol is not None and ({"strain_per_rate", "transient_strain", "preset"} & set(fixed)
                                  or prot > max(model.value, fs.value)):
-        causes.append(f"protocol error {100 * prot:.2g} % ({protocol.status})")
+        causes.append(cause("protocol", protocol))
     fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length",
                                                 "strain_per_rate", "transient_strain",
                                                 "preset") if k in fixed]
