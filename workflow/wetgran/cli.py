@@ -63,7 +63,8 @@ def _progress(quiet: bool) -> Any:
 
 def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[float],
                   default_out: str) -> Any:
-    from .measure import StatePoint, sweep
+    from .orchestrate.measure import sweep
+    from .results.schema import StatePoint
 
     length = float(opts.get("length", 20.0))
     n_seeds, first = int(opts.get("seeds", 1)), int(opts.get("first_seed", 1))

@@ -2,7 +2,8 @@
 
 A module left at its old path names the moved module and calls :func:`forward`: it
 warns once, at the first import of the old path, and every name of the old module
-resolves to the one of the moved module.
+resolves to the one of the moved module.  A module that stays but some of whose names
+moved calls :func:`forward_names`: each use of such a name warns.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any
 
-__all__ = ["forward"]
+__all__ = ["forward", "forward_names"]
 
 
 def forward(module: ModuleType, old: str, note: str = "",
@@ -44,6 +45,36 @@ def forward(module: ModuleType, old: str, note: str = "",
         for held in (module, *also):
             if hasattr(held, name):
                 return getattr(held, name)
+        raise AttributeError(f"module {old!r} has no attribute {name!r}")
+
+    return getattr_moved
+
+
+def forward_names(module: ModuleType, old: str, names: Sequence[str]) -> Callable[[str], Any]:
+    """The ``__getattr__`` of a module ``old`` whose ``names`` moved to ``module``.
+
+    Parameters
+    ----------
+    module
+        The module that holds the names now.
+    old
+        The module they were in, e.g. ``"wetgran.measure"``.
+    names
+        The names that moved.
+
+    Returns
+    -------
+    callable
+        A module-level ``__getattr__`` (PEP 562) that warns at each use of one of
+        ``names`` and resolves it in ``module``.
+    """
+    moved = frozenset(names)
+
+    def getattr_moved(name: str) -> Any:
+        if name in moved:
+            warnings.warn(f"{old}.{name} is deprecated: import it from {module.__name__}",
+                          DeprecationWarning, stacklevel=2)
+            return getattr(module, name)
         raise AttributeError(f"module {old!r} has no attribute {name!r}")
 
     return getattr_moved

@@ -80,7 +80,7 @@ its history; its offsets stay (they are measured stresses).  No time series is
 exported; the file stays at a few kB per point.
 
 :func:`load_phase_json` reads such a document back into the objects of
-:mod:`wetgran.records` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
+:mod:`wetgran.results.schema` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
 """
 
 

@@ -1,4 +1,4 @@
-"""Reading a phase-diagram document back into the objects of :mod:`wetgran.records`.
+"""Reading a phase-diagram document back into the objects of :mod:`wetgran.results.schema`.
 
 :func:`load_phase_json` gives what :mod:`wetgran.report` draws
 (``wetgran report FILE.json``); :func:`read_document` reads and checks the JSON.
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..records import Measurement, PhaseDiagram, RunInfo
+from ..results.schema import Measurement, PhaseDiagram, RunInfo
 from ..storage import ResultsFileError
 from .common import FORMAT, FORMAT_VERSION, number
 
@@ -34,17 +34,17 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class PhaseJSON:
-    """A phase-diagram document read back into the objects of :mod:`wetgran.records`.
+    """A phase-diagram document read back into the objects of :mod:`wetgran.results.schema`.
 
     Attributes
     ----------
     path : Path
     document : dict
         The parsed JSON.
-    measurements : list[wetgran.records.Measurement]
-    phase_diagram : wetgran.records.PhaseDiagram or None
+    measurements : list[wetgran.results.schema.Measurement]
+    phase_diagram : wetgran.results.schema.PhaseDiagram or None
         Eq. 7 ``B`` and Eq. 6 ``K`` of ``fits`` (None if Eq. 7 was not fitted).
-    runs : list[wetgran.records.RunInfo]
+    runs : list[wetgran.results.schema.RunInfo]
     """
 
     path: Path
@@ -67,7 +67,8 @@ def tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
     tree: dict[str, Any] = {
         "phi": entry["phi"], "eps": entry["eps"], "length": entry["length"],
         "n_seeds": entry.get("n_seeds", len(entry.get("run_ids", []))),
-        "run_ids": list(entry.get("run_ids", [])), "flags": list(entry.get("flags", [])),
+        "run_ids": list(entry.get("run_ids", [])), "seeds": list(entry.get("seeds", [])),
+        "flags": list(entry.get("flags", [])),
         "sigma_y": number(entry.get("sigma_y")), "sigma_y_err": number(entry.get("sigma_y_err")),
         **{n: number(entry.get("principal", {}).get(n))
            for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
@@ -153,7 +154,8 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
     if isinstance(eq7, Mapping):
         k = {float(e): (number(f["params"]["prefactor"]), number(f["errors"]["prefactor"]))
              for e, f in (fits.get("eq6") or {}).items()}
-        pd = PhaseDiagram(number(eq7["params"]["prefactor"]), number(eq7["errors"]["prefactor"]),
-                          number(eq7.get("chi2")), k)
+        pd = PhaseDiagram(B=number(eq7["params"]["prefactor"]),
+                          B_err=number(eq7["errors"]["prefactor"]), chi2=number(eq7.get("chi2")),
+                          K=k)
     ms = sorted(measurements, key=lambda m: (m.phi, m.eps, m.length, m.key))
     return PhaseJSON(source, doc, ms, pd, runs)

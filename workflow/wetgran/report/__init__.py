@@ -59,15 +59,14 @@ from pathlib import Path
 
 from ..constants import PAPER_B, PAPER_B_ERR
 from ..phase_data import load_phase_json
-from ..records import (
+from ..results.read import load_measurements, read_results
+from ..results.schema import (
     MODEL_ALIASES,
     PHASE_DIAGRAM,
     ComponentFit,
     Measurement,
     PhaseDiagram,
     RunInfo,
-    load_measurements,
-    read_results,
 )
 from ..storage import ResultsFile
 from .common import Prefactor, eq7_prediction, format_pm, scaling

@@ -12,8 +12,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..constants import PAPER_B, PAPER_B_ERR
-from ..records import Measurement, PhaseDiagram, eq6_or_nan, eq7_basis
 from ..reduce.scaling import ScalingFit, fit_eps_exponent, fit_eq6, fit_eq7
+from ..results.schema import Measurement, PhaseDiagram, eq6_or_nan, eq7_basis
 
 __all__ = [
     "FITTED",

@@ -21,9 +21,9 @@ from numpy.typing import ArrayLike
 from ..analyse.balance import BALANCE_TOLERANCE
 from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from ..flags import SHEAR_BANDING
-from ..records import ComponentFit, FloatArray, Measurement, eq6_or_nan
 from ..reduce.scaling import eq6_scaling
 from ..reduce.stress import COMPONENTS, YieldStress, yield_stress
+from ..results.schema import ComponentFit, FloatArray, Measurement, eq6_or_nan
 from ..storage import ResultsFile
 from .common import Scaling, format_pm, group_by, is_flagged
 

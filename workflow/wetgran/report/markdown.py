@@ -15,8 +15,8 @@ from typing import Any
 from ..analyse.balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
 from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from ..phase_data import scaling_fits
-from ..records import Measurement, PhaseDiagram, RunInfo
 from ..reduce.stress import COMPONENTS
+from ..results.schema import Measurement, PhaseDiagram, RunInfo
 from .common import Prefactor, Scaling, eq7_prediction, format_pm, is_flagged
 
 __all__ = ["free_exponent_section", "markdown_text"]

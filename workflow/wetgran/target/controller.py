@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from ..flags import SHEAR_BANDING, is_no_plateau, is_target_not_met, target_not_met
-from ..measure import Measurement, StatePoint, aggregate, json_safe, run_all
+from ..orchestrate.aggregate import aggregate
+from ..orchestrate.measure import run_all
 from ..params import LadderParams, RunParams
 from ..reduce.offsets import fit_offset
 from ..reduce.stress import COMPONENTS, yield_stress
+from ..results.schema import Measurement, StatePoint, json_safe
 from ..storage import ResultsFile
 from ..versions import versions
 from .error_model import MIN_RATES, SYSTEMATIC_TERMS, TERMS, ErrorModel, ErrorTerm, quadrature
@@ -204,12 +206,12 @@ def extrapolation_change(m: Measurement) -> tuple[float, float]:
     if rates.size < MIN_RATES or not m.fits:
         return math.inf, math.inf
     try:
-        full = {c: (m.fits[c].offset, 0.0) for c in COMPONENTS}
+        full = {c: (m.fits[c].fit_offset, 0.0) for c in COMPONENTS}
         cut = {}
         for c in COMPONENTS:
             mean, err = m.curves[c]
             fit = fit_offset(rates[:-1], mean[:-1], err[:-1], models=[m.fits[c].model])
-            extra = fit.offset_err**2 - m.fits[c].offset_err**2
+            extra = fit.offset_err**2 - m.fits[c].fit_offset_err**2
             cut[c] = (fit.offset, math.sqrt(max(extra, 0.0)) if math.isfinite(extra)
                       else math.inf)
         s_full = yield_stress(full).sigma_y
@@ -464,7 +466,7 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
 
 def _extend(active: Sequence[_Track], results: ResultsFile, **kw: Any) -> None:
     """Extend every seed of the tracks that add a rate, one call per new rate."""
-    from ..measure import extend_runs
+    from ..orchestrate.measure import extend_runs
 
     by_rate: dict[float, list[_Track]] = {}
     for t in active:

@@ -14,7 +14,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ..measure import StatePoint, json_safe
 from ..params import (
     IntegrationParams,
     LadderParams,
@@ -24,6 +23,7 @@ from ..params import (
     n_particles,
     preset,
 )
+from ..results.schema import StatePoint, json_safe
 from .error_model import (
     MIN_RATES,
     PRECISION_TERMS,

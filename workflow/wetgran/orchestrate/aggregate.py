@@ -1,0 +1,194 @@
+"""Stored runs of one state point -> its :class:`~wetgran.results.schema.Measurement`.
+
+:func:`aggregate` averages the runs of a point over seeds, fits the offsets at
+vanishing shear rate (:mod:`wetgran.reduce.offsets`) with their bootstrap over seeds,
+turns them into the principal stresses (Eq. 1) and the von Mises yield stress (Eq. 2,
+:mod:`wetgran.reduce.stress`), combines the energy balance of every rate
+(:mod:`wetgran.analyse.balance`) and sets the flags: no yield stress without a plateau,
+with shear banding or with a run stopped by a run guard.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from ..analyse.balance import NO_SERIES, combine_seeds, energy_balance
+from ..analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT
+from ..constants import PHI_SHEAR_BANDS
+from ..flags import (
+    BOOTSTRAP_FAILED,
+    LOW_PHI,
+    NO_PLATEAU,
+    SHEAR_BANDING,
+    energy_imbalance,
+    not_stationary,
+    of_component,
+)
+from ..params import RunParams
+from ..reduce.offsets import bootstrap_offsets, fit_offset
+from ..reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
+from ..results.schema import CURVES, ComponentFit, Measurement, StatePoint
+from ..simulate.series import Violation
+from ..storage import ResultsFile
+
+__all__ = ["aggregate", "run_balance"]
+
+
+def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np.ndarray,
+                                                                   tuple[str, ...]]:
+    """Per-rate energy ratios and errors of a stored run, and the missing terms.
+
+    Read from the run's summary; a run stored before the energy balance existed
+    gets it from its stored series over the same windows, with the terms those
+    series allow (see :func:`wetgran.analyse.balance.energy_balance`); a run without
+    stored series gets NaN.
+    """
+    summary = data["summary"]
+    if BALANCE_KEYS["ratio"] in summary:
+        missing = str(summary.get("energy_missing", ""))
+        return (np.asarray(summary[BALANCE_KEYS["ratio"]], dtype=float),
+                np.asarray(summary[BALANCE_KEYS["error"]], dtype=float),
+                tuple(m for m in missing.split(",") if m))
+    if "series" not in data:  # nothing to compute it from
+        nan = np.full(len(params.ladder.rates), np.nan)
+        return nan, nan.copy(), (NO_SERIES,)
+    ratios, errors, missing_terms = [], [], set()
+    for key in sorted(data["series"]):
+        group = data["series"][key]
+        sample_dt = params.ladder.sample_interval(params.integration.dt_at(float(group["rate"])))
+        start = int(group["start_index"])
+        window = {k: v[start:] for k, v in group.items() if isinstance(v, np.ndarray)}
+        b = energy_balance(window, rate=float(group["rate"]), area=params.system.length**2,
+                           sample_dt=sample_dt, eps=params.model.eps)
+        ratios.append(b.ratio)
+        errors.append(b.error)
+        missing_terms.update(b.missing)
+    return np.array(ratios), np.array(errors), tuple(sorted(missing_terms))
+
+
+def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile, *,
+              n_boot: int = 200, rng_seed: int = 12345) -> Measurement:
+    """Seed averages, offsets and the yield stress of the stored runs of one point.
+
+    Runs stopped by a run guard are left out of every average; if there is
+    one, the measurement has no yield stress (NaN offsets and ``sigma_y``), a
+    flag ``unstable: <reason> at step <N>`` per failed run and their details in
+    ``extra["failed_runs"]``.
+    """
+    stored = [results.read_run(p.run_id)["data"] for p in runs]
+    failed = [{"seed": p.system.seed, "run_id": p.run_id, **s["failure"]}
+              for p, s in zip(runs, stored, strict=True) if s.get("status") == "failed"]
+    if not failed:
+        return _aggregate_stable(point, runs, stored, n_boot=n_boot, rng_seed=rng_seed)
+    stable = [(p, s) for p, s in zip(runs, stored, strict=True) if s.get("status") != "failed"]
+    if stable:
+        m = _aggregate_stable(point, [p for p, _ in stable], [s for _, s in stable],
+                              n_boot=n_boot, rng_seed=rng_seed)
+    else:
+        m = _unmeasured(point, runs[0], stored[0])
+    flags = list(dict.fromkeys(Violation.from_dict(f).flag for f in failed))
+    nan = float("nan")
+    return replace(
+        m, run_ids=tuple(p.run_id for p in runs), seeds=tuple(p.system.seed for p in runs),
+        fits={c: replace(f, offset=nan, offset_err=nan) for c, f in m.fits.items()},
+        offsets={c: (nan, nan) for c in COMPONENTS},
+        yield_stress=YieldStress(nan, nan, nan, nan, nan, nan),
+        flags=(*flags, *m.flags), extra={**m.extra, "failed_runs": failed})
+
+
+def _unmeasured(point: StatePoint, run: RunParams, data: dict[str, Any]) -> Measurement:
+    """A measurement of which every run failed: NaN curves, no fits."""
+    rates = np.asarray(run.ladder.rates, dtype=float)
+    nan = np.full(rates.size, np.nan)
+    return Measurement(point=point, run_ids=(), seeds=(), rates=rates,
+                       curves={name: (nan, nan) for name in CURVES}, fits={}, offsets={},
+                       yield_stress=YieldStress(*(float("nan"),) * 6), flags=(),
+                       extra={"phi_realised": float(data["phi_realised"]),
+                              "n_atoms": int(data["n_atoms"])})
+
+
+def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
+                      stored: Sequence[dict[str, Any]], *, n_boot: int,
+                      rng_seed: int) -> Measurement:
+    """:func:`aggregate` of runs that all finished."""
+    rates = np.asarray(stored[0]["summary"]["rate"], dtype=float)
+    per_seed = {name: np.array([s["summary"][name] for s in stored]) for name in CURVES}
+    per_seed_err = {name: np.array([s["summary"][f"{name}_err"] for s in stored])
+                    for name in CURVES}
+    curves = {}
+    for name in CURVES:
+        mean, err = seed_average(per_seed[name], per_seed_err[name], floor=True)
+        curves[name] = (np.atleast_1d(mean), np.atleast_1d(err))
+
+    flags: list[str] = []
+    fits, offsets = {}, {}
+    rng = np.random.default_rng(rng_seed)
+    for comp in COMPONENTS:
+        mean, err = curves[comp]
+        fit = fit_offset(rates, mean, err)
+        fits[comp] = fit
+        flags += [of_component(comp, f) for f in fit.flags]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                value, boot_err = bootstrap_offsets(
+                    rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
+                    models=[fit.model])
+        except RuntimeError:  # most replicas could not be fitted
+            value, boot_err = fit.offset, float("nan")
+            flags.append(of_component(comp, BOOTSTRAP_FAILED))
+        # the bootstrap over a few seeds is coarse: never report less than the
+        # fit's own error of the offset
+        err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
+        offsets[comp] = (float(value), float(err))
+    ys = yield_stress(offsets)
+    no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
+    banded = any(bool(p["banded"]) for s in stored for p in s.get("profile", {}).values())
+    extra_ys: dict[str, Any] = {}
+    if no_plateau or banded:
+        # without a plateau there is no offset to extrapolate to; a flow that
+        # splits into shear bands has no single yield stress (it depends on
+        # history, paper Fig. 3): report none, keep the extrapolation in extra
+        extra_ys = {"extrapolated_sigma_y": ys.sigma_y,
+                    "extrapolated_offsets": {c: offsets[c][0] for c in COMPONENTS}}
+        nan = float("nan")
+        for c in no_plateau:
+            offsets[c] = (nan, nan)
+        ys = YieldStress(nan, nan, nan, nan, nan, nan)
+
+    if point.phi < PHI_SHEAR_BANDS:
+        flags.append(LOW_PHI)
+    for s in stored:
+        drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))
+        for k in np.flatnonzero(drift > DRIFT_LIMIT):
+            flag = not_stationary(rates[k])
+            if flag not in flags:
+                flags.append(flag)
+    balances = [run_balance(s, p) for s, p in zip(stored, runs, strict=True)]
+    energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
+                           [b[2] for b in balances])
+    flags += [energy_imbalance(b.rate) for b in energy if b.flagged]
+    if banded:
+        flags.append(SHEAR_BANDING)
+    extra: dict[str, Any] = {
+        **extra_ys,
+        "phi_realised": float(stored[0]["phi_realised"]),
+        "n_atoms": int(stored[0]["n_atoms"]),
+        "T_G": [float(v) for v in curves["T_G"][0]],
+        "bridges_per_particle": [float(v) / 2 for v in curves["z_bridge"][0]],
+        "rupture_rate": [float(np.mean([s["summary"]["rupture_rate"][k] for s in stored]))
+                         for k in range(rates.size)],
+    }
+    return Measurement(point=point, run_ids=tuple(p.run_id for p in runs),
+                       seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
+                       fits={c: ComponentFit.of_fit(c, f, offsets[c]) for c, f in fits.items()},
+                       offsets=offsets, yield_stress=ys, flags=tuple(flags),
+                       energy_balance=energy, extra=extra)
+
+
