@@ -19,7 +19,7 @@ def tiny() -> dict[str, object]:
 @pytest.fixture
 def count_runs(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     """Seeds of the runs computed from now on (in-process): wraps ``execute_run``."""
-    import wetgran.measure as wm
+    import wetgran.orchestrate.executor as wm
 
     calls: list[int] = []
     real = wm.execute_run

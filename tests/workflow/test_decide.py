@@ -23,7 +23,7 @@ import pytest
 
 import wetgran.target.controller as controller
 from test_target import ERROR_MODEL, POINT
-from wetgran.measure import Measurement, StatePoint
+from wetgran.results.schema import ComponentFit, Measurement, StatePoint
 from wetgran.reduce import offsets
 from wetgran.reduce.stress import COMPONENTS, YieldStress
 from wetgran.storage import ResultsFile
@@ -290,7 +290,9 @@ def test_extrapolation_change_noise_rule() -> None:
     assert fits["Sxy"].offset == pytest.approx(1.1)
     assert fits["Sxy"].offset_err == pytest.approx(math.sqrt(0.015))
     m = Measurement(point=StatePoint(*POINT, 6.0), run_ids=(), seeds=(1, 2, 3), rates=rates,
-                    curves=curves, fits=fits, offsets={},
+                    curves=curves,
+                    fits={c: ComponentFit.of_fit(c, f, (math.nan, math.nan))
+                          for c, f in fits.items()}, offsets={},
                     yield_stress=YieldStress(*(math.nan,) * 6), flags=())
     change, noise = controller.extrapolation_change(m)
     assert change == pytest.approx(0.1 / 1.1, rel=1e-9)

@@ -268,7 +268,7 @@ def test_failed_run_is_stored_and_not_rerun(tmp_path: Path, tiny: dict[str, obje
 def test_sweep_carries_on_past_a_failed_point(tmp_path: Path, tiny: dict[str, object],
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """One point's runs break a (tight) overlap bound; the other point is measured."""
-    import wetgran.measure as wm
+    import wetgran.orchestrate.executor as wm
 
     real = wm.run_ladder
 

@@ -18,11 +18,13 @@ MOVED = {
     "wetgran.trajectory": "wetgran.analyse.trajectory",
     "wetgran.stress": "wetgran.reduce.stress",
     "wetgran.fitting": "wetgran.reduce.offsets",
+    "wetgran.records": "wetgran.results.schema",
 }
 """Old path -> new path of every module that moved (``wetgran.fitting``: split into
-``wetgran.reduce.offsets`` and ``wetgran.reduce.scaling``)."""
+``wetgran.reduce.offsets`` and ``wetgran.reduce.scaling``; ``wetgran.records``: into
+``wetgran.results.schema`` and ``wetgran.results.read``)."""
 
-SPLIT = {"wetgran.fitting": "wetgran.reduce.scaling"}
+SPLIT = {"wetgran.fitting": "wetgran.reduce.scaling", "wetgran.records": "wetgran.results.read"}
 """Old path -> the further module that holds the rest of its names."""
 
 
@@ -63,6 +65,33 @@ if rest is not None:
     rest = importlib.import_module(rest)
     assert all(getattr(old, name) is getattr(rest, name) for name in rest.__all__)
     assert set(rest.__all__) <= set(old.__all__)
+"""
+    res = _python(code)
+    assert res.returncode == 0, res.stderr
+
+
+MOVED_NAMES = {"wetgran.measure": ("wetgran.results.schema",
+                                   ("Measurement", "PhaseDiagram", "json_safe"))}
+"""Module that stays -> where some of its names went, and those names."""
+
+
+@pytest.mark.parametrize(("old", "moved"), sorted(MOVED_NAMES.items()))
+def test_a_moved_name_warns_and_the_rest_does_not(old: str,
+                                                   moved: tuple[str, tuple[str, ...]]) -> None:
+    new, names = moved
+    code = f"""
+import importlib, warnings
+warnings.simplefilter("error", DeprecationWarning)
+old = importlib.import_module({old!r})
+new = importlib.import_module({new!r})
+stays = [getattr(old, name) for name in old.__all__]  # no warning
+for name in {names!r}:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        value = getattr(old, name)
+    assert value is getattr(new, name)
+    assert any(issubclass(w.category, DeprecationWarning) and {new!r} in str(w.message)
+               for w in caught), [str(w.message) for w in caught]
 """
     res = _python(code)
     assert res.returncode == 0, res.stderr

@@ -85,7 +85,7 @@ def test_concurrent_sweeps_share_a_file(tmp_path: Path, tiny: dict[str, object],
     computes (a deterministic run, same id): the sweep must neither fail nor
     store it twice, and must skip the second run, stored before its turn.
     """
-    import wetgran.measure as wm
+    import wetgran.orchestrate.executor as wm
 
     out = tmp_path / "shared.h5"
     point = StatePoint(0.8, 0.01, 6.0)
@@ -165,7 +165,7 @@ def test_runs_on_a_dask_cluster(tmp_path: Path, tiny: dict[str, object]) -> None
 
 def test_unreachable_dask_scheduler(tmp_path: Path, tiny: dict[str, object],
                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    import wetgran.measure as wm
+    import wetgran.orchestrate.executor as wm
 
     monkeypatch.setattr(wm, "DASK_CONNECT_TIMEOUT", 2.0)
     with pytest.raises(RuntimeError, match="cannot reach the Dask scheduler"):

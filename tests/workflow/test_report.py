@@ -318,17 +318,17 @@ def test_principal_path_is_eq1_rate_by_rate() -> None:
     """Fig. 1's points: the principal stresses of the components at each rate, with the
     errors of a pure shear state known by hand (sigma_1,2 = +-|Sxy|, error of sigma_1 =
     sqrt(e_xx^2/4 + e_yy^2/4 + e_xy^2))."""
-    from wetgran.records import Measurement  # noqa: PLC0415
     from wetgran.reduce.stress import YieldStress  # noqa: PLC0415
+    from wetgran.results.schema import Measurement, StatePoint  # noqa: PLC0415
 
     nan = math.nan
-    m = Measurement(key="k", phi=0.8, eps=0.01, length=20.0, n_seeds=2, run_ids=(),
-                    flags=(), stress=YieldStress(nan, nan, nan, nan, nan, nan),
-                    rate=np.array([0.1, 0.01]),
-                    values={"Sxx": np.array([0.0, 0.3]), "Syy": np.array([0.0, 0.1]),
-                            "Sxy": np.array([-0.2, 0.0])},
-                    errors={"Sxx": np.array([0.02, 0.01]), "Syy": np.array([0.04, 0.01]),
-                            "Sxy": np.array([0.01, 0.01])}, fits={})
+    m = Measurement(point=StatePoint(0.8, 0.01, 20.0), key="k", n_seeds=2, run_ids=(),
+                    seeds=(), flags=(), yield_stress=YieldStress(nan, nan, nan, nan, nan, nan),
+                    rates=np.array([0.1, 0.01]),
+                    curves={"Sxx": (np.array([0.0, 0.3]), np.array([0.02, 0.01])),
+                            "Syy": (np.array([0.0, 0.1]), np.array([0.04, 0.01])),
+                            "Sxy": (np.array([-0.2, 0.0]), np.array([0.01, 0.01]))},
+                    fits={}, offsets={})
     shear, normal = report_module.principal_path(m)
     assert (shear.sigma1, shear.sigma2) == pytest.approx((0.2, -0.2))
     assert shear.sigma1_err == pytest.approx(math.sqrt(0.02**2 / 4 + 0.04**2 / 4 + 0.01**2))

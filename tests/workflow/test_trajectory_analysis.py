@@ -101,7 +101,7 @@ create_box 1 box
 
 
 def analyse(path: Path, analysis: type, *args: Any, **kwargs: Any) -> Any:
-    """Run ``analysis`` on the dump at ``path`` as :func:`wetgran.measure._profiles` does."""
+    """Run ``analysis`` on the dump at ``path`` as :func:`wetgran.orchestrate.executor._profiles` does."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return analysis(tj.load_dump(path), *args, **kwargs).run()
@@ -116,7 +116,7 @@ BOX_LO, BOX_HI = (-1.0, 2.0), (7.0, 10.0)
 """Box of the profile tests: 8 x 8, bottom at y = 2 (bin centres are relative to it)."""
 
 NBINS = 8
-"""Bins of the profile, as :func:`wetgran.measure._profiles` uses."""
+"""Bins of the profile, as :func:`wetgran.orchestrate.executor._profiles` uses."""
 
 OFFSETS = (-0.35, -0.2, -0.05, 0.05, 0.2, 0.35)
 """Positions of the disks of a bin relative to its centre, in bin heights:

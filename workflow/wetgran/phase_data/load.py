@@ -77,6 +77,8 @@ def tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
         tree[name] = arr(values)
     tree["fits"] = {c: {"model": f["model"], "offset": number(f.get("offset")),
                         "offset_err": number(f.get("offset_err")),
+                        "fit_offset_err": number(f.get("fit_offset_err")),
+                        "reduced_chi2": number(f.get("reduced_chi2")),
                         "params": {k: number(v) for k, v in f.get("params", {}).items()},
                         "flags": list(f.get("flags", []))}
                     for c, f in entry.get("fits", {}).items()}
