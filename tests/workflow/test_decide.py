@@ -23,9 +23,9 @@ import pytest
 
 import wetgran.target.controller as controller
 from test_target import ERROR_MODEL, POINT
-from wetgran.results.schema import ComponentFit, Measurement, StatePoint
 from wetgran.reduce import offsets
 from wetgran.reduce.stress import COMPONENTS, YieldStress
+from wetgran.results.schema import ComponentFit, Measurement, StatePoint
 from wetgran.storage import ResultsFile
 from wetgran.target import MAX_ROUNDS, ErrorModel, Plan, Round, plan
 

@@ -16,14 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 from wetgran.orchestrate.aggregate import aggregate
 from wetgran.orchestrate.measure import measure, run_params
 from wetgran.phase_data import load_phase_json
-from wetgran.phase_data.load import tree_of
 from wetgran.results.schema import Measurement, PhaseDiagram, StatePoint
 from wetgran.storage import ResultsFile
-
-from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "data" / "phase_diagram.json"
 POINT = StatePoint(0.8, 0.01, 6.0)

@@ -101,7 +101,8 @@ create_box 1 box
 
 
 def analyse(path: Path, analysis: type, *args: Any, **kwargs: Any) -> Any:
-    """Run ``analysis`` on the dump at ``path`` as :func:`wetgran.orchestrate.executor._profiles` does."""
+    """Run ``analysis`` on the dump at ``path`` as
+    :func:`wetgran.orchestrate.executor._profiles` does."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return analysis(tj.load_dump(path), *args, **kwargs).run()
