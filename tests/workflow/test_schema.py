@@ -160,3 +160,23 @@ def test_the_phase_diagram_round_trips(tree: dict[str, Any]) -> None:
     pd = PhaseDiagram.from_tree(tree)
     assert pd.to_tree() == tree
     assert pd.K_for(0.01) == (1.5, 0.25)
+
+
+def test_a_measurement_with_a_failed_run_keeps_its_fits_without_offsets(
+        measured: dict[int, tuple[Path, Measurement]], tmp_path: Path) -> None:
+    """Two finished runs and a failed one: the fits of the two, every offset NaN."""
+    path, m = measured[0]
+    copy = tmp_path / "mixed.h5"
+    copy.write_bytes(path.read_bytes())
+    rf = ResultsFile(copy)
+    runs = [run_params(POINT, s, TINY_LADDER, TINY_MODEL, TINY_INTEGRATION) for s in (1, 2, 3)]
+    rf.add_run(runs[2].run_id, runs[2].to_dict(), {
+        "status": "failed", "n_atoms": 40, "phi_realised": 0.8,
+        "failure": {"check": "overlap", "reason": "max overlap 0.2 > 0.1", "step": 100,
+                    "rate": 0.1}})
+    mixed = aggregate(POINT, runs, rf, n_boot=50)
+    assert sorted(mixed.fits) == sorted(m.fits) and mixed.n_seeds == 3
+    assert all(math.isnan(f.offset) and math.isnan(f.offset_err) for f in mixed.fits.values())
+    rf.add_group(f"measurements/{mixed.key}", mixed.to_tree(), overwrite=True)
+    _tree_round_trip(rf, mixed.key)
+    _json_round_trip(mixed)
