@@ -46,7 +46,7 @@ def _tree_round_trip(rf: ResultsFile, key: str) -> None:
     """``/measurements/<key>`` read, built, written as ``<key>_again`` and read again."""
     tree = rf.read_group(f"measurements/{key}")
     m = Measurement.from_tree(key, tree, rf.path)
-    rf.add_group(f"measurements/{key}_again", m.to_tree())
+    rf.add_group(f"measurements/{key}_again", m.to_tree(), overwrite=True)
     _same(tree, rf.read_group(f"measurements/{key}_again"))
 
 
