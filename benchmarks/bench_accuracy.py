@@ -46,7 +46,7 @@ from wetgran.params import (
     IntegrationParams,
     LadderParams,
     ModelParams,
-    _geometric,
+    geometric_rates,
     n_particles,
     preset,
 )
@@ -164,7 +164,7 @@ def settings() -> list[Setting]:
         Setting("ladder_7rates", "ladder", "lowest rate 0.0024 (7 rates)",
                 ladder=_ladder(rates=(*QUICK.rates, 0.0024))),
         Setting("ladder_4rates", "ladder", "4 rates 0.05 -> 0.004",
-                ladder=_ladder(rates=_geometric(0.05, 0.004, 4))),
+                ladder=_ladder(rates=geometric_rates(0.05, 0.004, 4))),
         Setting("ladder_strain1", "ladder", "strain 1 per rate",
                 ladder=_ladder(strain_per_rate=1.0, transient_strain=0.25)),
         Setting("ladder_strain4", "ladder", "strain 4 per rate",
