@@ -16,7 +16,6 @@ import json
 import math
 import sys
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -30,10 +29,10 @@ from .options import (
     ladder_params,
     merged,
     model_params,
+    run_params,
     target_mode,
     target_plans,
 )
-from .params import RunParams
 
 __all__ = ["build_parser", "main"]
 
@@ -72,8 +71,7 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
     points = [StatePoint(float(phi), float(eps), length) for phi in phis for eps in epss]
     # validate every point before any run starts
     for pt in points:
-        RunParams(model=replace(model, eps=pt.eps), integration=integration, ladder=ladder,
-                  system=RunParams.SECTIONS["system"](phi=pt.phi, length=pt.length, seed=first))
+        run_params(opts, pt.phi, pt.eps)
     out = Path(opts.get("out", default_out))
     out.parent.mkdir(parents=True, exist_ok=True)
     diagram = sweep(points, out, seeds=tuple(range(first, first + n_seeds)), ladder=ladder,
@@ -289,11 +287,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
     from .simulate.run import setup_variables
 
     opts = merged(args)
-    params = RunParams(model=replace(model_params(opts), eps=float(opts["eps"])),
-                       system=RunParams.SECTIONS["system"](
-                           phi=float(opts["phi"]), length=float(opts.get("length", 20.0)),
-                           seed=int(opts.get("first_seed", 1))),
-                       integration=integration_params(opts), ladder=ladder_params(opts))
+    params = run_params(opts, float(opts["phi"]), float(opts["eps"]))
     if params.integration.dt_rate > 0:
         raise ValueError(f"dt_rate = {params.integration.dt_rate!r} is not supported by "
                          "'wetgran deck': ladder.lmp runs every rate with one time step; "

@@ -1,15 +1,15 @@
 """The options of the ``wetgran`` command and the run parameters they stand for.
 
-One place maps the options of ``wetgran measure | sweep | deck`` (and the keys of a
-``--config`` file) to the parameter sections of :mod:`wetgran.params` and to the
-inputs of the target-mode planner (:func:`wetgran.target.plan`):
-:func:`build_parser` defines the options, :func:`merged` joins a config file and the
-command line, :func:`ladder_params`, :func:`model_params`,
-:func:`integration_params` and :func:`guard_params` build the parameter sections, and
-:func:`target_plans` the plans of the target mode.  :func:`target_options` reads the
-``wetgran measure --target-error ...`` line stored with an exported target point back
-into the same options, so that its plan is rebuilt by the same planner
-(:func:`wetgran.phase_data.replan`).  :mod:`wetgran.cli` runs the commands and prints.
+The options of ``wetgran measure | sweep | deck`` (and the keys of a ``--config``
+file) are the rows of one table, :data:`wetgran.option_table.OPTIONS`; this module
+derives from it: :func:`build_parser` defines the options, :func:`merged` joins a
+config file and the command line, :func:`ladder_params`, :func:`model_params`,
+:func:`integration_params`, :func:`guard_params` and :func:`run_params` build the
+parameter sections, and :func:`target_plans` the plans of the target mode.
+:func:`target_options` reads the ``wetgran measure --target-error ...`` line stored
+with an exported target point back into the same options (the fallback of
+:func:`wetgran.phase_data.replan` for a point stored without its planner settings).
+:mod:`wetgran.cli` runs the commands and prints.
 """
 
 from __future__ import annotations
@@ -20,18 +20,29 @@ import io
 import json
 import shlex
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .constants import PHI_RCP
+from .option_table import (
+    CONFIG_KEYS,
+    NOT_WITH_TARGET,
+    OPTIONS,
+    TARGET_FIXABLE,
+    TARGET_GROUP,
+    TARGET_ONLY,
+    Option,
+    option,
+)
 from .params import (
-    INTEGRATORS,
     PRESETS,
     GuardParams,
     IntegrationParams,
     LadderParams,
     ModelParams,
+    RunParams,
+    SystemParams,
     preset,
 )
 
@@ -53,6 +64,7 @@ __all__ = [
     "merged",
     "model_params",
     "option_name",
+    "run_params",
     "target_mode",
     "target_options",
     "target_plans",
@@ -93,98 +105,53 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _run_options(p: argparse.ArgumentParser, *, lists: bool, target: bool = False) -> None:
+_TYPES: dict[str, Any] = {"float": float, "floats": _floats, "int": int,
+                          "positive_int": _positive_int, "path": Path}
+"""The argparse type of each kind of option value (:data:`wetgran.option_table.KINDS`)."""
+
+
+def _choices(o: Option) -> tuple[str, ...] | list[str] | None:
+    """The allowed values of option ``o``: its own, its field's, or the preset names."""
+    if o.kind == "preset":
+        return sorted(PRESETS)
+    if o.kind != "choice":
+        return None
+    if o.choices is not None:
+        return o.choices
+    return RunParams.SECTIONS[str(o.section)].__dataclass_fields__[str(o.field)] \
+        .metadata["choices"]
+
+
+def _add_option(group: Any, o: Option, *, lists: bool) -> None:
+    """Add option ``o`` of the table to the parser ``group``."""
+    if o.kind == "switch":
+        group.add_argument(o.flag, action="store_true", dest=o.key, help=o.help)
+        return
+    kwargs: dict[str, Any] = {"default": None, "dest": o.key}
+    kind = "floats" if o.point and lists else o.kind
+    if kind in _TYPES:
+        kwargs["type"] = _TYPES[kind]
+    if o.point:
+        kwargs["required"] = not lists
+    choices = _choices(o)
+    if choices is not None:
+        kwargs["choices"] = choices
+    if o.metavar is not None:
+        kwargs["metavar"] = o.metavar
     many = "comma-separated list" if lists else "value"
-    state = p.add_argument_group("state point")
-    state.add_argument("--phi", type=_floats if lists else float, required=not lists,
-                       help=f"packing fraction(s) in (0, {PHI_RCP:g}) ({many})")
-    state.add_argument("--eps", type=_floats if lists else float, required=not lists,
-                       help=f"capillary energy/energies eps >= 0, in units Fc*D ({many})")
-    state.add_argument("--length", type=float, default=None, help="box length L in D (default 20)")
-    state.add_argument("--seeds", type=_positive_int, default=None,
-                       help="number of initial conditions (seeds 1..N; default 1)")
-    state.add_argument("--first-seed", type=_positive_int, default=None,
-                       help="first seed (default 1)")
-    protocol = p.add_argument_group("protocol (the shear-rate ladder)")
-    protocol.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                          help="rate ladder and averaging lengths (default quick)")
-    protocol.add_argument("--rates", type=_floats, default=None,
-                          help="shear rates in 1/tau, strictly decreasing, e.g. 0.1,0.05,0.02")
-    protocol.add_argument("--strain-per-rate", type=float, default=None,
-                          help="strain run at each rate")
-    protocol.add_argument("--sample-every", type=_positive_int, default=None,
-                          help="time steps between samples")
-    protocol.add_argument("--transient-strain", type=float, default=None,
-                          help="strain discarded at each rate before transient detection")
-    model = p.add_argument_group("contact model")
-    model.add_argument("--C", type=float, default=None, dest="C", help="hardness C of Eq. 3b")
-    model.add_argument("--exponent", type=float, default=None, help="force exponent n of Eq. 3a")
-    integration = p.add_argument_group("integration")
-    integration.add_argument("--dt", type=float, default=None, help="time step in tau")
-    integration.add_argument("--skin", type=float, default=None, help="neighbour skin in D")
-    integration.add_argument("--dt-rate", type=float, default=None,
-                             help="shear rate below which dt shrinks as (rate/dt_rate)^dt_exponent "
-                                  "(default 0: one dt for all rates)")
-    integration.add_argument("--dt-exponent", type=float, default=None,
-                             help="exponent of the time-step scaling (default 0.5)")
-    integration.add_argument("--integrator", choices=INTEGRATORS, default=None,
-                             help="time integrator: verlet (fix nve, default) or gear "
-                                  "(fix nve/gear, fifth-order Gear predictor-corrector)")
-    guards = p.add_argument_group("run guards")
-    guards.add_argument("--guard-sample", type=float, default=None,
-                        help="run guards: time between samples of the shear work in tau "
-                             "(default 0.1)")
-    guards.add_argument("--guard-every", type=float, default=None,
-                        help="run guards: time between checks in tau (default 0.1)")
-    guards.add_argument("--guard-trace", type=float, default=None,
-                        help="run guards: time between recorded checks in tau (default 1)")
-    guards.add_argument("--guard-overlap", type=float, default=None,
-                        help="run guards: largest overlap in D (default 0.05)")
-    guards.add_argument("--guard-drift", type=float, default=None,
-                        help="run guards: largest energy drift per particle, F_c D/tau "
-                             "(default 0.01)")
-    guards.add_argument("--guard-window", type=float, default=None,
-                        help="run guards: time before the drift is judged, tau (default 3)")
-    guards.add_argument("--retry-failed", action="store_true",
-                        help="rerun runs stored as failed (stopped by a run guard)")
-    if target:
-        _target_options(p)
-    execution = p.add_argument_group("execution")
-    execution.add_argument("--jobs", type=_positive_int, default=None,
-                           help="parallel runs (default 1)")
-    execution.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
-                           help="send runs to an existing Dask distributed scheduler")
-    output = p.add_argument_group("output")
-    output.add_argument("--dump-frames", type=int, default=None,
-                        help="trajectory frames per rate for the velocity profile (0: none; "
-                             "default 20)")
-    output.add_argument("--out", type=Path, default=None, help="results file (HDF5)")
-    output.add_argument("--figures", type=Path, default=None, metavar="DIR",
-                        help="also write the figures and report.md to DIR")
-    output.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    output.add_argument("--quiet", action="store_true", help="no progress bar")
+    group.add_argument(o.flag, help=o.help.replace("{many}", many), **kwargs)
 
 
-def _target_options(parser: argparse.ArgumentParser) -> None:
-    p = parser.add_argument_group("target mode")
-    p.add_argument("--target-error", type=float, default=None, metavar="REL",
-                   help="target mode: measure sigma_y to this relative error (e.g. 0.05 for "
-                        "+-5 %%) at least cost; settings not given are chosen from the error "
-                        "model, given ones are kept")
-    p.add_argument("--max-cpu-hours", type=float, default=None, metavar="H",
-                   help="target mode: CPU budget per state point (default: no limit)")
-    p.add_argument("--dry-run", action="store_true",
-                   help="target mode: print the chosen settings, the predicted error split "
-                        "and the cost, and exit without running")
-    p.add_argument("--error-model", type=Path, default=None, metavar="JSON",
-                   help="target mode: error model file (default: the one shipped with wetgran)")
-    p.add_argument("--min-seeds", type=int, default=None, metavar="N",
-                   help="target mode: the first round runs at least N >= 3 seeds; more may be "
-                        "added (not with --seeds, which fixes the number)")
-    p.add_argument("--systematics", choices=("count", "report"), default=None,
-                   help="target mode: 'count' (default) puts the model and finite-size errors "
-                        "into the target; 'report' bounds statistics + extrapolation only and "
-                        "reports the model and finite-size errors beside it")
+def _run_options(p: argparse.ArgumentParser, *, lists: bool, target: bool = False) -> None:
+    """The run options of :data:`wetgran.option_table.OPTIONS` (those of the target mode
+    only with ``target``), in groups in the order of the table."""
+    groups: dict[str, Any] = {}
+    for o in OPTIONS:
+        if o.group == TARGET_GROUP and not target:
+            continue
+        if o.group not in groups:
+            groups[o.group] = p.add_argument_group(o.group)
+        _add_option(groups[o.group], o, lists=lists)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -246,16 +213,8 @@ def _export_parser(sub: Any) -> None:
 # ----------------------------------------------------------------- options
 
 
-CONFIG_KEYS = {
-    "phi", "eps", "length", "seeds", "first_seed", "preset", "rates", "strain_per_rate",
-    "sample_every", "transient_strain", "C", "exponent", "dt", "skin", "integrator", "jobs",
-    "dt_rate", "dt_exponent",
-    "dask_scheduler", "dump_frames", "out", "figures", "json", "quiet",
-    *GuardParams.__dataclass_fields__, "retry_failed",
-    "target_error", "max_cpu_hours", "dry_run", "error_model", "min_seeds", "systematics",
-}
-
-
+_LIST_KEYS = tuple(o.key for o in OPTIONS if o.point or o.kind == "floats")
+"""Config keys whose value is a list (a single value is read as a list of one)."""
 CONFIG_FORMATS = {".toml": "TOML", ".json": "JSON"}
 """Accepted config file extensions and their formats."""
 
@@ -281,7 +240,7 @@ def load_config(path: Path) -> dict[str, Any]:
     if unknown:
         raise CLIError(f"unknown config key(s) {', '.join(unknown)} in '{path}'; allowed: "
                        f"{', '.join(sorted(CONFIG_KEYS))}")
-    for key in ("phi", "eps", "rates"):
+    for key in _LIST_KEYS:
         if key in data and not isinstance(data[key], list):
             data[key] = [data[key]]
     return data
@@ -297,47 +256,56 @@ def merged(args: argparse.Namespace) -> dict[str, Any]:
     return opts
 
 
+def _section_values(opts: Mapping[str, Any], section: str) -> dict[str, Any]:
+    """The fields of parameter ``section`` that ``opts`` sets (the table's options of the
+    section, without the state point)."""
+    return {str(o.field): opts[o.key] for o in OPTIONS
+            if o.section == section and o.field is not None and not o.point and o.key in opts}
+
+
 def ladder_params(opts: dict[str, Any]) -> LadderParams:
     """The rate ladder of ``opts``: ``--preset`` (default quick) with the ladder options given."""
     base = preset(opts.get("preset", "quick"))
-    changes: dict[str, Any] = {}
-    if "rates" in opts:
-        changes["rates"] = tuple(float(r) for r in opts["rates"])
-    if "strain_per_rate" in opts:
-        changes["strain_per_rate"] = float(opts["strain_per_rate"])
-    elif "rates" in opts:
+    changes = _section_values(opts, "ladder")
+    if "rates" in changes:
+        changes["rates"] = tuple(float(r) for r in changes["rates"])
+    if "strain_per_rate" in changes:
+        changes["strain_per_rate"] = float(changes["strain_per_rate"])
+    elif "rates" in changes:
         changes["strain_per_rate"] = base.strain_per_rate[-1]
-    for key in ("sample_every", "transient_strain"):
-        if key in opts:
-            changes[key] = opts[key]
     return LadderParams(**{**base.to_dict(), **changes}) if changes else base
 
 
 def model_params(opts: dict[str, Any]) -> ModelParams:
     """The contact model of ``opts`` (``eps`` is set per state point)."""
-    return ModelParams(**{k: opts[k] for k in ("C", "exponent") if k in opts})
+    return ModelParams(**_section_values(opts, "model"))
 
 
 def integration_params(opts: dict[str, Any]) -> IntegrationParams:
     """The integration settings of ``opts``."""
-    return IntegrationParams(**{k: opts[k] for k in ("integrator", "dt", "skin", "dt_rate",
-                                                  "dt_exponent") if k in opts})
+    return IntegrationParams(**_section_values(opts, "integration"))
 
 
 def guard_params(opts: dict[str, Any]) -> GuardParams:
     """The run-guard bounds of ``opts``."""
-    return GuardParams(**{k: opts[k] for k in GuardParams.__dataclass_fields__ if k in opts})
+    return GuardParams(**_section_values(opts, "guard"))
 
 
-TARGET_ONLY = ("max_cpu_hours", "dry_run", "error_model", "min_seeds", "systematics")
-"""Options that need --target-error."""
-NOT_WITH_TARGET = ("dask_scheduler", "retry_failed")
-"""Options the target mode does not take."""
+def run_params(opts: dict[str, Any], phi: float, eps: float, seed: int | None = None
+               ) -> RunParams:
+    """The parameters of one run of ``opts`` at the state point ``(phi, eps)``: ``seed``,
+    by default the first seed of ``opts``."""
+    system = {**_section_values(opts, "system"), "phi": float(phi)}
+    if seed is not None:
+        system["seed"] = seed
+    return RunParams(model=replace(model_params(opts), eps=float(eps)),
+                     system=SystemParams(**system), integration=integration_params(opts),
+                     ladder=ladder_params(opts))
 
 
 def option_name(key: str) -> str:
     """The command-line option of an options key: ``"max_cpu_hours"`` -> ``"--max-cpu-hours"``."""
-    return "--" + key.replace("_", "-")
+    return option(key).flag
 
 
 def target_mode(opts: dict[str, Any]) -> bool:
@@ -363,7 +331,7 @@ def target_plans(opts: dict[str, Any], phis: Sequence[float],
     ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
     the one ``opts`` names (``wetgran export --error-model`` re-plans exported points
     with it)."""
-    from .target import TARGET_FIXABLE, load_error_model, plan
+    from .target import load_error_model, plan
 
     em = error_model if error_model is not None else load_error_model(opts.get("error_model"))
     fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}

@@ -13,12 +13,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import MISSING, Field, dataclass, field, fields
 from typing import Any, ClassVar, Self
 
+from ..option_table import field_flag
+
 __all__ = ["Section", "ceil_close", "check_field", "coerce", "field_error", "field_of", "param"]
 
 
 def param(default: Any = MISSING, *, why: str, example: str, lo: float | None = None,
-           hi: float | None = None, lo_open: bool = True, hi_open: bool = True,
-           choices: tuple[Any, ...] | None = None) -> Any:
+          hi: float | None = None, lo_open: bool = True, hi_open: bool = True,
+          choices: tuple[Any, ...] | None = None) -> Any:
     """Declare a dataclass field with its allowed range and help texts.
 
     Parameters
@@ -42,20 +44,24 @@ def param(default: Any = MISSING, *, why: str, example: str, lo: float | None = 
     return field(default=default, metadata=meta)
 
 
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
+def _suggestion(name: str, example: str) -> str:
+    """``--flag example`` with the option that sets field ``name`` (the table of
+    :mod:`wetgran.option_table`), else ``name=example`` (no option sets it)."""
+    flag = field_flag(name)
+    return f"{name}={example}" if flag is None else f"{flag} {example}"
 
 
 def field_error(f: Field, label: str, value: Any, problem: str, example: str | None = None,
-           why: str | None = None) -> ValueError:
+                why: str | None = None) -> ValueError:
     """Build the one-line error ``label = value problem: why; choose e.g. --flag example``.
 
-    ``why`` and ``example`` default to the field's metadata.
+    ``why`` and ``example`` default to the field's metadata; ``--flag`` is the option
+    that sets the field, ``name=example`` for a field no option sets.
     """
     example = f.metadata["example"] if example is None else example
     why = f.metadata["why"] if why is None else why
     return ValueError(f"{label} = {value!r} {problem}: {why}; "
-                      f"choose e.g. {_flag(f.name)} {example}")
+                      f"choose e.g. {_suggestion(f.name, example)}")
 
 
 def _number(x: float) -> str:

@@ -51,24 +51,24 @@ class LadderParams(Section):
     _ADAPTIVE: ClassVar[tuple[str, ...]] = ("block_error", "strain_chunk", "max_strain_per_rate")
 
     rates: tuple[float, ...] = param(lo=0.0, example="0.1 0.03 0.01",
-                                      why="the shear rates must be positive and strictly "
-                                          "decreasing (from fast to slow)")
+                                     why="the shear rates must be positive and strictly "
+                                         "decreasing (from fast to slow)")
     strain_per_rate: tuple[float, ...] | float = param(
         lo=0.0, example="5", why="the strain run at each rate must be positive: "
                                  "one value per rate or a single number for all")
     sample_every: int = param(lo=1, lo_open=False, example="100",
-                               why="the number of time steps between samples must be at least 1")
+                              why="the number of time steps between samples must be at least 1")
     transient_strain: float = param(lo=0.0, lo_open=False, example="0.5",
-                                     why="the strain discarded at each rate must be "
-                                         "non-negative and below the strain run at that rate")
+                                    why="the strain discarded at each rate must be "
+                                        "non-negative and below the strain run at that rate")
     block_error: float = param(0.0, lo=0.0, hi=1.0, lo_open=False, example="0.02",
-                                why="the target relative blocking error of a rung's means "
-                                    "must lie in [0, 1) (0: fixed strain per rate)")
+                               why="the target relative blocking error of a rung's means "
+                                   "must lie in [0, 1) (0: fixed strain per rate)")
     strain_chunk: float = param(0.5, lo=0.0, example="0.5",
-                                 why="the strain added per extension of a rung must be positive")
+                                why="the strain added per extension of a rung must be positive")
     max_strain_per_rate: float = param(0.0, lo=0.0, lo_open=False, example="20",
-                                        why="the largest strain run at one rate must be at "
-                                            "least every strain_per_rate when block_error > 0")
+                                       why="the largest strain run at one rate must be at "
+                                           "least every strain_per_rate when block_error > 0")
 
     def _normalize(self) -> None:
         if isinstance(self.strain_per_rate, float):
@@ -85,24 +85,24 @@ class LadderParams(Section):
         for i in range(1, len(self.rates)):
             if self.rates[i] >= self.rates[i - 1]:
                 raise field_error(rates_field, "rates", self.rates,
-                             f"is not strictly decreasing (rates[{i}] = {self.rates[i]!r} "
-                             f">= rates[{i - 1}] = {self.rates[i - 1]!r})")
+                                  f"is not strictly decreasing (rates[{i}] = {self.rates[i]!r} "
+                                  f">= rates[{i - 1}] = {self.rates[i - 1]!r})")
         if len(self.strain_per_rate) != len(self.rates):
             raise field_error(field_of(LadderParams, "strain_per_rate"), "strain_per_rate",
-                         self.strain_per_rate, f"has {len(self.strain_per_rate)} values "
-                         f"but rates has {len(self.rates)}")
+                              self.strain_per_rate, f"has {len(self.strain_per_rate)} values "
+                              f"but rates has {len(self.rates)}")
         shortest = min(self.strain_per_rate)
         if self.transient_strain >= shortest:
             rate = self.rates[self.strain_per_rate.index(shortest)]
             raise field_error(field_of(LadderParams, "transient_strain"), "transient_strain",
-                         self.transient_strain,
-                         f"is not below the strain {shortest!r} run at rate {rate!r}",
-                         example=f"{shortest / 4:g}")
+                              self.transient_strain,
+                              f"is not below the strain {shortest!r} run at rate {rate!r}",
+                              example=f"{shortest / 4:g}")
         longest = max(self.strain_per_rate)
         if self.adaptive and self.max_strain_per_rate < longest:
             raise field_error(field_of(LadderParams, "max_strain_per_rate"), "max_strain_per_rate",
-                         self.max_strain_per_rate,
-                         f"is outside [{longest:g}, inf) with block_error = "
+                              self.max_strain_per_rate,
+                              f"is outside [{longest:g}, inf) with block_error = "
                          f"{self.block_error!r} (the longest strain_per_rate is {longest!r})",
                          example=f"{4 * longest:g}")
 
@@ -145,8 +145,8 @@ class LadderParams(Section):
         new = tuple(rates)
         if not new:
             raise field_error(field_of(LadderParams, "rates"), "rates", new,
-                         "is empty: give at least one lower rate to extend the ladder with",
-                         example=f"{self.rates[-1] / 2:g}")
+                              "is empty: give at least one lower rate to extend the ladder with",
+                              example=f"{self.rates[-1] / 2:g}")
         strain = self.strain_per_rate[-1] if strain_per_rate is None else strain_per_rate
         return replace(self, rates=self.rates + new,
                        strain_per_rate=self.strain_per_rate + (strain,) * len(new))

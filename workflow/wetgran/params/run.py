@@ -58,7 +58,7 @@ class RunParams:
         length, cutoff = self.system.length, self.model.cutoff
         if length < 4 * cutoff:
             raise field_error(field_of(SystemParams, "length"), "length", length,
-                         f"is outside [{4 * cutoff:.3g}, inf)",
+                              f"is outside [{4 * cutoff:.3g}, inf)",
                          why=f"the box must be at least 4 x the interaction cutoff "
                              f"2 R_large + eps/Fc = {cutoff:.3g} long",
                          example=f"{math.ceil(4 * cutoff)}")
@@ -68,12 +68,12 @@ class RunParams:
             if ladder.n_samples(rate, dt) <= ladder.transient_samples(rate, dt):
                 finer = max(1, int((strain - ladder.transient_strain) / (10 * rate * dt)))
                 raise field_error(field_of(LadderParams, "sample_every"), "sample_every",
-                             ladder.sample_every,
-                             f"leaves no sample after the transient at rate {rate!r} "
-                             f"(strain {strain:g}, transient_strain "
-                             f"{ladder.transient_strain:g}, dt {dt:g})",
-                             why="samples must be dense enough to average after the transient",
-                             example=f"{finer}")
+                                  ladder.sample_every,
+                                  f"leaves no sample after the transient at rate {rate!r} "
+                                  f"(strain {strain:g}, transient_strain "
+                                  f"{ladder.transient_strain:g}, dt {dt:g})",
+                                  why="samples must be dense enough to average after the transient",
+                                  example=f"{finer}")
 
     @property
     def run_id(self) -> str:

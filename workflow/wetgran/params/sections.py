@@ -43,28 +43,28 @@ class ModelParams(Section):
     SECTION: ClassVar[str] = "model"
 
     C: float = param(300.0, lo=0.0, example="300",
-                      why="the hardness C of the soft-core repulsion (Eq. 3b) must be positive")
+                     why="the hardness C of the soft-core repulsion (Eq. 3b) must be positive")
     exponent: float = param(0.5, lo=0.0, example="0.5",
-                             why="the exponent of the soft-core repulsion (1/2 in Eq. 3a) "
-                                 "must be positive")
+                            why="the exponent of the soft-core repulsion (1/2 in Eq. 3a) "
+                                "must be positive")
     Fc: float = param(1.0, lo=0.0, lo_open=False, example="1.0",
-                       why="the capillary force Fc must be non-negative, and positive if eps > 0")
+                      why="the capillary force Fc must be non-negative, and positive if eps > 0")
     eps: float = param(0.01, lo=0.0, lo_open=False, example="0.01",
-                        why="the capillary bridge energy must be non-negative (0 for dry disks)")
+                       why="the capillary bridge energy must be non-negative (0 for dry disks)")
     size_ratio: float = param(1.4, lo=1.0, lo_open=False, example="1.4",
-                               why="the size ratio R_large/R_small must be at least 1")
+                              why="the size ratio R_large/R_small must be at least 1")
     mean_diameter: float = param(1.0, lo=0.0, example="1.0",
-                                  why="the mean disk diameter must be positive")
+                                 why="the mean disk diameter must be positive")
     density: float = param(1.0, lo=0.0, example="1.0",
-                            why="the mass per area must be positive")
+                           why="the mass per area must be positive")
     dimension: int = param(2, choices=(2,), example="2",
-                            why="only two-dimensional disks are implemented")
+                           why="only two-dimensional disks are implemented")
 
     def _validate_relations(self) -> None:
         if self.eps > 0 and self.Fc == 0:
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
-                         f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
-                         "rupture)", example="1.0 (or --eps 0 for dry disks)")
+                              f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
+                              "rupture)", example="1.0 (or --eps 0 for dry disks)")
 
     @property
     def radii(self) -> tuple[float, float]:
@@ -95,11 +95,11 @@ class SystemParams(Section):
     SECTION: ClassVar[str] = "system"
 
     phi: float = param(0.80, lo=0.0, hi=PHI_RCP, example="0.8",
-                        why="the packing fraction must be below random close packing")
+                       why="the packing fraction must be below random close packing")
     length: float = param(20.0, lo=0.0, example="20",
-                           why="the box length must be positive")
+                          why="the box length must be positive")
     seed: int = param(1, lo=1, hi=_LAMMPS_MAX_SEED, lo_open=False, hi_open=False,
-                       example="1", why="LAMMPS random seeds must lie in 1..900000000")
+                      example="1", why="LAMMPS random seeds must lie in 1..900000000")
 
     def _validate_relations(self) -> None:
         if self.phi < PHI_SHEAR_BANDS:
@@ -140,16 +140,16 @@ class IntegrationParams(Section):
     _SCALING: ClassVar[tuple[str, str]] = ("dt_rate", "dt_exponent")
 
     integrator: str = param("verlet", choices=INTEGRATORS, example="gear",
-                             why="the integrator is velocity Verlet (fix nve) or the "
-                                 "fifth-order Gear predictor-corrector (fix nve/gear)")
+                            why="the integrator is velocity Verlet (fix nve) or the "
+                                "fifth-order Gear predictor-corrector (fix nve/gear)")
     dt: float = param(1e-3, lo=0.0, example="0.001", why="the time step must be positive")
     skin: float = param(0.3, lo=0.0, example="0.3",
-                         why="the neighbour-list skin must be positive")
+                        why="the neighbour-list skin must be positive")
     dt_rate: float = param(0.0, lo=0.0, lo_open=False, example="0.005",
-                            why="the rate below which the time step shrinks must be "
-                                "non-negative (0: one time step for all rates)")
+                           why="the rate below which the time step shrinks must be "
+                               "non-negative (0: one time step for all rates)")
     dt_exponent: float = param(0.5, lo=0.0, hi=2.0, hi_open=False, example="0.5",
-                                why="the exponent of dt ~ rate^a must lie in (0, 2]")
+                               why="the exponent of dt ~ rate^a must lie in (0, 2]")
 
     def _normalize(self) -> None:
         if self.dt_rate == 0.0:  # no scaling: the exponent has no meaning
@@ -204,18 +204,18 @@ class GuardParams(Section):
     SECTION: ClassVar[str] = "guard"
 
     guard_sample: float = param(0.1, lo=0.0, example="0.1",
-                                 why="the drift needs a positive sample interval (tau)")
+                                why="the drift needs a positive sample interval (tau)")
     guard_every: float = param(0.1, lo=0.0, example="0.1",
-                                why="the guards need a positive check interval (tau)")
+                               why="the guards need a positive check interval (tau)")
     guard_trace: float = param(1.0, lo=0.0, example="1.0",
-                                why="the guard file needs a positive row interval (tau)")
+                               why="the guard file needs a positive row interval (tau)")
     guard_overlap: float = param(0.05, lo=0.0, example="0.05",
-                                  why="the largest overlap allowed must be positive (units of D)")
+                                 why="the largest overlap allowed must be positive (units of D)")
     guard_drift: float = param(1e-2, lo=0.0, example="0.01",
-                                why="the largest energy drift allowed must be positive "
-                                    "(F_c D / tau per particle)")
+                               why="the largest energy drift allowed must be positive "
+                                   "(F_c D / tau per particle)")
     guard_window: float = param(3.0, lo=0.0, example="3.0",
-                                 why="the drift must be judged over a positive time (tau)")
+                                why="the drift must be judged over a positive time (tau)")
 
     def sample_steps(self, dt: float) -> int:
         """Time steps between two samples of the shear stress at time step ``dt``."""

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, fields
 from typing import Any
 
+from ..option_table import OPTIONS, TARGET_FIXABLE, option
 from ..params import PRESETS, RunParams
 
 __all__ = [
@@ -22,20 +23,11 @@ __all__ = [
     "target_fields",
 ]
 
-# run parameter -> option of 'wetgran measure'; parameters not listed here (and not
-# handled below: seed, the ladder, the integrator) must have their default value
-_OPTIONS = {("system", "phi"): "--phi", ("model", "eps"): "--eps",
-            ("system", "length"): "--length", ("model", "C"): "--C",
-            ("model", "exponent"): "--exponent", ("integration", "dt"): "--dt",
-            ("integration", "skin"): "--skin"}
-_LADDER_OPTIONS = {"sample_every": "--sample-every", "transient_strain": "--transient-strain"}
-
-
-
-def _arg(value: float) -> str:
-    """Shortest round-trip text of a number, without a trailing ``.0``."""
-    text = repr(float(value))
-    return text[:-2] if text.endswith(".0") else text
+_RUN_OPTIONS = tuple(o for o in OPTIONS if o.section in RunParams.SECTIONS
+                     and o.field is not None)
+"""The options that set a run parameter; a parameter without one (and not the seed) must
+have its default value for a point to have a command."""
+_SET_BY_OPTION = {(o.section, o.field) for o in _RUN_OPTIONS}
 
 
 # --------------------------------------------------------------------------------------
@@ -57,7 +49,7 @@ def _default(section: str, name: str) -> Any:
 def _ladder_args(ladder: Mapping[str, Any]) -> tuple[list[str], str | None]:
     for name, factory in PRESETS.items():
         if factory().to_dict() == dict(ladder):
-            return ["--preset", name], None
+            return [option("preset").flag, name], None
     if float(ladder.get("block_error", 0.0)) > 0:
         return [], ("the ladder's rungs are adaptive (block_error, e.g. of a target "
                     "measurement), which the options of 'wetgran measure' cannot express")
@@ -65,11 +57,11 @@ def _ladder_args(ladder: Mapping[str, Any]) -> tuple[list[str], str | None]:
     if len(strains) != 1:
         return [], ("the ladder runs different strains per rate, which --strain-per-rate "
                     "cannot express")
-    args = ["--rates", ",".join(_arg(r) for r in ladder["rates"]),
-            "--strain-per-rate", _arg(strains.pop())]
-    for name, option in _LADDER_OPTIONS.items():
-        value = ladder[name]
-        args += [option, str(value) if isinstance(value, int) else _arg(value)]
+    values = {**ladder, "strain_per_rate": strains.pop()}
+    args: list[str] = []
+    for o in _RUN_OPTIONS:
+        if o.section == "ladder":
+            args += [o.flag, o.text(values[str(o.field)])]
     return args, None
 
 
@@ -112,20 +104,22 @@ def measure_command(params: Sequence[Mapping[str, Any]],
         if other != base:
             return None, "the runs of the point differ in more than the seed"
     args = ["wetgran", "measure"]
-    for (section, name), option in _OPTIONS.items():
-        args += [option, _arg(base[section][name])]
-    args += ["--seeds", str(len(seeds)), "--first-seed", str(seeds[0])]
+    for o in _RUN_OPTIONS:
+        if o.written == "always" and o.section != "ladder" and o.field != "seed":
+            args += [o.flag, o.text(base[str(o.section)][str(o.field)])]
+    args += [option("seeds").flag, str(len(seeds)), option("first_seed").flag, str(seeds[0])]
     ladder_args, note = _ladder_args(base["ladder"])
     if note is not None:
         return None, note
     args += ladder_args
+    for o in _RUN_OPTIONS:
+        section, name = str(o.section), str(o.field)
+        if o.written == "changed" and name in base[section] \
+                and base[section][name] != _default(section, name):
+            args += [o.flag, o.text(base[section][name])]
     for section, values in base.items():
         for name, value in values.items():
-            if (section, name) in _OPTIONS or section == "ladder":
-                continue
-            if section == "integration" and name == "integrator":
-                if value != _default(section, name):
-                    args += ["--integrator", str(value)]
+            if (section, name) in _SET_BY_OPTION:
                 continue
             if value != _default(section, name):
                 return None, (f"{section}.{name} = {value!r} differs from its default and "
@@ -133,22 +127,12 @@ def measure_command(params: Sequence[Mapping[str, Any]],
     from ..measure import measurement_key
 
     key = measurement_key(base["system"]["phi"], base["model"]["eps"], base["system"]["length"])
-    args += ["--out", out or f"{key}.h5"]
+    args += [option("out").flag, out or f"{key}.h5"]
     return shlex.join(args), None
 
 
 SHIPPED_ERROR_MODEL = "wetgran/data/error_model.json"
 """How a target record names the error model shipped in the package."""
-
-
-def _option_value(key: str, value: Any) -> str:
-    if key == "rates":
-        return ",".join(_arg(r) for r in value)
-    if isinstance(value, str):
-        return value
-    if isinstance(value, int) and not isinstance(value, bool):
-        return str(value)
-    return _arg(value)
 
 
 def target_command(record: Mapping[str, Any], phi: float, eps: float,
@@ -177,7 +161,6 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
         The command, or None and the reason it cannot be written.
     """
     from ..measure import measurement_key
-    from ..target import TARGET_FIXABLE
 
     if "fixed_values" not in record:
         return None, ("the target record predates fixed_values (the values of the fixed "
@@ -187,23 +170,20 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
         return None, ("the target measurement's error model was passed as an object, not a "
                       "file: no command line can name it")
     settings, fixed = record["settings"], record["fixed_values"]
-    args = ["wetgran", "measure", "--phi", _arg(phi), "--eps", _arg(eps),
-            "--target-error", _arg(record["target"])]
-    for key in TARGET_FIXABLE:
-        if key in fixed and key != "first_seed":
-            args += ["--" + key.replace("_", "-"), _option_value(key, fixed[key])]
-    args += ["--first-seed", str(int(settings["seeds"][0]))]
-    if settings.get("min_seeds") is not None:
-        args += ["--min-seeds", str(int(settings["min_seeds"]))]
-    args += ["--systematics", str(record.get("systematics", "count"))]
-    if record.get("max_cpu_hours") is not None:
-        args += ["--max-cpu-hours", _arg(record["max_cpu_hours"])]
-    if "dump_frames" in record:  # the shear-banding flag (a stop) depends on them
-        args += ["--dump-frames", str(int(record["dump_frames"]))]
-    if model_file != SHIPPED_ERROR_MODEL:
-        args += ["--error-model", model_file]
+    given = {"phi": phi, "eps": eps, "target_error": record["target"],
+             **{k: fixed[k] for k in TARGET_FIXABLE if k in fixed and k != "first_seed"},
+             "first_seed": settings["seeds"][0], "min_seeds": settings.get("min_seeds"),
+             "systematics": record.get("systematics", "count"),
+             "max_cpu_hours": record.get("max_cpu_hours"),
+             # the shear-banding flag (a stop) depends on the frames
+             "dump_frames": record.get("dump_frames"),
+             "error_model": None if model_file == SHIPPED_ERROR_MODEL else model_file}
+    args = ["wetgran", "measure"]
+    for key, value in given.items():
+        if value is not None:
+            args += [option(key).flag, option(key).text(value)]
     key = measurement_key(phi, eps, float(settings["length"]))
-    args += ["--out", out or f"{key}.h5"]
+    args += [option("out").flag, out or f"{key}.h5"]
     return shlex.join(args), None
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..measure import StatePoint, json_safe
+from ..option_table import TARGET_FIXABLE, option
 from ..params import (
     IntegrationParams,
     LadderParams,
@@ -49,11 +50,7 @@ MIN_SEEDS = 3
 COST_TIE = 0.01
 """Ladder options whose predicted costs differ by less than this fraction cost the same
 (the smaller predicted statistical error then decides, then the fixed strain)."""
-TARGET_FIXABLE = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent", "skin",
-                  "length", "seeds", "first_seed", "rates", "strain_per_rate",
-                  "transient_strain", "sample_every", "preset")
-"""Settings a user may fix in target mode (``fixed`` of :func:`plan`)."""
-SYSTEMATICS = ("count", "report")
+SYSTEMATICS = tuple(option("systematics").choices or ())
 """How the systematic terms enter: ``count`` (in the target) or ``report`` (beside it)."""
 
 
@@ -700,7 +697,7 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
     if protocol is not None and ({"strain_per_rate", "transient_strain", "preset"} & set(fixed)
                                  or prot > max(model.value, fs.value)):
         causes.append(f"protocol error {100 * prot:.2g} % ({protocol.status})")
-    fix = [f"--{k.replace('_', '-')}" for k in (*ContactModel.SETTINGS, "length",
+    fix = [option(k).flag for k in (*ContactModel.SETTINGS, "length",
                                                 "strain_per_rate", "transient_strain",
                                                 "preset") if k in fixed]
     advice = (f"leave out {' '.join(fix)} or raise --target-error above {floor:.2g}" if fix
