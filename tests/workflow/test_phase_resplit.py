@@ -283,7 +283,8 @@ def test_count_mode_target_below_the_new_systematics_is_refused(
 @pytest.mark.parametrize(("edit", "reason"), [
     (lambda p: p.pop("target"), "not a target measurement"),
     (lambda p: p.update(command=None, command_note="the record predates fixed_values"),
-     r"no command to rebuild its plan from \(the record predates fixed_values\)"),
+     r"no planner inputs or command to rebuild its plan from \(the record predates "
+     r"fixed_values\)"),
     (lambda p: p.update(sigma_y=None), "no sigma_y"),
 ])
 def test_points_that_cannot_be_re_evaluated_are_left_alone(edit: Any, reason: str,

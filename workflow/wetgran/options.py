@@ -54,6 +54,7 @@ __all__ = [
     "CONFIG_KEYS",
     "EXIT_USAGE",
     "NOT_WITH_TARGET",
+    "PLAN_INPUTS",
     "TARGET_ONLY",
     "CLIError",
     "build_parser",
@@ -64,6 +65,8 @@ __all__ = [
     "merged",
     "model_params",
     "option_name",
+    "plan_from",
+    "plan_inputs",
     "run_params",
     "target_mode",
     "target_options",
@@ -322,28 +325,58 @@ def target_mode(opts: dict[str, Any]) -> bool:
     return True
 
 
+PLAN_INPUTS = ("target", "fixed", "jobs", "max_cpu_hours", "min_seeds", "systematics",
+               "error_model")
+"""The inputs of :func:`wetgran.target.plan` besides the state point, as
+:func:`plan_inputs` gives them (``error_model``: the file, None for the shipped one)."""
+
+
+def plan_inputs(opts: Mapping[str, Any]) -> dict[str, Any]:
+    """The planner's inputs (:data:`PLAN_INPUTS`) of target-mode options ``opts``: the
+    target error, the settings fixed (the keys of :data:`TARGET_FIXABLE` given), jobs,
+    budget, least number of seeds, systematics and error model file."""
+    fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}
+    if "rates" in fixed:
+        fixed["rates"] = tuple(float(r) for r in fixed["rates"])
+    return {"target": opts["target_error"], "fixed": fixed, "jobs": int(opts.get("jobs", 1)),
+            "max_cpu_hours": opts.get("max_cpu_hours"), "min_seeds": opts.get("min_seeds"),
+            "systematics": str(opts.get("systematics", "count")),
+            "error_model": opts.get("error_model")}
+
+
+def plan_from(point: tuple[float, float], inputs: Mapping[str, Any],
+              error_model: ErrorModel | None = None) -> Plan:
+    """The :class:`wetgran.target.Plan` of the state point ``(phi, eps)`` from the planner's
+    inputs (:func:`plan_inputs`, or those stored with an exported target point).
+
+    ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
+    the file ``inputs`` names.
+    """
+    from .target import load_error_model, plan
+
+    em = error_model if error_model is not None else load_error_model(inputs["error_model"])
+    fixed = dict(inputs["fixed"])
+    if "rates" in fixed:
+        fixed["rates"] = tuple(float(r) for r in fixed["rates"])
+    return plan((float(point[0]), float(point[1])), inputs["target"], fixed=fixed,
+                error_model=em, jobs=int(inputs["jobs"]), max_cpu_hours=inputs["max_cpu_hours"],
+                min_seeds=inputs["min_seeds"], systematics=str(inputs["systematics"]))
+
+
 def target_plans(opts: dict[str, Any], phis: Sequence[float],
                  epss: Sequence[float], error_model: ErrorModel | None = None
                  ) -> list[Plan]:
     """The :class:`wetgran.target.Plan` of every point of target-mode options ``opts``
-    (the merged options of ``measure`` or ``sweep``).
+    (the merged options of ``measure`` or ``sweep``): :func:`plan_from` of
+    :func:`plan_inputs`.
 
     ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
-    the one ``opts`` names (``wetgran export --error-model`` re-plans exported points
-    with it)."""
-    from .target import load_error_model, plan
+    the one ``opts`` names."""
+    from .target import load_error_model
 
-    em = error_model if error_model is not None else load_error_model(opts.get("error_model"))
-    fixed = {k: opts[k] for k in TARGET_FIXABLE if k in opts}
-    if "rates" in fixed:
-        fixed["rates"] = tuple(float(r) for r in fixed["rates"])
-    return [plan((float(phi), float(eps)), opts["target_error"], fixed=fixed,
-                 error_model=em, jobs=int(opts.get("jobs", 1)),
-                 max_cpu_hours=opts.get("max_cpu_hours"), min_seeds=opts.get("min_seeds"),
-                 systematics=str(opts.get("systematics", "count")))
-            for phi in phis for eps in epss]
-
-
+    inputs = plan_inputs(opts)
+    em = error_model if error_model is not None else load_error_model(inputs["error_model"])
+    return [plan_from((phi, eps), inputs, em) for phi in phis for eps in epss]
 
 
 def target_options(command: str) -> dict[str, Any]:

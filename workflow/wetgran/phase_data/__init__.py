@@ -38,8 +38,12 @@ in the same directory, fsync, rename):
     of :func:`target_command`; null with ``command_note`` if the CLI cannot express
     them); for a target measurement also ``target`` (target, met, systematics, the
     achieved split: statistics, extrapolation, model, finite size, protocol, each with its
-    measured/estimated status, and the sums ``counted``, ``systematic``, ``total``)
-    and ``sigma_y_stat_err``, ``sigma_y_sys_err``, ``sigma_y_total_err``; ``curves``
+    measured/estimated status, the sums ``counted``, ``systematic``, ``total``, and
+    ``plan_inputs``: what the planner was given, ``target``, ``fixed`` (the fixed
+    settings as given), ``jobs``, ``max_cpu_hours``, ``min_seeds``, ``systematics``
+    and ``error_model``, the file or null for the one shipped with the wetgran that
+    measured it; :func:`plan_inputs_of`) and ``sigma_y_stat_err``, ``sigma_y_sys_err``,
+    ``sigma_y_total_err``; ``curves``
     (seed-averaged ``Sxx, Syy, Sxy, T_G, z_bridge`` with errors per rate) and
     ``fits`` (the offset fit per component: model, parameters, flags) -- all that
     :mod:`wetgran.report` needs to redraw the figures; ``runs`` (id, seed, finish
@@ -58,10 +62,12 @@ the same point in two results files, or in two JSON sources, is an error.  The f
 are recomputed over the final points.
 
 **Re-evaluating the systematic terms** (:func:`resplit`, ``--error-model``).  The plan
-of every target point with a ``sigma_y`` is rebuilt from its ``command``: its options
-are read back (:func:`wetgran.options.target_options`) and planned as the CLI plans
-them (:func:`wetgran.options.target_plans`, the code path of ``--dry-run``) with the
-new error model (:func:`replan`); its model, finite-size and protocol terms replace
+of every target point with a ``sigma_y`` is rebuilt from its ``target.plan_inputs``
+by the planner, as the CLI plans them (:func:`wetgran.options.plan_from`, the code
+path of ``--dry-run``), with the new error model (:func:`replan`); a point of a
+document exported before ``plan_inputs`` were stored is planned from its ``command``,
+whose options are read back (:func:`wetgran.options.target_options`) into the same
+inputs; its model, finite-size and protocol terms replace
 those of ``target.split`` (the previous split is kept as ``target.split_before``),
 statistics and extrapolation stay as measured, and ``target.counted``, ``systematic``,
 ``total``, ``met``, ``sigma_y_sys_err`` and ``sigma_y_total_err`` are recomputed;
@@ -85,13 +91,19 @@ exported; the file stays at a few kB per point.
 
 
 from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
-from .commands import measure_command, target_command
+from .commands import measure_command, plan_inputs_of, target_command
 from .common import FORMAT, FORMAT_VERSION
 from .export import build_document, export_phase_diagram, write_json_atomic
 from .fits import scaling_fits
 from .load import PhaseJSON, load_phase_json
 from .load import tree_of as _tree_of  # noqa: F401  (read by the tests)
-from .resplit import PACKAGE_ERROR_MODEL, error_model_record, replan, resplit
+from .resplit import (
+    PACKAGE_ERROR_MODEL,
+    error_model_record,
+    replan,
+    resplit,
+    stored_plan_inputs,
+)
 
 __all__ = [
     "FLAG_SHEAR_BANDING",
@@ -104,9 +116,11 @@ __all__ = [
     "export_phase_diagram",
     "load_phase_json",
     "measure_command",
+    "plan_inputs_of",
     "replan",
     "resplit",
     "scaling_fits",
+    "stored_plan_inputs",
     "target_command",
     "write_json_atomic",
 ]

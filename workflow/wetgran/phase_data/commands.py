@@ -19,6 +19,7 @@ from ..params import PRESETS, RunParams
 __all__ = [
     "SHIPPED_ERROR_MODEL",
     "measure_command",
+    "plan_inputs_of",
     "target_command",
     "target_fields",
 ]
@@ -187,19 +188,45 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
     return shlex.join(args), None
 
 
+def plan_inputs_of(record: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The planner's inputs of a target measurement (:data:`wetgran.options.PLAN_INPUTS`),
+    from its record; None for a record that does not hold them all (one before
+    ``fixed_values``, or one whose error model was passed as an object, not a file).
+
+    ``error_model`` is the file the record names, None for the one shipped with the
+    wetgran version that measured it (as in :func:`target_command`).
+    """
+    model_file = str(record.get("error_model") or "")
+    if "fixed_values" not in record or not model_file:
+        return None
+    return {"target": record["target"], "fixed": dict(record["fixed_values"]),
+            "jobs": int(record.get("predicted_cost", {}).get("jobs", 1)),
+            "max_cpu_hours": record.get("max_cpu_hours"),
+            "min_seeds": record["settings"].get("min_seeds"),
+            "systematics": str(record.get("systematics", "count")),
+            "error_model": None if model_file == SHIPPED_ERROR_MODEL else model_file}
+
+
 def target_fields(record: Mapping[str, Any]) -> dict[str, Any]:
     """The export's ``target`` of a target point: target, met, systematics, the achieved
-    error split (each term's value and measured/estimated status) and its sums."""
+    error split (each term's value and measured/estimated status) and its sums, and the
+    planner's inputs (``plan_inputs``, :func:`plan_inputs_of`; left out where the record
+    does not hold them)."""
     from ..target import TERMS
 
     achieved = record["achieved"]
     terms = [t for t in TERMS if t in achieved]  # a record before the protocol term: four
-    return {"target": record["target"], "met": record["met"],
-            "systematics": record.get("systematics", "count"),
-            "sigma_y_err_is": record.get("sigma_y_err_is", "total"),
-            "split": {t: {k: achieved[t].get(k) for k in ("value", "status", "measured",
-                                                          "source")} for t in terms},
-            **{k: achieved.get(k) for k in ("counted", "systematic", "total")},
-            "flags": record.get("flags", []), "n_rounds": len(record.get("rounds", []))}
+    out: dict[str, Any] = {
+        "target": record["target"], "met": record["met"],
+        "systematics": record.get("systematics", "count"),
+        "sigma_y_err_is": record.get("sigma_y_err_is", "total"),
+        "split": {t: {k: achieved[t].get(k) for k in ("value", "status", "measured",
+                                                      "source")} for t in terms},
+        **{k: achieved.get(k) for k in ("counted", "systematic", "total")},
+        "flags": record.get("flags", []), "n_rounds": len(record.get("rounds", []))}
+    inputs = plan_inputs_of(record)
+    if inputs is not None:
+        out["plan_inputs"] = inputs
+    return out
 
 

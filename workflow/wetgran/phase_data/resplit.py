@@ -1,8 +1,9 @@
 """Re-evaluating the systematic terms of a phase-diagram document with an error model.
 
-Nothing is rerun: the plan of every target point is rebuilt from its ``command``
-(:func:`replan`) and its model, finite-size and protocol terms are replaced
-(:func:`resplit`, ``wetgran export --error-model``).
+Nothing is rerun: the plan of every target point is rebuilt from its planner inputs
+(``target.plan_inputs``, else its ``command``: :func:`replan`) and its model,
+finite-size and protocol terms are replaced (:func:`resplit`,
+``wetgran export --error-model``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..flags import is_no_plateau, is_target_not_met, target_not_met
-from ..options import target_options, target_plans
+from ..options import PLAN_INPUTS, plan_from, plan_inputs, target_options
 from .commands import SHIPPED_ERROR_MODEL
 from .common import clean, number
 from .fits import scaling_fits
@@ -29,6 +30,7 @@ __all__ = [
     "error_model_record",
     "replan",
     "resplit",
+    "stored_plan_inputs",
     "resplit_points",
 ]
 
@@ -89,23 +91,55 @@ def _term_settings(p: Plan) -> tuple[Any, ...]:
             tuple(lad.strain_per_rate), lad.transient_strain, lad.block_error > 0)
 
 
-def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
-    """The plan of an exported target point, rebuilt from its ``command`` with ``error_model``.
+def stored_plan_inputs(entry: Mapping[str, Any]
+                       ) -> tuple[tuple[float, float], dict[str, Any], str]:
+    """The state point and the planner's inputs (:data:`wetgran.options.PLAN_INPUTS`) of
+    an exported target point, and where they come from.
 
-    The command's options are read back by :func:`wetgran.options.target_options` and
-    planned by :func:`wetgran.options.target_plans` (the path of ``--dry-run``), with
-    two changes: the
-    error model is ``error_model`` instead of the one the command names, and the budget
-    (``--max-cpu-hours``) is left out: it caps the seeds only, not the error terms, and
+    Those stored with the point (``target.plan_inputs``, :func:`plan_inputs_of`, at the
+    point's ``phi`` and ``eps``: ``"plan_inputs"``); for a document exported before they
+    were stored, those of its ``command``, read back by
+    :func:`wetgran.options.target_options` (the same inputs: the command is written from
+    the same record, :func:`target_command`; ``"command"``).
+
+    Raises
+    ------
+    ValueError
+        If the point has no ``plan_inputs`` and its command is not a target-mode
+        ``wetgran measure`` line.
+    """
+    tgt = entry.get("target")
+    stored = tgt.get("plan_inputs") if isinstance(tgt, Mapping) else None
+    if isinstance(stored, Mapping):
+        missing = [k for k in PLAN_INPUTS if k not in stored]
+        if missing:
+            raise ValueError(f"its target.plan_inputs lacks {', '.join(missing)}: export it "
+                             "again from its results file")
+        point = (float(entry["phi"]), float(entry["eps"]))
+        return point, {k: stored[k] for k in PLAN_INPUTS}, "plan_inputs"
+    opts = target_options(str(entry.get("command") or ""))
+    return (float(opts["phi"]), float(opts["eps"])), plan_inputs(opts), "command"
+
+
+def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
+    """The plan of an exported target point, rebuilt from its planner inputs with
+    ``error_model``.
+
+    The inputs are those stored with the point (:func:`stored_plan_inputs`: its
+    ``target.plan_inputs``, else those of its ``command``), planned by
+    :func:`wetgran.options.plan_from` (the path of ``--dry-run``), with two changes: the
+    error model is ``error_model`` instead of the one the inputs name, and the budget
+    (``max_cpu_hours``) is left out: it caps the seeds only, not the error terms, and
     the costs of another error model could refuse a budget the measurement ran within.
-    A setting the command leaves to the planner (the contact model, the box, the ladder)
+    A setting the inputs leave to the planner (the contact model, the box, the ladder)
     must come out as the planner chose it with the point's own error model (the one its
-    command names), or the terms would be those of another measurement.
+    inputs name), or the terms would be those of another measurement.
 
     Parameters
     ----------
     entry
-        A point of a phase-diagram document with a target-mode ``command``.
+        A point of a phase-diagram document with ``target.plan_inputs`` or a target-mode
+        ``command``.
     error_model : wetgran.target.ErrorModel
 
     Returns
@@ -115,23 +149,25 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     Raises
     ------
     ValueError
-        If the command is not a target-mode ``wetgran measure`` line, the planner refuses
-        it with ``error_model`` (one line naming the point), it plans another point, or a
-        setting it chose differs from the measured one.
+        If the point has neither planner inputs nor a target-mode ``wetgran measure``
+        line, the planner refuses them with ``error_model`` (one line naming the point),
+        they plan another point, or a setting the planner chose differs from the
+        measured one.
     """
     from ..target import load_error_model
 
     key = entry.get("key")
     try:
-        opts = target_options(str(entry.get("command") or ""))
+        point, inputs, where = stored_plan_inputs(entry)
     except ValueError as exc:
         raise ValueError(f"point {key}: {exc}") from None
-    opts.pop("max_cpu_hours", None)
-    own = opts.pop("error_model", None)
+    inputs["max_cpu_hours"] = None
+    own = inputs["error_model"]
+    its, verb_s = ("its command", "s") if where == "command" else ("its planner inputs", "")
 
     def planned(em: ErrorModel) -> Plan:
         try:
-            return target_plans(opts, [opts["phi"]], [opts["eps"]], error_model=em)[0]
+            return plan_from(point, inputs, em)
         except ValueError as exc:
             raise ValueError(f"point {key}: cannot re-plan with the error model "
                              f"'{em.path or '(object)'}': {str(exc).splitlines()[0]}") from None
@@ -139,7 +175,7 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     p = planned(error_model)
     if not all(math.isclose(a, float(entry[b]), rel_tol=1e-9)
                for a, b in ((p.phi, "phi"), (p.eps, "eps"), (p.length, "length"))):
-        raise ValueError(f"point {key}: its command plans phi {p.phi:g}, eps {p.eps:g}, "
+        raise ValueError(f"point {key}: {its} plan{verb_s} phi {p.phi:g}, eps {p.eps:g}, "
                          f"L {p.length:g}, not the point's")
     ladder_fixed = "preset" in p.fixed or {"strain_per_rate", "transient_strain"} <= set(p.fixed)
     if ladder_fixed and set(_TERM_SETTINGS) <= set(p.fixed):
@@ -148,14 +184,14 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
     try:
         original = load_error_model(own)
     except ValueError as exc:
-        raise ValueError(f"point {key}: its command leaves settings to the planner, and its "
+        raise ValueError(f"point {key}: {its} leave{verb_s} settings to the planner, and its "
                          f"own error model is needed to check them: {exc}") from None
     was = _term_settings(planned(original))
     if _term_settings(p) != was:
         raise ValueError(f"point {key}: with the error model '{error_model.path or '(object)'}' "
                          "the planner chooses other settings (contact model, box or ladder) "
                          "than those measured: its terms cannot be re-evaluated without "
-                         "rerunning it; fix them in the command or remeasure")
+                         f"rerunning it; fix them in {its} or remeasure")
     return p
 
 
@@ -171,8 +207,8 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
     if entry.get("sigma_y") is None:
         why = entry.get("withheld") or "no plateau or a run stopped by a run guard"
         return dict(entry), f"no sigma_y ({why})"
-    if not entry.get("command"):
-        return dict(entry), ("no command to rebuild its plan from ("
+    if not isinstance(tgt.get("plan_inputs"), Mapping) and not entry.get("command"):
+        return dict(entry), ("no planner inputs or command to rebuild its plan from ("
                              f"{entry.get('command_note', 'none exported')})")
     p = replan(entry, em)
     before = tgt["split"]
@@ -244,7 +280,7 @@ def resplit(document: Mapping[str, Any],
     """A phase-diagram document with the systematic terms re-evaluated by ``error_model``.
 
     Nothing is rerun: the plan of every target point with a ``sigma_y`` is rebuilt from
-    its ``command`` (:func:`replan`); its model, finite-size and protocol terms replace
+    its planner inputs (:func:`replan`); its model, finite-size and protocol terms replace
     those of ``target.split`` (the previous split is kept as ``target.split_before``);
     statistics and extrapolation stay as measured.  ``target.counted``, ``systematic``,
     ``total``, ``met`` (counted error at or below the target, no ``no_plateau`` flag),
