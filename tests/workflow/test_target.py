@@ -949,7 +949,7 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
     import shlex
 
     from wetgran.options import build_parser, merged, target_plans
-    from wetgran.phase_data import export_phase_diagram
+    from wetgran.phase_data import export_phase_diagram, replan
 
     monkeypatch.chdir(tmp_path)
     res = _cli("measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.5",
@@ -999,6 +999,24 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
     assert set(again["fixed"]) == set(rec["fixed"]) | {"first_seed"}
     assert {first.run_params(s).run_id for s in first.seeds} <= \
         ResultsFile(tmp_path / "t.h5").finished_runs()
+    # the planner's inputs are stored with the point; replanned from them or, for a point
+    # exported without them, from its command: the same plan (jobs only in the inputs)
+    assert point["target"]["plan_inputs"] == {
+        "target": 0.5, "fixed": {"C": 300.0}, "jobs": 2, "max_cpu_hours": None,
+        "min_seeds": 4, "systematics": "report", "error_model": str(em_file)}
+    em = load_error_model(em_file)
+    stored = replan(point, em).to_dict()
+    older = dict(point, target={k: v for k, v in point["target"].items() if k != "plan_inputs"})
+    from_command = replan(older, em).to_dict()
+    assert stored["cost"].pop("jobs") == 2 and from_command["cost"].pop("jobs") == 1
+    for d in (stored, from_command):
+        d["cost"].pop("wall_seconds")
+    # the stored inputs fix what the measurement fixed; the command also names the first seed
+    assert stored.pop("fixed") == rec["fixed"] == ["C"]
+    assert from_command.pop("fixed") == ["C", "first_seed"]
+    assert stored.pop("fixed_values") == rec["fixed_values"]
+    assert from_command.pop("fixed_values") == {**rec["fixed_values"], "first_seed": 1}
+    assert stored == from_command
 
     assert main(["report", str(tmp_path / "pd.json"), "--outdir", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "report.md").exists()
