@@ -10,8 +10,18 @@ A run is described by four sections, each a frozen dataclass:
 
 :class:`RunParams` bundles them.  Every section validates itself on construction
 and raises a one-line :class:`ValueError` naming the parameter, the value, the
-allowed range and a suggested fix (phrased as a command-line flag, ``--name``
-with underscores turned into dashes).
+allowed range and a suggested fix: the option that sets it
+(:func:`wetgran.option_table.field_flag`, e.g. ``--first-seed 1``), or ``name=value``
+for a parameter no option sets.
+
+The modules: :mod:`~wetgran.params.ids` (:func:`canonical_json`, :func:`stable_id`),
+:mod:`~wetgran.params.geometry` (:func:`radii`, :func:`interaction_cutoff`,
+:func:`n_particles`, :func:`realised_phi`), :mod:`~wetgran.params.fields` (the
+validation machinery and the base of the sections), :mod:`~wetgran.params.sections`
+(:class:`ModelParams`, :class:`SystemParams`, :class:`IntegrationParams`,
+:class:`GuardParams`), :mod:`~wetgran.params.ladder` (:class:`LadderParams`,
+:data:`PRESETS`) and :mod:`~wetgran.params.run` (:class:`RunParams`); every public
+name is importable from :mod:`wetgran.params`.
 
 Stable run id
 -------------
