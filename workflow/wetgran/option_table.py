@@ -121,7 +121,7 @@ class Option:
             return ",".join(format_number(v) for v in value)
         if self.kind in ("int", "positive_int"):
             return str(int(value))
-        if self.kind in ("float",):
+        if self.kind == "float":
             return format_number(value)
         return str(value)
 
