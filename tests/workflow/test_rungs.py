@@ -275,10 +275,11 @@ def test_adaptive_fields_change_the_id(changes: dict[str, float]) -> None:
 
 @pytest.mark.parametrize(("changes", "message"), [
     ({"block_error": 0.05}, r"max_strain_per_rate = 0\.0 is outside \[0\.2, inf\) with "
-                            r"block_error = 0\.05.*--max-strain-per-rate 0\.8"),
-    ({"block_error": -0.1}, r"block_error = -0\.1 is outside \[0, 1\).*--block-error"),
+                            r"block_error = 0\.05.*; choose e\.g\. max_strain_per_rate=0\.8$"),
+    ({"block_error": -0.1},
+     r"block_error = -0\.1 is outside \[0, 1\).*; choose e\.g\. block_error=0\.02$"),
     ({"block_error": 0.05, "max_strain_per_rate": 1.0, "strain_chunk": 0.0},
-     r"strain_chunk = 0\.0 is outside \(0, inf\).*--strain-chunk 0\.5"),
+     r"strain_chunk = 0\.0 is outside \(0, inf\).*; choose e\.g\. strain_chunk=0\.5$"),
 ])
 def test_adaptive_fields_are_validated(changes: dict[str, float], message: str) -> None:
     with pytest.raises(ValueError, match=message):

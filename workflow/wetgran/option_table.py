@@ -59,7 +59,8 @@ class Option:
         Title of its help group (the groups are shown in the order of their first
         option).
     help : str
-        Help text; ``{many}`` stands for ``value`` or ``comma-separated list``.
+        Help text, as argparse reads it (a literal ``%`` is written ``%%``); ``{many}``
+        stands for ``value`` or ``comma-separated list``.
     kind : str
         One of :data:`KINDS`.
     section, field : str or None

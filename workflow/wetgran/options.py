@@ -121,8 +121,8 @@ def _choices(o: Option) -> tuple[str, ...] | list[str] | None:
         return None
     if o.choices is not None:
         return o.choices
-    return RunParams.SECTIONS[str(o.section)].__dataclass_fields__[str(o.field)] \
-        .metadata["choices"]
+    sections = {**RunParams.SECTIONS, GuardParams.SECTION: GuardParams}
+    return sections[str(o.section)].__dataclass_fields__[str(o.field)].metadata["choices"]
 
 
 def _add_option(group: Any, o: Option, *, lists: bool) -> None:
