@@ -71,7 +71,8 @@ from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study, tabl
 from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine, portable_path
 
-from wetgran.measure import StatePoint, aggregate, json_safe
+from wetgran.measure import StatePoint, aggregate
+from wetgran.results.schema import json_safe
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
 from wetgran.storage import ResultsFile
