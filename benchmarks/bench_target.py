@@ -72,9 +72,9 @@ from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine, portable_path
 
 from wetgran.measure import StatePoint, aggregate
-from wetgran.results.schema import json_safe
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic
+from wetgran.results.schema import json_safe
 from wetgran.storage import ResultsFile
 from wetgran.target import (
     MIN_SEEDS,
