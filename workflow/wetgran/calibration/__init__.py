@@ -1,0 +1,45 @@
+"""The calibration of the target mode's error model: studies, reduction, error model.
+
+The shipped error model (``wetgran/data/error_model.json``, read by
+:func:`wetgran.target.load_error_model`; schema in ``docs/reference/error_model.md``) is
+what ``wetgran calibrate`` (:func:`calibrate`) writes from the calibration studies:
+
+:mod:`~wetgran.calibration.studies`
+    The studies: state points, contact models, ladders and seeds (:func:`studies`).
+:mod:`~wetgran.calibration.reduction`
+    Stored runs to study rows, rows to the error model (:func:`reduce_rows`).
+:mod:`~wetgran.calibration.pipeline`
+    Run what is not stored, reduce, write the model atomically (:func:`calibrate`); the
+    shipped model is written only when named explicitly.
+"""
+
+from __future__ import annotations
+
+from .pipeline import (
+    calibrate,
+    check_model_out,
+    is_shipped,
+    run_studies,
+    shipped_error_model,
+    write_error_model,
+)
+from .reduction import Calibration, Runs, error_model, reduce_rows, reduce_study, table_rows
+from .studies import RecordStudy, Study, studies
+
+__all__ = [
+    "Calibration",
+    "RecordStudy",
+    "Runs",
+    "Study",
+    "calibrate",
+    "check_model_out",
+    "error_model",
+    "is_shipped",
+    "reduce_rows",
+    "reduce_study",
+    "run_studies",
+    "shipped_error_model",
+    "studies",
+    "table_rows",
+    "write_error_model",
+]
