@@ -1,4 +1,4 @@
-"""Command-line interface: ``wetgran measure | sweep | report | export | deck``.
+"""Command-line interface: ``wetgran measure | sweep | report | export | calibrate | deck``.
 
 Every command prints ``--help``; bad input ends with one readable line on
 stderr and exit status 2, never a traceback.  A measurement or sweep with a
@@ -22,6 +22,7 @@ from typing import Any
 
 from .constants import PAPER_B, PAPER_B_ERR
 from .options import (
+    CALIBRATED_MODEL,
     EXIT_USAGE,
     CLIError,
     build_parser,
@@ -282,6 +283,22 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibration import calibrate
+    from .calibration.reduction import describe_rows
+
+    model_out = args.model_out if args.model_out is not None else Path(CALIBRATED_MODEL)
+    cal = calibrate(args.out, model_out, jobs=args.jobs, only=args.only,
+                    reduce_only=args.reduce_only, runs_from=args.runs_from,
+                    rows_from=args.rows_from, results_out=args.results_out,
+                    allow_shipped=args.model_out is not None)
+    print("\n".join(describe_rows(cal.rows)))
+    done = sum(r is not None for r in cal.rows.values())
+    print(f"{done} of {len(cal.rows)} studies reduced; error model: {model_out}"
+          + (f"; table: {args.results_out}" if args.results_out is not None else ""))
+    return 0
+
+
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
     from .simulate.guard import deck_variables
@@ -318,7 +335,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"measure": _cmd_measure, "sweep": _cmd_sweep, "report": _cmd_report,
-            "deck": _cmd_deck, "export": _cmd_export}
+            "deck": _cmd_deck, "export": _cmd_export, "calibrate": _cmd_calibrate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -212,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--outdir", "--out", type=Path, default=None,
                    help="output directory (default: FILE_report)")
     _export_parser(sub)
+    _calibrate_parser(sub)
 
     p = sub.add_parser("deck", help="print the LAMMPS input deck of a run",
                        description="Build the packing, write it to --data, and print a deck that "
@@ -241,6 +242,44 @@ def _export_parser(sub: Any) -> None:
                         "target point with this error model ('package': the one shipped "
                         "with wetgran); statistics and extrapolation stay as measured "
                         "(default: nothing is re-evaluated)")
+
+
+CALIBRATION_RUNS = "wetgran-calibration.h5"
+"""Default results file of ``wetgran calibrate``'s runs."""
+CALIBRATED_MODEL = "wetgran-error-model.json"
+"""Default error model that ``wetgran calibrate`` writes (never the shipped one)."""
+
+
+def _calibrate_parser(sub: Any) -> None:
+    p = sub.add_parser("calibrate", help="the calibration studies and the error model they make",
+                       description="Run the calibration studies of the target mode's error "
+                       "model that are not stored yet (stored runs are never recomputed: "
+                       "rerun the same command after a kill), reduce every stored study and "
+                       "write the error model, atomically. The error model shipped with "
+                       "wetgran is written only when named with --model-out.")
+    p.add_argument("--out", type=Path, default=Path(CALIBRATION_RUNS), metavar="RUNS.h5",
+                   help=f"results file of the runs (default {CALIBRATION_RUNS}; the record "
+                        "studies' files are written next to it, RUNS_<study>.h5)")
+    p.add_argument("--jobs", type=_positive_int, default=1, help="parallel runs (default 1)")
+    p.add_argument("--only", nargs="+", default=(), metavar="STUDY",
+                   help="run only these studies (a prefix such as cheap_L40 or a name such as "
+                        "soft30_0.8_0.01); the reduction covers every study")
+    p.add_argument("--reduce-only", action="store_true",
+                   help="run nothing: reduce what is stored in --out, --runs-from and "
+                        "--rows-from")
+    p.add_argument("--runs-from", type=Path, nargs="+", default=(), metavar="FILE",
+                   help="more results files to read runs from (read only)")
+    p.add_argument("--rows-from", type=Path, default=None, metavar="TABLE",
+                   help="table of an earlier reduction (the JSON of --results-out, e.g. "
+                        "benchmarks/results/bench_calibration.json): the rows of studies "
+                        "whose runs are in no runs file are taken from it")
+    p.add_argument("--model-out", type=Path, default=None, metavar="FILE",
+                   help=f"error model to write (default {CALIBRATED_MODEL}; the shipped "
+                        "wetgran/data/error_model.json only when named here); use it with "
+                        "'wetgran measure --target-error ... --error-model FILE'")
+    p.add_argument("--results-out", type=Path, default=None, metavar="TABLE",
+                   help="also write the table of the reduction (every study's sigma_y, error, "
+                        "seeds, flags, CPU time), which --rows-from reads back")
 
 
 # ----------------------------------------------------------------- options

@@ -91,12 +91,21 @@ def record_file(out: Path, s: Study) -> Path:
 
 
 def run_studies(out: Path, jobs: int, only: Sequence[str] = ()) -> None:
-    """Run every study not stored yet (stored runs are skipped by ``measure``)."""
+    """Run every study not stored yet (stored runs are skipped by ``measure``).
+
+    Raises
+    ------
+    RuntimeError
+        If the ``wetgran measure`` line of a record study ends with a non-zero status.
+    """
     for s in select(only):
         print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
         if isinstance(s, RecordStudy):
             argv = s.command(record_file(out, s), jobs)
-            subprocess.run([sys.executable, "-m", "wetgran.cli", *argv[1:]], check=True)
+            done = subprocess.run([sys.executable, "-m", "wetgran.cli", *argv[1:]])
+            if done.returncode != 0:
+                raise RuntimeError(f"study {s.name}: '{' '.join(argv)}' ended with exit "
+                                   f"status {done.returncode} (its message is above)")
             continue
         measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
                 model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
