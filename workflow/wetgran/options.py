@@ -252,11 +252,9 @@ CALIBRATED_MODEL = "wetgran-error-model.json"
 
 def _calibrate_parser(sub: Any) -> None:
     p = sub.add_parser("calibrate", help="the calibration studies and the error model they make",
-                       description="Run the calibration studies of the target mode's error "
-                       "model that are not stored yet (stored runs are never recomputed: "
-                       "rerun the same command after a kill), reduce every stored study and "
-                       "write the error model, atomically. The error model shipped with "
-                       "wetgran is written only when named with --model-out.")
+                       description="Run the studies not stored yet (a rerun continues a killed "
+                       "one), reduce them and write the error model atomically; the shipped "
+                       "model is written only when named with --model-out.")
     p.add_argument("--out", type=Path, default=Path(CALIBRATION_RUNS), metavar="RUNS.h5",
                    help=f"results file of the runs (default {CALIBRATION_RUNS}; the record "
                         "studies' files are written next to it, RUNS_<study>.h5)")
