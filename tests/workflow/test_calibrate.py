@@ -202,7 +202,8 @@ def test_help(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["calibrate", "--help"])
     assert exc.value.code == 0
-    assert "the shipped model is written only when" in capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())
+    assert "the shipped model is written only when named with --model-out" in out
 
 
 def test_the_default_model_out_is_not_the_shipped_model() -> None:
