@@ -50,17 +50,13 @@ from .studies import (
     DEFAULT,
     EXT_CONVERGED_POINTS,
     FINITE_PAIRS,
-    GEAR,
     GRID_SEEDS,
-    HERTZ,
     LADDER_RULE,
     LENGTH,
+    MODELS,
     POINTS,
     QUICK,
     REFERENCE,
-    SOFT,
-    SOFT10,
-    SOFT30,
     STIFF,
     RecordStudy,
     Study,
@@ -237,16 +233,51 @@ def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
                       "0.8, eps 0.01"}
 
 
+BY_MODEL = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
+            "soft30": "soft30", "soft10": "soft10", "hertz": "hertz_quick"}
+"""The study prefix of each model on the quick ladder at L = 20 (its bias's study)."""
+
+
+def model_bias_at(rows: Mapping[str, Mapping[str, Any] | None], mod: ContactModel,
+                  phi: float, eps: float) -> dict[str, Any] | None:
+    """The bias entry of ``mod`` at ``(phi, eps)`` against the reference (``value`` 0 for
+    the reference itself), or ``None`` where the rows have no usable pair."""
+    def row(prefix: str) -> Mapping[str, Any] | None:
+        return rows.get(f"{prefix}_{phi:g}_{eps:g}")
+
+    ref, r = row("ref_quick"), row(BY_MODEL[mod.name])
+    if mod is REFERENCE and not usable(ref):  # the reference on the extendable ladder
+        ref = r = row("ref_ext")
+    if not (usable(ref) and usable(r)):
+        return None
+    value, noise = (0.0, 0.0) if mod is REFERENCE else relative_bias(r, ref)
+    return {"phi": phi, "eps": eps, "length": LENGTH, "value": value,
+            "noise": noise, "seeds": r["seeds"], "measured": True}
+
+
+def finite_size_at(rows: Mapping[str, Mapping[str, Any] | None], phi: float,
+                   eps: float) -> list[dict[str, Any]]:
+    """The finite-size entries at ``(phi, eps)``: each pair of :data:`FINITE_PAIRS` whose
+    rows are both usable, ``sigma_y(L 20) / sigma_y(L 40) - 1``."""
+    out = []
+    for name, own, large in FINITE_PAIRS:
+        small, big = rows.get(f"{own}_{phi:g}_{eps:g}"), rows.get(f"{large}_{phi:g}_{eps:g}")
+        if usable(small) and usable(big):
+            value, noise = relative_bias(small, big)
+            out.append({"phi": phi, "eps": eps, "length": LENGTH,
+                        "against": big["length"], "value": value, "noise": noise,
+                        "seeds": big["seeds"], "model": name, "measured": True})
+    return out
+
+
 def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> dict[str, Any]:
     """The error model (``docs/reference/error_model.md``) from the rows of :func:`reduce_study`."""
     def row(prefix: str, phi: float, eps: float) -> Mapping[str, Any] | None:
         return rows.get(f"{prefix}_{phi:g}_{eps:g}")
 
-    by_model = {"gear": "ref_quick", "soft": "cheap_quick", "default": "default_quick",
-                "soft30": "soft30", "soft10": "soft10", "hertz": "hertz_quick"}
     models: list[dict[str, Any]] = []
     unstable: list[tuple[ContactModel, list[Mapping[str, Any]]]] = []
-    for mod in (SOFT, DEFAULT, SOFT30, SOFT10, HERTZ, GEAR):
+    for mod in MODELS:
         mine = [r for r in rows.values() if r and r["model"] == mod.name and r["length"] == LENGTH]
         atom_steps = sum(r["atom_steps_finished"] for r in mine)
         if mine and any(r["failed_runs"] for r in mine):
@@ -254,16 +285,8 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
             continue
         if not mine or not atom_steps:
             continue  # not calibrated yet
-        bias = []
-        for phi, eps in calibrated_points():
-            ref, r = row("ref_quick", phi, eps), row(by_model[mod.name], phi, eps)
-            if mod is REFERENCE and not usable(ref):  # the reference on the extendable ladder
-                ref = r = row("ref_ext", phi, eps)
-            if not (usable(ref) and usable(r)):
-                continue
-            value, noise = (0.0, 0.0) if mod is REFERENCE else relative_bias(r, ref)
-            bias.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
-                         "noise": noise, "seeds": r["seeds"], "measured": True})
+        bias = [e for phi, eps in calibrated_points()
+                if (e := model_bias_at(rows, mod, phi, eps)) is not None]
         if not bias:
             continue
         models.append({"name": mod.name, **model_settings(mod),
@@ -281,15 +304,8 @@ def error_model(rows: Mapping[str, Mapping[str, Any] | None], source: str) -> di
                        "note": f"fails the run guards: {failed}; cpu_per_atom_step is that of "
                                f"the {mod.integrator} model at dt {DEFAULT.dt:g} (estimated)",
                        "bias": []})
-    finite, scatter = [], []
-    for phi, eps in calibrated_points():
-        for name, own, large in FINITE_PAIRS:
-            small, big = row(own, phi, eps), row(large, phi, eps)
-            if usable(small) and usable(big):
-                value, noise = relative_bias(small, big)
-                finite.append({"phi": phi, "eps": eps, "length": LENGTH,
-                               "against": big["length"], "value": value, "noise": noise,
-                               "seeds": big["seeds"], "model": name, "measured": True})
+    finite = [e for phi, eps in calibrated_points() for e in finite_size_at(rows, phi, eps)]
+    scatter = []
     for phi, eps in POINTS:  # the seed scatter of the first calibration only
         for prefix in ("soft_s1", "cheap_quick"):  # the target ladder's scatter first
             r = row(prefix, phi, eps)

@@ -85,6 +85,8 @@ HERTZ = ContactModel("hertz", "verlet", 0.001, 1e5, 1.5, cpu_per_atom_step=math.
 n = 1/2 reference: how much B depends on the force law."""
 REFERENCE = GEAR
 CANDIDATES = (SOFT, DEFAULT, SOFT30, SOFT10)
+MODELS = (SOFT, DEFAULT, SOFT30, SOFT10, HERTZ, GEAR)
+"""Every contact model of the calibration, in the order of the error model's ``models``."""
 MODEL_PREFIX = {"soft": ("cheap_quick", "cheap_L40"), "default": ("default_quick", "default_L40")}
 """Study prefixes of a model on the quick ladder at L = 20 and at L = 40."""
 
