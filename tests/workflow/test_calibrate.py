@@ -17,12 +17,14 @@ from wetgran.calibration import (
     calibrate,
     error_model,
     pipeline,
+    point,
     reduce_rows,
     shipped_error_model,
     studies,
     table_rows,
     write_error_model,
 )
+from wetgran.calibration.point import add_point, calibrate_point, point_studies
 from wetgran.calibration.studies import Study
 from wetgran.cli import main
 from wetgran.target import ErrorModel, load_error_model
@@ -37,10 +39,10 @@ def _study(name: str) -> Study:
     return next(s for s in studies() if s.name == name)
 
 
-def _row(name: str, sigma_y: float, err: float, *, failed: int = 0) -> dict[str, Any]:
+def _row(name: str | Study, sigma_y: float, err: float, *, failed: int = 0) -> dict[str, Any]:
     """A study row as :func:`wetgran.calibration.reduce_study` makes it (CPU time 1 s per
     1e6 atom-steps)."""
-    s = _study(name)
+    s = _study(name) if isinstance(name, str) else name
     return {"name": s.name, "phi": s.phi, "eps": s.eps, "length": s.length,
             "model": s.model.name, "integrator": s.model.integrator, "dt": s.model.dt,
             "C": s.model.C, "exponent": s.model.exponent,
@@ -209,3 +211,126 @@ def test_help(capsys: pytest.CaptureFixture[str]) -> None:
 def test_the_default_model_out_is_not_the_shipped_model() -> None:
     assert not pipeline.is_shipped(Path("wetgran-error-model.json"))
     assert pipeline.is_shipped(shipped_error_model())
+
+
+# ----------------------------------------------------------- at one state point
+
+
+NEW = (0.75, 0.02)
+"""A point of no calibration."""
+
+
+def _point_rows(phi: float, eps: float) -> dict[str, dict[str, Any]]:
+    """Rows of the point studies: the reference 0.1 +- 1 %, default +3 %, L 40 +5 %."""
+    sy = {"ref_quick": 0.100, "default_quick": 0.103, "ref_L40": 0.105}
+    return {s.name: _row(s, sy[s.prefix], 0.001)
+            for s in point_studies(phi, eps, ("default",), finite_size=True)}
+
+
+def test_a_point_of_the_calibration_gives_the_entries_of_the_calibration() -> None:
+    """At phi 0.8, eps 0.1 the stored rows of the point's studies add back the entries
+    the full calibration made there (removed from the base first)."""
+    phi, eps = 0.8, 0.1
+    table = table_rows(TABLE)
+    names = [s.name for s in point_studies(phi, eps, ("default",), finite_size=True)]
+    rows = {n: table.get(n) for n in [*names, f"default_L40_{phi:g}_{eps:g}"]}
+    shipped = json.loads(shipped_error_model().read_text())
+
+    def here(e: Mapping[str, Any]) -> bool:
+        return (e["phi"], e["eps"]) == (phi, eps)
+
+    base = json.loads(json.dumps(shipped))
+    for m in base["models"]:
+        m["bias"] = [e for e in m["bias"] if not here(e)]
+    base["finite_size"] = [e for e in base["finite_size"] if not here(e)]
+    doc, added = add_point(base, rows, phi, eps, "test")
+    assert added == ["model default", "model gear", "finite size (default, L 20 against L 40)"]
+    for name in ("default", "gear"):
+        got = next(m for m in doc["models"] if m["name"] == name)["bias"]
+        want = next(m for m in shipped["models"] if m["name"] == name)["bias"]
+        assert [e for e in got if here(e)] == [e for e in want if here(e)]
+    assert [e for e in doc["finite_size"] if here(e)] == \
+        [e for e in shipped["finite_size"] if here(e)]
+
+
+def test_add_point_measures_the_terms_at_a_new_point_and_replaces_its_entries() -> None:
+    shipped = json.loads(shipped_error_model().read_text())
+    doc, added = add_point(shipped, _point_rows(*NEW), *NEW, "wetgran calibrate --phi 0.75")
+    doc, _ = add_point(doc, _point_rows(*NEW), *NEW, "again")  # replaced, not doubled
+    em = ErrorModel.from_dict(doc)
+    default = next(m for m in em.models if m.name == "default")
+    assert sum(e.at(*NEW, 20.0) for e in default.bias) == 1
+    term = em.model_term(default, *NEW, 20.0)
+    assert term.status == "measured" and term.bias == pytest.approx(0.03)
+    finite = em.finite_size_term(*NEW, 20.0)
+    assert finite is not None and finite.status == "measured"
+    assert finite.bias == pytest.approx(0.100 / 0.105 - 1)
+    assert sum(e.at(*NEW, 20.0) for e in em.finite_size) == 1
+    assert doc["source"].endswith("; again: model default, model gear, finite size (gear, "
+                                  "L 20 against L 40)")
+    assert len(doc["models"]) == len(shipped["models"])
+
+
+def test_a_point_without_a_reference_sigma_y_adds_nothing() -> None:
+    rows = _point_rows(*NEW)
+    ref = f"ref_quick_{NEW[0]:g}_{NEW[1]:g}"
+    rows[ref] = {**rows[ref], "sigma_y": None, "flags": ["no_plateau: Sxy"]}
+    with pytest.raises(ValueError, match=r"nothing to calibrate at phi 0\.75, eps 0\.02: the "
+                                         r"reference has no sigma_y there \(flags no_plateau"):
+        add_point(json.loads(shipped_error_model().read_text()), rows, *NEW, "test")
+
+
+def test_calibrate_point_starts_from_the_shipped_model_then_adds_to_its_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first point goes into a copy of the shipped model, the second into that file;
+    the target mode reads the file.  (The studies' rows stand in for stored runs.)"""
+    def rows(s: Study, runs: object) -> dict[str, Any]:
+        return _point_rows(s.phi, s.eps)[s.name]
+
+    monkeypatch.setattr(point, "reduce_study", rows)
+    mine = tmp_path / "mine.json"
+    before = shipped_error_model().read_bytes()
+    calibrate_point(*NEW, tmp_path / "runs.h5", mine, finite_size=True, reduce_only=True)
+    em, added = calibrate_point(0.76, 0.02, tmp_path / "runs.h5", mine, reduce_only=True)
+    assert added == ["model default", "model gear"]
+    em = load_error_model(mine)
+    default = next(m for m in em.models if m.name == "default")
+    assert em.model_term(default, *NEW, 20.0).status == "measured"
+    assert em.model_term(default, 0.76, 0.02, 20.0).status == "measured"
+    assert shipped_error_model().read_bytes() == before
+
+
+POINT_BAD = [
+    (["--phi", "0.75"], r"--eps, --save-error-model missing: the calibration at one state "
+                        r"point takes --phi P --eps E --save-error-model FILE"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json", "--rows-from", "t"],
+     r"--rows-from is not taken with --phi/--eps .*: leave it out"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json", "--models", "soft7"],
+     r"--models soft7: not a calibrated contact model; choose from soft, default"),
+    (["--phi", "0.9", "--eps", "0.02", "--save-error-model", "m.json"],
+     r"phi = 0\.9 is outside \(0, 0\.84\)"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "SHIPPED"],
+     r"--save-error-model '.*error_model\.json' is the error model shipped with wetgran, "
+     r"which a calibration at one point never changes"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json"],
+     r"nothing to calibrate at phi 0\.75, eps 0\.02: .*\(its runs are not stored\)"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "bad.json"],
+     r"error model 'bad\.json' is not valid JSON"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), POINT_BAD, ids=[m[:24] for _, m in POINT_BAD])
+def test_bad_input_at_a_point_is_one_line_and_exit_2(
+        args: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.json").write_text("{not json")
+    before = shipped_error_model().read_bytes()
+    args = [str(shipped_error_model()) if a == "SHIPPED" else a for a in args]
+    # --reduce-only: a check that failed to refuse would reduce, never run
+    assert main(["calibrate", *args, "--reduce-only"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert re.search(message, err), err
+    assert not (tmp_path / "m.json").exists()
+    assert shipped_error_model().read_bytes() == before

@@ -31,6 +31,7 @@ from .options import (
     ladder_params,
     merged,
     model_params,
+    option_name,
     target_mode,
     target_plans,
 )
@@ -283,10 +284,39 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+POINT_ONLY = ("phi", "eps", "save_error_model", "models", "finite_size")
+"""Options of ``wetgran calibrate`` at one state point."""
+NOT_AT_A_POINT = ("only", "runs_from", "rows_from", "model_out", "results_out")
+"""Options of ``wetgran calibrate`` that the point mode does not take."""
+
+
+def _cmd_calibrate_point(args: argparse.Namespace) -> int:
+    from .calibration.point import POINT_MODELS, calibrate_point
+
+    missing = [option_name(k) for k in ("phi", "eps", "save_error_model")
+               if getattr(args, k) is None]
+    if missing:
+        raise CLIError(f"{', '.join(missing)} missing: the calibration at one state point "
+                       "takes --phi P --eps E --save-error-model FILE")
+    clash = [option_name(k) for k in NOT_AT_A_POINT if getattr(args, k)]
+    if clash:
+        raise CLIError(f"{', '.join(clash)} is not taken with --phi/--eps (the calibration at "
+                       "one state point): leave it out")
+    em, added = calibrate_point(args.phi, args.eps, args.out, args.save_error_model,
+                                jobs=args.jobs, models=args.models or POINT_MODELS,
+                                finite_size=args.finite_size, reduce_only=args.reduce_only)
+    print(f"phi = {args.phi:g}, eps = {args.eps:g}: added {', '.join(added)}; error model: "
+          f"{args.save_error_model} ({len(em.models)} models, {len(em.finite_size)} "
+          "finite-size entries)")
+    return 0
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
     from .calibration.reduction import describe_rows
 
+    if any(getattr(args, k) not in (None, False) for k in POINT_ONLY):
+        return _cmd_calibrate_point(args)
     model_out = args.model_out if args.model_out is not None else Path(CALIBRATED_MODEL)
     cal = calibrate(args.out, model_out, jobs=args.jobs, only=args.only,
                     reduce_only=args.reduce_only, runs_from=args.runs_from,

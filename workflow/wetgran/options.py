@@ -278,6 +278,21 @@ def _calibrate_parser(sub: Any) -> None:
     p.add_argument("--results-out", type=Path, default=None, metavar="TABLE",
                    help="also write the table of the reduction (every study's sigma_y, error, "
                         "seeds, flags, CPU time), which --rows-from reads back")
+    point = p.add_argument_group(
+        "at one state point", "calibrate the model (and finite-size) term at your own point "
+        "and add it to your error model FILE (a new FILE starts from the shipped model); "
+        "--out, --jobs and --reduce-only apply, the options above do not")
+    point.add_argument("--phi", type=float, default=None, help="packing fraction of the point")
+    point.add_argument("--eps", type=float, default=None, help="capillary energy of the point")
+    point.add_argument("--save-error-model", type=Path, default=None, metavar="FILE",
+                       help="the error model to add the point to (never the shipped one); "
+                            "use it with 'wetgran measure --target-error ... --error-model "
+                            "FILE'")
+    point.add_argument("--models", nargs="+", default=None, metavar="NAME",
+                       help="contact models to calibrate against the reference (default "
+                            "default: Verlet C 300 dt 0.001)")
+    point.add_argument("--finite-size", action="store_true",
+                       help="also the finite-size term: the reference at L = 40 (3 seeds)")
 
 
 # ----------------------------------------------------------------- options

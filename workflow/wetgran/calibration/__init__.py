@@ -11,6 +11,9 @@ what ``wetgran calibrate`` (:func:`calibrate`) writes from the calibration studi
 :mod:`~wetgran.calibration.pipeline`
     Run what is not stored, reduce, write the model atomically (:func:`calibrate`); the
     shipped model is written only when named explicitly.
+:mod:`~wetgran.calibration.point`
+    The model and finite-size terms at one state point, added to a local error model
+    (:func:`calibrate_point`, ``wetgran calibrate --phi P --eps E --save-error-model FILE``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from .pipeline import (
     shipped_error_model,
     write_error_model,
 )
+from .point import add_point, calibrate_point, point_studies
 from .reduction import Calibration, Runs, error_model, reduce_rows, reduce_study, table_rows
 from .studies import RecordStudy, Study, studies
 
@@ -31,10 +35,13 @@ __all__ = [
     "RecordStudy",
     "Runs",
     "Study",
+    "add_point",
     "calibrate",
+    "calibrate_point",
     "check_model_out",
     "error_model",
     "is_shipped",
+    "point_studies",
     "reduce_rows",
     "reduce_study",
     "run_studies",

@@ -99,16 +99,28 @@ def run_studies(out: Path, jobs: int, only: Sequence[str] = ()) -> None:
         If the ``wetgran measure`` line of a record study ends with a non-zero status.
     """
     for s in select(only):
-        print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
-        if isinstance(s, RecordStudy):
-            argv = s.command(record_file(out, s), jobs)
-            done = subprocess.run([sys.executable, "-m", "wetgran.cli", *argv[1:]])
-            if done.returncode != 0:
-                raise RuntimeError(f"study {s.name}: '{' '.join(argv)}' ended with exit "
-                                   f"status {done.returncode} (its message is above)")
-            continue
-        measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
-                model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
+        run_study(s, out, jobs)
+
+
+def run_study(s: Study, out: Path, jobs: int) -> None:
+    """Run the runs of one study not stored in ``out`` (a :class:`RecordStudy` in its own
+    file, :func:`record_file`).
+
+    Raises
+    ------
+    RuntimeError
+        If the ``wetgran measure`` line of a record study ends with a non-zero status.
+    """
+    print(f"{s.name}: {s.seeds} seeds", file=sys.stderr, flush=True)
+    if isinstance(s, RecordStudy):
+        argv = s.command(record_file(out, s), jobs)
+        done = subprocess.run([sys.executable, "-m", "wetgran.cli", *argv[1:]])
+        if done.returncode != 0:
+            raise RuntimeError(f"study {s.name}: '{' '.join(argv)}' ended with exit "
+                               f"status {done.returncode} (its message is above)")
+        return
+    measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
+            model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
 
 
 def stored_runs(out: Path, runs_from: Sequence[Path] = ()) -> Runs:
