@@ -1,0 +1,336 @@
+"""The calibration of the error model: the reduction of study rows, the error model it
+builds, ``wetgran calibrate``'s errors and its refusal to overwrite the shipped model."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from wetgran.calibration import (
+    Runs,
+    calibrate,
+    error_model,
+    pipeline,
+    point,
+    reduce_rows,
+    shipped_error_model,
+    studies,
+    table_rows,
+    write_error_model,
+)
+from wetgran.calibration.point import add_point, calibrate_point, point_studies
+from wetgran.calibration.studies import Study
+from wetgran.cli import main
+from wetgran.target import ErrorModel, load_error_model
+
+TABLE = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "bench_calibration.json"
+"""The stored table of the calibration that the shipped error model was reduced from."""
+PROVENANCE = ("source",)
+"""Keys of the error model that name how and when it was reduced, not what it holds."""
+
+
+def _study(name: str) -> Study:
+    return next(s for s in studies() if s.name == name)
+
+
+def _row(name: str | Study, sigma_y: float, err: float, *, failed: int = 0) -> dict[str, Any]:
+    """A study row as :func:`wetgran.calibration.reduce_study` makes it (CPU time 1 s per
+    1e6 atom-steps)."""
+    s = _study(name) if isinstance(name, str) else name
+    return {"name": s.name, "phi": s.phi, "eps": s.eps, "length": s.length,
+            "model": s.model.name, "integrator": s.model.integrator, "dt": s.model.dt,
+            "C": s.model.C, "exponent": s.model.exponent,
+            "rates": [float(r) for r in s.ladder.rates],
+            "strain_per_rate": s.ladder.strain_per_rate[0],
+            "transient_strain": s.ladder.transient_strain, "seeds": s.seeds,
+            "sigma_y": sigma_y, "sigma_y_err": err, "rel_err": err / sigma_y,
+            "rel_sd_per_seed": err * math.sqrt(s.seeds) / sigma_y,
+            "flags": ["overlap"] if failed else [], "failed_runs": failed, "timed_runs": s.seeds,
+            "cpu_s": 1.0, "cpu_s_finished": 1.0, "atom_steps_finished": 1e6,
+            "cpu_per_atom_step": 1e-6, "rung_block_error": None}
+
+
+def _without(model: Mapping[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    out = {k: v for k, v in model.items() if k not in keys}
+    converged = dict(out["reference"]["converged"])
+    converged.pop("source")
+    return {**out, "reference": {**out["reference"], "converged": converged}}
+
+
+def test_the_stored_table_reduces_to_the_shipped_error_model() -> None:
+    """Every number of the shipped model comes back from the stored rows; only the text
+    of how it was reduced (``source``, ``reference.converged.source``) is not compared."""
+    cal = reduce_rows(Runs([]), table_rows(TABLE), "bench_calibration.json")
+    shipped = json.loads(shipped_error_model().read_text())
+    assert _without(cal.model, PROVENANCE) == _without(shipped, PROVENANCE)
+    assert sum(r is not None for r in cal.rows.values()) == 82
+
+
+def test_error_model_of_small_rows() -> None:
+    """The soft model's bias against the reference, its noise, the finite-size term and
+    the seed scatter at phi 0.8, eps 0.01, from three rows."""
+    rows = {"ref_quick_0.8_0.01": _row("ref_quick_0.8_0.01", 0.100, 0.001),
+            "cheap_quick_0.8_0.01": _row("cheap_quick_0.8_0.01", 0.104, 0.002),
+            "cheap_L40_0.8_0.01": _row("cheap_L40_0.8_0.01", 0.110, 0.0011)}
+    doc = error_model(rows, "three rows")
+    em = ErrorModel.from_dict(doc)
+    soft = next(m for m in em.models if m.name == "soft")
+    (bias,) = soft.bias
+    assert bias.value == pytest.approx(0.04)
+    assert bias.noise == pytest.approx(math.hypot(0.01, 0.02 / 1.04))
+    assert soft.cpu_per_atom_step == pytest.approx(1e-6)
+    (finite,) = em.finite_size
+    assert (finite.length, finite.against) == (20.0, 40.0)
+    assert finite.value == pytest.approx(0.104 / 0.110 - 1)
+    assert em.model_term(soft, 0.8, 0.01, 20.0).status == "measured"
+    (scatter,) = em.seed_scatter
+    assert scatter["rel_sd"] == pytest.approx(0.002 * 4 / 0.104)
+
+
+def test_a_model_with_a_failed_run_is_not_stable() -> None:
+    rows = {"ref_quick_0.8_0.01": _row("ref_quick_0.8_0.01", 0.100, 0.001),
+            "cheap_quick_0.8_0.01": _row("cheap_quick_0.8_0.01", 0.104, 0.002),
+            "soft10_0.8_0.01": _row("soft10_0.8_0.01", 0.09, 0.002, failed=1)}
+    em = ErrorModel.from_dict(error_model(rows, "two rows"))
+    soft10 = next(m for m in em.models if m.name == "soft10")
+    assert not soft10.stable and not soft10.bias
+    assert "fails the run guards: 1 of 8 seeds at phi 0.8, eps 0.01 (overlap)" in soft10.note
+
+
+@pytest.mark.parametrize(("change", "carried"), [
+    ({}, True),
+    ({"seeds": 4}, False),
+    ({"dt": 0.001}, False),
+    ({"length": 40.0}, False),
+], ids=["same", "other seeds", "other dt", "other box"])
+def test_a_row_is_carried_from_the_table_only_with_its_study_settings(
+        change: dict[str, Any], carried: bool) -> None:
+    row = {**_row("cheap_quick_0.8_0.01", 0.104, 0.002), **change}
+    earlier = {"ref_quick_0.8_0.01": _row("ref_quick_0.8_0.01", 0.100, 0.001),
+               "soft_s1_0.8_0.01": _row("soft_s1_0.8_0.01", 0.102, 0.003),
+               "cheap_quick_0.8_0.01": row}
+    cal = reduce_rows(Runs([]), earlier, "earlier.json")
+    got = cal.rows["cheap_quick_0.8_0.01"]
+    assert (got is not None) is carried
+    if carried:
+        assert got["from_table"] == "earlier.json"
+        assert "3 from the table earlier.json" in cal.source
+
+
+def _stored(tmp_path: Path) -> list[str]:
+    """A reduction of the stored table into ``tmp_path``: the options of ``calibrate``."""
+    return ["calibrate", "--reduce-only", "--out", str(tmp_path / "none.h5"),
+            "--rows-from", str(TABLE), "--model-out", str(tmp_path / "model.json"),
+            "--results-out", str(tmp_path / "table.json")]
+
+
+def test_calibrate_reduces_the_stored_table_and_reads_its_own_table_back(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(_stored(tmp_path)) == 0
+    out = capsys.readouterr().out
+    assert "82 of 85 studies reduced" in out and "ref_quick_0.8_0.01" in out
+    first = json.loads((tmp_path / "model.json").read_text())
+    assert first["source"].startswith(f"wetgran calibrate --reduce-only --out none.h5  "
+                                      f"--rows-from {TABLE.name} (")
+    load_error_model(tmp_path / "model.json")  # the target mode reads it
+    again = tmp_path / "again"
+    again.mkdir()
+    argv = _stored(again)
+    argv[argv.index("--rows-from") + 1] = str(tmp_path / "table.json")
+    assert main(argv) == 0
+    second = json.loads((again / "model.json").read_text())
+    assert _without(second, PROVENANCE) == _without(first, PROVENANCE)
+
+
+BAD = [
+    (["--jobs", "0"], r"argument --jobs: 0 is below 1"),
+    (["--rows-from", "missing.json"], r"--rows-from 'missing\.json' is not a file: give the "
+                                      r"table of an earlier reduction"),
+    (["--reduce-only", "--out", "missing.h5"], r"--out 'missing\.h5' does not exist: give the "
+                                               r"results file.*--rows-from a table"),
+    (["--only", "cheap_L80"], r"--only cheap_L80 matches no study: give a study prefix "
+                              r"\(ref_quick, cheap_quick, .*\) or a study name"),
+    (["--reduce-only", "--rows-from", "bad.json"], r"--rows-from 'bad\.json' is not JSON"),
+    (["--reduce-only", "--rows-from", "list.json"], r"--rows-from 'list\.json' has no "
+                                                    r"'studies' table"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), BAD, ids=[m[:20] for _, m in BAD])
+def test_bad_input_is_one_line_and_exit_2(args: list[str], message: str, tmp_path: Path,
+                                           monkeypatch: pytest.MonkeyPatch,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    try:
+        code = main(["calibrate", *args])
+    except SystemExit as exc:  # argparse's errors
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert re.search(message, err), err
+    assert not (tmp_path / "wetgran-error-model.json").exists()
+
+
+def test_the_shipped_model_is_refused_unless_named(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """The API refuses the shipped file without ``allow_shipped`` (before anything is
+    reduced); ``wetgran calibrate --model-out`` naming it writes it."""
+    shipped = tmp_path / "shipped.json"
+    shipped.write_text("the shipped model\n")
+    monkeypatch.setattr(pipeline, "shipped_error_model", lambda: shipped)
+    with pytest.raises(ValueError, match=r"'.*shipped\.json' is the error model shipped with "
+                                         r"wetgran, which is written only when named with "
+                                         r"--model-out"):
+        calibrate(tmp_path / "none.h5", shipped, reduce_only=True, rows_from=TABLE)
+    with pytest.raises(ValueError, match="shipped with wetgran"):
+        write_error_model({"format": "x"}, shipped)
+    assert shipped.read_text() == "the shipped model\n"
+    argv = _stored(tmp_path)
+    argv[argv.index("--model-out") + 1] = str(shipped)
+    assert main(argv) == 0
+    assert load_error_model(shipped).measured
+
+
+def test_help(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", "--help"])
+    assert exc.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "the shipped model is written only when named with --model-out" in out
+
+
+def test_the_default_model_out_is_not_the_shipped_model() -> None:
+    assert not pipeline.is_shipped(Path("wetgran-error-model.json"))
+    assert pipeline.is_shipped(shipped_error_model())
+
+
+# ----------------------------------------------------------- at one state point
+
+
+NEW = (0.75, 0.02)
+"""A point of no calibration."""
+
+
+def _point_rows(phi: float, eps: float) -> dict[str, dict[str, Any]]:
+    """Rows of the point studies: the reference 0.1 +- 1 %, default +3 %, L 40 +5 %."""
+    sy = {"ref_quick": 0.100, "default_quick": 0.103, "ref_L40": 0.105}
+    return {s.name: _row(s, sy[s.prefix], 0.001)
+            for s in point_studies(phi, eps, ("default",), finite_size=True)}
+
+
+def test_a_point_of_the_calibration_gives_the_entries_of_the_calibration() -> None:
+    """At phi 0.8, eps 0.1 the stored rows of the point's studies add back the entries
+    the full calibration made there (removed from the base first)."""
+    phi, eps = 0.8, 0.1
+    table = table_rows(TABLE)
+    names = [s.name for s in point_studies(phi, eps, ("default",), finite_size=True)]
+    rows = {n: table.get(n) for n in [*names, f"default_L40_{phi:g}_{eps:g}"]}
+    shipped = json.loads(shipped_error_model().read_text())
+
+    def here(e: Mapping[str, Any]) -> bool:
+        return (e["phi"], e["eps"]) == (phi, eps)
+
+    base = json.loads(json.dumps(shipped))
+    for m in base["models"]:
+        m["bias"] = [e for e in m["bias"] if not here(e)]
+    base["finite_size"] = [e for e in base["finite_size"] if not here(e)]
+    doc, added = add_point(base, rows, phi, eps, "test")
+    assert added == ["model default", "model gear", "finite size (default, L 20 against L 40)"]
+    for name in ("default", "gear"):
+        got = next(m for m in doc["models"] if m["name"] == name)["bias"]
+        want = next(m for m in shipped["models"] if m["name"] == name)["bias"]
+        assert [e for e in got if here(e)] == [e for e in want if here(e)]
+    assert [e for e in doc["finite_size"] if here(e)] == \
+        [e for e in shipped["finite_size"] if here(e)]
+
+
+def test_add_point_measures_the_terms_at_a_new_point_and_replaces_its_entries() -> None:
+    shipped = json.loads(shipped_error_model().read_text())
+    doc, added = add_point(shipped, _point_rows(*NEW), *NEW, "wetgran calibrate --phi 0.75")
+    doc, _ = add_point(doc, _point_rows(*NEW), *NEW, "again")  # replaced, not doubled
+    em = ErrorModel.from_dict(doc)
+    default = next(m for m in em.models if m.name == "default")
+    assert sum(e.at(*NEW, 20.0) for e in default.bias) == 1
+    term = em.model_term(default, *NEW, 20.0)
+    assert term.status == "measured" and term.bias == pytest.approx(0.03)
+    finite = em.finite_size_term(*NEW, 20.0)
+    assert finite is not None and finite.status == "measured"
+    assert finite.bias == pytest.approx(0.100 / 0.105 - 1)
+    assert sum(e.at(*NEW, 20.0) for e in em.finite_size) == 1
+    assert doc["source"].endswith("; again: model default, model gear, finite size (gear, "
+                                  "L 20 against L 40)")
+    assert len(doc["models"]) == len(shipped["models"])
+
+
+def test_a_point_without_a_reference_sigma_y_adds_nothing() -> None:
+    rows = _point_rows(*NEW)
+    ref = f"ref_quick_{NEW[0]:g}_{NEW[1]:g}"
+    rows[ref] = {**rows[ref], "sigma_y": None, "flags": ["no_plateau: Sxy"]}
+    with pytest.raises(ValueError, match=r"nothing to calibrate at phi 0\.75, eps 0\.02: the "
+                                         r"reference has no sigma_y there \(flags no_plateau"):
+        add_point(json.loads(shipped_error_model().read_text()), rows, *NEW, "test")
+
+
+def test_calibrate_point_starts_from_the_shipped_model_then_adds_to_its_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first point goes into a copy of the shipped model, the second into that file;
+    the target mode reads the file.  (The studies' rows stand in for stored runs.)"""
+    def rows(s: Study, runs: object) -> dict[str, Any]:
+        return _point_rows(s.phi, s.eps)[s.name]
+
+    monkeypatch.setattr(point, "reduce_study", rows)
+    mine = tmp_path / "mine.json"
+    before = shipped_error_model().read_bytes()
+    calibrate_point(*NEW, tmp_path / "runs.h5", mine, finite_size=True, reduce_only=True)
+    em, added = calibrate_point(0.76, 0.02, tmp_path / "runs.h5", mine, reduce_only=True)
+    assert added == ["model default", "model gear"]
+    em = load_error_model(mine)
+    default = next(m for m in em.models if m.name == "default")
+    assert em.model_term(default, *NEW, 20.0).status == "measured"
+    assert em.model_term(default, 0.76, 0.02, 20.0).status == "measured"
+    assert shipped_error_model().read_bytes() == before
+
+
+POINT_BAD = [
+    (["--phi", "0.75"], r"--eps, --save-error-model missing: the calibration at one state "
+                        r"point takes --phi P --eps E --save-error-model FILE"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json", "--rows-from", "t"],
+     r"--rows-from is not taken with --phi/--eps .*: leave it out"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json", "--models", "soft7"],
+     r"--models soft7: not a calibrated contact model; choose from soft, default"),
+    (["--phi", "0.9", "--eps", "0.02", "--save-error-model", "m.json"],
+     r"phi = 0\.9 is outside \(0, 0\.84\)"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "SHIPPED"],
+     r"--save-error-model '.*error_model\.json' is the error model shipped with wetgran, "
+     r"which a calibration at one point never changes"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json"],
+     r"nothing to calibrate at phi 0\.75, eps 0\.02: .*\(its runs are not stored\)"),
+    (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "bad.json"],
+     r"error model 'bad\.json' is not valid JSON"),
+]
+
+
+@pytest.mark.parametrize(("args", "message"), POINT_BAD, ids=[m[:24] for _, m in POINT_BAD])
+def test_bad_input_at_a_point_is_one_line_and_exit_2(
+        args: list[str], message: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.json").write_text("{not json")
+    before = shipped_error_model().read_bytes()
+    args = [str(shipped_error_model()) if a == "SHIPPED" else a for a in args]
+    # --reduce-only: a check that failed to refuse would reduce, never run
+    assert main(["calibrate", *args, "--reduce-only"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert re.search(message, err), err
+    assert not (tmp_path / "m.json").exists()
+    assert shipped_error_model().read_bytes() == before
