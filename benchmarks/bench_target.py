@@ -45,7 +45,7 @@ first 1, 2, 3, 4 and 8 seeds.
     .venv/bin/python benchmarks/bench_target.py --cal /tmp/cal.h5 --report   # no runs
 
 Without ``cal.h5``: make the presets' runs with
-``python benchmarks/bench_calibration.py --only default_quick_0.8_0.01
+``wetgran calibrate --only default_quick_0.8_0.01
 default_quick_0.7_0.05 --out presets.h5`` (about 450 CPU s), give ``--cal presets.h5``
 and take the long references from the calibration's table with ``--rows-from
 benchmarks/results/bench_calibration.json`` (the record says so).  ``--max-cpu-hours`` is per
@@ -67,10 +67,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from bench_calibration import DEFAULT, LONG, QUICK, REFERENCE, Runs, Study, table_rows
 from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine, portable_path
 
+from wetgran.calibration.reduction import Runs, table_rows
+from wetgran.calibration.studies import DEFAULT, LONG, QUICK, REFERENCE, Study
 from wetgran.measure import StatePoint, aggregate
 from wetgran.params import n_particles, preset
 from wetgran.phase_data import write_json_atomic

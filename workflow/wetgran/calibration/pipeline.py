@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..measure import measure
+from ..orchestrate.measure import measure
 from ..phase_data import write_json_atomic
 from ..storage import ResultsFile
 from .reduction import COMMAND, Calibration, Runs, reduce_rows, table_rows

@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from ..measure import Measurement, aggregate
+from ..orchestrate.aggregate import aggregate
 from ..params import LadderParams, RunParams
+from ..results.schema import Measurement
 from ..storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from ..target import ERROR_MODEL_FORMAT, ERROR_MODEL_VERSION, ContactModel, ErrorModel
 from ..versions import versions

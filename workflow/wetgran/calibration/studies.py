@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from ..measure import StatePoint, run_params
+from ..orchestrate.measure import run_params
 from ..params import LadderParams, RunParams, preset
+from ..results.schema import StatePoint
 from ..target import ContactModel
 
 
