@@ -4,7 +4,7 @@
 
 One row per point: the contact model (from its command), the seeds, sigma_y with the
 precision the target bounds (statistics (+) extrapolation), each systematic term with
-``m`` (measured at this point) or ``e`` (estimated), the total, the outcome and the CPU
+``m`` (measured at this point), ``i`` (interpolated between calibrated points) or ``e`` (estimated), the total, the outcome and the CPU
 seconds.  Prints Markdown; writes nothing.
 """
 
@@ -36,7 +36,8 @@ def _term(split: Mapping[str, Any], name: str) -> str:
     t = split.get(name)
     if not t or t.get("value") is None:
         return "-"
-    return f"{100 * t['value']:.1f} {'m' if t.get('measured') else 'e'}"
+    code = "m" if t.get("measured") else "i" if t.get("status") == "interpolated" else "e"
+    return f"{100 * t['value']:.1f} {code}"
 
 
 def row(p: Mapping[str, Any]) -> str:

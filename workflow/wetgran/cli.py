@@ -30,7 +30,6 @@ from .options import (
     ladder_params,
     merged,
     model_params,
-    option_name,
     run_params,
     target_mode,
     target_plans,
@@ -289,15 +288,20 @@ NOT_AT_A_POINT = ("only", "runs_from", "rows_from", "model_out", "results_out")
 """Options of ``wetgran calibrate`` that the point mode does not take."""
 
 
+def _calibrate_flag(key: str) -> str:
+    """The option of ``wetgran calibrate`` of an argument name (not a run option)."""
+    return "--" + key.replace("_", "-")
+
+
 def _cmd_calibrate_point(args: argparse.Namespace) -> int:
     from .calibration.point import POINT_MODELS, calibrate_point
 
-    missing = [option_name(k) for k in ("phi", "eps", "save_error_model")
+    missing = [_calibrate_flag(k) for k in ("phi", "eps", "save_error_model")
                if getattr(args, k) is None]
     if missing:
         raise CLIError(f"{', '.join(missing)} missing: the calibration at one state point "
                        "takes --phi P --eps E --save-error-model FILE")
-    clash = [option_name(k) for k in NOT_AT_A_POINT if getattr(args, k)]
+    clash = [_calibrate_flag(k) for k in NOT_AT_A_POINT if getattr(args, k)]
     if clash:
         raise CLIError(f"{', '.join(clash)} is not taken with --phi/--eps (the calibration at "
                        "one state point): leave it out")
