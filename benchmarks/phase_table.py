@@ -4,8 +4,8 @@
 
 One row per point: the contact model (from its command), the seeds, sigma_y with the
 precision the target bounds (statistics (+) extrapolation), each systematic term with
-``m`` (measured at this point), ``i`` (interpolated between calibrated points) or ``e`` (estimated), the total, the outcome and the CPU
-seconds.  Prints Markdown; writes nothing.
+``m`` (measured at this point), ``i`` (interpolated between calibrated points) or ``e``
+(estimated), the total, the outcome and the CPU seconds.  Prints Markdown; writes nothing.
 """
 
 from __future__ import annotations
