@@ -41,6 +41,7 @@ from wetgran.phase_data import (
     scaling_fits,
     write_json_atomic,
 )
+from wetgran.phase_data.common import document_path
 from wetgran.report import load_measurements, make_report
 from wetgran.storage import ResultsFile
 
@@ -114,7 +115,8 @@ def test_export_has_every_point_with_its_numbers(sweep_file: Path,
             np.testing.assert_array_equal(p["energy_balance"]["ratio"], stored["ratio"][()])
             assert p["energy_balance"]["n_seeds"] == stored.attrs["n_seeds"] == len(SEEDS)
     assert doc["versions"] and doc["versions"][0]["n_runs"] == len(PHIS) * len(EPSS) * len(SEEDS)
-    assert doc["sources"] == [{"path": str(sweep_file), "n_runs": 12, "n_measurements": 6}]
+    assert doc["sources"] == [{"path": document_path(sweep_file), "n_runs": 12,
+                               "n_measurements": 6}]
     # no time series: a few kB per point
     assert path.stat().st_size < 12_000 * len(doc["points"])
 
@@ -421,3 +423,27 @@ def test_scaling_fits_skip_points_without_numbers() -> None:
     fits = scaling_fits(points)
     assert fits["eq7"] is None and fits["free_exponents"] is None
     assert "got 1" in fits["not_fitted"]["eq7"]
+
+
+@pytest.mark.parametrize(("given", "recorded"), [
+    ("runs/a.h5", "runs/a.h5"),
+    ("../elsewhere/a.h5", "../elsewhere/a.h5"),
+    ("{cwd}/runs/a.h5", "runs/a.h5"),
+    ("/scratch/someone/runs/a.h5", "a.h5"),
+])
+def test_a_document_names_its_files_without_the_machines_directories(
+        given: str, recorded: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert document_path(given.format(cwd=tmp_path)) == recorded
+
+
+def test_an_export_from_absolute_paths_records_no_directory(
+        sweep_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    doc = export_phase_diagram([sweep_file.resolve()], work / "pd.json")
+    text = json.dumps(doc)
+    assert str(sweep_file.parent) not in text
+    assert doc["sources"][0]["path"] == sweep_file.name
+    assert all(p["source"] == sweep_file.name for p in doc["points"])

@@ -28,6 +28,7 @@ from wetgran.phase_data import (
     replan,
     resplit,
 )
+from wetgran.phase_data.common import document_path
 from wetgran.storage import ResultsFile
 from wetgran.target import TERMS, load_error_model
 
@@ -147,7 +148,8 @@ def test_shipped_model_reproduces_every_stored_term(source: Path, model: str, tm
             assert "unchanged" in u["resplit"]["sigma_y_err"]
     assert redone == len(evaluable) == sum(p["sigma_y"] is not None for p in old.values())
     em = doc["error_model"]
-    assert em["path"] == (str(SHIPPED) if model != "package" else "wetgran/data/error_model.json")
+    assert em["path"] == (document_path(SHIPPED) if model != "package"
+                          else "wetgran/data/error_model.json")
     shipped = load_error_model(SHIPPED if model != "package" else None)
     assert em["source"] == shipped.source and len(em["sha256"]) == 64
     assert em["sigma_y_err_changed"] == []
@@ -199,7 +201,7 @@ def test_measured_bias_becomes_the_model_term(converged: str, status: str, tmp_p
     assert before["total"] == old["target"]["total"]
     record = new["target"]["resplit"]["error_model"]
     assert record == {k: doc["error_model"][k] for k in ("path", "sha256", "source")}
-    assert record["path"] == str(model) and "converged" in record["source"]
+    assert record["path"] == document_path(model) and "converged" in record["source"]
     # with the reference term as shipped, the other points keep the values of their terms
     # (3 % is below the largest bound)
     for key, p in _points(doc).items():
@@ -220,7 +222,7 @@ def test_resplit_is_pure_and_can_be_repeated(tmp_path: Path, published: dict[str
     assert point["target"]["split_before"] == _points(first)[KEY]["target"]["split"]
     earlier = point["target"]["resplit"]["before"]
     assert earlier["split_before"] == _points(published)[KEY]["target"]["split"]
-    assert earlier["resplit"]["error_model"]["path"] == str(tmp_path / "em_new.json")
+    assert earlier["resplit"]["error_model"]["path"] == document_path(tmp_path / "em_new.json")
     # an ErrorModel object: recorded by its path and source, without a file hash
     em = load_error_model(_model_with(tmp_path, "none"))
     assert error_model_record(em)[1]["sha256"] is None
@@ -379,7 +381,7 @@ def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str,
     assert doc["versions"] == published["versions"]
     _assert_close_tree(doc["fits"], published["fits"], FIT_RTOL)
     assert doc["replaced"] == [] and "error_model" not in doc
-    assert doc["sources"] == [{"path": str(source), "format": FORMAT, "n_points": 29,
+    assert doc["sources"] == [{"path": document_path(source), "format": FORMAT, "n_points": 29,
                                "created_utc": published["created_utc"], "n_replaced": 0}]
 
 
@@ -417,9 +419,9 @@ def test_results_file_point_replaces_the_json_one(h5_first: bool, tmp_path: Path
     assert captured.err.strip().splitlines() == [
         f"wetgran export: note: {KEY} of '{DOC}' replaced by the one in '{h5}'"]
     doc = json.loads(out.read_text())
-    assert doc["replaced"] == [{"key": KEY, "source": str(DOC), "by": str(h5)}]
+    assert doc["replaced"] == [{"key": KEY, "source": document_path(DOC), "by": document_path(h5)}]
     points = _points(doc)
-    assert len(points) == 29 and points[KEY]["source"] == str(h5)
+    assert len(points) == 29 and points[KEY]["source"] == document_path(h5)
     assert points[KEY]["sigma_y"] == 0.5 and "target" not in points[KEY]
     assert points[KEY]["command"].startswith("wetgran measure --phi 0.78 --eps 0.05")
     for key, p in points.items():  # the others as they were, with remapped versions
@@ -433,8 +435,9 @@ def test_results_file_point_replaces_the_json_one(h5_first: bool, tmp_path: Path
     n_old = sum(len(p["runs"]) for k, p in _points(published).items() if k != KEY)
     assert sorted(v["n_runs"] for v in doc["versions"]) == [2, n_old]
     by_path = {s["path"]: s for s in doc["sources"]}
-    assert by_path[str(DOC)]["n_points"] == 29 and by_path[str(DOC)]["n_replaced"] == 1
-    assert by_path[str(h5)] == {"path": str(h5), "n_runs": 2, "n_measurements": 1}
+    doc_entry, h5_entry = by_path[document_path(DOC)], by_path[document_path(h5)]
+    assert doc_entry["n_points"] == 29 and doc_entry["n_replaced"] == 1
+    assert h5_entry == {"path": document_path(h5), "n_runs": 2, "n_measurements": 1}
     assert KEY in doc["fits"]["eq7"]["points"]
 
 

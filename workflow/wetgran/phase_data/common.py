@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "clean",
+    "document_path",
     "json_field",
     "number",
 ]
@@ -62,3 +65,17 @@ def json_field(value: Any) -> Any:
         return value.tolist()
     return value
 
+
+def document_path(path: str | os.PathLike[str]) -> str:
+    """How a document names a file it was made from, without the machine's directories.
+
+    A relative path as given; an absolute one relative to the working directory when
+    the file lies below it, else by its name alone.
+    """
+    p = Path(path)
+    if not p.is_absolute():
+        return p.as_posix()
+    try:
+        return p.relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        return p.name

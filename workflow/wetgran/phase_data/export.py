@@ -24,7 +24,7 @@ from ..reduce.stress import COMPONENTS
 from ..storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from ..versions import versions as current_versions
 from .commands import measure_command, target_command, target_fields
-from .common import FORMAT, FORMAT_VERSION, clean, json_field, number
+from .common import FORMAT, FORMAT_VERSION, clean, document_path, json_field, number
 from .fits import scaling_fits
 from .load import read_document
 from .resplit import resplit_points
@@ -162,7 +162,7 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
                  for rid, r in zip(run_ids, runs, strict=True)],
         "phi_realised": number(attrs0.get("phi_realised")),
         "n_atoms": int(attrs0["n_atoms"]) if "n_atoms" in attrs0 else None,
-        "source": str(source),
+        "source": document_path(source),
     }
     if note is not None:
         entry["command_note"] = note
@@ -243,7 +243,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
     for path in paths:
         if _is_phase_json(path):
             doc = read_document(path)
-            entry = {"path": str(path), "format": FORMAT, "n_points": len(doc["points"]),
+            entry = {"path": document_path(path), "format": FORMAT, "n_points": len(doc["points"]),
                      "created_utc": doc.get("created_utc")}
             if "error_model" in doc:
                 entry["error_model"] = doc["error_model"]
@@ -273,7 +273,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
                 raise ValueError(f"state point {key} is in both '{points[key]['source']}' and "
                                  f"'{path}': export them separately or remove one")
             points[key] = entry
-        described.append({"path": str(path), "n_runs": len(meta),
+        described.append({"path": document_path(path), "n_runs": len(meta),
                           "n_measurements": len(groups)})
     from_results = set(points)
     carried: dict[str, Path] = {}
@@ -289,7 +289,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
                                            f"{name!r}: rerun 'wetgran export'")
             key = str(point["key"])
             if key in from_results:
-                replaced.append({"key": key, "source": str(path),
+                replaced.append({"key": key, "source": document_path(path),
                                  "by": str(points[key]["source"])})
                 continue
             if key in carried:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from ..flags import is_no_plateau, is_target_not_met, target_not_met
 from ..options import PLAN_INPUTS, plan_from, plan_inputs, target_options
 from .commands import SHIPPED_ERROR_MODEL
-from .common import clean, number
+from .common import clean, document_path, number
 from .fits import scaling_fits
 
 if TYPE_CHECKING:
@@ -79,7 +79,7 @@ def error_model_record(error_model: ErrorModel | str | os.PathLike[str]
         name = SHIPPED_ERROR_MODEL
     else:
         em = load_error_model(error_model)  # the readable one-line errors
-        data, name = Path(error_model).read_bytes(), str(error_model)
+        data, name = Path(error_model).read_bytes(), document_path(error_model)
     return em, {"path": name, "sha256": hashlib.sha256(data).hexdigest(), "source": em.source}
 
 
