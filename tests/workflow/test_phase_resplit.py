@@ -417,7 +417,8 @@ def test_results_file_point_replaces_the_json_one(h5_first: bool, tmp_path: Path
     assert cli.main(["export", *files, "--out", str(out)]) == 0
     captured = capsys.readouterr()
     assert captured.err.strip().splitlines() == [
-        f"wetgran export: note: {KEY} of '{DOC}' replaced by the one in '{h5}'"]
+        f"wetgran export: note: {KEY} of '{document_path(DOC)}' replaced by the one in "
+        f"'{document_path(h5)}'"]
     doc = json.loads(out.read_text())
     assert doc["replaced"] == [{"key": KEY, "source": document_path(DOC), "by": document_path(h5)}]
     points = _points(doc)
