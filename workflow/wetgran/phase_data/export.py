@@ -16,11 +16,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from ..constants import PHI_RCP
 from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
-from ..reduce.stress import COMPONENTS
+from ..results.schema import CURVES, Measurement
 from ..storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from ..versions import versions as current_versions
 from .commands import measure_command, target_command, target_fields
@@ -44,7 +42,7 @@ __all__ = [
 
 TARGETS = "targets"
 """Group of the target records (:mod:`wetgran.target`)."""
-CURVE_NAMES = (*COMPONENTS, "T_G", "z_bridge")
+CURVE_NAMES = CURVES
 """Seed-averaged curves exported per point (with ``<name>_err``)."""
 UNITS = {"stress": "F_c/D", "rate": "1/tau", "eps": "F_c D", "T_G": "F_c D",
          "length": "D", "cpu_seconds": "s"}
@@ -100,51 +98,38 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
            version_index: dict[str, int], source: Path,
            target: Mapping[str, Any] | None = None) -> dict[str, Any]:
     where = f"/{MEASUREMENTS}/{key}"
-    for name in ("phi", "eps", "length", "rate", "sigma_y"):
-        if name not in tree:
-            raise ResultsFileError(f"'{where}' in results file '{source}' lacks {name!r}: "
-                                   "rerun 'wetgran measure' or 'wetgran sweep' to rewrite it")
-    run_ids = [str(r) for r in json_field(tree.get("run_ids", "[]"))]
+    m = Measurement.from_tree(key, tree, source)  # raises for a missing entry
+    run_ids = list(m.run_ids)
     missing = [r for r in run_ids if r not in meta]
     if missing:
         raise ResultsFileError(f"'{where}' in results file '{source}' names runs that are "
                                f"not stored ({', '.join(missing[:3])}): rerun the sweep")
     runs = [meta[r] for r in run_ids]
-    flags = [str(f) for f in json_field(tree.get("flags", "[]"))]
+    flags = list(m.flags)
     banded = FLAG_SHEAR_BANDING in flags
-    ys = {n: (math.nan if banded else number(tree.get(n)))
+    stress = m.yield_stress
+    ys = {n: (math.nan if banded else float(getattr(stress, n)))
           for n in ("sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err")}
-    fits_tree = tree.get("fits", {})
-    fits, offsets = {}, {}
-    for comp in COMPONENTS:
-        f = fits_tree.get(comp)
-        if not isinstance(f, Mapping):
-            continue
-        params = json_field(f.get("params", "{}"))
-        fits[comp] = {"model": str(f["model"]), "offset": number(f.get("offset")),
-                      "offset_err": number(f.get("offset_err")),
-                      "fit_offset_err": number(f.get("fit_offset_err")),
-                      "params": params if isinstance(params, Mapping) else {},
-                      "flags": [str(x) for x in json_field(f.get("flags", "[]"))],
-                      "reduced_chi2": number(f.get("reduced_chi2"))}
-        offsets[comp] = {"value": fits[comp]["offset"], "error": fits[comp]["offset_err"]}
-    curves: dict[str, Any] = {"rate": np.asarray(tree["rate"], dtype=float)}
+    fits = {c: {"model": f.model, "offset": f.offset, "offset_err": f.offset_err,
+                "fit_offset_err": f.fit_offset_err, "params": dict(f.params),
+                "flags": list(f.flags), "reduced_chi2": f.reduced_chi2}
+            for c, f in m.fits.items()}
+    offsets = {c: {"value": f["offset"], "error": f["offset_err"]} for c, f in fits.items()}
+    curves: dict[str, Any] = {"rate": m.rates}
     for name in CURVE_NAMES:
-        if name in tree:
-            curves[name] = np.asarray(tree[name], dtype=float)
-            curves[f"{name}_err"] = np.asarray(tree.get(f"{name}_err", np.nan), dtype=float)
+        if name in m.curves:
+            curves[name], curves[f"{name}_err"] = m.curves[name]
     record = json_field(target["record"]) if target is not None else None
     if isinstance(record, Mapping):
         command, note = target_command(record, float(tree["phi"]), float(tree["eps"]))
     else:
         command, note = measure_command([r["params"] for r in runs])
-    seeds = json_field(tree.get("seeds")) if "seeds" in tree else \
-        [int(r["params"]["system"]["seed"]) for r in runs]
+    seeds = list(m.seeds) or [int(r["params"]["system"]["seed"]) for r in runs]
     attrs0 = runs[0]["attrs"] if runs else {}
     entry = {
         "key": key, "phi": float(tree["phi"]), "eps": float(tree["eps"]),
         "length": float(tree["length"]), "seeds": [int(s) for s in seeds],
-        "n_seeds": int(tree.get("n_seeds", len(run_ids))), "run_ids": run_ids,
+        "n_seeds": m.n_seeds, "run_ids": run_ids,
         "sigma_y": ys["sigma_y"], "sigma_y_err": ys["sigma_y_err"],
         "offsets": offsets,
         "principal": {n: ys[n] for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
@@ -153,7 +138,7 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         "cpu_seconds": float(sum(number(r["attrs"].get("wall_time")) for r in runs)),
         "command": command,
         "curves": curves, "fits": fits,
-        "failed_runs": json_field(tree.get("failed_runs", "[]")),
+        "failed_runs": m.failed_runs,
         "runs": [{"run_id": rid, "seed": int(r["params"]["system"]["seed"]),
                   "status": str(r["attrs"].get("status", "finished")),
                   "finished_utc": str(r["finished_utc"]),
