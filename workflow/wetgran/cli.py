@@ -30,6 +30,7 @@ from .options import (
     ladder_params,
     merged,
     model_params,
+    plan_inputs,
     run_params,
     target_mode,
     target_plans,
@@ -95,18 +96,9 @@ def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
     from .target import sweep_to_target
 
     jobs = int(opts.get("jobs", 1))
-    plans = target_plans(opts, phis, epss)
     if opts.get("dry_run"):
-        if opts.get("json"):
-            print(json.dumps({"plans": [p.to_dict() for p in plans]} if command == "sweep"
-                             else plans[0].to_dict(), allow_nan=False))
-        else:
-            print("\n\n".join(p.describe() for p in plans))
-            if len(plans) > 1:
-                cpu = sum(p.cpu_seconds for p in plans)
-                print(f"\nall {len(plans)} points, first round: {cpu / 3600:.3g} CPU-h")
-            print("dry run: nothing was run")
-        return 0
+        return _dry_run(opts, command, phis, epss)
+    plans = target_plans(opts, phis, epss)
     out = Path(opts.get("out", default_out))
     out.parent.mkdir(parents=True, exist_ok=True)
     results = sweep_to_target([], out, opts["target_error"], plans=plans, jobs=jobs,
@@ -129,6 +121,53 @@ def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
         return EXIT_UNSTABLE
     if not all(r.met for r in results):
         return EXIT_TARGET_NOT_MET
+    return 0
+
+
+def _dry_run(opts: dict[str, Any], command: str, phis: Sequence[float],
+             epss: Sequence[float]) -> int:
+    """Print the plan of every point, each with the calibration of its point where it
+    uses a model or finite-size term that is not measured
+    (:func:`wetgran.calibration.point.calibration_offer`), and the calibration of a point
+    whose target is refused (the first refusal then ends the command, exit status 2)."""
+    from .calibration.point import calibration_offer
+    from .target import Unreachable, load_error_model
+
+    file = plan_inputs(opts)["error_model"]
+    em = load_error_model(file)
+    points: list[tuple[Any, Any]] = []  # (plan or refusal, calibration or None), in order
+    for phi in phis:
+        for eps in epss:
+            try:
+                at: Any = target_plans(opts, [phi], [eps], em)[0]
+            except Unreachable as exc:
+                at = exc
+            points.append((at, calibration_offer(at, em, file, CALIBRATED_MODEL)))
+    refused = [at for at, _ in points if isinstance(at, Unreachable)]
+    # a refused point is shown only with its calibration (the refusal is the error line)
+    shown = [(at, cal) for at, cal in points if cal is not None or at not in refused]
+    plans = [at for at, _ in points if at not in refused]
+
+    def record(at: Any, cal: Any) -> dict[str, Any]:
+        if at in refused:
+            return {"phi": at.phi, "eps": at.eps, "refused": str(at),
+                    "calibration": cal.to_dict()}
+        return {**at.to_dict(), **({"calibration": cal.to_dict()} if cal else {})}
+
+    if opts.get("json") and shown:
+        docs = [record(*ac) for ac in shown]
+        print(json.dumps({"plans": docs} if command == "sweep" else docs[0], allow_nan=False))
+    elif shown:
+        print("\n\n".join(
+            cal.describe() if at in refused else
+            at.describe() + (f"\n{cal.describe(at.cpu_seconds)}" if cal else "")
+            for at, cal in shown))
+        if len(plans) > 1 and not refused:
+            cpu = sum(p.cpu_seconds for p in plans)
+            print(f"\nall {len(plans)} points, first round: {cpu / 3600:.3g} CPU-h")
+        print("dry run: nothing was run")
+    if refused:
+        raise refused[0]
     return 0
 
 

@@ -10,18 +10,25 @@ rules of the full calibration (:func:`wetgran.calibration.reduction.model_bias_a
 error model ``FILE`` (:func:`add_point`; a new file starts from the shipped model),
 which ``wetgran measure --target-error ... --error-model FILE`` reads.  The shipped
 model itself is never changed.
+
+Where a target plan's model or finite-size term is not measured, :func:`calibration_offer`
+prices this calibration (the planner's cost of a seed, :func:`wetgran.target.seed_cost`,
+summed over the runs of :func:`point_studies`) and names its command, which the dry run
+of ``wetgran measure`` and ``wetgran sweep`` prints beside the plan's own cost.
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from ..storage import ResultsFile
-from ..target import ErrorModel, load_error_model
+from ..target import ContactModel, ErrorModel, ErrorTerm, load_error_model, seed_cost
 from ..target.error_model import close
 from .pipeline import is_shipped, run_study, shipped_error_model, write_error_model
 from .reduction import BY_MODEL, Runs, finite_size_at, model_bias_at, reduce_study, usable
@@ -147,3 +154,133 @@ def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int 
     em = ErrorModel.from_dict(doc, path=str(save))
     write_error_model(doc, save)
     return em, added
+
+
+CALIBRATED_TERMS = ("model", "finite_size")
+"""The systematic terms a calibration at one point measures (the model's bias against
+the reference; with ``--finite-size`` the reference's L = 20 against L = 40)."""
+
+
+class Planned(Protocol):
+    """A point as the planner saw it: a :class:`wetgran.target.Plan`, or the
+    :class:`wetgran.target.Unreachable` of a refused target."""
+
+    @property
+    def phi(self) -> float: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def length(self) -> float: ...
+    @property
+    def contact(self) -> ContactModel: ...
+    @property
+    def terms(self) -> Mapping[str, ErrorTerm]: ...
+
+
+@dataclass(frozen=True)
+class PointCalibration:
+    """What calibrating one state point would measure and cost (:func:`calibration_offer`).
+
+    Attributes
+    ----------
+    phi, eps
+        The point.
+    unmeasured : dict of str to str
+        The terms of :data:`CALIBRATED_TERMS` the plan uses that are not measured, by
+        their status (``interpolated`` or ``estimated``).
+    models : tuple of str
+        The contact models calibrated against the reference (``--models``).
+    finite_size : bool
+        Whether the finite-size term is calibrated too (``--finite-size``).
+    save : str
+        The error model the command adds the point to (``--save-error-model``).
+    studies : tuple of dict
+        Each study of :func:`point_studies`: ``name``, ``model``, ``seeds``,
+        ``length``, ``n_particles`` and its predicted ``cpu_seconds``.
+    """
+
+    phi: float
+    eps: float
+    unmeasured: Mapping[str, str]
+    models: tuple[str, ...]
+    finite_size: bool
+    save: str
+    studies: tuple[Mapping[str, Any], ...]
+
+    @property
+    def cpu_seconds(self) -> float:
+        """Predicted CPU seconds of the whole calibration: the sum over its studies."""
+        return sum(float(s["cpu_seconds"]) for s in self.studies)
+
+    @property
+    def command(self) -> str:
+        """The ``wetgran calibrate`` line that runs it."""
+        models = "" if self.models == POINT_MODELS else f" --models {' '.join(self.models)}"
+        return (f"wetgran calibrate --phi {self.phi:g} --eps {self.eps:g}{models}"
+                + (" --finite-size" if self.finite_size else "")
+                + f" --save-error-model {self.save}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-compatible record (the ``calibration`` field of a dry run)."""
+        return {"unmeasured": dict(self.unmeasured), "cpu_seconds": self.cpu_seconds,
+                "cpu_hours": self.cpu_seconds / 3600, "command": self.command,
+                "error_model": self.save, "studies": [dict(s) for s in self.studies]}
+
+    def describe(self, plan_cpu_seconds: float | None = None) -> str:
+        """The lines a dry run prints, beside the plan's first round of
+        ``plan_cpu_seconds`` (``None``: the target was refused, there is no plan)."""
+        what = {"model": ("the model bias against the reference", "; not the reference's "
+                          "distance from a converged model"),
+                "finite_size": ("the finite-size term", "")}
+        terms = " and ".join(f"{what[t][0]} (now {how}{what[t][1]})"
+                             for t, how in self.unmeasured.items())
+        against = ("the target is refused without it" if plan_cpu_seconds is None else
+                   f"the plan's first round: {plan_cpu_seconds / 3600:.3g} CPU-h")
+        studies = ", ".join(f"{s['name']} {s['seeds']} seeds {s['cpu_seconds'] / 3600:.3g} "
+                            "CPU-h" for s in self.studies)
+        return "\n".join([
+            f"calibrating phi {self.phi:g}, eps {self.eps:g} measures {terms}: "
+            f"{self.cpu_seconds / 3600:.3g} CPU-h ({studies}); {against}",
+            f"  {self.command}",
+            f"  then add --error-model {self.save} to the target command"])
+
+
+def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | None,
+                      new_file: str) -> PointCalibration | None:
+    """The calibration at ``at``'s point, where the plan (or the refused target) uses a
+    term of :data:`CALIBRATED_TERMS` that is not measured; ``None`` where both are.
+
+    The model term counts as not measured when the chosen contact model's own term
+    (:meth:`~wetgran.target.ErrorModel.model_term`, without the reference's distance from
+    a converged model, which a point calibration does not measure) is not, and that model
+    is one a point calibration measures (the reference or :data:`CHOICES`).  Each study's
+    cost is the planner's (:func:`wetgran.target.seed_cost`) with the error model's cost
+    per atom-step of its contact model, summed over its seeds.  The command adds the
+    point to the ``file`` ``error_model`` was read from (``None``: the shipped model)
+    unless it is the shipped one, else to ``new_file``.
+    """
+    phi, eps, contact = at.phi, at.eps, at.contact
+    unmeasured: dict[str, str] = {}
+    if at.terms["model"].status != "measured" and (contact.name == REFERENCE.name
+                                                   or contact.name in CHOICES):
+        own = error_model.model_term(contact, phi, eps, at.length)
+        if own is not None and own.status != "measured":
+            unmeasured["model"] = at.terms["model"].status
+    if at.terms["finite_size"].status != "measured":
+        unmeasured["finite_size"] = at.terms["finite_size"].status
+    if not unmeasured:
+        return None
+    models = tuple(dict.fromkeys([*POINT_MODELS, *([contact.name] if contact.name in CHOICES
+                                                   else [])]))
+    finite_size = "finite_size" in unmeasured
+    cost = {m.name: m.cpu_per_atom_step for m in error_model.models}
+    studies = []
+    for study in point_studies(phi, eps, models, finite_size):
+        runs = study.runs()
+        cpu = cost.get(study.model.name, math.nan)
+        studies.append({"name": study.prefix, "model": study.model.name, "seeds": len(runs),
+                        "length": study.length, "n_particles": runs[0].n_particles,
+                        "cpu_seconds": sum(seed_cost(cpu, r.n_particles, r.integration,
+                                                     r.ladder) for r in runs)})
+    save = new_file if file is None or is_shipped(file) else str(file)
+    return PointCalibration(phi, eps, unmeasured, models, finite_size, save, tuple(studies))

@@ -114,7 +114,10 @@ from .planner import (  # noqa: F401
     TARGET_FIXABLE,
     LadderOption,
     Plan,
+    Unreachable,
     plan,
+    rung_cost,
+    seed_cost,
 )
 
 __all__ = [
@@ -127,6 +130,7 @@ __all__ = [
     "Plan",
     "Round",
     "TargetResult",
+    "Unreachable",
     "load_error_model",
     "measure_to_target",
     "plan",

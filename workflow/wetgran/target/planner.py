@@ -216,17 +216,14 @@ class Plan:
                              integration=self.integration, ladder=ladder or self.ladder)
 
     def seed_cost(self, ladder: LadderParams, strain: str = "min") -> float:
-        """Predicted CPU seconds of one seed running all of ``ladder``."""
-        return sum(self.rung_cost(ladder, r, strain) for r in ladder.rates)
+        """Predicted CPU seconds of one seed running all of ``ladder`` (:func:`seed_cost`)."""
+        return seed_cost(self.contact.cpu_per_atom_step, self.n_particles, self.integration,
+                         ladder, strain)
 
     def rung_cost(self, ladder: LadderParams, rate: float, strain: str = "min") -> float:
-        """Predicted CPU seconds of one rung: ``cpu_per_atom_step x N x steps``.
-
-        ``strain="max"`` prices the rung extended to the largest strain it may run.
-        """
-        dt = self.integration.dt_at(rate)
-        steps = ladder.max_steps_at(rate, dt) if strain == "max" else ladder.steps_at(rate, dt)
-        return self.contact.cpu_per_atom_step * self.n_particles * steps
+        """Predicted CPU seconds of one rung (:func:`rung_cost`)."""
+        return rung_cost(self.contact.cpu_per_atom_step, self.n_particles, self.integration,
+                         ladder, rate, strain)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible record: settings, what was fixed, predicted split and cost."""
@@ -356,6 +353,43 @@ class Plan:
                 f"{100 * predicted:.3g} % against the target {100 * self.target:.3g} %): the "
                 "run will most likely stop at the budget, flagged target_not_met; "
                 f"--max-cpu-hours {chosen['cpu_seconds'] / 3600:.2g} would plan the whole run")
+
+
+def rung_cost(cpu_per_atom_step: float, n: int, integration: IntegrationParams,
+              ladder: LadderParams, rate: float, strain: str = "min") -> float:
+    """Predicted CPU seconds of one rung of one seed: ``cpu_per_atom_step x N x steps``
+    (``n`` disks; the steps at the rung's time step ``integration.dt_at(rate)``).
+
+    ``strain="max"`` prices the rung extended to the largest strain it may run.
+    """
+    dt = integration.dt_at(rate)
+    steps = ladder.max_steps_at(rate, dt) if strain == "max" else ladder.steps_at(rate, dt)
+    return cpu_per_atom_step * n * steps
+
+
+def seed_cost(cpu_per_atom_step: float, n: int, integration: IntegrationParams,
+              ladder: LadderParams, strain: str = "min") -> float:
+    """Predicted CPU seconds of one seed running all of ``ladder``: the sum of
+    :func:`rung_cost` over its rates."""
+    return sum(rung_cost(cpu_per_atom_step, n, integration, ladder, r, strain)
+               for r in ladder.rates)
+
+
+class Unreachable(ValueError):
+    """A target that the systematic terms alone reach (:func:`plan` refuses it).
+
+    Its message is the one line of the refusal; ``phi``, ``eps``, ``length``,
+    ``contact`` and ``terms`` (the systematic :class:`ErrorTerm` s known when it was
+    refused: ``model``, ``finite_size`` and, once the ladder is chosen, ``protocol``)
+    say where and why, as a :class:`Plan`'s attributes of the same names do.
+    """
+
+    def __init__(self, message: str, phi: float, eps: float, length: float,
+                 contact: ContactModel, terms: Mapping[str, ErrorTerm]) -> None:
+        super().__init__(message)
+        self.phi, self.eps, self.length = phi, eps, length
+        self.contact = contact
+        self.terms = dict(terms)
 
 
 def split_totals(counted: float, systematic: float, total: float) -> dict[str, float]:
@@ -553,7 +587,7 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                                           MODEL_SHARE * target)
     model_term = em.with_reference(model_term, phi, eps, length)
     if systematics == "count":
-        _check_reachable(target, model_term, fs, fixed)
+        _check_reachable(target, model_term, fs, fixed, at=(phi, eps, length, contact))
 
     def shares_with(protocol: ErrorTerm) -> dict[str, float]:
         """The shares of every term with a ladder of this protocol term."""
@@ -646,7 +680,8 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     options = [replace(o, cpu_seconds=o.seeds * draft.seed_cost(o.ladder)) for o in options]
     chosen = _cheapest_option(options, protocol_limit)
     if systematics == "count":
-        _check_reachable(target, model_term, fs, fixed, chosen.protocol)
+        _check_reachable(target, model_term, fs, fixed, chosen.protocol,
+                         at=(phi, eps, length, contact))
     ladder, n0, stat1, stat_src = chosen.ladder, chosen.seeds, chosen.rel_sd, chosen.source
     shares = chosen.shares
     draft = replace(draft, ladder=ladder, shares=shares,
@@ -683,8 +718,10 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
 
 def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
-                     fixed: Mapping[str, Any], protocol: ErrorTerm | None = None) -> None:
-    """Refuse a target below the fixed error terms (one line, naming the fix)."""
+                     fixed: Mapping[str, Any], protocol: ErrorTerm | None = None, *,
+                     at: tuple[float, float, float, ContactModel]) -> None:
+    """Refuse a target below the fixed error terms (one line, naming the fix):
+    :class:`Unreachable` at ``at`` (``phi, eps, length, contact``)."""
     prot = protocol.value if protocol is not None else 0.0
     floor = quadrature(model.value, fs.value, prot)
     if floor < target:
@@ -707,9 +744,12 @@ def _check_reachable(target: float, model: ErrorTerm, fs: ErrorTerm,
                                                 "preset") if k in fixed]
     advice = (f"leave out {' '.join(fix)} or raise --target-error above {floor:.2g}" if fix
               else f"raise --target-error above {floor:.2g}")
-    raise ValueError(f"target_error = {target:g} is unreachable: the "
-                     f"{' and '.join(causes) or 'fixed error terms'} alone reach "
-                     f"{100 * floor:.2g} %; {advice}")
+    terms = {"model": model, "finite_size": fs}
+    if protocol is not None:
+        terms["protocol"] = protocol
+    raise Unreachable(f"target_error = {target:g} is unreachable: the "
+                      f"{' and '.join(causes) or 'fixed error terms'} alone reach "
+                      f"{100 * floor:.2g} %; {advice}", *at, terms)
 
 
 def _make_ladder(rates: Sequence[float], strain: float, transient: float, sample_every: int,
