@@ -24,10 +24,16 @@ from wetgran.calibration import (
     table_rows,
     write_error_model,
 )
-from wetgran.calibration.point import add_point, calibrate_point, point_studies
+from wetgran.calibration.point import (
+    add_point,
+    calibrate_point,
+    calibration_offer,
+    point_studies,
+)
 from wetgran.calibration.studies import Study
 from wetgran.cli import main
-from wetgran.target import ErrorModel, load_error_model
+from wetgran.params import n_particles
+from wetgran.target import ErrorModel, load_error_model, plan
 
 TABLE = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "bench_calibration.json"
 """The stored table of the calibration that the shipped error model was reduced from."""
@@ -334,3 +340,113 @@ def test_bad_input_at_a_point_is_one_line_and_exit_2(
     assert re.search(message, err), err
     assert not (tmp_path / "m.json").exists()
     assert shipped_error_model().read_bytes() == before
+
+
+# ------------------------------------- the cost of calibrating a point, in the dry run
+
+GRID = ((0.7, 0.74, 0.78, 0.8, 0.82), (0.01, 0.05, 0.1))
+"""The points of the shipped calibration's grid (phi by eps)."""
+MEASURED = [(phi, eps) for phi in GRID[0] for eps in GRID[1] if (phi, eps) != (0.74, 0.1)]
+"""The grid points whose model and finite-size terms are both measured (phi 0.74, eps 0.1
+has an interpolated finite-size term)."""
+
+
+def _dry_run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main([*args, "--dry-run"])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _expected_cost(phi: float, eps: float, em: ErrorModel, finite_size: bool) -> float:
+    """The calibration's CPU seconds from its study definitions: per study, seeds x the
+    error model's cost per atom-step of its model x disks x the steps of its ladder."""
+    cost = {m.name: m.cpu_per_atom_step for m in em.models}
+    total = 0.0
+    for s in point_studies(phi, eps, ("default",), finite_size=finite_size):
+        mp, integ = s.model.model_params(), s.model.integration()
+        disks = n_particles(phi, s.length, mp.size_ratio, mp.mean_diameter)
+        steps = sum(s.ladder.steps_at(r, integ.dt_at(r)) for r in s.ladder.rates)
+        total += s.seeds * cost[s.model.name] * disks * steps
+    return total
+
+
+@pytest.mark.parametrize("phi, eps", [(0.72, 0.02), (0.79, 0.07)])
+def test_the_calibration_cost_is_the_sum_over_the_point_studies(
+        phi: float, eps: float, capsys: pytest.CaptureFixture[str]) -> None:
+    em = load_error_model()
+    expected = _expected_cost(phi, eps, em, finite_size=True)
+    offer = calibration_offer(plan((phi, eps), 0.1, error_model=em), em, None, "mine.json")
+    assert offer is not None
+    assert offer.cpu_seconds == pytest.approx(expected, rel=1e-12)
+    assert [s["seeds"] for s in offer.studies] == [12, 8, 3]
+
+    args = ("measure", "--phi", f"{phi:g}", "--eps", f"{eps:g}", "--target-error", "0.1")
+    code, out, _ = _dry_run(capsys, *args, "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["calibration"]["cpu_seconds"] == pytest.approx(expected, rel=1e-12)
+    assert doc["calibration"]["unmeasured"] == {"model": "interpolated",
+                                                "finite_size": "interpolated"}
+    code, out, _ = _dry_run(capsys, *args)
+    assert code == 0
+    line = next(x for x in out.splitlines() if x.startswith(f"calibrating phi {phi:g}"))
+    assert f": {expected / 3600:.3g} CPU-h (" in line
+    assert f"the plan's first round: {doc['cost']['cpu_hours']:.3g} CPU-h" in line
+
+
+@pytest.mark.parametrize("phi, eps", MEASURED)
+@pytest.mark.parametrize("target", ["0.05", "0.1"])
+def test_nothing_is_offered_where_the_terms_are_measured(
+        phi: float, eps: float, target: str, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ("measure", "--phi", f"{phi:g}", "--eps", f"{eps:g}", "--target-error", target)
+    _, text, _ = _dry_run(capsys, *args)
+    _, doc, _ = _dry_run(capsys, *args, "--json")
+    assert "calibrat" not in text and "calibration" not in doc
+
+
+def test_an_interpolated_point_offers_its_command(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
+                            "--target-error", "0.1")
+    assert code == 0
+    assert ("\n  wetgran calibrate --phi 0.72 --eps 0.02 --finite-size --save-error-model "
+            "wetgran-error-model.json\n") in out
+    # a file of the user's own: the command adds the point to it
+    mine = tmp_path / "mine.json"
+    mine.write_text(shipped_error_model().read_text())
+    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
+                            "--target-error", "0.1", "--error-model", str(mine))
+    assert f"--finite-size --save-error-model {mine}\n" in out
+
+
+def test_a_refused_target_offers_the_calibration(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = _dry_run(capsys, "measure", "--phi", "0.74", "--eps", "0.1",
+                              "--target-error", "0.1", "--json")
+    assert code == 2 and err.count("\n") == 1 and "is unreachable" in err
+    doc = json.loads(out)
+    assert doc["refused"] in err
+    assert doc["calibration"]["unmeasured"] == {"finite_size": "interpolated"}
+    assert doc["calibration"]["cpu_seconds"] == pytest.approx(
+        _expected_cost(0.74, 0.1, load_error_model(), finite_size=True), rel=1e-12)
+
+
+@pytest.mark.parametrize("target, refused", [("0.1", [(0.72, 0.07)]),
+                                             ("0.3", [])])
+def test_a_sweep_offers_the_calibration_of_every_point(
+        target: str, refused: list[tuple[float, float]],
+        capsys: pytest.CaptureFixture[str]) -> None:
+    em = load_error_model()
+    args = ("sweep", "--phi", "0.72,0.79", "--eps", "0.02,0.07", "--target-error", target)
+    code, out, err = _dry_run(capsys, *args, "--json")
+    assert code == (2 if refused else 0), err
+    docs = json.loads(out)["plans"]
+    points = [(0.72, 0.02), (0.72, 0.07), (0.79, 0.02), (0.79, 0.07)]
+    for (phi, eps), d in zip(points, docs, strict=True):
+        assert ("refused" in d) == ((phi, eps) in refused)
+        cal = d["calibration"]
+        assert cal["command"] == (f"wetgran calibrate --phi {phi:g} --eps {eps:g} "
+                                  "--finite-size --save-error-model wetgran-error-model.json")
+        assert cal["cpu_seconds"] == pytest.approx(_expected_cost(phi, eps, em, True),
+                                                   rel=1e-12)
+    code, out, _ = _dry_run(capsys, *args)
+    assert out.count("\n  wetgran calibrate --phi ") == len(points)

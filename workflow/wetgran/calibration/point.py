@@ -234,7 +234,8 @@ class PointCalibration:
                 "finite_size": ("the finite-size term", "")}
         terms = " and ".join(f"{what[t][0]} (now {how}{what[t][1]})"
                              for t, how in self.unmeasured.items())
-        against = ("the target is refused without it" if plan_cpu_seconds is None else
+        against = ("no plan to set it against: the target is refused"
+                   if plan_cpu_seconds is None else
                    f"the plan's first round: {plan_cpu_seconds / 3600:.3g} CPU-h")
         studies = ", ".join(f"{s['name']} {s['seeds']} seeds {s['cpu_seconds'] / 3600:.3g} "
                             "CPU-h" for s in self.studies)
