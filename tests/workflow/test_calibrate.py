@@ -450,3 +450,21 @@ def test_a_sweep_offers_the_calibration_of_every_point(
                                                    rel=1e-12)
     code, out, _ = _dry_run(capsys, *args)
     assert out.count("\n  wetgran calibrate --phi ") == len(points)
+
+
+def test_a_model_the_error_model_cannot_price_leaves_the_cost_unknown(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    doc = json.loads(shipped_error_model().read_text())
+    doc["models"] = [m for m in doc["models"] if m["name"] != "default"]
+    mine = tmp_path / "mine.json"
+    mine.write_text(json.dumps(doc))
+    args = ("measure", "--phi", "0.72", "--eps", "0.02", "--target-error", "0.1",
+            "--error-model", str(mine))
+    code, out, _ = _dry_run(capsys, *args, "--json")
+    assert code == 0
+    cal = json.loads(out)["calibration"]
+    assert cal["cpu_seconds"] is None
+    assert [s["cpu_seconds"] is None for s in cal["studies"]] == [False, True, False]
+    code, out, _ = _dry_run(capsys, *args)
+    assert ("CPU time unknown (the error model has no contact model of the settings of "
+            "default to price it)") in out

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from ..results.schema import json_safe
 from ..storage import ResultsFile
 from ..target import ContactModel, ErrorModel, ErrorTerm, load_error_model, seed_cost
 from ..target.error_model import close
@@ -209,7 +210,8 @@ class PointCalibration:
 
     @property
     def cpu_seconds(self) -> float:
-        """Predicted CPU seconds of the whole calibration: the sum over its studies."""
+        """Predicted CPU seconds of the whole calibration: the sum over its studies (NaN
+        where the error model prices a study's contact model at none of its models)."""
         return sum(float(s["cpu_seconds"]) for s in self.studies)
 
     @property
@@ -222,9 +224,10 @@ class PointCalibration:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-compatible record (the ``calibration`` field of a dry run)."""
-        return {"unmeasured": dict(self.unmeasured), "cpu_seconds": self.cpu_seconds,
-                "cpu_hours": self.cpu_seconds / 3600, "command": self.command,
-                "error_model": self.save, "studies": [dict(s) for s in self.studies]}
+        return json_safe({"unmeasured": dict(self.unmeasured), "cpu_seconds": self.cpu_seconds,
+                          "cpu_hours": self.cpu_seconds / 3600, "command": self.command,
+                          "error_model": self.save,
+                          "studies": [dict(s) for s in self.studies]})
 
     def describe(self, plan_cpu_seconds: float | None = None) -> str:
         """The lines a dry run prints, beside the plan's first round of
@@ -239,9 +242,13 @@ class PointCalibration:
                    f"the plan's first round: {plan_cpu_seconds / 3600:.3g} CPU-h")
         studies = ", ".join(f"{s['name']} {s['seeds']} seeds {s['cpu_seconds'] / 3600:.3g} "
                             "CPU-h" for s in self.studies)
+        unpriced = sorted({s["model"] for s in self.studies if not math.isfinite(s["cpu_seconds"])})
+        cost = (f"{self.cpu_seconds / 3600:.3g} CPU-h ({studies})" if not unpriced else
+                f"CPU time unknown (the error model has no contact model of the settings of "
+                f"{', '.join(unpriced)} to price it)")
         return "\n".join([
             f"calibrating phi {self.phi:g}, eps {self.eps:g} measures {terms}: "
-            f"{self.cpu_seconds / 3600:.3g} CPU-h ({studies}); {against}",
+            f"{cost}; {against}",
             f"  {self.command}",
             f"  then add --error-model {self.save} to the target command"])
 
@@ -255,8 +262,9 @@ def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | N
     (:meth:`~wetgran.target.ErrorModel.model_term`, without the reference's distance from
     a converged model, which a point calibration does not measure) is not, and that model
     is one a point calibration measures (the reference or :data:`CHOICES`).  Each study's
-    cost is the planner's (:func:`wetgran.target.seed_cost`) with the error model's cost
-    per atom-step of its contact model, summed over its seeds.  The command adds the
+    cost is the planner's (:func:`wetgran.target.seed_cost`) with the cost per atom-step
+    of the error model's contact model of the study's settings (NaN: unknown, where it
+    has none), summed over its seeds.  The command adds the
     point to the ``file`` ``error_model`` was read from (``None``: the shipped model)
     unless it is the shipped one, else to ``new_file``.
     """
@@ -274,11 +282,13 @@ def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | N
     models = tuple(dict.fromkeys([*POINT_MODELS, *([contact.name] if contact.name in CHOICES
                                                    else [])]))
     finite_size = "finite_size" in unmeasured
-    cost = {m.name: m.cpu_per_atom_step for m in error_model.models}
     studies = []
     for study in point_studies(phi, eps, models, finite_size):
         runs = study.runs()
-        cpu = cost.get(study.model.name, math.nan)
+        settings = {k: getattr(study.model, k) for k in ContactModel.SETTINGS}
+        priced = sorted((m for m in error_model.models if m.matches(settings)),
+                        key=lambda m: m.name != study.model.name)  # its own name first
+        cpu = priced[0].cpu_per_atom_step if priced else math.nan
         studies.append({"name": study.prefix, "model": study.model.name, "seeds": len(runs),
                         "length": study.length, "n_particles": runs[0].n_particles,
                         "cpu_seconds": sum(seed_cost(cpu, r.n_particles, r.integration,
