@@ -91,7 +91,7 @@ def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[st
         record["result"] = json.loads(proc.stdout.strip().splitlines()[-1])
     else:
         record["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
-    write_json_atomic(saved, record)
+    write_json_atomic(record, saved)
     return record
 
 
@@ -176,7 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ref, tgt = (json.loads(p.read_text()) for p in saved)
                 rows.append(compare(phi, eps, ref, tgt))
         doc = report(rows)
-        write_json_atomic(args.out, doc)
+        write_json_atomic(doc, args.out)
         print(f"covered {doc['covered']} of {doc['judged']} judged points "
               f"({len(POINTS)} in all) -> {args.out}")
     return 0
