@@ -77,6 +77,14 @@ class VelocityProfile(AnalysisBase):
     results.vx : ndarray
         Mean ``v_x`` per bin.
     results.summary : ProfileSummary
+    results.vx_frames : ndarray
+        Mean ``v_x`` per bin in each frame, shape ``(n_frames, nbins)`` (NaN in an
+        empty bin): the samples of the profile's own sampling error
+        (:mod:`wetgran.analyse.banding`).
+    results.count_frames : ndarray
+        Particles per bin in each frame, the same shape.
+    results.steps : ndarray
+        Time step of each frame.
     """
 
     def __init__(self, universe: Universe, rate: float, nbins: int = 10, **kwargs: Any) -> None:
@@ -91,6 +99,9 @@ class VelocityProfile(AnalysisBase):
         self._sum = np.zeros(self._nbins)
         self._count = np.zeros(self._nbins)
         self._ly = 0.0
+        self._frame_sum: list[np.ndarray] = []
+        self._frame_count: list[np.ndarray] = []
+        self._steps: list[int] = []
 
     def _single_frame(self) -> None:
         ts = self._ts
@@ -99,9 +110,14 @@ class VelocityProfile(AnalysisBase):
         ly = float(ts.triclinic_dimensions[1, 1])
         y = np.mod(self._atoms.positions[:, 1], ly)
         k = np.minimum((y / ly * self._nbins).astype(int), self._nbins - 1)
-        self._sum += np.bincount(k, weights=self._atoms.velocities[:, 0], minlength=self._nbins)
-        self._count += np.bincount(k, minlength=self._nbins)
+        frame_sum = np.bincount(k, weights=self._atoms.velocities[:, 0], minlength=self._nbins)
+        frame_count = np.bincount(k, minlength=self._nbins)
+        self._sum += frame_sum
+        self._count += frame_count
         self._ly = ly
+        self._frame_sum.append(frame_sum)
+        self._frame_count.append(frame_count)
+        self._steps.append(int(ts.data.get("step", ts.frame)))
 
     def _conclude(self) -> None:
         ly = self._ly
@@ -117,6 +133,12 @@ class VelocityProfile(AnalysisBase):
         dev = float(np.nanmax(np.abs(resid)) / span) if span > 0 else float("nan")
         self.results.y = y
         self.results.vx = vx
+        sums = np.reshape(self._frame_sum, (-1, self._nbins))
+        counts = np.reshape(self._frame_count, (-1, self._nbins)).astype(float)
+        self.results.vx_frames = np.divide(sums, counts, out=np.full(sums.shape, np.nan),
+                                           where=counts > 0)
+        self.results.count_frames = counts
+        self.results.steps = np.asarray(self._steps, dtype=np.int64)
         self.results.summary = ProfileSummary(slope=slope, max_deviation=dev,
                                               banded=bool(dev > BANDING_THRESHOLD))
 

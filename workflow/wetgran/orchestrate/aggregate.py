@@ -5,7 +5,8 @@ vanishing shear rate (:mod:`wetgran.reduce.offsets`) with their bootstrap over s
 turns them into the principal stresses (Eq. 1) and the von Mises yield stress (Eq. 2,
 :mod:`wetgran.reduce.stress`), combines the energy balance of every rate
 (:mod:`wetgran.analyse.balance`) and sets the flags: no yield stress without a plateau,
-with shear banding or with a run stopped by a run guard.
+with shear banding (:func:`wetgran.reduce.banding.point_banding`, stored as the
+measurement's ``banding``) or with a run stopped by a run guard.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ..flags import (
     of_component,
 )
 from ..params import RunParams
+from ..reduce.banding import point_banding
 from ..reduce.offsets import bootstrap_offsets, fit_offset
 from ..reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from ..results.schema import CURVES, ComponentFit, Measurement, StatePoint
@@ -149,7 +151,9 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         offsets[comp] = (float(value), float(err))
     ys = yield_stress(offsets)
     no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
-    banded = any(bool(p["banded"]) for s in stored for p in s.get("profile", {}).values())
+    banding = point_banding(rates, [p.system.seed for p in runs], stored,
+                            runs[0].ladder.transient_strain)
+    banded = banding.banded
     extra_ys: dict[str, Any] = {}
     if no_plateau or banded:
         # without a plateau there is no offset to extrapolate to; a flow that
@@ -189,6 +193,6 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
                        seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
                        fits={c: ComponentFit.of_fit(c, f, offsets[c]) for c, f in fits.items()},
                        offsets=offsets, yield_stress=ys, flags=tuple(flags),
-                       energy_balance=energy, extra=extra)
+                       energy_balance=energy, extra=extra, banding=banding)
 
 

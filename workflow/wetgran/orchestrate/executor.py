@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX
 from ..analyse.ladder import LadderAnalysis, rung_converged
 from ..params import GuardParams, RunParams
 from ..simulate.run import run_ladder
@@ -129,8 +130,15 @@ def _profiles(run: Any) -> dict[str, Any]:
             u = load_dump(rs.dump)
             prof = VelocityProfile(u, rate=rs.rate, nbins=8).run()
             coord = Coordination(u, s_c).run()
+            # the strain of each frame since the start of the rung (the sample at
+            # the first step was dropped: it belongs to the previous rung)
+            start = int(rs.data["step"][0]) - run.params.ladder.sample_every
+            dt = run.params.integration.dt_at(rs.rate)
             out[f"{k:02d}"] = {"rate": rs.rate, "y": prof.results.y, "vx": prof.results.vx,
                                **prof.results.summary.to_dict(),
+                               FRAME_VX: prof.results.vx_frames,
+                               FRAME_COUNT: prof.results.count_frames,
+                               FRAME_STRAIN: (prof.results.steps - start) * dt * rs.rate,
                                "z_contact": coord.results.z_contact,
                                "z_bridge_max": coord.results.z_bridge_max}
     return out

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..analyse.balance import RateBalance, combine_seeds
 from ..flags import of_component
+from ..reduce.banding import Banding
 from ..reduce.offsets import MODELS, OffsetFit
 from ..reduce.scaling import ScalingFit, eq6_scaling
 from ..reduce.stress import COMPONENTS, YieldStress
@@ -258,11 +259,11 @@ class ComponentFit:
 
 _TREE_KEYS = frozenset({"phi", "eps", "length", "n_seeds", "run_ids", "seeds", "flags",
                         "sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2",
-                        "sigma2_err", "rate", "energy_balance", "fits", "failed_runs",
+                        "sigma2_err", "rate", "energy_balance", "fits", "failed_runs", "banding",
                         *CURVES, *(f"{name}_err" for name in CURVES)})
 """Entries of ``/measurements/<key>`` that are fields of :class:`Measurement`."""
 _JSON_KEYS = ("phi", "eps", "length", "sigma_y", "sigma_y_err", "offsets", "principal",
-              "fits", "rates", "seeds", "run_ids", "flags", "energy_balance")
+              "fits", "rates", "seeds", "run_ids", "flags", "energy_balance", "banding")
 """Entries of ``wetgran measure --json`` that are fields of :class:`Measurement`."""
 
 
@@ -311,6 +312,9 @@ class Measurement:
     stored : Mapping
         Further entries of a stored group, kept as read and written back (e.g. the
         error split of a target-mode measurement); empty for a new measurement.
+    banding : wetgran.reduce.banding.Banding or None
+        The shear-banding verdict per seed and rate, the seeds that band per rate and
+        the onset rate (the ``banding`` group / JSON object; None if not stored).
     """
 
     point: StatePoint
@@ -327,6 +331,7 @@ class Measurement:
     key: str = ""
     n_seeds: int | None = None
     stored: Mapping[str, Any] = field(default_factory=dict)
+    banding: Banding | None = None
 
     def __post_init__(self) -> None:
         if not self.key:
@@ -432,6 +437,7 @@ class Measurement:
             "run_ids": list(self.run_ids),
             "flags": list(self.flags),
             "energy_balance": [b.to_json() for b in self.energy_balance],
+            **({"banding": self.banding.to_json()} if self.banding is not None else {}),
             **self.extra,
         })
 
@@ -472,6 +478,7 @@ class Measurement:
             flags=tuple(str(f) for f in obj.get("flags", [])),
             energy_balance=energy,
             extra={k: v for k, v in obj.items() if k not in _JSON_KEYS},
+            banding=Banding.from_json(obj["banding"]) if obj.get("banding") else None,
         )
 
     # ------------------------------------------------------------- results file
@@ -499,6 +506,8 @@ class Measurement:
         tree["fits"] = {c: f.to_tree() for c, f in self.fits.items()}
         if self.failed_runs:
             tree["failed_runs"] = json.dumps(self.failed_runs)
+        if self.banding is not None:
+            tree["banding"] = self.banding.to_tree()
         tree.update(self.stored)
         return tree
 
@@ -550,6 +559,8 @@ class Measurement:
             key=key,
             n_seeds=int(tree.get("n_seeds", len(run_ids))),
             stored={k: v for k, v in tree.items() if k not in _TREE_KEYS},
+            banding=(Banding.from_tree(tree["banding"])
+                     if isinstance(tree.get("banding"), Mapping) else None),
         )
 
 

@@ -1,0 +1,178 @@
+"""Calibration of the shear-banding test: false positives on homogeneous flows, detection
+of clear bands.
+
+Real runs of the quick ladder with per-frame velocity profiles (``--dump-frames 20``):
+
+- homogeneous flows: the dense point phi = 0.80, eps = 0.01 at every rate, and the two
+  fastest rates (0.05 and 0.0302 /tau) of phi = 0.62, eps = 0.05, where the flow is
+  fluid;
+- clear bands: phi = 0.45 and 0.50 at eps = 0.05 (blocks moving as solids).
+
+Each case is one ``wetgran measure`` into its own results file below ``--work``; a case
+whose runs are stored is not rerun (the script resumes).  Then every run is tested at
+every rate (:func:`wetgran.analyse.banding.profile_test`) and every point and rate by
+the binomial rule (:func:`wetgran.reduce.banding.point_banding`), and the rates are
+counted:
+
+- per seed and rate: the fraction of tests with ``p < alpha`` (false positives on the
+  homogeneous cases, detections on the banded ones), with its binomial error;
+- per point: whether the point bands at some rate (the false-positive rate per point
+  is bounded by the rule; with few seeds it is also bounded by what the rule can see).
+
+    python benchmarks/bench_banding.py [--length 10] [--cases dense,fast62,band45,band50]
+        [--work benchmarks/work] [--jobs 2] [--analyse-only]
+
+Writes benchmarks/results/bench_banding.json (merged per length: a run at L = 20 keeps
+the L = 10 entry) with the command, machine and versions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from bench_pair import RESULTS, ROOT, command_line, machine, write_result
+
+from wetgran.analyse.banding import ALPHA, STATISTIC
+from wetgran.params import RunParams
+from wetgran.reduce.banding import POINT_ALPHA, point_banding, seed_tests
+from wetgran.storage import ResultsFile
+
+CASES: dict[str, dict[str, Any]] = {
+    "dense": {"phi": 0.80, "eps": 0.01, "seeds": 8, "kind": "homogeneous", "rates": None},
+    "fast62": {"phi": 0.62, "eps": 0.05, "seeds": 4, "kind": "homogeneous",
+               "rates": "0.05,0.0302"},
+    "band45": {"phi": 0.45, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
+    "band50": {"phi": 0.50, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
+}
+"""The calibration cases at L = 10 (seeds 1..N); at L = 20 :data:`SEEDS_L20` seeds."""
+SEEDS_L20 = 2
+
+
+def wetgran_cli() -> str:
+    """The ``wetgran`` command next to this interpreter."""
+    return str(Path(sys.executable).with_name("wetgran"))
+
+
+def case_command(name: str, length: float, out: Path, jobs: int) -> list[str]:
+    """The ``wetgran measure`` command of one case."""
+    case = CASES[name]
+    seeds = case["seeds"] if length <= 10 else min(case["seeds"], SEEDS_L20)
+    cmd = [wetgran_cli(), "measure", "--phi", f"{case['phi']:g}", "--eps", f"{case['eps']:g}",
+           "--length", f"{length:g}", "--seeds", str(seeds), "--preset", "quick",
+           "--dump-frames", "20", "--jobs", str(jobs), "--out", str(out), "--quiet"]
+    if case["rates"]:
+        cmd += ["--rates", case["rates"]]
+    return cmd
+
+
+def binomial_error(k: int, n: int) -> float:
+    """Standard error of the fraction ``k / n``."""
+    if n == 0:
+        return math.nan
+    f = k / n
+    return math.sqrt(max(f * (1 - f), 1.0 / n) / n)
+
+
+def analyse_case(path: Path, kind: str) -> dict[str, Any]:
+    """The per-seed-rate and per-point verdicts of the runs stored in ``path``."""
+    rf = ResultsFile(path)
+    meta = rf.run_metadata()
+    runs = sorted((RunParams.from_dict(m["params"]) for m in meta.values()),
+                  key=lambda p: p.system.seed)
+    stored = [rf.read_run(p.run_id)["data"] for p in runs]
+    stored = [s for s in stored if s.get("status") != "failed"]
+    if not stored:
+        return {"runs": 0}
+    rates = [float(r) for r in runs[0].ladder.rates]
+    tests = [seed_tests(s, rates, runs[0].ladder.transient_strain) or [None] * len(rates)
+             for s in stored]
+    banding = point_banding(rates, [p.system.seed for p in runs][:len(stored)], stored,
+                            runs[0].ladder.transient_strain)
+    decided = [[t for t in per_seed if t is not None and t.decided] for per_seed in tests]
+    flat = [t for per_seed in decided for t in per_seed]
+    k = sum(t.banded for t in flat)
+    per_rate = []
+    for j, rate in enumerate(rates):
+        col = [per_seed[j] for per_seed in tests if per_seed[j] is not None]
+        per_rate.append({
+            "rate": rate, "seeds": len(col), "seeds_banded": sum(t.banded for t in col),
+            "critical_count": banding.critical[j],
+            "p_values": [t.p_value for t in col],
+            "reduced_chi2": [t.reduced for t in col],
+            "old_rule_banded": [bool(s["profile"][key]["banded"]) for s in stored
+                                for key in sorted(s["profile"])[j:j + 1]]})
+    return {"kind": kind, "runs": len(stored), "seed_rate_tests": len(flat),
+            "seed_rate_banded": k, "fraction": k / len(flat) if flat else math.nan,
+            "fraction_err": binomial_error(k, len(flat)),
+            "point_bands": banding.banded, "onset_rate": banding.onset_rate,
+            "old_rule_point_banded": any(r for row in per_rate for r in row["old_rule_banded"]),
+            "per_rate": per_rate,
+            "cpu_seconds": sum(float(s.get("cpu_time", math.nan)) for s in stored)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--length", type=float, default=10.0)
+    parser.add_argument("--cases", default=",".join(CASES),
+                        help=f"comma-separated, of {', '.join(CASES)}")
+    parser.add_argument("--work", type=Path, default=ROOT / "benchmarks" / "work",
+                        help="directory of the results files (default benchmarks/work)")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--analyse-only", action="store_true",
+                        help="only analyse the runs already stored")
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_banding.json")
+    args = parser.parse_args()
+    names = [c for c in args.cases.split(",") if c]
+    unknown = [c for c in names if c not in CASES]
+    if unknown:
+        parser.error(f"--cases: unknown case(s) {', '.join(unknown)}; known: "
+                     f"{', '.join(CASES)}")
+    args.work.mkdir(parents=True, exist_ok=True)
+    cases: dict[str, Any] = {}
+    for name in names:
+        path = args.work / f"bench_banding_{name}_L{args.length:g}.h5"
+        cmd = case_command(name, args.length, path, args.jobs)
+        if not args.analyse_only:
+            print("#", " ".join(Path(c).name if i == 0 else c for i, c in enumerate(cmd)),
+                  flush=True)
+            subprocess.run(cmd, check=True)
+        if not path.exists():
+            continue
+        res = analyse_case(path, CASES[name]["kind"])
+        res["command"] = " ".join(["wetgran", *cmd[1:-3], "--quiet"]).replace(
+            str(path), path.name)
+        cases[name] = res
+        print(f"{name:8s} L={args.length:g} {res['kind']:12s} seed-rate banded "
+              f"{res['seed_rate_banded']}/{res['seed_rate_tests']} "
+              f"({res['fraction']:.3f} +- {res['fraction_err']:.3f}); point bands: "
+              f"{res['point_bands']} (onset {res['onset_rate']}); old rule: "
+              f"{res['old_rule_point_banded']}", flush=True)
+    homog = [c for c in cases.values() if c.get("kind") == "homogeneous"]
+    banded = [c for c in cases.values() if c.get("kind") == "banded"]
+
+    def pooled(group: list[dict[str, Any]]) -> dict[str, Any]:
+        k = sum(c["seed_rate_banded"] for c in group)
+        n = sum(c["seed_rate_tests"] for c in group)
+        return {"banded": k, "tests": n, "fraction": k / n if n else math.nan,
+                "fraction_err": binomial_error(k, n),
+                "points_banded": sum(bool(c["point_bands"]) for c in group),
+                "points": len(group)}
+
+    entry = {"command": command_line(), "machine": machine(), "statistic": STATISTIC,
+             "alpha": ALPHA, "point_alpha": POINT_ALPHA,
+             "false_positive": pooled(homog), "detection": pooled(banded), "cases": cases}
+    doc: dict[str, Any] = {}
+    if args.out.exists():
+        doc = json.loads(args.out.read_text())
+    doc.setdefault("lengths", {})[f"L{args.length:g}"] = entry
+    write_result(args.out, doc)
+
+
+if __name__ == "__main__":
+    main()
