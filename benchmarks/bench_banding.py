@@ -3,27 +3,28 @@ of clear bands.
 
 Real runs of the quick ladder with per-frame velocity profiles (``--dump-frames 20``):
 
-- homogeneous flows: the dense point phi = 0.80, eps = 0.01 at every rate, and the two
-  fastest rates (0.05 and 0.0302 /tau) of phi = 0.62, eps = 0.05, where the flow is
-  fluid;
-- clear bands: phi = 0.45 and 0.50 at eps = 0.05 (blocks moving as solids).
+- a homogeneous flow: the dense point phi = 0.80, eps = 0.01 at every rate (16 seeds
+  at L = 10, 3 at L = 20);
+- the two fastest rates (0.05 and 0.0302 /tau) of phi = 0.62, eps = 0.05 (4 seeds,
+  L = 10), where the flow was expected to be fluid and homogeneous (reported apart);
+- clear bands: phi = 0.45 and 0.50 at eps = 0.05 (blocks moving as solids; 4 seeds
+  at L = 10, phi = 0.45 with 2 seeds at L = 20).
 
 Each case is one ``wetgran measure`` into its own results file below ``--work``; a case
 whose runs are stored is not rerun (the script resumes).  Then every run is tested at
-every rate (:func:`wetgran.analyse.banding.profile_test`) and every point and rate by
-the binomial rule (:func:`wetgran.reduce.banding.point_banding`), and the rates are
-counted:
+every rate (:func:`wetgran.analyse.banding.profile_test`) and every point by the
+binomial rule (:func:`wetgran.reduce.banding.point_banding`), and counted:
 
 - per seed and rate: the fraction of tests with ``p < alpha`` (false positives on the
-  homogeneous cases, detections on the banded ones), with its binomial error;
-- per point: whether the point bands at some rate (the false-positive rate per point
-  is bounded by the rule; with few seeds it is also bounded by what the rule can see).
+  homogeneous case, detections on the banded ones), with its binomial error;
+- per point: whether the point bands at some rate, and for the homogeneous case the
+  fraction of points of 4 and 12 seeds, drawn from its seeds, that band.
 
     python benchmarks/bench_banding.py [--length 10] [--cases dense,fast62,band45,band50]
         [--work benchmarks/work] [--jobs 2] [--analyse-only]
 
-Writes benchmarks/results/bench_banding.json (merged per length: a run at L = 20 keeps
-the L = 10 entry) with the command, machine and versions.
+Writes benchmarks/results/bench_banding.json (one entry per length: a run at L = 20
+keeps the L = 10 entry) with the command, machine and versions.
 """
 
 from __future__ import annotations
@@ -36,22 +37,32 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from bench_pair import RESULTS, ROOT, command_line, machine, write_result
 
-from wetgran.analyse.banding import ALPHA, STATISTIC
+from wetgran.analyse.banding import ALPHA, AMPLITUDE_SCALE, STATISTIC
 from wetgran.params import RunParams
-from wetgran.reduce.banding import POINT_ALPHA, point_banding, seed_tests
+from wetgran.reduce.banding import (
+    NULL_RATE,
+    POINT_ALPHA,
+    critical_count,
+    point_banding,
+    seed_tests,
+)
 from wetgran.storage import ResultsFile
 
 CASES: dict[str, dict[str, Any]] = {
-    "dense": {"phi": 0.80, "eps": 0.01, "seeds": 8, "kind": "homogeneous", "rates": None},
-    "fast62": {"phi": 0.62, "eps": 0.05, "seeds": 4, "kind": "homogeneous",
+    "dense": {"phi": 0.80, "eps": 0.01, "seeds": 16, "kind": "homogeneous", "rates": None},
+    "fast62": {"phi": 0.62, "eps": 0.05, "seeds": 4, "kind": "fast",
                "rates": "0.05,0.0302"},
     "band45": {"phi": 0.45, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
     "band50": {"phi": 0.50, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
 }
 """The calibration cases at L = 10 (seeds 1..N); at L = 20 :data:`SEEDS_L20` seeds."""
-SEEDS_L20 = 2
+SEEDS_L20 = {"dense": 3, "band45": 2}
+"""Seeds per case at L = 20 (the other cases are not run there)."""
+RESAMPLED = (4, 12)
+"""Seeds of the points resampled from the seeds of a homogeneous case."""
 
 
 def wetgran_cli() -> str:
@@ -62,7 +73,7 @@ def wetgran_cli() -> str:
 def case_command(name: str, length: float, out: Path, jobs: int) -> list[str]:
     """The ``wetgran measure`` command of one case."""
     case = CASES[name]
-    seeds = case["seeds"] if length <= 10 else min(case["seeds"], SEEDS_L20)
+    seeds = case["seeds"] if length <= 10 else SEEDS_L20[name]
     cmd = [wetgran_cli(), "measure", "--phi", f"{case['phi']:g}", "--eps", f"{case['eps']:g}",
            "--length", f"{length:g}", "--seeds", str(seeds), "--preset", "quick",
            "--dump-frames", "20", "--jobs", str(jobs), "--out", str(out), "--quiet"]
@@ -77,6 +88,23 @@ def binomial_error(k: int, n: int) -> float:
         return math.nan
     f = k / n
     return math.sqrt(max(f * (1 - f), 1.0 / n) / n)
+
+
+def resampled_points(seed_banded: np.ndarray, n: int, rng: np.random.Generator,
+                     draws: int = 2000) -> dict[str, Any]:
+    """Points of ``n`` seeds drawn (without replacement) from the seeds of a case: the
+    fraction that band at some rate by the rule (:data:`NULL_RATE`, :data:`POINT_ALPHA`)."""
+    seeds, n_rates = seed_banded.shape
+    if seeds < n:
+        return {"seeds": n, "draws": 0}
+    level = POINT_ALPHA / n_rates
+    critical = critical_count(n, NULL_RATE, level)
+    banded = 0
+    for _ in range(draws):
+        rows = seed_banded[rng.choice(seeds, size=n, replace=False)]
+        banded += critical is not None and bool(np.any(rows.sum(axis=0) >= critical))
+    return {"seeds": n, "draws": draws, "critical_count": critical,
+            "fraction_banded": banded / draws}
 
 
 def analyse_case(path: Path, kind: str) -> dict[str, Any]:
@@ -105,9 +133,13 @@ def analyse_case(path: Path, kind: str) -> dict[str, Any]:
             "critical_count": banding.critical[j],
             "p_values": [t.p_value for t in col],
             "reduced_chi2": [t.reduced for t in col],
+            "amplitude": [t.amplitude for t in col], "floor": [t.floor for t in col],
             "old_rule_banded": [bool(s["profile"][key]["banded"]) for s in stored
                                 for key in sorted(s["profile"])[j:j + 1]]})
+    rng = np.random.default_rng(1)
+    resampled = [resampled_points(banding.seed_banded, n, rng) for n in RESAMPLED]
     return {"kind": kind, "runs": len(stored), "seed_rate_tests": len(flat),
+            "resampled_points": resampled if kind == "homogeneous" else [],
             "seed_rate_banded": k, "fraction": k / len(flat) if flat else math.nan,
             "fraction_err": binomial_error(k, len(flat)),
             "point_bands": banding.banded, "onset_rate": banding.onset_rate,
@@ -154,6 +186,7 @@ def main() -> None:
               f"{res['point_bands']} (onset {res['onset_rate']}); old rule: "
               f"{res['old_rule_point_banded']}", flush=True)
     homog = [c for c in cases.values() if c.get("kind") == "homogeneous"]
+    fast = [c for c in cases.values() if c.get("kind") == "fast"]
     banded = [c for c in cases.values() if c.get("kind") == "banded"]
 
     def pooled(group: list[dict[str, Any]]) -> dict[str, Any]:
@@ -165,8 +198,10 @@ def main() -> None:
                 "points": len(group)}
 
     entry = {"command": command_line(), "machine": machine(), "statistic": STATISTIC,
-             "alpha": ALPHA, "point_alpha": POINT_ALPHA,
-             "false_positive": pooled(homog), "detection": pooled(banded), "cases": cases}
+             "alpha": ALPHA, "amplitude_scale": AMPLITUDE_SCALE, "null_rate": NULL_RATE,
+             "point_alpha": POINT_ALPHA,
+             "false_positive": pooled(homog), "fast_rates": pooled(fast),
+             "detection": pooled(banded), "cases": cases}
     doc: dict[str, Any] = {}
     if args.out.exists():
         doc = json.loads(args.out.read_text())

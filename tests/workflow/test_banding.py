@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from wetgran.analyse.banding import (
+    AMPLITUDE_SCALE,
     FRAME_COUNT,
     FRAME_STRAIN,
     FRAME_VX,
@@ -75,6 +76,18 @@ def test_a_plug_flow_bands(plug: str) -> None:
     assert test.reduced > 10 and test.dof == NBINS - 1 and test.n_blocks == 10
 
 
+def test_a_small_persistent_deviation_is_below_the_floor() -> None:
+    rng = np.random.default_rng(8)
+    # a slow sine of 5 % of rate * L_y: significant, but within a homogeneous flow's
+    # slow fluctuation for N = 100 (floor 0.15)
+    vx = _frames(rng, noise=0.005) + 0.05 * RATE * LY * np.sin(2 * np.pi * Y / LY)
+    small = profile_test(Y, vx, _counts(), RATE, n_atoms=100)
+    assert small.p_value < 0.01 and small.amplitude == pytest.approx(0.05, abs=0.01)
+    assert small.floor == pytest.approx(0.15) and not small.banded
+    assert profile_test(Y, vx, _counts(), RATE).banded  # without N: no floor
+    assert profile_test(Y, _frames(rng, plug="middle"), _counts(), RATE, n_atoms=100).banded
+
+
 def test_the_transient_is_left_out() -> None:
     rng = np.random.default_rng(5)
     vx = np.vstack([_frames(rng, 10, plug="middle"), _frames(rng, 20)])
@@ -131,6 +144,13 @@ def test_a_point_bands_when_enough_seeds_band(n_banded: int, bands: bool) -> Non
     assert b.seeds_banded[4] >= n_banded and b.seeds_banded[5] >= n_banded
     assert b.banded is bands
     assert b.onset_rate == (RATES[4] if bands else None)
+
+
+def test_too_few_seeds_leave_the_rate_undecided() -> None:
+    rng = np.random.default_rng(6)
+    b = point_banding(RATES, (1,), [_run(rng, plug_at=(2,))], transient_strain=0.5)
+    assert b.seeds_banded[2] == 1 and b.critical == (None,) * 6
+    assert not b.banded and b.undecided_rates == (RATES[2],)
 
 
 def test_the_rule_keeps_a_homogeneous_point_below_point_alpha() -> None:
@@ -198,8 +218,8 @@ def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
     b = m.banding
     assert b is not None and b.rule == BINOMIAL_RULE and b.seeds == (1, 2)
     assert b.rates == tuple(m.rates) and b.seeds_tested == (2, 2, 2)
-    # 2 seeds cannot make a point band: NULL_RATE**2 > POINT_ALPHA / 3
-    assert b.null_rate == NULL_RATE and b.critical == (None, None, None) and not b.banded
+    # both seeds must band: NULL_RATE**2 <= POINT_ALPHA / 3 < NULL_RATE
+    assert b.null_rate == NULL_RATE and b.critical == (2, 2, 2)
     assert ("shear_banding" in m.flags) is b.banded
     assert math.isnan(m.sigma_y) or not b.banded
     rf = ResultsFile(out)
@@ -213,9 +233,11 @@ def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
             # the frames span the rung: from its start to its strain
             assert strain[0] >= 0 and strain[-1] == pytest.approx(
                 ladder.strain_at(float(prof["rate"])), abs=strain[1] - strain[0] + 1e-9), key
-            t = profile_test(prof["y"], vx, counts, float(prof["rate"]), frame_strain=strain,
+            t = profile_test(prof["y"], vx, counts, float(prof["rate"]),
+                             n_atoms=data["n_atoms"], frame_strain=strain,
                              transient_strain=ladder.transient_strain)
             assert t.decided and t.p_value == b.seed_p_value[i, k]
+            assert t.amplitude == b.seed_amplitude[i, k] and t.floor == AMPLITUDE_SCALE / 6
             assert t.banded == b.seed_banded[i, k]
     stored = Measurement.from_tree(m.key, rf.read_group(f"measurements/{m.key}"), out)
     assert stored.banding is not None

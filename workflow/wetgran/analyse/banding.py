@@ -22,9 +22,22 @@ line's sampling error:
    Gaussian noise or independent bins; blocks of consecutive frames absorb the
    correlation of neighbouring frames).
 
-A run bands at a rate when ``p < alpha`` (:data:`ALPHA`).  The slope is not fitted:
-a band that sits at the periodic boundary leaves a flat profile inside the box,
-which a free straight line would fit.
+A homogeneous dense flow also carries a slow, long-wavelength fluctuation of its
+profile (a sine across the box) that outlives the blocks of one rung, so the
+sign-flip test alone finds it significant more often than ``alpha`` (a fifth to a
+third of the seed-rates of phi = 0.8 at L = 10 and 20, ``benchmarks/bench_banding.py``).
+Its amplitude falls with the number of particles as ``1 / sqrt(N)`` (the median of
+the largest bin of the mean residual is about ``0.5 / sqrt(N)`` of ``rate * L_y``, the
+largest of 114 seed-rates ``1.0 / sqrt(N)``).  So a run **bands at a rate** when both
+
+- ``p < alpha`` (:data:`ALPHA`): the deviation is not sampling noise, and
+- the largest bin of the mean residual exceeds ``AMPLITUDE_SCALE / sqrt(N)`` of
+  ``rate * L_y`` (:data:`AMPLITUDE_SCALE`): it is larger than the slow fluctuation
+  of a homogeneous flow of that size (0.15 at L = 10, 0.075 at L = 20; a band moves
+  parts of the box as blocks, 0.2-0.6).
+
+The slope is not fitted: a band that sits at the periodic boundary leaves a flat
+profile inside the box, which a free straight line would fit.
 """
 
 from __future__ import annotations
@@ -39,6 +52,7 @@ from numpy.typing import ArrayLike
 
 __all__ = [
     "ALPHA",
+    "AMPLITUDE_SCALE",
     "FRAME_COUNT",
     "FRAME_STRAIN",
     "FRAME_VX",
@@ -64,6 +78,8 @@ MIN_BLOCKS = 6
 """Fewest blocks for a verdict: with ``B`` blocks the smallest p-value is ``2 / 2**B``."""
 ALPHA = 0.05
 """Significance level of the test of one run at one rate."""
+AMPLITUDE_SCALE = 1.5
+"""The smallest banded deviation, ``AMPLITUDE_SCALE / sqrt(N)`` of ``rate * L_y``."""
 _MAX_EXACT = 12
 """Up to this many blocks every sign pattern is enumerated; beyond, a fixed sample."""
 _N_RANDOM = 4096
@@ -86,6 +102,11 @@ class ProfileTest:
         Significance level.
     n_blocks, n_frames : int
         Blocks and frames used (after the transient).
+    amplitude : float
+        Largest bin of the mean residual over ``rate * L_y``.
+    floor : float
+        The smallest banded amplitude, ``AMPLITUDE_SCALE / sqrt(N)`` (0 when ``N`` is
+        not given).
     """
 
     statistic: float
@@ -94,6 +115,8 @@ class ProfileTest:
     alpha: float
     n_blocks: int
     n_frames: int
+    amplitude: float = math.nan
+    floor: float = 0.0
 
     @property
     def reduced(self) -> float:
@@ -107,14 +130,14 @@ class ProfileTest:
 
     @property
     def banded(self) -> bool:
-        """``p_value < alpha`` (False without a verdict)."""
-        return self.decided and self.p_value < self.alpha
+        """``p_value < alpha`` and ``amplitude > floor`` (False without a verdict)."""
+        return self.decided and self.p_value < self.alpha and self.amplitude > self.floor
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types for JSON and HDF5 attributes."""
         return {"statistic": self.statistic, "dof": self.dof, "p_value": self.p_value,
                 "alpha": self.alpha, "n_blocks": self.n_blocks, "n_frames": self.n_frames,
-                "banded": self.banded}
+                "amplitude": self.amplitude, "floor": self.floor, "banded": self.banded}
 
 
 def block_residuals(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, rate: float,
@@ -162,18 +185,21 @@ def _signs(n: int) -> np.ndarray:
 
 
 def profile_test(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, rate: float, *,
-                 frame_strain: ArrayLike | None = None, transient_strain: float = 0.0,
-                 n_blocks: int = N_BLOCKS, alpha: float = ALPHA) -> ProfileTest:
+                 n_atoms: int | None = None, frame_strain: ArrayLike | None = None,
+                 transient_strain: float = 0.0, n_blocks: int = N_BLOCKS,
+                 alpha: float = ALPHA) -> ProfileTest:
     """Test the per-frame profiles of one rate for linearity with the imposed slope.
 
     Parameters
     ----------
     y
-        Bin centres from the bottom of the box.
+        Bin centres from the bottom of the box (equal bins: ``L_y = 2 nbins y[0]``).
     vx_frames, count_frames
         Per-frame mean ``v_x`` and particle count per bin, ``(frames, bins)``.
     rate
         Imposed shear rate.
+    n_atoms
+        Particles in the box ``N``, for the amplitude floor (none without it).
     frame_strain, transient_strain
         Strain of each frame since the start of the rung; frames below
         ``transient_strain`` are dropped (all kept without ``frame_strain``).
@@ -193,9 +219,13 @@ def profile_test(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, ra
     resid = block_residuals(y, vx, counts, rate, n_blocks)
     n, bins = resid.shape
     dof = max(bins - 1, 0)
+    floor = AMPLITUDE_SCALE / math.sqrt(n_atoms) if n_atoms else 0.0
     if n < MIN_BLOCKS or dof == 0:
-        return ProfileTest(math.nan, dof, math.nan, alpha, n, vx.shape[0])
+        return ProfileTest(math.nan, dof, math.nan, alpha, n, vx.shape[0], floor=floor)
     chi2 = _chi2(_signs(n), resid)
     observed = float(chi2[0])  # the first pattern keeps every sign
     p_value = float(np.mean(chi2 >= observed * (1.0 - 1e-12)))
-    return ProfileTest(observed, dof, p_value, alpha, n, vx.shape[0])
+    y = np.asarray(y, dtype=float)
+    span = abs(float(rate)) * 2.0 * y.size * float(y[0])
+    amplitude = float(np.max(np.abs(resid.mean(axis=0))) / span) if span > 0 else math.nan
+    return ProfileTest(observed, dof, p_value, alpha, n, vx.shape[0], amplitude, floor)

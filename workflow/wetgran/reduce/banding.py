@@ -1,13 +1,10 @@
 """Shear banding of a state point: the seeds that band at each rate, the rule, the onset.
 
 Each seed is tested at each rate against its own sampling error
-(:func:`wetgran.analyse.banding.profile_test`, level ``alpha``): it bands when
-``p < alpha``.  The sign-flip p-value is exact for independent blocks of frames, but
-a homogeneous dense flow carries a slow, long-wavelength fluctuation of its profile
-(a sine across the box of a few per cent of ``rate * L_y``) that outlives the blocks
-of one rung; so a seed of a homogeneous flow bands more often than ``alpha``.  That
-rate was measured on homogeneous flows (``benchmarks/bench_banding.py``) and its
-upper bound is :data:`NULL_RATE`.
+(:func:`wetgran.analyse.banding.profile_test`): it bands when ``p < alpha`` and its
+deviation exceeds the slow fluctuation of a homogeneous flow.  The rate at which a
+seed of a homogeneous flow bands so was measured (``benchmarks/bench_banding.py``);
+:data:`NULL_RATE` bounds it.
 
 Under homogeneous flow the number of banded seeds out of ``n`` tested is then at most
 binomial ``(n, null_rate)``; the point **bands at a rate** when that count ``k`` is
@@ -15,7 +12,8 @@ improbable, ``P(X >= k | n, null_rate) <= point_alpha / n_rates``.  Over its
 ``n_rates`` rates the point then bands by chance with probability at most
 ``point_alpha`` (the union bound: it holds whatever the correlation between the rates
 of one seed).  The count that suffices is :func:`critical_count`; with too few seeds
-no count does, and the point cannot band.
+no count does, and the point cannot band (a rate at which seeds band then is listed
+in :attr:`Banding.undecided_rates`).
 
 The **onset rate** is the highest rate at which the point bands (None when none).
 
@@ -61,9 +59,10 @@ __all__ = [
 
 POINT_ALPHA = 0.05
 """Largest probability that a homogeneous point bands at some rate by chance."""
-NULL_RATE = 0.25
-"""Probability that one seed of a homogeneous flow bands at one rate (``p < ALPHA``): the
-upper end of the rate measured by ``benchmarks/bench_banding.py``."""
+NULL_RATE = ALPHA
+"""Probability that one seed of a homogeneous flow bands at one rate: ``ALPHA``, above
+the rate measured by ``benchmarks/bench_banding.py`` (0 of 114 seed-rates of phi = 0.8,
+eps = 0.01 at L = 10 and 20; below 0.026 at 95 % confidence)."""
 BINOMIAL_RULE = "binomial"
 """Rule of the per-seed test and the binomial count."""
 OLD_RULE = (f"old: max_deviation > {BANDING_THRESHOLD:g} of rate*L_y in any seed "
@@ -104,6 +103,7 @@ def seed_tests(data: Mapping[str, Any], rates: Sequence[float], transient_strain
             return None
         out[_rate_index(rates, key, prof)] = profile_test(
             prof["y"], prof[FRAME_VX], prof[FRAME_COUNT], float(prof["rate"]),
+            n_atoms=int(data["n_atoms"]) if "n_atoms" in data else None,
             frame_strain=prof[FRAME_STRAIN], transient_strain=transient_strain, alpha=alpha)
     return out
 
@@ -138,6 +138,9 @@ class Banding:
         Bound of the point's false-positive rate over its rates.
     rule : str
         :data:`BINOMIAL_RULE`, :data:`OLD_RULE` or :data:`NO_PROFILES_RULE`.
+    seed_amplitude : ndarray or None
+        ``(seeds, rates)``: the largest bin of the mean residual over ``rate * L_y``
+        (None for the old rule).
     """
 
     rates: tuple[float, ...]
@@ -152,6 +155,7 @@ class Banding:
     null_rate: float = NULL_RATE
     point_alpha: float = POINT_ALPHA
     rule: str = BINOMIAL_RULE
+    seed_amplitude: np.ndarray | None = None
 
     @property
     def seeds_banded(self) -> tuple[int, ...]:
@@ -168,6 +172,13 @@ class Banding:
     def banded(self) -> bool:
         """Whether the point bands at some rate."""
         return any(self.banded_at)
+
+    @property
+    def undecided_rates(self) -> tuple[float, ...]:
+        """Rates at which some seed bands but too few seeds were tested for the rule to
+        decide (no :attr:`critical` count)."""
+        return tuple(r for r, k, c in zip(self.rates, self.seeds_banded, self.critical,
+                                          strict=True) if c is None and k > 0)
 
     @property
     def onset_rate(self) -> float | None:
@@ -188,9 +199,12 @@ class Banding:
                 "seeds": list(self.seeds), "seeds_banded": list(self.seeds_banded),
                 "seeds_tested": list(self.seeds_tested), "critical_count": list(self.critical),
                 "banded_at": list(self.banded_at),
+                "undecided_rates": list(self.undecided_rates),
                 "seed_statistic": nums(self.seed_statistic),
                 "seed_p_value": nums(self.seed_p_value),
-                "seed_banded": [[bool(v) for v in row] for row in self.seed_banded]}
+                "seed_banded": [[bool(v) for v in row] for row in self.seed_banded],
+                **({"seed_amplitude": nums(self.seed_amplitude)}
+                   if self.seed_amplitude is not None else {})}
 
     @classmethod
     def from_json(cls, obj: Mapping[str, Any]) -> Banding:
@@ -211,7 +225,9 @@ class Banding:
                    alpha=math.nan if obj.get("alpha") is None else float(obj["alpha"]),
                    null_rate=(math.nan if obj.get("null_rate") is None
                               else float(obj["null_rate"])),
-                   point_alpha=float(obj["point_alpha"]), rule=str(obj["rule"]))
+                   point_alpha=float(obj["point_alpha"]), rule=str(obj["rule"]),
+                   seed_amplitude=(arr(obj["seed_amplitude"], len(rates))
+                                   if "seed_amplitude" in obj else None))
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/measurements/<key>/banding`` (None as NaN, counts as a float array)."""
@@ -226,7 +242,9 @@ class Banding:
                 "critical_count": np.array([math.nan if c is None else c
                                             for c in self.critical], dtype=float),
                 "seed_statistic": self.seed_statistic, "seed_p_value": self.seed_p_value,
-                "seed_banded": self.seed_banded.astype(np.int8)}
+                "seed_banded": self.seed_banded.astype(np.int8),
+                **({"seed_amplitude": self.seed_amplitude}
+                   if self.seed_amplitude is not None else {})}
 
     @classmethod
     def from_tree(cls, tree: Mapping[str, Any]) -> Banding:
@@ -242,7 +260,9 @@ class Banding:
                                   for c in np.atleast_1d(tree["critical_count"])),
                    statistic=str(tree["statistic"]), alpha=float(tree["alpha"]),
                    null_rate=float(tree["null_rate"]),
-                   point_alpha=float(tree["point_alpha"]), rule=str(tree["rule"]))
+                   point_alpha=float(tree["point_alpha"]), rule=str(tree["rule"]),
+                   seed_amplitude=(np.asarray(tree["seed_amplitude"], dtype=float)
+                                   .reshape(shape) if "seed_amplitude" in tree else None))
 
 
 def point_banding(rates: Sequence[float], seeds: Sequence[int],
@@ -286,14 +306,17 @@ def point_banding(rates: Sequence[float], seeds: Sequence[int],
                        statistic=OLD_STATISTIC, alpha=math.nan, null_rate=math.nan,
                        point_alpha=point_alpha,
                        rule=OLD_RULE)
+    amplitude = np.full((n_seeds, n_rates), np.nan)
     for i, per_seed in enumerate(tests):
         for j, t in enumerate(per_seed or ()):
             if t is not None and t.decided:
                 stat[i, j], p_value[i, j], banded[i, j] = t.statistic, t.p_value, t.banded
+                amplitude[i, j] = t.amplitude
     tested = tuple(int(v) for v in np.sum(np.isfinite(p_value), axis=0))
     level = point_alpha / n_rates if n_rates else point_alpha
     critical = tuple(critical_count(n, null_rate, level) for n in tested)
     return Banding(tuple(float(r) for r in rates), tuple(int(s) for s in seeds), stat,
                    p_value, banded, tested, critical,
                    alpha=alpha, null_rate=null_rate, point_alpha=point_alpha,
-                   rule=BINOMIAL_RULE if profiled else NO_PROFILES_RULE)
+                   rule=BINOMIAL_RULE if profiled else NO_PROFILES_RULE,
+                   seed_amplitude=amplitude)
