@@ -4,16 +4,16 @@ of clear bands.
 Real runs of the quick ladder with per-frame velocity profiles (``--dump-frames 20``):
 
 - a homogeneous flow: the dense point phi = 0.80, eps = 0.01 at every rate (16 seeds
-  at L = 10, 3 at L = 20);
+  at L = 6 and 10, 12 at L = 20);
 - the two fastest rates (0.05 and 0.0302 /tau) of phi = 0.62, eps = 0.05 (4 seeds,
   L = 10), where the flow was expected to be fluid and homogeneous (reported apart);
 - clear bands: phi = 0.45 and 0.50 at eps = 0.05 (blocks moving as solids; 4 seeds
-  at L = 10, phi = 0.45 with 2 seeds at L = 20).
+  at L = 10, 2 at L = 20).
 
 Each case is one ``wetgran measure`` into its own results file below ``--work``; a case
 whose runs are stored is not rerun (the script resumes).  Then every run is tested at
 every rate (:func:`wetgran.analyse.banding.profile_test`) and every point by the
-binomial rule (:func:`wetgran.reduce.banding.point_banding`), and counted:
+binomial rule (:func:`wetgran.analyse.banding.point_banding`), and counted:
 
 - per seed and rate: the fraction of tests with ``p < alpha`` (false positives on the
   homogeneous case, detections on the banded ones), with its binomial error;
@@ -40,15 +40,17 @@ from typing import Any
 import numpy as np
 from bench_pair import RESULTS, ROOT, command_line, machine, write_result
 
-from wetgran.analyse.banding import ALPHA, AMPLITUDE_SCALE, STATISTIC
-from wetgran.params import RunParams
-from wetgran.reduce.banding import (
+from wetgran.analyse.banding import (
+    ALPHA,
+    AMPLITUDE_SCALE,
     NULL_RATE,
     POINT_ALPHA,
+    STATISTIC,
     critical_count,
     point_banding,
     seed_tests,
 )
+from wetgran.params import RunParams
 from wetgran.storage import ResultsFile
 
 CASES: dict[str, dict[str, Any]] = {
@@ -59,7 +61,7 @@ CASES: dict[str, dict[str, Any]] = {
     "band50": {"phi": 0.50, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
 }
 """The calibration cases at L = 10 (seeds 1..N); at L = 20 :data:`SEEDS_L20` seeds."""
-SEEDS_L20 = {"dense": 3, "band45": 2}
+SEEDS_L20 = {"dense": 12, "band45": 2, "band50": 2}
 """Seeds per case at L = 20 (the other cases are not run there)."""
 RESAMPLED = (4, 12)
 """Seeds of the points resampled from the seeds of a homogeneous case."""
@@ -177,8 +179,7 @@ def main() -> None:
         if not path.exists():
             continue
         res = analyse_case(path, CASES[name]["kind"])
-        res["command"] = " ".join(["wetgran", *cmd[1:-3], "--quiet"]).replace(
-            str(path), path.name)
+        res["command"] = " ".join(["wetgran", *cmd[1:]]).replace(str(path), path.name)
         cases[name] = res
         print(f"{name:8s} L={args.length:g} {res['kind']:12s} seed-rate banded "
               f"{res['seed_rate_banded']}/{res['seed_rate_tests']} "

@@ -1,7 +1,7 @@
-"""The shear-banding test of a run (wetgran.analyse.banding) and of a point
-(wetgran.reduce.banding): its false-positive rate on linear profiles with known noise,
-its detection of plug flows, the binomial rule over seeds, the stored object, and one
-real run whose stored object agrees with its stored profiles."""
+"""The shear-banding test of a run and of a point (wetgran.analyse.banding): its
+false-positive rate on linear profiles with known noise, its detection of plug flows,
+the binomial rule over seeds, the stored object, and one real run whose stored object
+agrees with its stored profiles."""
 
 from __future__ import annotations
 
@@ -16,22 +16,20 @@ import pytest
 
 from wetgran.analyse.banding import (
     AMPLITUDE_SCALE,
+    BINOMIAL_RULE,
     FRAME_COUNT,
     FRAME_STRAIN,
     FRAME_VX,
-    STATISTIC,
-    profile_test,
-)
-from wetgran.reduce.banding import (
-    BINOMIAL_RULE,
     NO_PROFILES_RULE,
     NULL_RATE,
     OLD_RULE,
     OLD_STATISTIC,
     POINT_ALPHA,
+    STATISTIC,
     Banding,
     critical_count,
     point_banding,
+    profile_test,
 )
 from wetgran.storage import read_tree, write_tree
 

@@ -1,4 +1,4 @@
-"""Shear banding of one run at one rate, tested against the profile's own noise.
+"""Shear banding tested against the profile's own noise: one run at one rate, and a point.
 
 Under homogeneous Lees-Edwards shear the streamwise velocity is linear across the
 gradient direction with the imposed slope, ``v_x = rate * y + c`` (a uniform drift
@@ -38,30 +38,65 @@ largest of 114 seed-rates ``1.0 / sqrt(N)``).  So a run **bands at a rate** when
 
 The slope is not fitted: a band that sits at the periodic boundary leaves a flat
 profile inside the box, which a free straight line would fit.
+
+**A point.** Each seed is tested at each rate against its own sampling error
+(:func:`wetgran.analyse.banding.profile_test`): it bands when ``p < alpha`` and its
+deviation exceeds the slow fluctuation of a homogeneous flow.  The rate at which a
+seed of a homogeneous flow bands so was measured (``benchmarks/bench_banding.py``);
+:data:`NULL_RATE` bounds it.
+
+Under homogeneous flow the number of banded seeds out of ``n`` tested is then at most
+binomial ``(n, null_rate)``; the point **bands at a rate** when that count ``k`` is
+improbable, ``P(X >= k | n, null_rate) <= point_alpha / n_rates``.  Over its
+``n_rates`` rates the point then bands by chance with probability at most
+``point_alpha`` (the union bound: it holds whatever the correlation between the rates
+of one seed).  The count that suffices is :func:`critical_count`; with too few seeds
+no count does, and the point cannot band (a rate at which seeds band then is listed
+in :attr:`Banding.undecided_rates`).
+
+The **onset rate** is the highest rate at which the point bands (None when none).
+
+A results file stored before the per-frame profiles existed falls back to the old
+rule: a seed bands at a rate when its profile deviates from the imposed line by more
+than ``BANDING_THRESHOLD`` of ``rate * L_y``, the point when any seed does; the
+object says so (:attr:`Banding.rule`).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.stats import binom
 
 __all__ = [
     "ALPHA",
     "AMPLITUDE_SCALE",
+    "BANDING_THRESHOLD",
+    "BINOMIAL_RULE",
     "FRAME_COUNT",
     "FRAME_STRAIN",
     "FRAME_VX",
     "MIN_BLOCKS",
+    "NO_PROFILES_RULE",
+    "NULL_RATE",
     "N_BLOCKS",
+    "OLD_RULE",
+    "OLD_STATISTIC",
+    "POINT_ALPHA",
     "STATISTIC",
+    "Banding",
     "ProfileTest",
     "block_residuals",
+    "critical_count",
+    "point_banding",
     "profile_test",
+    "seed_tests",
 ]
 
 FRAME_VX = "vx_frames"
@@ -80,6 +115,11 @@ ALPHA = 0.05
 """Significance level of the test of one run at one rate."""
 AMPLITUDE_SCALE = 1.5
 """The smallest banded deviation, ``AMPLITUDE_SCALE / sqrt(N)`` of ``rate * L_y``."""
+BANDING_THRESHOLD = 0.2
+"""Largest allowed deviation of the binned profile from the imposed line, in
+units of the velocity difference across the box, before shear banding is flagged
+by the old rule (:data:`OLD_RULE`: a results file without per-frame profiles)."""
+
 _MAX_EXACT = 12
 """Up to this many blocks every sign pattern is enumerated; beyond, a fixed sample."""
 _N_RANDOM = 4096
@@ -229,3 +269,270 @@ def profile_test(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, ra
     span = abs(float(rate)) * 2.0 * y.size * float(y[0])
     amplitude = float(np.max(np.abs(resid.mean(axis=0))) / span) if span > 0 else math.nan
     return ProfileTest(observed, dof, p_value, alpha, n, vx.shape[0], amplitude, floor)
+
+
+# ------------------------------------------------------------------ a point
+
+POINT_ALPHA = 0.05
+"""Largest probability that a homogeneous point bands at some rate by chance."""
+NULL_RATE = ALPHA
+"""Probability that one seed of a homogeneous flow bands at one rate: ``ALPHA``, above
+the rate measured by ``benchmarks/bench_banding.py`` (0 of 114 seed-rates of phi = 0.8,
+eps = 0.01 at L = 10 and 20; below 0.026 at 95 % confidence)."""
+BINOMIAL_RULE = "binomial"
+"""Rule of the per-seed test and the binomial count."""
+OLD_RULE = (f"old: max_deviation > {BANDING_THRESHOLD:g} of rate*L_y in any seed "
+            "(no per-frame profiles stored)")
+"""Rule of a results file without per-frame profiles."""
+NO_PROFILES_RULE = "none: no velocity profiles stored"
+"""Rule of runs without profiles (``--dump-frames 0``): nothing is tested."""
+OLD_STATISTIC = "max_deviation"
+"""Statistic of :data:`OLD_RULE`."""
+
+
+def critical_count(n: int, null_rate: float, level: float) -> int | None:
+    """Fewest banded seeds out of ``n`` with ``P(X >= k | n, null_rate) <= level``, or None."""
+    for k in range(1, n + 1):
+        if float(binom.sf(k - 1, n, null_rate)) <= level:
+            return k
+    return None
+
+
+def _rate_index(rates: Sequence[float], key: str, prof: Mapping[str, Any]) -> int:
+    """The ladder index of a stored profile group: the rate closest to its ``rate``; else
+    the number its name ends with (``"03"``), else the slowest rate."""
+    if "rate" in prof:
+        return int(np.argmin(np.abs(np.asarray(rates, dtype=float) - float(prof["rate"]))))
+    digits = str(key)[len(str(key).rstrip("0123456789")):]
+    return int(digits) if digits and int(digits) < len(rates) else len(rates) - 1
+
+
+def seed_tests(data: Mapping[str, Any], rates: Sequence[float], transient_strain: float,
+               alpha: float = ALPHA) -> list[ProfileTest | None] | None:
+    """The test of one stored run at each rate (None where a rate has no profile).
+
+    Returns None when the run stored profiles without per-frame data (an older file).
+    """
+    out: list[ProfileTest | None] = [None] * len(rates)
+    for key, prof in (data.get("profile") or {}).items():
+        if FRAME_VX not in prof:
+            return None
+        out[_rate_index(rates, key, prof)] = profile_test(
+            prof["y"], prof[FRAME_VX], prof[FRAME_COUNT], float(prof["rate"]),
+            n_atoms=int(data["n_atoms"]) if "n_atoms" in data else None,
+            frame_strain=prof[FRAME_STRAIN], transient_strain=transient_strain, alpha=alpha)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Banding:
+    """The banding verdict of a state point (the ``banding`` group / JSON object).
+
+    Attributes
+    ----------
+    rates : tuple of float
+        The ladder.
+    seeds : tuple of int
+        The seeds, the rows of the per-seed arrays.
+    seed_statistic, seed_p_value : ndarray
+        ``(seeds, rates)``: the statistic (:attr:`statistic`) and its p-value (NaN
+        where not tested, and for :data:`OLD_RULE`).
+    seed_banded : ndarray of bool
+        ``(seeds, rates)``: the verdict of each seed at each rate.
+    seeds_tested : tuple of int
+        Per rate, the seeds with a verdict.
+    critical : tuple of int or None
+        Per rate, the banded seeds that make the point band.
+    statistic : str
+        :data:`wetgran.analyse.banding.STATISTIC`, or :data:`OLD_STATISTIC`.
+    alpha : float
+        Level of the per-seed test (NaN for the old rule).
+    null_rate : float
+        Probability that a seed of a homogeneous flow bands at a rate (NaN for the
+        old rule).
+    point_alpha : float
+        Bound of the point's false-positive rate over its rates.
+    rule : str
+        :data:`BINOMIAL_RULE`, :data:`OLD_RULE` or :data:`NO_PROFILES_RULE`.
+    seed_amplitude : ndarray or None
+        ``(seeds, rates)``: the largest bin of the mean residual over ``rate * L_y``
+        (None for the old rule).
+    """
+
+    rates: tuple[float, ...]
+    seeds: tuple[int, ...]
+    seed_statistic: np.ndarray
+    seed_p_value: np.ndarray
+    seed_banded: np.ndarray
+    seeds_tested: tuple[int, ...]
+    critical: tuple[int | None, ...]
+    statistic: str = STATISTIC
+    alpha: float = ALPHA
+    null_rate: float = NULL_RATE
+    point_alpha: float = POINT_ALPHA
+    rule: str = BINOMIAL_RULE
+    seed_amplitude: np.ndarray | None = None
+
+    @property
+    def seeds_banded(self) -> tuple[int, ...]:
+        """Per rate, the seeds that band."""
+        return tuple(int(v) for v in np.sum(self.seed_banded, axis=0, dtype=int))
+
+    @property
+    def banded_at(self) -> tuple[bool, ...]:
+        """Per rate, whether the point bands."""
+        return tuple(c is not None and k >= c
+                     for k, c in zip(self.seeds_banded, self.critical, strict=True))
+
+    @property
+    def banded(self) -> bool:
+        """Whether the point bands at some rate."""
+        return any(self.banded_at)
+
+    @property
+    def undecided_rates(self) -> tuple[float, ...]:
+        """Rates at which some seed bands but too few seeds were tested for the rule to
+        decide (no :attr:`critical` count)."""
+        return tuple(r for r, k, c in zip(self.rates, self.seeds_banded, self.critical,
+                                          strict=True) if c is None and k > 0)
+
+    @property
+    def onset_rate(self) -> float | None:
+        """The highest rate at which the point bands, None when none."""
+        rates = [r for r, b in zip(self.rates, self.banded_at, strict=True) if b]
+        return max(rates) if rates else None
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``banding`` object of a measurement's JSON (NaN as null)."""
+        def nums(a: np.ndarray) -> list[list[float | None]]:
+            return [[float(v) if math.isfinite(v) else None for v in row] for row in a]
+
+        return {"statistic": self.statistic,
+                "alpha": self.alpha if math.isfinite(self.alpha) else None,
+                "null_rate": self.null_rate if math.isfinite(self.null_rate) else None,
+                "point_alpha": self.point_alpha, "rule": self.rule,
+                "onset_rate": self.onset_rate, "rates": list(self.rates),
+                "seeds": list(self.seeds), "seeds_banded": list(self.seeds_banded),
+                "seeds_tested": list(self.seeds_tested), "critical_count": list(self.critical),
+                "banded_at": list(self.banded_at),
+                "undecided_rates": list(self.undecided_rates),
+                "seed_statistic": nums(self.seed_statistic),
+                "seed_p_value": nums(self.seed_p_value),
+                "seed_banded": [[bool(v) for v in row] for row in self.seed_banded],
+                **({"seed_amplitude": nums(self.seed_amplitude)}
+                   if self.seed_amplitude is not None else {})}
+
+    @classmethod
+    def from_json(cls, obj: Mapping[str, Any]) -> Banding:
+        """Build from :meth:`to_json` (null read as NaN)."""
+        def arr(rows: Any, n_rates: int) -> np.ndarray:
+            a = np.array([[math.nan if v is None else float(v) for v in row] for row in rows],
+                         dtype=float)
+            return a.reshape(-1, n_rates)
+
+        rates = tuple(float(r) for r in obj["rates"])
+        return cls(rates=rates, seeds=tuple(int(s) for s in obj["seeds"]),
+                   seed_statistic=arr(obj["seed_statistic"], len(rates)),
+                   seed_p_value=arr(obj["seed_p_value"], len(rates)),
+                   seed_banded=np.array(obj["seed_banded"], dtype=bool).reshape(-1, len(rates)),
+                   seeds_tested=tuple(int(v) for v in obj["seeds_tested"]),
+                   critical=tuple(None if c is None else int(c) for c in obj["critical_count"]),
+                   statistic=str(obj["statistic"]),
+                   alpha=math.nan if obj.get("alpha") is None else float(obj["alpha"]),
+                   null_rate=(math.nan if obj.get("null_rate") is None
+                              else float(obj["null_rate"])),
+                   point_alpha=float(obj["point_alpha"]), rule=str(obj["rule"]),
+                   seed_amplitude=(arr(obj["seed_amplitude"], len(rates))
+                                   if "seed_amplitude" in obj else None))
+
+    def to_tree(self) -> dict[str, Any]:
+        """Layout of ``/measurements/<key>/banding`` (None as NaN, counts as a float array)."""
+        onset = self.onset_rate
+        return {"statistic": self.statistic, "alpha": self.alpha, "null_rate": self.null_rate,
+                "point_alpha": self.point_alpha, "rule": self.rule,
+                "onset_rate": math.nan if onset is None else onset,
+                "rates": np.array(self.rates, dtype=float),
+                "seeds": np.array(self.seeds, dtype=np.int64),
+                "seeds_banded": np.array(self.seeds_banded, dtype=np.int64),
+                "seeds_tested": np.array(self.seeds_tested, dtype=np.int64),
+                "critical_count": np.array([math.nan if c is None else c
+                                            for c in self.critical], dtype=float),
+                "seed_statistic": self.seed_statistic, "seed_p_value": self.seed_p_value,
+                "seed_banded": self.seed_banded.astype(np.int8),
+                **({"seed_amplitude": self.seed_amplitude}
+                   if self.seed_amplitude is not None else {})}
+
+    @classmethod
+    def from_tree(cls, tree: Mapping[str, Any]) -> Banding:
+        """Build from the group of :meth:`to_tree` as read by :func:`~wetgran.storage.read_tree`."""
+        rates = tuple(float(r) for r in np.atleast_1d(tree["rates"]))
+        shape = (-1, len(rates))
+        return cls(rates=rates, seeds=tuple(int(s) for s in np.atleast_1d(tree["seeds"])),
+                   seed_statistic=np.asarray(tree["seed_statistic"], dtype=float).reshape(shape),
+                   seed_p_value=np.asarray(tree["seed_p_value"], dtype=float).reshape(shape),
+                   seed_banded=np.asarray(tree["seed_banded"]).astype(bool).reshape(shape),
+                   seeds_tested=tuple(int(v) for v in np.atleast_1d(tree["seeds_tested"])),
+                   critical=tuple(None if not math.isfinite(c) else int(c)
+                                  for c in np.atleast_1d(tree["critical_count"])),
+                   statistic=str(tree["statistic"]), alpha=float(tree["alpha"]),
+                   null_rate=float(tree["null_rate"]),
+                   point_alpha=float(tree["point_alpha"]), rule=str(tree["rule"]),
+                   seed_amplitude=(np.asarray(tree["seed_amplitude"], dtype=float)
+                                   .reshape(shape) if "seed_amplitude" in tree else None))
+
+
+def point_banding(rates: Sequence[float], seeds: Sequence[int],
+                  stored: Sequence[Mapping[str, Any]], transient_strain: float, *,
+                  alpha: float = ALPHA, null_rate: float = NULL_RATE,
+                  point_alpha: float = POINT_ALPHA) -> Banding:
+    """The banding verdict of a point from the stored data of its runs (module docstring).
+
+    Parameters
+    ----------
+    rates
+        The ladder.
+    seeds, stored
+        The seeds and the stored data of their finished runs (``data["profile"]``).
+    transient_strain
+        Strain dropped at the start of each rung.
+    alpha, null_rate, point_alpha
+        Level of the per-seed test, the probability that a seed of a homogeneous flow
+        bands at a rate, and the bound of the point's false-positive rate.
+    """
+    for name, value in (("point_alpha", point_alpha), ("null_rate", null_rate)):
+        if not 0.0 < value < 1.0:
+            raise ValueError(f"{name} = {value} is outside (0, 1): give a probability "
+                             "such as 0.05")
+    n_rates, n_seeds = len(rates), len(stored)
+    tests = [seed_tests(s, rates, transient_strain, alpha) for s in stored]
+    stat = np.full((n_seeds, n_rates), np.nan)
+    p_value = np.full((n_seeds, n_rates), np.nan)
+    banded = np.zeros((n_seeds, n_rates), dtype=bool)
+    profiled = any(s.get("profile") for s in stored)
+    if profiled and any(t is None for t in tests):  # an older file: the old rule
+        for i, s in enumerate(stored):
+            for key, prof in (s.get("profile") or {}).items():
+                j = _rate_index(rates, key, prof)
+                stat[i, j] = max(float(prof.get("max_deviation", math.nan)),
+                                 np.nan_to_num(stat[i, j]))
+                banded[i, j] |= bool(prof["banded"])
+        tested = np.sum(np.isfinite(stat), axis=0)
+        return Banding(tuple(float(r) for r in rates), tuple(int(s) for s in seeds), stat,
+                       p_value, banded, tuple(int(v) for v in tested), (1,) * n_rates,
+                       statistic=OLD_STATISTIC, alpha=math.nan, null_rate=math.nan,
+                       point_alpha=point_alpha,
+                       rule=OLD_RULE)
+    amplitude = np.full((n_seeds, n_rates), np.nan)
+    for i, per_seed in enumerate(tests):
+        for j, t in enumerate(per_seed or ()):
+            if t is not None and t.decided:
+                stat[i, j], p_value[i, j], banded[i, j] = t.statistic, t.p_value, t.banded
+                amplitude[i, j] = t.amplitude
+    tested = tuple(int(v) for v in np.sum(np.isfinite(p_value), axis=0))
+    level = point_alpha / n_rates if n_rates else point_alpha
+    critical = tuple(critical_count(n, null_rate, level) for n in tested)
+    return Banding(tuple(float(r) for r in rates), tuple(int(s) for s in seeds), stat,
+                   p_value, banded, tested, critical,
+                   alpha=alpha, null_rate=null_rate, point_alpha=point_alpha,
+                   rule=BINOMIAL_RULE if profiled else NO_PROFILES_RULE,
+                   seed_amplitude=amplitude)

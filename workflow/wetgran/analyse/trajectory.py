@@ -19,11 +19,10 @@ from MDAnalysis import Universe
 from MDAnalysis.analysis.base import AnalysisBase
 from MDAnalysis.lib.distances import capped_distance
 
+from .banding import BANDING_THRESHOLD
+
 __all__ = ["Coordination", "ProfileSummary", "VelocityProfile", "load_dump"]
 
-BANDING_THRESHOLD = 0.2
-"""Largest allowed deviation of the binned profile from the imposed line, in
-units of the velocity difference across the box, before shear banding is flagged."""
 
 
 def load_dump(path: str | Path) -> Universe:

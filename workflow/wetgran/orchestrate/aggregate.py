@@ -5,7 +5,7 @@ vanishing shear rate (:mod:`wetgran.reduce.offsets`) with their bootstrap over s
 turns them into the principal stresses (Eq. 1) and the von Mises yield stress (Eq. 2,
 :mod:`wetgran.reduce.stress`), combines the energy balance of every rate
 (:mod:`wetgran.analyse.balance`) and sets the flags: no yield stress without a plateau,
-with shear banding (:func:`wetgran.reduce.banding.point_banding`, stored as the
+with shear banding (:func:`wetgran.analyse.banding.point_banding`, stored as the
 measurement's ``banding``) or with a run stopped by a run guard.
 """
 
@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..analyse.balance import NO_SERIES, combine_seeds, energy_balance
+from ..analyse.banding import point_banding
 from ..analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT
 from ..constants import PHI_SHEAR_BANDS
 from ..flags import (
@@ -32,7 +33,6 @@ from ..flags import (
     of_component,
 )
 from ..params import RunParams
-from ..reduce.banding import point_banding
 from ..reduce.offsets import bootstrap_offsets, fit_offset
 from ..reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
 from ..results.schema import CURVES, ComponentFit, Measurement, StatePoint

@@ -28,8 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..analyse.balance import RateBalance, combine_seeds
+from ..analyse.banding import Banding
 from ..flags import of_component
-from ..reduce.banding import Banding
 from ..reduce.offsets import MODELS, OffsetFit
 from ..reduce.scaling import ScalingFit, eq6_scaling
 from ..reduce.stress import COMPONENTS, YieldStress
@@ -312,7 +312,7 @@ class Measurement:
     stored : Mapping
         Further entries of a stored group, kept as read and written back (e.g. the
         error split of a target-mode measurement); empty for a new measurement.
-    banding : wetgran.reduce.banding.Banding or None
+    banding : wetgran.analyse.banding.Banding or None
         The shear-banding verdict per seed and rate, the seeds that band per rate and
         the onset rate (the ``banding`` group / JSON object; None if not stored).
     """
