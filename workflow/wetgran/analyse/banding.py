@@ -24,17 +24,18 @@ line's sampling error:
 
 A homogeneous dense flow also carries a slow, long-wavelength fluctuation of its
 profile (a sine across the box) that outlives the blocks of one rung, so the
-sign-flip test alone finds it significant more often than ``alpha`` (a fifth to a
-third of the seed-rates of phi = 0.8 at L = 10 and 20, ``benchmarks/bench_banding.py``).
+sign-flip test alone finds it significant more often than ``alpha`` (62 of 264
+seed-rates of phi = 0.8, eps = 0.01 at L = 6, 10 and 20, ``benchmarks/bench_banding.py``).
 Its amplitude falls with the number of particles as ``1 / sqrt(N)`` (the median of
-the largest bin of the mean residual is about ``0.5 / sqrt(N)`` of ``rate * L_y``, the
-largest of 114 seed-rates ``1.0 / sqrt(N)``).  So a run **bands at a rate** when both
+the largest bin of the mean residual is about ``0.6 / sqrt(N)`` of ``rate * L_y`` at
+each size, the largest of the 264 seed-rates ``1.4 / sqrt(N)``).  So a run **bands at a
+rate** when both
 
 - ``p < alpha`` (:data:`ALPHA`): the deviation is not sampling noise, and
 - the largest bin of the mean residual exceeds ``AMPLITUDE_SCALE / sqrt(N)`` of
   ``rate * L_y`` (:data:`AMPLITUDE_SCALE`): it is larger than the slow fluctuation
-  of a homogeneous flow of that size (0.15 at L = 10, 0.075 at L = 20; a band moves
-  parts of the box as blocks, 0.2-0.6).
+  of a homogeneous flow of that size (0.25 at L = 6, 0.15 at L = 10, 0.075 at L = 20;
+  a band moves parts of the box as blocks, 0.2-0.6).
 
 The slope is not fitted: a band that sits at the periodic boundary leaves a flat
 profile inside the box, which a free straight line would fit.
@@ -277,8 +278,8 @@ POINT_ALPHA = 0.05
 """Largest probability that a homogeneous point bands at some rate by chance."""
 NULL_RATE = ALPHA
 """Probability that one seed of a homogeneous flow bands at one rate: ``ALPHA``, above
-the rate measured by ``benchmarks/bench_banding.py`` (0 of 114 seed-rates of phi = 0.8,
-eps = 0.01 at L = 10 and 20; below 0.026 at 95 % confidence)."""
+the rate measured by ``benchmarks/bench_banding.py`` (0 of 264 seed-rates of phi = 0.8,
+eps = 0.01 at L = 6, 10 and 20; below 0.012 at 95 % confidence)."""
 BINOMIAL_RULE = "binomial"
 """Rule of the per-seed test and the binomial count."""
 OLD_RULE = (f"old: max_deviation > {BANDING_THRESHOLD:g} of rate*L_y in any seed "
