@@ -6,10 +6,13 @@ functions here make exactly the texts that earlier versions wrote, and recognise
 
 ``<component>:<fit flag>``
     A flag of the offset fit of one stress component (:func:`of_component`):
-    :data:`NO_PLATEAU`, :data:`POOR_FIT`, :data:`FEW_POINTS`, :data:`BOOTSTRAP_FAILED`.
-``shear_banding``, ``low_phi``
-    The flow split into shear bands (:data:`SHEAR_BANDING`); a packing fraction below
-    :data:`wetgran.constants.PHI_SHEAR_BANDS` (:data:`LOW_PHI`).
+    :data:`NO_PLATEAU`, :data:`POOR_FIT`, :data:`FEW_POINTS`, :data:`BOOTSTRAP_FAILED`;
+    and ``Sxy:turnover`` (:data:`TURNOVER`), the shear stress weakening at the slow
+    rates of a point that does not band.
+``shear_banding``, ``above_onset``, ``low_phi``
+    The flow split into shear bands (:data:`SHEAR_BANDING`); the yield stress of such
+    a point was fitted on the rates above its banding onset (:data:`ABOVE_ONSET`); a
+    packing fraction below :data:`wetgran.constants.PHI_SHEAR_BANDS` (:data:`LOW_PHI`).
 ``not_stationary@<rate>``, ``energy_imbalance@<rate>``
     A rate whose stationary window drifts (:func:`not_stationary`), or whose energy
     balance is off (:func:`energy_imbalance`).
@@ -23,6 +26,7 @@ functions here make exactly the texts that earlier versions wrote, and recognise
 from __future__ import annotations
 
 __all__ = [
+    "ABOVE_ONSET",
     "BOOTSTRAP_FAILED",
     "ENERGY_IMBALANCE",
     "FEW_POINTS",
@@ -32,6 +36,7 @@ __all__ = [
     "POOR_FIT",
     "SHEAR_BANDING",
     "TARGET_NOT_MET",
+    "TURNOVER",
     "UNSTABLE",
     "at_rate",
     "energy_imbalance",
@@ -53,6 +58,13 @@ BOOTSTRAP_FAILED = "bootstrap_failed"
 """Fit flag: the bootstrap of the offset over the seeds failed (the fit's error is used)."""
 SHEAR_BANDING = "shear_banding"
 """The flow split into shear bands: no single yield stress (it depends on the history)."""
+ABOVE_ONSET = "above_onset"
+"""A banded point's ``sigma_y_above_onset``: offsets fitted on the rates faster than the
+banding onset only (at least three); ``sigma_y`` itself stays withheld."""
+TURNOVER = "turnover"
+"""Component flag (``"Sxy:turnover"``): the magnitude of the component falls
+monotonically and significantly over the slowest rates of a point that does not band
+(:func:`wetgran.reduce.stress.turnover`)."""
 LOW_PHI = "low_phi"
 """The packing fraction is below :data:`wetgran.constants.PHI_SHEAR_BANDS`."""
 NOT_STATIONARY = "not_stationary"

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -24,22 +24,34 @@ from ..analyse.banding import point_banding
 from ..analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT
 from ..constants import PHI_SHEAR_BANDS
 from ..flags import (
+    ABOVE_ONSET,
     BOOTSTRAP_FAILED,
     LOW_PHI,
     NO_PLATEAU,
     SHEAR_BANDING,
+    TURNOVER,
     energy_imbalance,
     not_stationary,
     of_component,
 )
 from ..params import RunParams
-from ..reduce.offsets import bootstrap_offsets, fit_offset
-from ..reduce.stress import COMPONENTS, YieldStress, seed_average, yield_stress
-from ..results.schema import CURVES, ComponentFit, Measurement, StatePoint
+from ..reduce.offsets import OffsetFit, bootstrap_offsets, fit_offset
+from ..reduce.stress import (
+    COMPONENTS,
+    TURNOVER_COMPONENT,
+    YieldStress,
+    seed_average,
+    turnover,
+    yield_stress,
+)
+from ..results.schema import CURVES, AboveOnset, ComponentFit, Measurement, StatePoint
 from ..simulate.series import Violation
 from ..storage import ResultsFile
 
-__all__ = ["aggregate", "run_balance"]
+__all__ = ["MIN_RATES_ABOVE_ONSET", "above_onset", "aggregate", "component_offsets", "run_balance"]
+
+MIN_RATES_ABOVE_ONSET = 3
+"""Fewest rates above the banding onset for :func:`above_onset` to fit offsets."""
 
 
 def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np.ndarray,
@@ -101,7 +113,10 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
         fits={c: replace(f, offset=nan, offset_err=nan) for c, f in m.fits.items()},
         offsets={c: (nan, nan) for c in COMPONENTS},
         yield_stress=YieldStress(nan, nan, nan, nan, nan, nan),
-        flags=(*flags, *m.flags), extra={**m.extra, "failed_runs": failed})
+        above_onset=(None if m.above_onset is None else
+                     replace(m.above_onset, yield_stress=YieldStress(*(nan,) * 6))),
+        flags=(*flags, *(f for f in m.flags if f != ABOVE_ONSET)),
+        extra={**m.extra, "failed_runs": failed})
 
 
 def _unmeasured(point: StatePoint, run: RunParams, data: dict[str, Any]) -> Measurement:
@@ -128,32 +143,17 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         mean, err = seed_average(per_seed[name], per_seed_err[name], floor=True)
         curves[name] = (np.atleast_1d(mean), np.atleast_1d(err))
 
-    flags: list[str] = []
-    fits, offsets = {}, {}
-    rng = np.random.default_rng(rng_seed)
-    for comp in COMPONENTS:
-        mean, err = curves[comp]
-        fit = fit_offset(rates, mean, err)
-        fits[comp] = fit
-        flags += [of_component(comp, f) for f in fit.flags]
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                value, boot_err = bootstrap_offsets(
-                    rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
-                    models=[fit.model])
-        except RuntimeError:  # most replicas could not be fitted
-            value, boot_err = fit.offset, float("nan")
-            flags.append(of_component(comp, BOOTSTRAP_FAILED))
-        # the bootstrap over a few seeds is coarse: never report less than the
-        # fit's own error of the offset
-        err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
-        offsets[comp] = (float(value), float(err))
+    fits, offsets, flags = component_offsets(rates, curves, per_seed, per_seed_err,
+                                             n_boot=n_boot, rng_seed=rng_seed)
     ys = yield_stress(offsets)
     no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
     banding = point_banding(rates, [p.system.seed for p in runs], stored,
                             runs[0].ladder.transient_strain)
     banded = banding.banded
+    above = (above_onset(rates, banding.onset_rate, curves, per_seed, per_seed_err,
+                         n_boot=n_boot, rng_seed=rng_seed) if banded else None)
+    if not banded and turnover(rates, *curves[TURNOVER_COMPONENT]):
+        flags.append(of_component(TURNOVER_COMPONENT, TURNOVER))
     extra_ys: dict[str, Any] = {}
     if no_plateau or banded:
         # without a plateau there is no offset to extrapolate to; a flow that
@@ -180,6 +180,8 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     flags += [energy_imbalance(b.rate) for b in energy if b.flagged]
     if banded:
         flags.append(SHEAR_BANDING)
+        if above is not None and math.isfinite(above.yield_stress.sigma_y):
+            flags.append(ABOVE_ONSET)
     extra: dict[str, Any] = {
         **extra_ys,
         "phi_realised": float(stored[0]["phi_realised"]),
@@ -193,6 +195,82 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
                        seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
                        fits={c: ComponentFit.of_fit(c, f, offsets[c]) for c, f in fits.items()},
                        offsets=offsets, yield_stress=ys, flags=tuple(flags),
-                       energy_balance=energy, extra=extra, banding=banding)
+                       energy_balance=energy, extra=extra, banding=banding,
+                       above_onset=above)
 
 
+def component_offsets(rates: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                      per_seed: Mapping[str, np.ndarray], per_seed_err: Mapping[str, np.ndarray],
+                      *, n_boot: int, rng_seed: int
+                      ) -> tuple[dict[str, OffsetFit], dict[str, tuple[float, float]], list[str]]:
+    """Offset fit, offset with its bootstrap error over seeds, and flags per component.
+
+    Parameters
+    ----------
+    rates
+        The rates of the curves.
+    curves
+        ``name -> (seed mean, error)`` at those rates (:data:`COMPONENTS` at least).
+    per_seed, per_seed_err
+        ``name -> (seeds, rates)`` values and block errors of each seed.
+    n_boot, rng_seed
+        Bootstrap replicas and the seed of their generator (one generator for the
+        components in the order of :data:`COMPONENTS`).
+
+    Returns
+    -------
+    fits, offsets, flags
+        The fit per component, ``(offset, error)`` per component (the error never
+        below the fit's own), and the fit flags as measurement flags.
+    """
+    flags: list[str] = []
+    fits, offsets = {}, {}
+    rng = np.random.default_rng(rng_seed)
+    for comp in COMPONENTS:
+        mean, err = curves[comp]
+        fit = fit_offset(rates, mean, err)
+        fits[comp] = fit
+        flags += [of_component(comp, f) for f in fit.flags]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                value, boot_err = bootstrap_offsets(
+                    rates, per_seed[comp], per_seed_err[comp], n_boot=n_boot, rng=rng,
+                    models=[fit.model])
+        except RuntimeError:  # most replicas could not be fitted
+            value, boot_err = fit.offset, float("nan")
+            flags.append(of_component(comp, BOOTSTRAP_FAILED))
+        # the bootstrap over a few seeds is coarse: never report less than the
+        # fit's own error of the offset
+        err = max(boot_err, fit.offset_err) if math.isfinite(boot_err) else fit.offset_err
+        offsets[comp] = (float(value), float(err))
+    return fits, offsets, flags
+
+
+def above_onset(rates: np.ndarray, onset_rate: float | None,
+                curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                per_seed: Mapping[str, np.ndarray], per_seed_err: Mapping[str, np.ndarray],
+                *, n_boot: int, rng_seed: int) -> AboveOnset:
+    """The offsets and yield stress of a banded point fitted on the rates above its onset.
+
+    The rates strictly faster than ``onset_rate`` are fitted as a whole ladder is
+    (:func:`component_offsets`: the same models, bootstrap over seeds and error
+    floor); with fewer than :data:`MIN_RATES_ABOVE_ONSET` of them, or a component
+    without a plateau there, the yield stress is NaN.
+    """
+    nan = float("nan")
+    keep = (np.asarray(rates, dtype=float) > onset_rate if onset_rate is not None
+            else np.zeros(len(rates), dtype=bool))
+    used = np.asarray(rates, dtype=float)[keep]
+    if used.size < MIN_RATES_ABOVE_ONSET:
+        return AboveOnset(onset_rate, tuple(float(r) for r in used), {}, {},
+                          YieldStress(*(nan,) * 6), ())
+    fits, offsets, flags = component_offsets(
+        used, {c: (curves[c][0][keep], curves[c][1][keep]) for c in COMPONENTS},
+        {c: per_seed[c][:, keep] for c in COMPONENTS},
+        {c: per_seed_err[c][:, keep] for c in COMPONENTS}, n_boot=n_boot, rng_seed=rng_seed)
+    ys = yield_stress(offsets)
+    if any(NO_PLATEAU in f.flags for f in fits.values()):
+        ys = YieldStress(*(nan,) * 6)
+    return AboveOnset(onset_rate, tuple(float(r) for r in used),
+                      offsets, {c: fits[c].model for c in COMPONENTS}, ys, tuple(flags))

@@ -94,6 +94,17 @@ def _energy_balance(tree: Any) -> Any:
     return clean(tree) if isinstance(tree, Mapping) else None
 
 
+def _banding(m: Measurement) -> dict[str, Any] | None:
+    """The point's banding summary: rule, onset and per rate the seeds that band."""
+    b = m.banding
+    if b is None:
+        return None
+    return {"rule": b.rule, "statistic": b.statistic, "onset_rate": b.onset_rate,
+            "rates": list(b.rates), "seeds": list(b.seeds),
+            "seeds_banded": list(b.seeds_banded), "seeds_tested": list(b.seeds_tested),
+            "critical_count": list(b.critical), "banded_at": list(b.banded_at)}
+
+
 def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, Any]],
            version_index: dict[str, int], source: Path,
            target: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -131,6 +142,10 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         "length": float(tree["length"]), "seeds": [int(s) for s in seeds],
         "n_seeds": m.n_seeds, "run_ids": run_ids,
         "sigma_y": ys["sigma_y"], "sigma_y_err": ys["sigma_y_err"],
+        "sigma_y_above_onset": m.sigma_y_above_onset,
+        "sigma_y_above_onset_err": m.sigma_y_above_onset_err,
+        "above_onset": m.above_onset.to_json() if m.above_onset is not None else None,
+        "banding": _banding(m),
         "offsets": offsets,
         "principal": {n: ys[n] for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
         "energy_balance": _energy_balance(tree.get("energy_balance")),

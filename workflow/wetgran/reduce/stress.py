@@ -20,6 +20,7 @@ error propagation are therefore ``M s / sigma_y`` and ``N s / R``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -28,9 +29,13 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "COMPONENTS",
+    "TURNOVER_COMPONENT",
+    "TURNOVER_RATES",
+    "TURNOVER_Z",
     "YieldStress",
     "principal_stresses",
     "seed_average",
+    "turnover",
     "von_mises",
     "von_mises_from_components",
     "yield_stress",
@@ -38,6 +43,12 @@ __all__ = [
 
 COMPONENTS: tuple[str, str, str] = ("Sxx", "Syy", "Sxy")
 """Order of the stress components in vectors and covariance matrices."""
+TURNOVER_COMPONENT = "Sxy"
+"""The component whose weakening at the slow rates :func:`turnover` tests."""
+TURNOVER_RATES = 3
+"""The slowest rates over which :func:`turnover` looks for a monotone fall."""
+TURNOVER_Z = 2.0
+"""The fall of :func:`turnover` must exceed this many of its standard errors."""
 
 _M_VON_MISES: NDArray[np.float64] = np.array(
     [[1.0, -0.5, 0.0], [-0.5, 1.0, 0.0], [0.0, 0.0, 3.0]]
@@ -307,3 +318,56 @@ def seed_average(
     else:
         err = block
     return _scalar_or_array(np.asarray(mean)), _scalar_or_array(np.asarray(err))
+
+
+def turnover(rates: ArrayLike, values: ArrayLike, errors: ArrayLike, *,
+             n_last: int = TURNOVER_RATES, z: float = TURNOVER_Z) -> bool:
+    """Whether the magnitude of a stress curve weakens at its slowest rates.
+
+    A yield-stress curve approaches its offset from above and levels off: the fall of
+    ``|S|`` per unit of ``ln(rate)`` shrinks towards the slow end.  A curve turns over
+    when, of its ``n_last`` slowest rates ordered from fast to slow,
+
+    1. ``|S|`` falls at every step, ``|S_0| > |S_1| > ... > |S_last|``;
+    2. the whole fall exceeds ``z`` standard errors of the difference,
+       ``|S_0| - |S_last| > z * sqrt(err_0**2 + err_last**2)`` (independent errors
+       of the seed averages at the two rates);
+    3. it does not level off: the fall per unit of ``ln(rate)`` of the last step is at
+       least that of the step before it.
+
+    Parameters
+    ----------
+    rates, values, errors : array_like
+        The rates (any order), the curve and its standard errors.
+    n_last : int, optional
+        Slowest rates to look at (at least 3; default :data:`TURNOVER_RATES`).
+    z : float, optional
+        Significance of the fall in standard errors (default :data:`TURNOVER_Z`).
+
+    Returns
+    -------
+    bool
+        False with fewer than ``n_last`` rates or a non-finite value among them.
+
+    Raises
+    ------
+    ValueError
+        If ``n_last < 3`` or the arrays differ in length.
+    """
+    if n_last < 3:
+        raise ValueError(f"n_last = {n_last} is below 3: a turnover needs two steps, "
+                         "give 3 or more")
+    r, v, e = (np.asarray(a, dtype=float).ravel() for a in (rates, values, errors))
+    if not r.size == v.size == e.size:
+        raise ValueError(f"rates, values and errors have {r.size}, {v.size} and {e.size} "
+                         "entries: give one value and one error per rate")
+    if r.size < n_last:
+        return False
+    order = np.argsort(-r, kind="stable")[-n_last:]  # the slowest, fast to slow
+    rate, mag, err = r[order], np.abs(v[order]), e[order]
+    if not (np.all(np.isfinite(mag)) and np.all(np.isfinite(err)) and np.all(rate > 0)):
+        return False
+    falls = -np.diff(mag)
+    slopes = falls / np.diff(-np.log(rate))
+    significant = float(mag[0] - mag[-1]) > z * math.hypot(err[0], err[-1])
+    return bool(np.all(falls > 0) and significant and slopes[-1] >= slopes[-2])

@@ -36,9 +36,11 @@ from ..reduce.stress import COMPONENTS, YieldStress
 from ..storage import MEASUREMENTS, ResultsFileError
 
 __all__ = [
+    "ABOVE_ONSET_GROUP",
     "CURVES",
     "MODEL_ALIASES",
     "PHASE_DIAGRAM",
+    "AboveOnset",
     "ComponentFit",
     "FloatArray",
     "Measurement",
@@ -61,6 +63,8 @@ MODEL_ALIASES: Mapping[str, str] = {"power": "power_law"}
 """Model names accepted in ``fits/<component>/model`` besides the keys of ``MODELS``."""
 
 _NAN = math.nan
+ABOVE_ONSET_GROUP = "above_onset"
+"""Group of ``/measurements/<key>`` (and object of the JSON) of :class:`AboveOnset`."""
 
 
 def measurement_key(phi: float, eps: float, length: float) -> str:
@@ -255,15 +259,104 @@ class ComponentFit:
                    reduced_chi2=_float(tree, "reduced_chi2"))
 
 
+# ------------------------------------------------------------------ above the onset
+
+@dataclass(frozen=True)
+class AboveOnset:
+    """The yield stress of a banded point fitted on the rates faster than its onset.
+
+    Made by :func:`wetgran.orchestrate.aggregate.above_onset`; NaN where fewer than
+    three rates lie above the onset or a component has no plateau there.
+
+    Attributes
+    ----------
+    onset_rate : float or None
+        The banding onset (:attr:`wetgran.analyse.banding.Banding.onset_rate`).
+    rates : tuple of float
+        The rates strictly above it, the ones fitted.
+    offsets : Mapping
+        ``component -> (offset, error)`` on those rates (empty when not fitted).
+    models : Mapping
+        ``component -> model`` of those fits.
+    yield_stress : wetgran.reduce.stress.YieldStress
+        ``sigma_y`` (Eq. 2) and the principal stresses (Eq. 1) from those offsets.
+    flags : tuple of str
+        The fit flags of those fits, ``"<component>:<flag>"``.
+    """
+
+    onset_rate: float | None
+    rates: tuple[float, ...]
+    offsets: Mapping[str, tuple[float, float]]
+    models: Mapping[str, str]
+    yield_stress: YieldStress
+    flags: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``above_onset`` object of a measurement's JSON (NaN stays NaN: see
+        :func:`json_safe`)."""
+        ys = self.yield_stress
+        return {"onset_rate": self.onset_rate, "rates": list(self.rates),
+                "offsets": {c: {"value": v, "error": e, "model": self.models.get(c)}
+                            for c, (v, e) in self.offsets.items()},
+                "principal": {"sigma1": ys.sigma1, "sigma1_err": ys.sigma1_err,
+                              "sigma2": ys.sigma2, "sigma2_err": ys.sigma2_err},
+                "flags": list(self.flags)}
+
+    @classmethod
+    def from_json(cls, obj: Mapping[str, Any], sigma_y: Any, sigma_y_err: Any) -> AboveOnset:
+        """Build from :meth:`to_json` and the measurement's ``sigma_y_above_onset(_err)``."""
+        def num(value: Any) -> float:
+            return _NAN if value is None else float(value)
+
+        principal = obj.get("principal", {})
+        offsets = obj.get("offsets", {})
+        return cls(
+            onset_rate=None if obj.get("onset_rate") is None else float(obj["onset_rate"]),
+            rates=tuple(float(r) for r in obj.get("rates", [])),
+            offsets={str(c): (num(o["value"]), num(o["error"])) for c, o in offsets.items()},
+            models={str(c): str(o["model"]) for c, o in offsets.items()},
+            yield_stress=YieldStress(
+                sigma_y=num(sigma_y), sigma_y_err=num(sigma_y_err),
+                sigma1=num(principal.get("sigma1")), sigma1_err=num(principal.get("sigma1_err")),
+                sigma2=num(principal.get("sigma2")), sigma2_err=num(principal.get("sigma2_err"))),
+            flags=tuple(str(f) for f in obj.get("flags", [])))
+
+    def to_tree(self) -> dict[str, Any]:
+        """Layout of ``/measurements/<key>/above_onset`` (None as NaN)."""
+        return {"onset_rate": _NAN if self.onset_rate is None else self.onset_rate,
+                "rate": np.array(self.rates, dtype=float), **self.yield_stress.to_dict(),
+                "flags": json.dumps(list(self.flags)),
+                "offsets": {c: {"offset": v, "offset_err": e, "model": self.models[c]}
+                            for c, (v, e) in self.offsets.items()}}
+
+    @classmethod
+    def from_tree(cls, tree: Mapping[str, Any]) -> AboveOnset:
+        """Build from the group of :meth:`to_tree` as read by :func:`~wetgran.storage.read_tree`."""
+        onset = _float(tree, "onset_rate")
+        offsets = tree.get("offsets", {})
+        return cls(
+            onset_rate=onset if math.isfinite(onset) else None,
+            rates=tuple(float(r) for r in np.atleast_1d(np.asarray(tree.get("rate", []),
+                                                                    dtype=float))),
+            offsets={str(c): (_float(o, "offset"), _float(o, "offset_err"))
+                     for c, o in offsets.items()},
+            models={str(c): str(o["model"]) for c, o in offsets.items()},
+            yield_stress=YieldStress(*(_float(tree, n) for n in (
+                "sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2", "sigma2_err"))),
+            flags=_json_list(tree.get("flags")))
+
+
 # ------------------------------------------------------------------ the measurement
 
 _TREE_KEYS = frozenset({"phi", "eps", "length", "n_seeds", "run_ids", "seeds", "flags",
                         "sigma_y", "sigma_y_err", "sigma1", "sigma1_err", "sigma2",
                         "sigma2_err", "rate", "energy_balance", "fits", "failed_runs", "banding",
+                        ABOVE_ONSET_GROUP,
                         *CURVES, *(f"{name}_err" for name in CURVES)})
 """Entries of ``/measurements/<key>`` that are fields of :class:`Measurement`."""
 _JSON_KEYS = ("phi", "eps", "length", "sigma_y", "sigma_y_err", "offsets", "principal",
-              "fits", "rates", "seeds", "run_ids", "flags", "energy_balance", "banding")
+              "fits", "rates", "seeds", "run_ids", "flags", "energy_balance", "banding",
+              "sigma_y_above_onset", "sigma_y_above_onset_err", ABOVE_ONSET_GROUP)
 """Entries of ``wetgran measure --json`` that are fields of :class:`Measurement`."""
 
 
@@ -315,6 +408,11 @@ class Measurement:
     banding : wetgran.analyse.banding.Banding or None
         The shear-banding verdict per seed and rate, the seeds that band per rate and
         the onset rate (the ``banding`` group / JSON object; None if not stored).
+    above_onset : AboveOnset or None
+        For a banded point, the yield stress fitted on the rates above the onset
+        (the ``above_onset`` group / JSON object with ``sigma_y_above_onset`` and
+        ``sigma_y_above_onset_err``); None for a point that does not band and for a
+        file stored before it existed.
     """
 
     point: StatePoint
@@ -332,6 +430,7 @@ class Measurement:
     n_seeds: int | None = None
     stored: Mapping[str, Any] = field(default_factory=dict)
     banding: Banding | None = None
+    above_onset: AboveOnset | None = None
 
     def __post_init__(self) -> None:
         if not self.key:
@@ -387,6 +486,16 @@ class Measurement:
         return self.yield_stress.sigma_y_err
 
     @property
+    def sigma_y_above_onset(self) -> float:
+        """Yield stress fitted above the banding onset (NaN without :attr:`above_onset`)."""
+        return _NAN if self.above_onset is None else self.above_onset.yield_stress.sigma_y
+
+    @property
+    def sigma_y_above_onset_err(self) -> float:
+        """Its standard error (NaN without :attr:`above_onset`)."""
+        return _NAN if self.above_onset is None else self.above_onset.yield_stress.sigma_y_err
+
+    @property
     def label(self) -> str:
         """``"φ = 0.8, ε = 0.01, L = 20"``."""
         return f"φ = {self.phi:g}, ε = {self.eps:g}, L = {self.length:g}"
@@ -438,6 +547,10 @@ class Measurement:
             "flags": list(self.flags),
             "energy_balance": [b.to_json() for b in self.energy_balance],
             **({"banding": self.banding.to_json()} if self.banding is not None else {}),
+            **({"sigma_y_above_onset": self.sigma_y_above_onset,
+                "sigma_y_above_onset_err": self.sigma_y_above_onset_err,
+                ABOVE_ONSET_GROUP: self.above_onset.to_json()}
+               if self.above_onset is not None else {}),
             **self.extra,
         })
 
@@ -479,6 +592,10 @@ class Measurement:
             energy_balance=energy,
             extra={k: v for k, v in obj.items() if k not in _JSON_KEYS},
             banding=Banding.from_json(obj["banding"]) if obj.get("banding") else None,
+            above_onset=(AboveOnset.from_json(obj[ABOVE_ONSET_GROUP],
+                                              obj.get("sigma_y_above_onset"),
+                                              obj.get("sigma_y_above_onset_err"))
+                         if obj.get(ABOVE_ONSET_GROUP) else None),
         )
 
     # ------------------------------------------------------------- results file
@@ -508,6 +625,8 @@ class Measurement:
             tree["failed_runs"] = json.dumps(self.failed_runs)
         if self.banding is not None:
             tree["banding"] = self.banding.to_tree()
+        if self.above_onset is not None:
+            tree[ABOVE_ONSET_GROUP] = self.above_onset.to_tree()
         tree.update(self.stored)
         return tree
 
@@ -561,6 +680,8 @@ class Measurement:
             stored={k: v for k, v in tree.items() if k not in _TREE_KEYS},
             banding=(Banding.from_tree(tree["banding"])
                      if isinstance(tree.get("banding"), Mapping) else None),
+            above_onset=(AboveOnset.from_tree(tree[ABOVE_ONSET_GROUP])
+                         if isinstance(tree.get(ABOVE_ONSET_GROUP), Mapping) else None),
         )
 
 
