@@ -85,6 +85,12 @@ def test_a_banded_point_gets_the_stress_above_its_onset(tmp_path: Path) -> None:
     assert m.sigma_y_above_onset_err > 0
 
 
+def test_three_rates_above_the_onset_suffice(tmp_path: Path) -> None:
+    m = _measure(tmp_path, -0.04 - 3 * RATES, banded_from=3)
+    assert m.above_onset is not None and m.above_onset.rates == tuple(RATES[:3])
+    assert ABOVE_ONSET in m.flags and math.isfinite(m.sigma_y_above_onset)
+
+
 def test_fewer_than_three_rates_above_the_onset_give_none(tmp_path: Path) -> None:
     m = _measure(tmp_path, -0.04 - 3 * RATES, banded_from=2)
     assert m.banding is not None and m.banding.onset_rate == RATES[2]
