@@ -64,7 +64,7 @@ banding onset only (at least three); ``sigma_y`` itself stays withheld."""
 TURNOVER = "turnover"
 """Component flag (``"Sxy:turnover"``): the magnitude of the component falls
 monotonically and significantly over the slowest rates of a point that does not band
-(:func:`wetgran.reduce.stress.turnover`)."""
+(:func:`wetgran.reduce.stress.turnover`) and whose fit of it has no plateau."""
 LOW_PHI = "low_phi"
 """The packing fraction is below :data:`wetgran.constants.PHI_SHEAR_BANDS`."""
 NOT_STATIONARY = "not_stationary"

@@ -152,7 +152,9 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     banded = banding.banded
     above = (above_onset(rates, banding.onset_rate, curves, per_seed, per_seed_err,
                          n_boot=n_boot, rng_seed=rng_seed) if banded else None)
-    if not banded and turnover(rates, *curves[TURNOVER_COMPONENT]):
+    # a weakening S_xy explains the missing plateau of a point that does not band
+    if (not banded and NO_PLATEAU in fits[TURNOVER_COMPONENT].flags
+            and turnover(rates, *curves[TURNOVER_COMPONENT])):
         flags.append(of_component(TURNOVER_COMPONENT, TURNOVER))
     extra_ys: dict[str, Any] = {}
     if no_plateau or banded:
