@@ -175,3 +175,15 @@ def test_turnover_flag_on_stored_runs(tmp_path: Path, banded_from: int | None,
 def test_a_plateau_is_no_turnover(tmp_path: Path) -> None:
     m = _measure(tmp_path, -0.04 - 3 * RATES, banded_from=None)
     assert not any("turnover" in f for f in m.flags)
+
+
+def test_a_slight_weakening_on_a_plateau_is_no_turnover(tmp_path: Path) -> None:
+    """The rule's three-rate tail alone fires, but the S_xy fit finds its plateau: the
+    flag needs ``Sxy:no_plateau`` too (the weakening is within the plateau's noise)."""
+    sxy = -0.10 - 3 * RATES
+    sxy[-3:] = (-0.1005, -0.1000, -0.0985)
+    values = np.abs(sxy)
+    assert turnover(RATES, values, np.full(RATES.size, 5e-4))
+    m = _measure(tmp_path, sxy, banded_from=None)
+    assert "Sxy:no_plateau" not in m.all_flags
+    assert not any("turnover" in f for f in m.flags)
