@@ -2,7 +2,9 @@
 
 At state points that are not calibration points of the shipped error model, spread over
 phi in [0.70, 0.82] and eps in [0.01, 0.1], the target mode measures sigma_y to +-5 %
-(``wetgran measure --target-error 0.05``, L = 20, seeds from 1) and an independent long
+(``wetgran measure --target-error 0.05``, L = 20, seeds from 1; where the planner refuses
++-5 %, the refusal is recorded and the target is the floor it names, rounded up to the next
+whole percent) and an independent long
 reference measures the same point: Gear, dt 0.001, C 300, seven rates from 0.05 down to
 0.0024 with strain 4 per rate (the calibration's long reference ladder), 8 seeds from
 101 (no seed in common with the target run).  A point is **covered** when
@@ -35,6 +37,7 @@ import argparse
 import datetime
 import json
 import math
+import re
 import shlex
 import subprocess
 import sys
@@ -60,7 +63,6 @@ REFERENCE_OPTIONS = ("--integrator", "gear", "--dt", "0.001", "--C", "300",
                      "--transient-strain", "1", "--sample-every", "200",
                      "--seeds", "8", "--first-seed", "101")
 """The long reference: Gear, dt 0.001, C 300, the calibration's long ladder, 8 seeds."""
-TARGET_OPTIONS = ("--target-error", f"{TARGET:g}")
 COVERAGE_SIGMAS = 2.0
 OUT = RESULTS_DIR / "bench_coverage.json"
 
@@ -70,20 +72,21 @@ def key(phi: float, eps: float) -> str:
     return f"phi{phi:g}_eps{eps:g}"
 
 
-def command(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> list[str]:
+def command(kind: str, phi: float, eps: float, runs: Path, jobs: int,
+            target: float = TARGET) -> list[str]:
     """The ``wetgran measure`` command of one measurement (``kind``: reference or target)."""
-    options = REFERENCE_OPTIONS if kind == "reference" else TARGET_OPTIONS
+    options = (REFERENCE_OPTIONS if kind == "reference"
+               else ("--target-error", f"{target:g}"))
     return ["wetgran", "measure", "--phi", f"{phi:g}", "--eps", f"{eps:g}",
             "--length", f"{LENGTH:g}", *options, "--jobs", str(jobs),
             "--out", str(runs / f"{kind}_{key(phi, eps)}.h5"), "--json", "--quiet"]
 
 
-def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[str, Any]:
-    """Run (or resume) one measurement; its JSON result, saved next to its results file."""
-    saved = runs / f"{kind}_{key(phi, eps)}.json"
-    if saved.exists():
-        return dict(json.loads(saved.read_text()))
-    argv = command(kind, phi, eps, runs, jobs)
+REFUSED = re.compile(r"raise --target-error above ([0-9.]+)")
+"""The floor a refused target names; the benchmark then asks for the next percent."""
+
+
+def _run(argv: list[str]) -> dict[str, Any]:
     exe = Path(sys.executable).with_name("wetgran")
     proc = subprocess.run([str(exe), *argv[1:]], capture_output=True, text=True, check=False)
     record: dict[str, Any] = {"command": shlex.join(argv), "exit": proc.returncode}
@@ -91,6 +94,26 @@ def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[st
         record["result"] = json.loads(proc.stdout.strip().splitlines()[-1])
     else:
         record["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+    return record
+
+
+def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[str, Any]:
+    """Run (or resume) one measurement; its JSON result, saved next to its results file.
+
+    A target of +-5 % that the planner refuses is recorded as refused, and the target
+    mode then runs at the floor it names, rounded up to the next whole percent, so that
+    its error bars are tested at that point too.
+    """
+    saved = runs / f"{kind}_{key(phi, eps)}.json"
+    if saved.exists():
+        return dict(json.loads(saved.read_text()))
+    record = _run(command(kind, phi, eps, runs, jobs))
+    match = REFUSED.search(record.get("error", "")) if kind == "target" else None
+    if match:
+        floor = math.ceil(float(match.group(1)) * 100 + 1e-9) / 100
+        record = {**_run(command(kind, phi, eps, runs, jobs, target=floor)),
+                  "refused_at_target": {"target": TARGET, "error": record["error"]},
+                  "target": floor}
     write_json_atomic(record, saved)
     return record
 
@@ -109,6 +132,8 @@ def compare(phi: float, eps: float, ref: Mapping[str, Any],
             tgt: Mapping[str, Any]) -> dict[str, Any]:
     """One row: both results, their distance in units of the joint error, covered or not."""
     row: dict[str, Any] = {"key": key(phi, eps), "phi": phi, "eps": eps,
+                           "target": tgt.get("target", TARGET),
+                           "refused_at_target": tgt.get("refused_at_target"),
                            "reference_command": ref.get("command"),
                            "target_command": tgt.get("command")}
     if "result" not in ref or "result" not in tgt:
