@@ -34,7 +34,7 @@ infinity rejected), the UTF-8 bytes are hashed with sha256 and the first 16 hex
 characters (64 bits) are kept.  Values are coerced to their declared type on
 construction (``phi=1`` is stored as ``1.0``), so the id depends only on the
 values, not on how or in which order they were given, and it is the same in
-every Python session.  Adding a field to a section changes every id.
+every Python process.  Adding a field to a section changes every id.
 """
 
 from ..constants import PHI_RCP, PHI_SHEAR_BANDS
