@@ -97,23 +97,37 @@ def _run(argv: list[str]) -> dict[str, Any]:
     return record
 
 
+MAX_RETRIES = 5
+"""How often a refused target is raised to the floor its refusal names."""
+
+
 def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[str, Any]:
     """Run (or resume) one measurement; its JSON result, saved next to its results file.
 
     A target of +-5 % that the planner refuses is recorded as refused, and the target
     mode then runs at the floor it names, rounded up to the next whole percent, so that
-    its error bars are tested at that point too.
+    its error bars are tested at that point too; a floor that is refused again is raised
+    in the same way, at most :data:`MAX_RETRIES` times, and every refusal is kept.
     """
     saved = runs / f"{kind}_{key(phi, eps)}.json"
     if saved.exists():
-        return dict(json.loads(saved.read_text()))
+        done = dict(json.loads(saved.read_text()))
+        if done.get("exit") == 0 or kind != "target" or not REFUSED.search(
+                done.get("error", "")):
+            return done
     record = _run(command(kind, phi, eps, runs, jobs))
-    match = REFUSED.search(record.get("error", "")) if kind == "target" else None
-    if match:
-        floor = math.ceil(float(match.group(1)) * 100 + 1e-9) / 100
-        record = {**_run(command(kind, phi, eps, runs, jobs, target=floor)),
-                  "refused_at_target": {"target": TARGET, "error": record["error"]},
-                  "target": floor}
+    refusals: list[dict[str, Any]] = []
+    target = TARGET
+    while kind == "target" and len(refusals) < MAX_RETRIES:
+        match = REFUSED.search(record.get("error", ""))
+        if not match:
+            break
+        refusals.append({"target": target, "error": record["error"]})
+        target = math.ceil(float(match.group(1)) * 100 + 1e-9) / 100
+        record = _run(command(kind, phi, eps, runs, jobs, target=target))
+    if refusals:
+        record = {**record, "refused_at_target": refusals[0], "refusals": refusals,
+                  "target": target}
     write_json_atomic(record, saved)
     return record
 

@@ -8,6 +8,7 @@ for the labels and the refusals at points between its grid.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -109,3 +110,20 @@ def test_refusal_names_the_interpolated_term_there() -> None:
     with pytest.raises(ValueError, match=r"model error 2\d % \(interpolated at phi 0\.72, "
                                          r"eps 0\.1 from the 15 calibrated points"):
         plan((0.72, 0.1), 0.05)
+
+
+@pytest.mark.parametrize("point", [(0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.81, 0.07)])
+def test_a_target_above_the_named_floor_is_planned(point: tuple[float, float]) -> None:
+    """A refusal names a floor; one percent above it the planner accepts.  Where the
+    reference's own term is large, a cheap model whose own term fits its share must not
+    push the folded term past the target again."""
+    floor = None
+    try:
+        plan(point, 0.05)
+    except ValueError as exc:
+        m = re.search(r"raise --target-error above ([0-9.]+)", str(exc))
+        assert m, str(exc)
+        floor = float(m.group(1))
+    target = 0.05 if floor is None else floor + 0.01
+    p = plan(point, target)
+    assert p.predicted_systematic < target

@@ -411,8 +411,8 @@ class ErrorModel:
         over the points, *estimated*.  The folded term is *estimated* unless both parts
         are measured at this point.
 
-        The reference's term is the same for every candidate model, so the planner
-        chooses the model on ``term`` alone and reports the folded one.
+        The planner compares the candidate models on the folded term, the one the
+        target is checked against.
         """
         conv = self.reference.get("converged")
         if not isinstance(conv, Mapping):

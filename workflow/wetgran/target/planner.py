@@ -463,12 +463,18 @@ def _cheapest_option(options: Sequence[LadderOption], protocol_limit: float = ma
 def _cheapest_model(candidates: Sequence[ContactModel], em: ErrorModel, phi: float,
                     eps: float, length: float, limit: float
                     ) -> tuple[ContactModel, ErrorTerm]:
-    """The cheapest candidate whose model term is within ``limit``, else the most accurate."""
+    """The cheapest candidate whose model term, folded with the reference's own term, is
+    within ``limit``, else the most accurate; returns the model and its folded term.
+
+    The fold matters where the reference's term is large: a cheap model whose own term fits
+    the share can still push the folded term past the target, so the choice is made on
+    the folded term, the one the target is checked against.
+    """
     scored = []
     for m in candidates:
         term = em.model_term(m, phi, eps, length)
         if term is not None:
-            scored.append((m, term))
+            scored.append((m, em.with_reference(term, phi, eps, length)))
     if not scored:
         m = candidates[0]
         raise ValueError(f"exponent = {m.exponent:g} is not calibrated in the error model "
@@ -585,7 +591,6 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
     contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
                                           MODEL_SHARE * target)
-    model_term = em.with_reference(model_term, phi, eps, length)
     if systematics == "count":
         _check_reachable(target, model_term, fs, fixed, at=(phi, eps, length, contact))
 
