@@ -277,6 +277,43 @@ def test_add_point_measures_the_terms_at_a_new_point_and_replaces_its_entries() 
     assert len(doc["models"]) == len(shipped["models"])
 
 
+def test_the_converged_term_is_measured_at_a_new_point_and_replaces_its_entry() -> None:
+    """With the converged model's stand-in (``stiff_quick``, 0.098 against the
+    reference's 0.100) the reference's distance from converged is measured at the point:
+    one entry, -2 %, and the plan's model term there is measured (it was interpolated)."""
+    sy = {"ref_quick": 0.100, "default_quick": 0.103, "stiff_quick": 0.098}
+    rows = {st.name: _row(st, sy[st.prefix], 0.001)
+            for st in point_studies(*NEW, ("default",), converged=True)}
+    shipped = json.loads(shipped_error_model().read_text())
+    before = ErrorModel.from_dict(shipped)
+    assert before.reference_status(*NEW, 20.0) == "interpolated"
+    doc, added = add_point(shipped, rows, *NEW, "test")
+    doc, added = add_point(doc, rows, *NEW, "again")  # replaced, not doubled
+    assert added[0] == "the reference against a converged model"
+    points = doc["reference"]["converged"]["points"]
+    here = [e for e in points if (e["phi"], e["eps"]) == NEW]
+    assert len(here) == 1 and here[0]["value"] == pytest.approx(-0.02)
+    assert len(points) == len(shipped["reference"]["converged"]["points"]) + 1
+    em = ErrorModel.from_dict(doc)
+    assert em.reference_status(*NEW, 20.0) == "measured"
+    p = plan(NEW, 0.1, error_model=em)
+    assert p.terms["model"].status == "measured"
+    own = em.model_term(p.contact, *NEW, 20.0)
+    assert own is not None and own.status == "measured"
+    assert p.terms["model"].value == pytest.approx(
+        math.hypot(own.value, -0.02, here[0]["noise"]), rel=1e-12)
+
+
+def test_a_converged_term_needs_an_error_model_with_points() -> None:
+    rows = {st.name: _row(st, 0.1, 0.001)
+            for st in point_studies(*NEW, ("default",), converged=True)}
+    base = json.loads(shipped_error_model().read_text())
+    base["reference"]["converged"] = {"value": 0.0, "noise": 0.01, "measured": False}
+    with pytest.raises(ValueError, match=r"keeps the reference's distance from a converged "
+                                         r"model as one number, not per point"):
+        add_point(base, rows, *NEW, "test")
+
+
 def test_a_point_without_a_reference_sigma_y_adds_nothing() -> None:
     rows = _point_rows(*NEW)
     ref = f"ref_quick_{NEW[0]:g}_{NEW[1]:g}"
@@ -357,12 +394,17 @@ def _dry_run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, 
     return code, out, err
 
 
-def _expected_cost(phi: float, eps: float, em: ErrorModel, finite_size: bool) -> float:
+def _expected_cost(phi: float, eps: float, em: ErrorModel, finite_size: bool,
+                   converged: bool = True) -> float:
     """The calibration's CPU seconds from its study definitions: per study, seeds x the
-    error model's cost per atom-step of its model x disks x the steps of its ladder."""
+    error model's cost per atom-step of its model x disks x the steps of its ladder (the
+    converged model's stand-in, of no model of the error model, at the largest cost per
+    atom-step of the Verlet models)."""
     cost = {m.name: m.cpu_per_atom_step for m in em.models}
+    cost["stiff"] = max(m.cpu_per_atom_step for m in em.models if m.integrator == "verlet")
     total = 0.0
-    for s in point_studies(phi, eps, ("default",), finite_size=finite_size):
+    for s in point_studies(phi, eps, ("default",), finite_size=finite_size,
+                           converged=converged):
         mp, integ = s.model.model_params(), s.model.integration()
         disks = n_particles(phi, s.length, mp.size_ratio, mp.mean_diameter)
         steps = sum(s.ladder.steps_at(r, integ.dt_at(r)) for r in s.ladder.rates)
@@ -378,7 +420,7 @@ def test_the_calibration_cost_is_the_sum_over_the_point_studies(
     offer = calibration_offer(plan((phi, eps), 0.1, error_model=em), em, None, "mine.json")
     assert offer is not None
     assert offer.cpu_seconds == pytest.approx(expected, rel=1e-12)
-    assert [s["seeds"] for s in offer.studies] == [12, 8, 3]
+    assert [s["seeds"] for s in offer.studies] == [12, 8, 3, 8]
 
     args = ("measure", "--phi", f"{phi:g}", "--eps", f"{eps:g}", "--target-error", "0.1")
     code, out, _ = _dry_run(capsys, *args, "--json")
@@ -386,7 +428,8 @@ def test_the_calibration_cost_is_the_sum_over_the_point_studies(
     doc = json.loads(out)
     assert doc["calibration"]["cpu_seconds"] == pytest.approx(expected, rel=1e-12)
     assert doc["calibration"]["unmeasured"] == {"model": "interpolated",
-                                                "finite_size": "interpolated"}
+                                                "finite_size": "interpolated",
+                                                "converged": "interpolated"}
     code, out, _ = _dry_run(capsys, *args)
     assert code == 0
     line = next(x for x in out.splitlines() if x.startswith(f"calibrating phi {phi:g}"))
@@ -409,14 +452,14 @@ def test_an_interpolated_point_offers_its_command(tmp_path: Path,
     code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
                             "--target-error", "0.1")
     assert code == 0
-    assert ("\n  wetgran calibrate --phi 0.72 --eps 0.02 --finite-size --save-error-model "
-            "wetgran-error-model.json\n") in out
+    assert ("\n  wetgran calibrate --phi 0.72 --eps 0.02 --finite-size --converged "
+            "--save-error-model wetgran-error-model.json\n") in out
     # a file of the user's own: the command adds the point to it
     mine = tmp_path / "mine.json"
     mine.write_text(shipped_error_model().read_text())
     code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
                             "--target-error", "0.1", "--error-model", str(mine))
-    assert f"--finite-size --save-error-model {mine}\n" in out
+    assert f"--finite-size --converged --save-error-model {mine}\n" in out
 
 
 def test_a_refused_target_offers_the_calibration(capsys: pytest.CaptureFixture[str]) -> None:
@@ -427,7 +470,8 @@ def test_a_refused_target_offers_the_calibration(capsys: pytest.CaptureFixture[s
     assert doc["refused"] in err
     assert doc["calibration"]["unmeasured"] == {"finite_size": "interpolated"}
     assert doc["calibration"]["cpu_seconds"] == pytest.approx(
-        _expected_cost(0.74, 0.1, load_error_model(), finite_size=True), rel=1e-12)
+        _expected_cost(0.74, 0.1, load_error_model(), finite_size=True, converged=False),
+        rel=1e-12)
 
 
 @pytest.mark.parametrize("target, refused", [("0.1", [(0.72, 0.07)]),
@@ -445,7 +489,8 @@ def test_a_sweep_offers_the_calibration_of_every_point(
         assert ("refused" in d) == ((phi, eps) in refused)
         cal = d["calibration"]
         assert cal["command"] == (f"wetgran calibrate --phi {phi:g} --eps {eps:g} "
-                                  "--finite-size --save-error-model wetgran-error-model.json")
+                                  "--finite-size --converged --save-error-model "
+                                  "wetgran-error-model.json")
         assert cal["cpu_seconds"] == pytest.approx(_expected_cost(phi, eps, em, True),
                                                    rel=1e-12)
     code, out, _ = _dry_run(capsys, *args)
@@ -455,7 +500,7 @@ def test_a_sweep_offers_the_calibration_of_every_point(
 def test_a_model_the_error_model_cannot_price_leaves_the_cost_unknown(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     doc = json.loads(shipped_error_model().read_text())
-    doc["models"] = [m for m in doc["models"] if m["name"] != "default"]
+    doc["models"] = [m for m in doc["models"] if m["integrator"] != "verlet"]
     mine = tmp_path / "mine.json"
     mine.write_text(json.dumps(doc))
     args = ("measure", "--phi", "0.72", "--eps", "0.02", "--target-error", "0.1",
@@ -464,7 +509,7 @@ def test_a_model_the_error_model_cannot_price_leaves_the_cost_unknown(
     assert code == 0
     cal = json.loads(out)["calibration"]
     assert cal["cpu_seconds"] is None
-    assert [s["cpu_seconds"] is None for s in cal["studies"]] == [False, True, False]
+    assert [s["cpu_seconds"] is None for s in cal["studies"]] == [False, True, False, True]
     code, out, _ = _dry_run(capsys, *args)
-    assert ("CPU time unknown (the error model has no contact model of the settings of "
-            "default to price it)") in out
+    assert ("CPU time unknown (the error model has no contact model of the integrator of "
+            "default, stiff to price it)") in out

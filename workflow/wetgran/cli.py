@@ -321,7 +321,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-POINT_ONLY = ("phi", "eps", "save_error_model", "models", "finite_size")
+POINT_ONLY = ("phi", "eps", "save_error_model", "models", "finite_size", "converged")
 """Options of ``wetgran calibrate`` at one state point."""
 NOT_AT_A_POINT = ("only", "runs_from", "rows_from", "model_out", "results_out")
 """Options of ``wetgran calibrate`` that the point mode does not take."""
@@ -346,7 +346,8 @@ def _cmd_calibrate_point(args: argparse.Namespace) -> int:
                        "one state point): leave it out")
     em, added = calibrate_point(args.phi, args.eps, args.out, args.save_error_model,
                                 jobs=args.jobs, models=args.models or POINT_MODELS,
-                                finite_size=args.finite_size, reduce_only=args.reduce_only)
+                                finite_size=args.finite_size, converged=args.converged,
+                                reduce_only=args.reduce_only)
     print(f"phi = {args.phi:g}, eps = {args.eps:g}: added {', '.join(added)}; error model: "
           f"{args.save_error_model} ({len(em.models)} models, {len(em.finite_size)} "
           "finite-size entries)")

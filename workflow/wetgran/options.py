@@ -263,6 +263,9 @@ def _calibrate_parser(sub: Any) -> None:
                             "default: Verlet C 300 dt 0.001)")
     point.add_argument("--finite-size", action="store_true",
                        help="also the finite-size term: the reference at L = 40 (3 seeds)")
+    point.add_argument("--converged", action="store_true",
+                       help="also the reference's own distance from a converged contact "
+                            "model: Verlet C 1000 dt 0.0005 against the reference (8 seeds)")
 
 
 # ----------------------------------------------------------------- options

@@ -1,10 +1,11 @@
-"""The calibration at one state point: the model and finite-size terms added to a local
-error model.
+"""The calibration at one state point: the model, finite-size and converged-model terms
+added to a local error model.
 
 ``wetgran calibrate --phi P --eps E --save-error-model FILE`` (:func:`calibrate_point`)
 runs, at one point, the reference and the chosen contact models on the quick ladder
 (:func:`point_studies`; the same studies, seeds and run ids as the calibration's grid
-points) and, with ``finite_size``, the reference at L = 40; it reduces them with the
+points), with ``finite_size`` the reference at L = 40 and with ``converged`` the
+converged model's stand-in (Verlet C 1000, dt 0.0005); it reduces them with the
 rules of the full calibration (:func:`wetgran.calibration.reduction.model_bias_at`,
 :func:`~wetgran.calibration.reduction.finite_size_at`) and adds the entries to the
 error model ``FILE`` (:func:`add_point`; a new file starts from the shipped model),
@@ -32,8 +33,16 @@ from ..storage import ResultsFile
 from ..target import ContactModel, ErrorModel, ErrorTerm, load_error_model, seed_cost
 from ..target.error_model import close
 from .pipeline import is_shipped, run_study, shipped_error_model, write_error_model
-from .reduction import BY_MODEL, Runs, finite_size_at, model_bias_at, reduce_study, usable
-from .studies import GRID_SEEDS, MODELS, QUICK, REFERENCE, Study
+from .reduction import (
+    BY_MODEL,
+    Runs,
+    converged_at,
+    finite_size_at,
+    model_bias_at,
+    reduce_study,
+    usable,
+)
+from .studies import CONVERGED_SEEDS, GRID_SEEDS, MODELS, QUICK, REFERENCE, STIFF, Study
 
 POINT_MODELS = ("default",)
 """The contact models calibrated at a point by default, besides the reference."""
@@ -42,10 +51,11 @@ CHOICES = tuple(m.name for m in MODELS if m is not REFERENCE)
 
 
 def point_studies(phi: float, eps: float, models: Sequence[str] = POINT_MODELS,
-                  finite_size: bool = False) -> list[Study]:
+                  finite_size: bool = False, converged: bool = False) -> list[Study]:
     """The studies at ``(phi, eps)``: the reference (``ref_quick``, 12 seeds), each of
-    ``models`` (8 seeds) and, with ``finite_size``, the reference at L = 40 (``ref_L40``,
-    3 seeds), all on the quick ladder.
+    ``models`` (8 seeds), with ``finite_size`` the reference at L = 40 (``ref_L40``,
+    3 seeds) and with ``converged`` the converged model's stand-in (``stiff_quick``,
+    Verlet C 1000 dt 0.0005, 8 seeds), all on the quick ladder.
 
     Raises
     ------
@@ -64,6 +74,8 @@ def point_studies(phi: float, eps: float, models: Sequence[str] = POINT_MODELS,
     if finite_size:
         out.append(Study("ref_L40", phi, eps, REFERENCE, QUICK, GRID_SEEDS["large"],
                          length=40.0))
+    if converged:
+        out.append(Study("stiff_quick", phi, eps, STIFF, QUICK, CONVERGED_SEEDS))
     for s in out:
         s.runs()  # the run parameters check the point: one clear line before any run
     return out
@@ -80,14 +92,29 @@ def add_point(base: Mapping[str, Any], rows: Mapping[str, Mapping[str, Any] | No
     study ``rows`` give at ``(phi, eps)`` (an entry of the same point, box and model
     replaced), and the names of what was added; ``how`` is appended to its ``source``.
 
+    The reference's distance from a converged model (``stiff_quick`` against
+    ``ref_quick``), where the rows have it, replaces the entry of the same point in
+    ``reference.converged.points``.
+
     Raises
     ------
     ValueError
-        If the rows give nothing at the point (the reference has no sigma_y there), or a
-        model of the rows is not in ``base``.
+        If the rows give nothing at the point (the reference has no sigma_y there), a
+        model of the rows is not in ``base``, or ``base`` keeps the reference's distance
+        from a converged model as one number (no points to add to).
     """
     model = copy.deepcopy(dict(base))
     added: list[str] = []
+    conv_entry = converged_at(rows, phi, eps)
+    if conv_entry is not None:
+        conv = model.get("reference", {}).get("converged")
+        if not isinstance(conv, dict) or not isinstance(conv.get("points"), list):
+            raise ValueError("the error model keeps the reference's distance from a "
+                             "converged model as one number, not per point: start from a "
+                             "file with points (the shipped model has them)")
+        keep = [e for e in conv["points"] if not _same(e, conv_entry, ("phi", "eps", "length"))]
+        conv["points"] = [*keep, conv_entry]
+        added.append("the reference against a converged model")
     for mod in MODELS:
         entry = model_bias_at(rows, mod, phi, eps)
         if entry is None:
@@ -120,7 +147,8 @@ def add_point(base: Mapping[str, Any], rows: Mapping[str, Mapping[str, Any] | No
 
 def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int = 1,
                     models: Sequence[str] = POINT_MODELS, finite_size: bool = False,
-                    reduce_only: bool = False) -> tuple[ErrorModel, list[str]]:
+                    converged: bool = False, reduce_only: bool = False
+                    ) -> tuple[ErrorModel, list[str]]:
     """Run the :func:`point_studies` not stored in ``out`` (unless ``reduce_only``),
     reduce them and add their entries to the error model ``save`` (:func:`add_point`),
     written atomically; a ``save`` that does not exist starts from the shipped model.
@@ -140,7 +168,7 @@ def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int 
         raise ValueError(f"--save-error-model '{save}' is the error model shipped with "
                          "wetgran, which a calibration at one point never changes: name "
                          "another FILE (a new one starts from the shipped model)")
-    studies = point_studies(phi, eps, models, finite_size)
+    studies = point_studies(phi, eps, models, finite_size, converged)
     base_path = save if save.exists() else shipped_error_model()
     load_error_model(base_path)  # a bad file is refused before any run
     base = json.loads(base_path.read_text())
@@ -150,16 +178,18 @@ def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int 
     runs = Runs([ResultsFile(out)])
     rows = {s.name: reduce_study(s, runs) for s in studies}
     how = (f"wetgran calibrate --phi {phi:g} --eps {eps:g} --models {' '.join(models)}"
-           + (" --finite-size" if finite_size else ""))
+           + (" --finite-size" if finite_size else "") + (" --converged" if converged else ""))
     doc, added = add_point(base, rows, phi, eps, how)
     em = ErrorModel.from_dict(doc, path=str(save))
     write_error_model(doc, save)
     return em, added
 
 
-CALIBRATED_TERMS = ("model", "finite_size")
-"""The systematic terms a calibration at one point measures (the model's bias against
-the reference; with ``--finite-size`` the reference's L = 20 against L = 40)."""
+CALIBRATED_TERMS = ("model", "finite_size", "converged")
+"""The systematic terms a calibration at one point measures: the model's bias against
+the reference, with ``--finite-size`` the reference's L = 20 against L = 40, with
+``--converged`` the reference's own distance from a converged model (a part of the
+plan's model term)."""
 
 
 class Planned(Protocol):
@@ -193,6 +223,9 @@ class PointCalibration:
         The contact models calibrated against the reference (``--models``).
     finite_size : bool
         Whether the finite-size term is calibrated too (``--finite-size``).
+    converged : bool
+        Whether the reference's distance from a converged model is calibrated too
+        (``--converged``).
     save : str
         The error model the command adds the point to (``--save-error-model``).
     studies : tuple of dict
@@ -207,6 +240,7 @@ class PointCalibration:
     finite_size: bool
     save: str
     studies: tuple[Mapping[str, Any], ...]
+    converged: bool = False
 
     @property
     def cpu_seconds(self) -> float:
@@ -220,6 +254,7 @@ class PointCalibration:
         models = "" if self.models == POINT_MODELS else f" --models {' '.join(self.models)}"
         return (f"wetgran calibrate --phi {self.phi:g} --eps {self.eps:g}{models}"
                 + (" --finite-size" if self.finite_size else "")
+                + (" --converged" if self.converged else "")
                 + f" --save-error-model {self.save}")
 
     def to_dict(self) -> dict[str, Any]:
@@ -232,11 +267,12 @@ class PointCalibration:
     def describe(self, plan_cpu_seconds: float | None = None) -> str:
         """The lines a dry run prints, beside the plan's first round of
         ``plan_cpu_seconds`` (``None``: the target was refused, there is no plan)."""
-        what = {"model": ("the model bias against the reference", "; not the reference's "
-                          "distance from a converged model"),
-                "finite_size": ("the finite-size term", "")}
-        terms = " and ".join(f"{what[t][0]} (now {how}{what[t][1]})"
-                             for t, how in self.unmeasured.items())
+        what = {"model": ("the model bias against the reference", "" if self.converged
+                          else "; not the reference's distance from a converged model"),
+                "finite_size": ("the finite-size term", ""),
+                "converged": ("the reference's distance from a converged model", "")}
+        parts = [f"{what[t][0]} (now {how}{what[t][1]})" for t, how in self.unmeasured.items()]
+        terms = " and ".join([", ".join(parts[:-1]), parts[-1]] if len(parts) > 2 else parts)
         against = ("no plan to set it against: the target is refused"
                    if plan_cpu_seconds is None else
                    f"the plan's first round: {plan_cpu_seconds / 3600:.3g} CPU-h")
@@ -244,13 +280,29 @@ class PointCalibration:
                             "CPU-h" for s in self.studies)
         unpriced = sorted({s["model"] for s in self.studies if not math.isfinite(s["cpu_seconds"])})
         cost = (f"{self.cpu_seconds / 3600:.3g} CPU-h ({studies})" if not unpriced else
-                f"CPU time unknown (the error model has no contact model of the settings of "
+                f"CPU time unknown (the error model has no contact model of the integrator of "
                 f"{', '.join(unpriced)} to price it)")
         return "\n".join([
             f"calibrating phi {self.phi:g}, eps {self.eps:g} measures {terms}: "
             f"{cost}; {against}",
             f"  {self.command}",
             f"  then add --error-model {self.save} to the target command"])
+
+
+def cost_per_atom_step(error_model: ErrorModel, study: Study) -> float:
+    """The CPU seconds per atom-step of ``study``'s contact model: the error model's model
+    of the same settings (its own name first), else the largest of the error model's
+    models of the same integrator (the cost of a step depends on the integrator and the
+    neighbours, hardly on C or dt, which set the number of steps); NaN where it has
+    neither."""
+    settings = {k: getattr(study.model, k) for k in ContactModel.SETTINGS}
+    priced = sorted((m for m in error_model.models if m.matches(settings)),
+                    key=lambda m: m.name != study.model.name)
+    if priced:
+        return float(priced[0].cpu_per_atom_step)
+    same = [float(m.cpu_per_atom_step) for m in error_model.models
+            if m.integrator == study.model.integrator and math.isfinite(m.cpu_per_atom_step)]
+    return max(same) if same else math.nan
 
 
 def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | None,
@@ -260,11 +312,13 @@ def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | N
 
     The model term counts as not measured when the chosen contact model's own term
     (:meth:`~wetgran.target.ErrorModel.model_term`, without the reference's distance from
-    a converged model, which a point calibration does not measure) is not, and that model
-    is one a point calibration measures (the reference or :data:`CHOICES`).  Each study's
+    a converged model) is not, and that model is one a point calibration measures (the
+    reference or :data:`CHOICES`); the reference's distance from a converged model
+    (``converged``) counts as not measured when the plan's model term is not and that
+    part is not measured at the point (:meth:`~wetgran.target.ErrorModel.reference_status`).
+    Each study's
     cost is the planner's (:func:`wetgran.target.seed_cost`) with the cost per atom-step
-    of the error model's contact model of the study's settings (NaN: unknown, where it
-    has none), summed over its seeds.  The command adds the
+    of :func:`cost_per_atom_step`, summed over its seeds.  The command adds the
     point to the ``file`` ``error_model`` was read from (``None``: the shipped model)
     unless it is the shipped one, else to ``new_file``.
     """
@@ -277,21 +331,23 @@ def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | N
             unmeasured["model"] = at.terms["model"].status
     if at.terms["finite_size"].status != "measured":
         unmeasured["finite_size"] = at.terms["finite_size"].status
+    ref_status = error_model.reference_status(phi, eps, at.length)
+    if at.terms["model"].status != "measured" and ref_status not in (None, "measured"):
+        unmeasured["converged"] = ref_status
     if not unmeasured:
         return None
     models = tuple(dict.fromkeys([*POINT_MODELS, *([contact.name] if contact.name in CHOICES
                                                    else [])]))
     finite_size = "finite_size" in unmeasured
+    converged = "converged" in unmeasured
     studies = []
-    for study in point_studies(phi, eps, models, finite_size):
+    for study in point_studies(phi, eps, models, finite_size, converged):
         runs = study.runs()
-        settings = {k: getattr(study.model, k) for k in ContactModel.SETTINGS}
-        priced = sorted((m for m in error_model.models if m.matches(settings)),
-                        key=lambda m: m.name != study.model.name)  # its own name first
-        cpu = priced[0].cpu_per_atom_step if priced else math.nan
+        cpu = cost_per_atom_step(error_model, study)
         studies.append({"name": study.prefix, "model": study.model.name, "seeds": len(runs),
                         "length": study.length, "n_particles": runs[0].n_particles,
                         "cpu_seconds": sum(seed_cost(cpu, r.n_particles, r.integration,
                                                      r.ladder) for r in runs)})
     save = new_file if file is None or is_shipped(file) else str(file)
-    return PointCalibration(phi, eps, unmeasured, models, finite_size, save, tuple(studies))
+    return PointCalibration(phi, eps, unmeasured, models, finite_size, save, tuple(studies),
+                            converged)

@@ -205,6 +205,22 @@ def relative_bias(row: Mapping[str, Any], ref: Mapping[str, Any]) -> tuple[float
     return row["sigma_y"] / ref["sigma_y"] - 1, math.hypot(row["rel_err"], ref["rel_err"])
 
 
+def converged_at(rows: Mapping[str, Mapping[str, Any] | None], phi: float, eps: float,
+                 pair: tuple[str, str, str] = CONVERGED_PAIRS[0]) -> dict[str, Any] | None:
+    """The reference's distance from the converged model at ``(phi, eps)``: the entry
+    ``stiff / reference - 1`` of the study ``pair`` (C 1000 study, reference study,
+    ladder; default the quick ladder's), or ``None`` unless both rows are usable."""
+    conv, against, ladder = pair
+    ref = rows.get(f"{against}_{phi:g}_{eps:g}")
+    stiff = rows.get(f"{conv}_{phi:g}_{eps:g}")
+    if not (usable(ref) and usable(stiff)):
+        return None
+    value, noise = relative_bias(stiff, ref)
+    return {"phi": phi, "eps": eps, "length": LENGTH, "value": value, "noise": noise,
+            "seeds": stiff["seeds"], "against_seeds": ref["seeds"], "ladder": ladder,
+            "measured": True}
+
+
 def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
     """``reference.converged``: ``stiff_quick / ref_quick - 1`` at each point where both are
     stored (the same noise rule as a model bias), or the estimate :data:`CONVERGED` while
@@ -212,15 +228,10 @@ def converged(rows: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
     points: list[dict[str, Any]] = []
     for conv, against, ladder in CONVERGED_PAIRS:
         for phi, eps in (*CONVERGED_POINTS, *EXT_CONVERGED_POINTS):
-            ref = rows.get(f"{against}_{phi:g}_{eps:g}")
-            stiff = rows.get(f"{conv}_{phi:g}_{eps:g}")
             done = any((e["phi"], e["eps"]) == (phi, eps) for e in points)
-            if usable(ref) and usable(stiff) and not done:
-                value, noise = relative_bias(stiff, ref)
-                points.append({"phi": phi, "eps": eps, "length": LENGTH, "value": value,
-                               "noise": noise, "seeds": stiff["seeds"],
-                               "against_seeds": ref["seeds"], "ladder": ladder,
-                               "measured": True})
+            entry = None if done else converged_at(rows, phi, eps, (conv, against, ladder))
+            if entry is not None:
+                points.append(entry)
     if not points:
         return CONVERGED
     return {"model": {**model_settings(STIFF), "name": STIFF.name}, "measured": True,

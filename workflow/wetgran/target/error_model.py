@@ -466,6 +466,15 @@ class ErrorModel:
         return ErrorTerm(term.name, quadrature(term.value, value, noise), status,
                          term.source + extra, term.bias, term.noise, where=where)
 
+    def reference_status(self, phi: float, eps: float, length: float) -> str | None:
+        """The status (``measured``, ``interpolated``, ``estimated``) of the reference's
+        own distance from a converged model at the point, as :meth:`with_reference`
+        folds it; ``None`` where the error model has none."""
+        if not isinstance(self.reference.get("converged"), Mapping):
+            return None
+        probe = ErrorTerm("model", 0.0, "measured", "")
+        return self.with_reference(probe, phi, eps, length).status
+
     def _label(self, measured: bool, what: str) -> tuple[str, str]:
         if measured:
             return "measured", f"{what} (error model)"
