@@ -82,6 +82,8 @@ def command(kind: str, phi: float, eps: float, runs: Path, jobs: int,
             "--out", str(runs / f"{kind}_{key(phi, eps)}.h5"), "--json", "--quiet"]
 
 
+EXIT_TARGET_NOT_MET = 4
+"""The exit code of ``wetgran measure`` whose target was not met (its JSON is printed)."""
 REFUSED = re.compile(r"raise --target-error above ([0-9.]+)")
 """The floor a refused target names; the benchmark then asks for the next percent."""
 
@@ -90,8 +92,9 @@ def _run(argv: list[str]) -> dict[str, Any]:
     exe = Path(sys.executable).with_name("wetgran")
     proc = subprocess.run([str(exe), *argv[1:]], capture_output=True, text=True, check=False)
     record: dict[str, Any] = {"command": shlex.join(argv), "exit": proc.returncode}
-    if proc.returncode == 0:
-        record["result"] = json.loads(proc.stdout.strip().splitlines()[-1])
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode in (0, EXIT_TARGET_NOT_MET) and lines:
+        record["result"] = json.loads(lines[-1])  # a target not met is still a result
     else:
         record["error"] = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
     return record
@@ -112,7 +115,7 @@ def measure(kind: str, phi: float, eps: float, runs: Path, jobs: int) -> dict[st
     saved = runs / f"{kind}_{key(phi, eps)}.json"
     if saved.exists():
         done = dict(json.loads(saved.read_text()))
-        if done.get("exit") == 0 or kind != "target" or not REFUSED.search(
+        if "result" in done or kind != "target" or not REFUSED.search(
                 done.get("error", "")):
             return done
     record = _run(command(kind, phi, eps, runs, jobs))
