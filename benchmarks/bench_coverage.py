@@ -15,7 +15,8 @@ with ``err_target`` the target mode's total error (statistics, extrapolation and
 systematic terms) and ``err_ref`` the reference's statistical error.  The reference is at
 L = 20 as well: it tests the statistics, the extrapolation and the model term, not the
 finite-size term.  The goal is a covered fraction of at least 90 %; the benchmark reports
-it as measured.
+it as measured.  A point where either measurement withholds sigma_y (the target run
+finds shear bands, say) is not judged: its row says which withheld it and why.
 
 Every measurement is one ``wetgran measure`` command (recorded with its result) into its
 own results file under ``--runs`` (not in git): an interrupted benchmark resumes where it
@@ -49,10 +50,12 @@ from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine
 
 from wetgran.phase_data import write_json_atomic
+from wetgran.results.schema import json_safe
 from wetgran.versions import versions
 
 POINTS: tuple[tuple[float, float], ...] = (
-    (0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.79, 0.01), (0.8, 0.02), (0.81, 0.07))
+    (0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.79, 0.01), (0.8, 0.02), (0.81, 0.07),
+    (0.71, 0.03), (0.77, 0.08), (0.82, 0.03))
 """Off-grid state points (the calibration grid is phi 0.7, 0.74, 0.78, 0.8, 0.82 by eps
 0.01, 0.05, 0.1)."""
 TARGET = 0.05
@@ -159,6 +162,13 @@ def compare(phi: float, eps: float, ref: Mapping[str, Any],
     r, t = ref["result"], tgt["result"]
     s_ref, e_ref = _num(r.get("sigma_y")), _num(r.get("sigma_y_err"))
     s_tgt = _num(t.get("sigma_y"))
+    if not (math.isfinite(s_ref) and math.isfinite(s_tgt)):
+        row.update({"withheld": "target" if not math.isfinite(s_tgt) else "reference",
+                    "target_flags": list(t.get("flags", [])),
+                    "reference_flags": list(r.get("flags", [])),
+                    "banding": t.get("banding"),
+                    "sigma_target_above_onset": t.get("sigma_y_above_onset")})
+        return row
     e_tgt = _num(t.get("sigma_y_total_err", t.get("sigma_y_err")))
     joint = math.hypot(e_tgt, e_ref)
     distance = abs(s_tgt - s_ref) / joint if joint > 0 else math.nan
@@ -188,8 +198,9 @@ def report(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "machine": machine(), "versions": versions(),
         "target_error": TARGET, "length": LENGTH, "coverage_sigmas": COVERAGE_SIGMAS,
         "reference": shlex.join(REFERENCE_OPTIONS),
-        "complete": len(judged) == len(POINTS),
+        "complete": len(rows) == len(POINTS),
         "points": len(POINTS), "judged": len(judged), "covered": covered,
+        "withheld": [r["key"] for r in rows if "withheld" in r],
         "covered_fraction": covered / len(judged) if judged else None,
         "rows": list(rows),
     }
@@ -218,7 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 ref, tgt = (json.loads(p.read_text()) for p in saved)
                 rows.append(compare(phi, eps, ref, tgt))
         doc = report(rows)
-        write_json_atomic(doc, args.out)
+        write_json_atomic(json_safe(doc), args.out)
         print(f"covered {doc['covered']} of {doc['judged']} judged points "
               f"({len(POINTS)} in all) -> {args.out}")
     return 0
