@@ -172,6 +172,11 @@ def compare(phi: float, eps: float, ref: Mapping[str, Any],
     e_tgt = _num(t.get("sigma_y_total_err", t.get("sigma_y_err")))
     joint = math.hypot(e_tgt, e_ref)
     distance = abs(s_tgt - s_ref) / joint if joint > 0 else math.nan
+    # the part of the target's error this comparison can test: the reference is the same
+    # contact model at the same box, so only statistics (+) extrapolation are seen
+    e_seen = _num(t.get("sigma_y_stat_err", t.get("sigma_y_err")))
+    joint_seen = math.hypot(e_seen, e_ref)
+    seen = abs(s_tgt - s_ref) / joint_seen if joint_seen > 0 else math.nan
     target = t.get("target") or {}
     row.update({
         "sigma_ref": s_ref, "sigma_ref_err": e_ref,
@@ -180,6 +185,9 @@ def compare(phi: float, eps: float, ref: Mapping[str, Any],
         "deviation": s_tgt / s_ref - 1 if s_ref > 0 else math.nan,
         "distance_sigmas": distance,
         "covered": bool(math.isfinite(distance) and distance <= COVERAGE_SIGMAS),
+        "sigma_target_seen_err": e_seen,
+        "distance_seen_sigmas": seen,
+        "covered_seen": bool(math.isfinite(seen) and seen <= COVERAGE_SIGMAS),
         "target_flags": list(t.get("flags", [])),
         "target_split": target.get("split"),
         "target_cpu_seconds": _num(target.get("cpu_seconds", _cpu(t))),
@@ -192,6 +200,7 @@ def report(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The benchmark's record: rows, the covered fraction and where it ran."""
     judged = [r for r in rows if "covered" in r]
     covered = sum(1 for r in judged if r["covered"])
+    seen = sum(1 for r in judged if r["covered_seen"])
     return {
         "benchmark": "coverage of the target mode off the calibration grid",
         "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -202,8 +211,43 @@ def report(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "points": len(POINTS), "judged": len(judged), "covered": covered,
         "withheld": [r["key"] for r in rows if "withheld" in r],
         "covered_fraction": covered / len(judged) if judged else None,
+        "covered_seen": seen,
+        "covered_seen_fraction": seen / len(judged) if judged else None,
         "rows": list(rows),
     }
+
+
+def table(doc: Mapping[str, Any]) -> str:
+    """The record as the Markdown table of the validation page."""
+    def pct(x: Any) -> str:
+        return f"{100 * x:+.1f} %" if isinstance(x, int | float) and math.isfinite(x) else "-"
+
+    out = ["| phi | eps | target | sigma_ref | sigma_target | total error | deviation | "
+           "distance | covered | stat (+) extr | distance | covered | target CPU s |",
+           "|" + " --- |" * 13]
+    for r in doc["rows"]:
+        tgt = f"{100 * r['target']:g} %" + (" (5 % refused)" if r.get("refused_at_target")
+                                            else "")
+        if "withheld" in r:
+            onset = (r.get("banding") or {}).get("onset_rate")
+            out.append(f"| {r['phi']:g} | {r['eps']:g} | {tgt} | "
+                       f"withheld by the {r['withheld']}: "
+                       f"{', '.join(f for f in r[r['withheld'] + '_flags'] if ':' not in f)}"
+                       + (f" (onset {onset:g})" if onset else "") + " | | | | | | | | | |")
+            continue
+        if "covered" not in r:
+            out.append(f"| {r['phi']:g} | {r['eps']:g} | {tgt} | {r.get('error', '-')} "
+                       "| | | | | | | | | |")
+            continue
+        out.append(
+            f"| {r['phi']:g} | {r['eps']:g} | {tgt} | {r['sigma_ref']:.4f} +- "
+            f"{r['sigma_ref_err']:.4f} | {r['sigma_target']:.4f} | "
+            f"{r['sigma_target_err']:.4f} ({100 * r['target_rel_err']:.1f} %) | "
+            f"{pct(r['deviation'])} | {r['distance_sigmas']:.2f} | "
+            f"{'yes' if r['covered'] else 'no'} | {r['sigma_target_seen_err']:.4f} | "
+            f"{r['distance_seen_sigmas']:.2f} | {'yes' if r['covered_seen'] else 'no'} | "
+            f"{r['target_cpu_seconds']:.0f} |")
+    return "\n".join(out)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -211,10 +255,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--runs", type=Path, default=Path("coverage_runs"),
                     help="folder of the results files (default coverage_runs)")
     ap.add_argument("--jobs", type=int, default=2, help="parallel LAMMPS runs (default 2)")
-    ap.add_argument("--part", choices=("references", "targets", "report", "all"),
-                    default="all")
+    ap.add_argument("--part", choices=("references", "targets", "report", "all", "table"),
+                    default="all", help="what to do ('table': print the Markdown table of "
+                                        "the record --out)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"record (default {OUT.name})")
     args = ap.parse_args(argv)
+    if args.part == "table":
+        print(table(json.loads(args.out.read_text())))
+        return 0
     args.runs.mkdir(parents=True, exist_ok=True)
     for kind in ("reference", "target"):
         if args.part in (f"{kind}s", "all"):
