@@ -26,7 +26,9 @@ from wetgran.analyse.banding import (
     OLD_STATISTIC,
     POINT_ALPHA,
     STATISTIC,
+    WIDTH_SHARE,
     Banding,
+    band_width,
     critical_count,
     point_banding,
     profile_test,
@@ -106,6 +108,41 @@ def test_an_alpha_outside_0_1_is_refused() -> None:
         profile_test(Y, _frames(np.random.default_rng(1)), _counts(), RATE, alpha=1.5)
 
 
+def _band(first: int, last: int) -> np.ndarray:
+    """A profile sheared only between the bins ``first`` and ``last`` (a band)."""
+    return RATE * LY * np.clip((Y - Y[first]) / (Y[last] - Y[first]), 0.0, 1.0)
+
+
+@pytest.mark.parametrize(("vx", "expected"), [
+    (RATE * Y + 0.3, 1.0),  # the whole gap shears; the drift does not count
+    (np.where(Y < LY / 2, 0.0, RATE * LY), 1 / NBINS),  # one band in the middle
+    (np.full(NBINS, 0.7), 1 / NBINS),  # one band across the periodic boundary
+    (_band(3, 5), 2 * 0.8 / NBINS / 0.8),  # a band two bins thick: 1.6 of 2 intervals
+    # a band against the shear: the periodic interval carries twice the jump
+    (_band(3, 5)[::-1] - RATE * LY, 0.4 / NBINS / 0.8),
+])
+def test_band_width_of_known_profiles(vx: np.ndarray, expected: float) -> None:
+    assert band_width(Y, vx, RATE) == pytest.approx(expected)
+
+
+def test_band_width_of_noisy_frames() -> None:
+    rng = np.random.default_rng(12)
+    assert profile_test(Y, _frames(rng), _counts(), RATE).width > 0.95
+    for plug in ("middle", "boundary"):
+        assert profile_test(Y, _frames(rng, plug=plug), _counts(), RATE).width < 0.15
+    # an empty bin is left out; a box with one occupied bin has no width
+    counts = _counts()
+    counts[:, 2] = 0
+    assert profile_test(Y, _frames(rng), counts, RATE).width == pytest.approx(1.0, abs=0.05)
+    assert math.isnan(band_width(Y[:1], np.zeros(1), RATE))
+
+
+@pytest.mark.parametrize("share", [0.0, 1.5])
+def test_band_width_refuses_a_share_outside_0_1(share: float) -> None:
+    with pytest.raises(ValueError, match=rf"share = {share} is outside \(0, 1\]"):
+        band_width(Y, RATE * Y, RATE, share=share)
+
+
 @pytest.mark.parametrize(("n", "null_rate", "expected"),
                          [(12, 0.05, 4), (10, 0.05, 4), (2, 0.05, 2), (1, 0.05, None),
                           (0, 0.05, None), (12, 0.25, 8), (4, 0.25, 4), (3, 0.25, None)])
@@ -142,6 +179,10 @@ def test_a_point_bands_when_enough_seeds_band(n_banded: int, bands: bool) -> Non
     assert b.seeds_banded[4] >= n_banded and b.seeds_banded[5] >= n_banded
     assert b.banded is bands
     assert b.onset_rate == (RATES[4] if bands else None)
+    # the sheared width: the whole gap where no seed bands, less where some do
+    assert b.seed_width is not None and b.seed_width.shape == (12, 6)
+    assert all(w > 0.95 for w in b.width[:4]) and b.width[4] < 1 - 0.8 * n_banded / 12
+    assert b.seed_width[0, 4] < 0.15 and all(0 < e < 0.5 for e in b.width_err)
 
 
 def test_too_few_seeds_leave_the_rate_undecided() -> None:
@@ -172,6 +213,10 @@ def test_a_file_without_frames_falls_back_to_the_old_rule() -> None:
     assert b.rule == OLD_RULE and b.statistic == OLD_STATISTIC and math.isnan(b.alpha)
     assert b.seeds_banded == (0, 0, 1, 0, 0, 0) and b.banded and b.onset_rate == RATES[2]
     assert b.to_json()["rule"].startswith("old:")
+    # no per-frame profiles: no width, and an object stored without one reads back so
+    assert b.seed_width is None and all(math.isnan(w) for w in b.width)
+    assert "seed_width" not in b.to_json() and "seed_width" not in b.to_tree()
+    assert Banding.from_json(b.to_json()).seed_width is None
 
 
 def test_runs_without_profiles_test_nothing() -> None:
@@ -202,6 +247,10 @@ def test_the_stored_object_round_trips(tmp_path: Path) -> None:
     assert obj["onset_rate"] == RATES[3] and obj["seeds"] == [1, 2, 3, 4, 5]
     assert obj["seeds_banded"][3:] == [4, 4, 4] and obj["critical_count"][3:] == [3, 3, 3]
     assert obj["alpha"] == 0.05 and obj["null_rate"] == 0.05
+    assert obj["width_share"] == WIDTH_SHARE and len(obj["seed_width"]) == 5
+    assert obj["width"][3] < 0.4 < 0.9 < obj["width"][0]
+    assert np.array_equal(back.seed_width, b.seed_width)
+    assert list(back.to_tree()["width"]) == obj["width"]
 
 
 def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
@@ -237,6 +286,7 @@ def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
             assert t.decided and t.p_value == b.seed_p_value[i, k]
             assert t.amplitude == b.seed_amplitude[i, k] and t.floor == AMPLITUDE_SCALE / 6
             assert t.banded == b.seed_banded[i, k]
+            assert t.width == b.seed_width[i, k] and 0 < t.width <= 1.05
     stored = Measurement.from_tree(m.key, rf.read_group(f"measurements/{m.key}"), out)
     assert stored.banding is not None
     assert json.dumps(stored.banding.to_json()) == json.dumps(b.to_json())

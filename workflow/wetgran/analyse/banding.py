@@ -57,6 +57,19 @@ in :attr:`Banding.undecided_rates`).
 
 The **onset rate** is the highest rate at which the point bands (None when none).
 
+**The width of the sheared region** (:func:`band_width`).  Of the time-averaged
+profile of a rate (the frames after the transient, count-weighted), the velocity
+increments between neighbouring bins, with the periodic image of the bottom bin
+above the top one (Lees-Edwards: ``v_x(y + L_y) = v_x(y) + rate * L_y``), sum to the
+imposed jump ``rate * L_y`` whatever the drift.  Taking the intervals in order of
+their local shear rate, steepest first, the width is the smallest fraction of the box
+that carries the share :data:`WIDTH_SHARE` (80 %) of that jump, divided by the
+share: 1 when the whole gap shears evenly, ``1 / nbins`` when one bin interval
+carries all of it (a plug flow with one thin band), about the band's thickness over
+``L_y`` in between.  :class:`Banding` keeps it per seed and rate
+(:attr:`Banding.seed_width`) and its mean over the seeds per rate
+(:attr:`Banding.width`).
+
 A results file stored before the per-frame profiles existed falls back to the old
 rule: a seed bands at a rate when its profile deviates from the imposed line by more
 than ``BANDING_THRESHOLD`` of ``rate * L_y``, the point when any seed does; the
@@ -91,10 +104,13 @@ __all__ = [
     "OLD_STATISTIC",
     "POINT_ALPHA",
     "STATISTIC",
+    "WIDTH_SHARE",
     "Banding",
     "ProfileTest",
+    "band_width",
     "block_residuals",
     "critical_count",
+    "mean_profile",
     "point_banding",
     "profile_test",
     "seed_tests",
@@ -120,6 +136,9 @@ BANDING_THRESHOLD = 0.2
 """Largest allowed deviation of the binned profile from the imposed line, in
 units of the velocity difference across the box, before shear banding is flagged
 by the old rule (:data:`OLD_RULE`: a results file without per-frame profiles)."""
+
+WIDTH_SHARE = 0.8
+"""Share of the velocity jump across the box whose sheared width :func:`band_width` gives."""
 
 _MAX_EXACT = 12
 """Up to this many blocks every sign pattern is enumerated; beyond, a fixed sample."""
@@ -148,6 +167,8 @@ class ProfileTest:
     floor : float
         The smallest banded amplitude, ``AMPLITUDE_SCALE / sqrt(N)`` (0 when ``N`` is
         not given).
+    width : float
+        :func:`band_width` of the time-averaged profile (NaN without frames).
     """
 
     statistic: float
@@ -158,6 +179,7 @@ class ProfileTest:
     n_frames: int
     amplitude: float = math.nan
     floor: float = 0.0
+    width: float = math.nan
 
     @property
     def reduced(self) -> float:
@@ -178,7 +200,8 @@ class ProfileTest:
         """Plain types for JSON and HDF5 attributes."""
         return {"statistic": self.statistic, "dof": self.dof, "p_value": self.p_value,
                 "alpha": self.alpha, "n_blocks": self.n_blocks, "n_frames": self.n_frames,
-                "amplitude": self.amplitude, "floor": self.floor, "banded": self.banded}
+                "amplitude": self.amplitude, "floor": self.floor, "width": self.width,
+                "banded": self.banded}
 
 
 def block_residuals(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, rate: float,
@@ -204,6 +227,68 @@ def block_residuals(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike,
     means = block_sum[:, used] / block_count[:, used]
     resid = means - float(rate) * np.asarray(y, dtype=float)[used]
     return resid - resid.mean(axis=1, keepdims=True)
+
+
+def mean_profile(vx_frames: ArrayLike, count_frames: ArrayLike) -> np.ndarray:
+    """The count-weighted mean ``v_x`` per bin over the frames (NaN in a bin never occupied)."""
+    vx = np.atleast_2d(np.asarray(vx_frames, dtype=float))
+    counts = np.atleast_2d(np.asarray(count_frames, dtype=float))
+    if vx.shape != counts.shape:
+        raise ValueError(f"vx_frames has shape {vx.shape} but count_frames {counts.shape}: "
+                         "give the per-frame means and counts of the same bins")
+    total = counts.sum(axis=0)
+    weighted = np.where(counts > 0, np.nan_to_num(vx) * counts, 0.0).sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(total > 0, weighted / total, np.nan)
+
+
+def band_width(y: ArrayLike, vx: ArrayLike, rate: float, share: float = WIDTH_SHARE) -> float:
+    """Fraction of the box, over ``share``, that carries ``share`` of the velocity jump.
+
+    Parameters
+    ----------
+    y
+        Bin centres from the bottom of the box (equal bins: ``L_y = 2 nbins y[0]``).
+    vx
+        Time-averaged ``v_x`` per bin (NaN bins are left out).
+    rate
+        Imposed shear rate; the jump across the box is ``rate * L_y``.
+    share
+        Share of the jump, ``0 < share <= 1`` (:data:`WIDTH_SHARE`).
+
+    Returns
+    -------
+    float
+        The increments of ``v_x`` between neighbouring bins (the last one to the
+        periodic image of the first, ``v_x[0] + rate * L_y``) sum to the jump; taken
+        steepest first, the intervals that reach ``share`` of it (the last one in
+        part, in proportion to its increment) span the returned fraction of ``L_y``
+        times ``share``: 1 for an evenly sheared box, ``1 / nbins`` when one interval
+        carries it all.  NaN with fewer than two occupied bins or a zero rate.
+    """
+    if not 0.0 < share <= 1.0:
+        raise ValueError(f"share = {share} is outside (0, 1]: give the share of the velocity "
+                         f"jump, such as {WIDTH_SHARE}")
+    y = np.asarray(y, dtype=float)
+    vx = np.asarray(vx, dtype=float)
+    if y.shape != vx.shape or y.ndim != 1:
+        raise ValueError(f"y has shape {y.shape} but vx {vx.shape}: give one value per bin")
+    length = 2.0 * y.size * float(y[0]) if y.size else 0.0
+    jump = float(rate) * length
+    used = np.isfinite(vx)
+    if np.count_nonzero(used) < 2 or jump == 0.0 or not math.isfinite(jump):
+        return math.nan
+    yu, vu = y[used], vx[used]
+    dy = np.diff(np.append(yu, yu[0] + length))
+    dv = np.diff(np.append(vu, vu[0] + jump)) * math.copysign(1.0, jump)
+    order = np.argsort(-dv / dy, kind="stable")
+    dy, dv = dy[order], dv[order]
+    target = share * abs(jump)
+    reached = np.cumsum(dv)
+    k = int(np.argmax(reached >= target * (1.0 - 1e-12)))  # where the share is reached
+    part = min(max((target - (reached[k] - dv[k])) / dv[k], 0.0), 1.0)
+    width = float(np.sum(dy[:k]) + dy[k] * part)
+    return width / (share * length)
 
 
 def _chi2(signs: np.ndarray, resid: np.ndarray) -> np.ndarray:
@@ -261,15 +346,17 @@ def profile_test(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, ra
     n, bins = resid.shape
     dof = max(bins - 1, 0)
     floor = AMPLITUDE_SCALE / math.sqrt(n_atoms) if n_atoms else 0.0
+    width = band_width(y, mean_profile(vx, counts), rate) if vx.shape[0] else math.nan
     if n < MIN_BLOCKS or dof == 0:
-        return ProfileTest(math.nan, dof, math.nan, alpha, n, vx.shape[0], floor=floor)
+        return ProfileTest(math.nan, dof, math.nan, alpha, n, vx.shape[0], floor=floor,
+                           width=width)
     chi2 = _chi2(_signs(n), resid)
     observed = float(chi2[0])  # the first pattern keeps every sign
     p_value = float(np.mean(chi2 >= observed * (1.0 - 1e-12)))
     y = np.asarray(y, dtype=float)
     span = abs(float(rate)) * 2.0 * y.size * float(y[0])
     amplitude = float(np.max(np.abs(resid.mean(axis=0))) / span) if span > 0 else math.nan
-    return ProfileTest(observed, dof, p_value, alpha, n, vx.shape[0], amplitude, floor)
+    return ProfileTest(observed, dof, p_value, alpha, n, vx.shape[0], amplitude, floor, width)
 
 
 # ------------------------------------------------------------------ a point
@@ -358,6 +445,12 @@ class Banding:
     seed_amplitude : ndarray or None
         ``(seeds, rates)``: the largest bin of the mean residual over ``rate * L_y``
         (None for the old rule).
+    seed_width : ndarray or None
+        ``(seeds, rates)``: the width of the sheared region, :func:`band_width` of the
+        time-averaged profile (NaN where not measured; None for the old rule and for
+        a file stored before it existed).
+    width_share : float
+        The share of the velocity jump of :attr:`seed_width` (:data:`WIDTH_SHARE`).
     """
 
     rates: tuple[float, ...]
@@ -373,6 +466,31 @@ class Banding:
     point_alpha: float = POINT_ALPHA
     rule: str = BINOMIAL_RULE
     seed_amplitude: np.ndarray | None = None
+    seed_width: np.ndarray | None = None
+    width_share: float = WIDTH_SHARE
+
+    @property
+    def width(self) -> tuple[float, ...]:
+        """Per rate, the mean of :attr:`seed_width` over the seeds measured (NaN where
+        none is, and at every rate without :attr:`seed_width`)."""
+        return self._width_stats()[0]
+
+    @property
+    def width_err(self) -> tuple[float, ...]:
+        """Per rate, the standard error of :attr:`width` over the seeds (NaN below two)."""
+        return self._width_stats()[1]
+
+    def _width_stats(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        if self.seed_width is None:
+            nan = (math.nan,) * len(self.rates)
+            return nan, nan
+        means, errs = [], []
+        for column in np.asarray(self.seed_width, dtype=float).reshape(-1, len(self.rates)).T:
+            v = column[np.isfinite(column)]
+            means.append(float(np.mean(v)) if v.size else math.nan)
+            errs.append(float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1
+                        else math.nan)
+        return tuple(means), tuple(errs)
 
     @property
     def seeds_banded(self) -> tuple[int, ...]:
@@ -421,7 +539,11 @@ class Banding:
                 "seed_p_value": nums(self.seed_p_value),
                 "seed_banded": [[bool(v) for v in row] for row in self.seed_banded],
                 **({"seed_amplitude": nums(self.seed_amplitude)}
-                   if self.seed_amplitude is not None else {})}
+                   if self.seed_amplitude is not None else {}),
+                **({"width_share": self.width_share, "width": nums([self.width])[0],
+                    "width_err": nums([self.width_err])[0],
+                    "seed_width": nums(self.seed_width)}
+                   if self.seed_width is not None else {})}
 
     @classmethod
     def from_json(cls, obj: Mapping[str, Any]) -> Banding:
@@ -444,7 +566,10 @@ class Banding:
                               else float(obj["null_rate"])),
                    point_alpha=float(obj["point_alpha"]), rule=str(obj["rule"]),
                    seed_amplitude=(arr(obj["seed_amplitude"], len(rates))
-                                   if "seed_amplitude" in obj else None))
+                                   if "seed_amplitude" in obj else None),
+                   seed_width=(arr(obj["seed_width"], len(rates))
+                               if obj.get("seed_width") is not None else None),
+                   width_share=float(obj.get("width_share") or WIDTH_SHARE))
 
     def to_tree(self) -> dict[str, Any]:
         """Layout of ``/measurements/<key>/banding`` (None as NaN, counts as a float array)."""
@@ -461,7 +586,12 @@ class Banding:
                 "seed_statistic": self.seed_statistic, "seed_p_value": self.seed_p_value,
                 "seed_banded": self.seed_banded.astype(np.int8),
                 **({"seed_amplitude": self.seed_amplitude}
-                   if self.seed_amplitude is not None else {})}
+                   if self.seed_amplitude is not None else {}),
+                **({"width_share": self.width_share,
+                    "width": np.array(self.width, dtype=float),
+                    "width_err": np.array(self.width_err, dtype=float),
+                    "seed_width": self.seed_width}
+                   if self.seed_width is not None else {})}
 
     @classmethod
     def from_tree(cls, tree: Mapping[str, Any]) -> Banding:
@@ -479,7 +609,10 @@ class Banding:
                    null_rate=float(tree["null_rate"]),
                    point_alpha=float(tree["point_alpha"]), rule=str(tree["rule"]),
                    seed_amplitude=(np.asarray(tree["seed_amplitude"], dtype=float)
-                                   .reshape(shape) if "seed_amplitude" in tree else None))
+                                   .reshape(shape) if "seed_amplitude" in tree else None),
+                   seed_width=(np.asarray(tree["seed_width"], dtype=float).reshape(shape)
+                               if "seed_width" in tree else None),
+                   width_share=float(tree.get("width_share", WIDTH_SHARE)))
 
 
 def point_banding(rates: Sequence[float], seeds: Sequence[int],
@@ -524,8 +657,11 @@ def point_banding(rates: Sequence[float], seeds: Sequence[int],
                        point_alpha=point_alpha,
                        rule=OLD_RULE)
     amplitude = np.full((n_seeds, n_rates), np.nan)
+    width = np.full((n_seeds, n_rates), np.nan)
     for i, per_seed in enumerate(tests):
         for j, t in enumerate(per_seed or ()):
+            if t is not None:
+                width[i, j] = t.width
             if t is not None and t.decided:
                 stat[i, j], p_value[i, j], banded[i, j] = t.statistic, t.p_value, t.banded
                 amplitude[i, j] = t.amplitude
@@ -536,4 +672,4 @@ def point_banding(rates: Sequence[float], seeds: Sequence[int],
                    p_value, banded, tested, critical,
                    alpha=alpha, null_rate=null_rate, point_alpha=point_alpha,
                    rule=BINOMIAL_RULE if profiled else NO_PROFILES_RULE,
-                   seed_amplitude=amplitude)
+                   seed_amplitude=amplitude, seed_width=width)
