@@ -24,7 +24,10 @@ binomial rule (:func:`wetgran.analyse.banding.point_banding`), and counted:
         [--work benchmarks/work] [--jobs 2] [--analyse-only]
 
 Writes benchmarks/results/bench_banding.json (one entry per length: a run at L = 20
-keeps the L = 10 entry) with the command, machine and versions.
+keeps the L = 10 entry) with the command, machine and versions, and its summary into
+the package data workflow/wetgran/data/banding_calibration.json
+(:func:`wetgran.analyse.banding_calibration.calibration_summary`), which the
+phase-diagram export carries as its ``banding_detector`` record.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from wetgran.analyse.banding import (
     point_banding,
     seed_tests,
 )
+from wetgran.analyse.banding_calibration import CALIBRATION_RESOURCE, calibration_summary
 from wetgran.params import RunParams
 from wetgran.storage import ResultsFile
 
@@ -208,6 +212,10 @@ def main() -> None:
         doc = json.loads(args.out.read_text())
     doc.setdefault("lengths", {})[f"L{args.length:g}"] = entry
     write_result(args.out, doc)
+    if args.out == RESULTS / "bench_banding.json":  # the package's copy of the summary
+        package = ROOT / "workflow" / "wetgran" / "data" / CALIBRATION_RESOURCE
+        package.write_text(json.dumps(calibration_summary(doc), indent=1, allow_nan=False)
+                           + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from wetgran.phase_data import (
     error_model_record,
     replan,
     resplit,
+    unmeasured_banding,
 )
 from wetgran.phase_data.common import document_path
 from wetgran.storage import ResultsFile
@@ -364,6 +365,16 @@ def _assert_close_tree(a: Any, b: Any, rtol: float, path: str = "fits") -> None:
         assert a == b, f"{path}: {a!r} != {b!r}"
 
 
+def _with_banding(point: dict[str, Any]) -> dict[str, Any]:
+    """``point`` with the null banding entries an export adds where they are missing."""
+    new = dict(point)
+    if not isinstance(new.get("banding"), dict):
+        new["banding"] = unmeasured_banding(point["seeds"], point["curves"]["rate"])
+    for name in ("sigma_y_above_onset", "sigma_y_above_onset_err", "above_onset"):
+        new.setdefault(name, None)
+    return new
+
+
 @pytest.mark.parametrize("name", ["copy.json", "copy.data"])
 def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str, Any],
                                  capsys: pytest.CaptureFixture[str]) -> None:
@@ -377,7 +388,11 @@ def test_json_source_round_trips(name: str, tmp_path: Path, published: dict[str,
     assert capsys.readouterr().out.strip() == \
         f"{len(published['points'])} point(s), {n_sy} with a yield stress: {out}"
     doc = json.loads(out.read_text())
-    assert doc["format"] == FORMAT and doc["points"] == published["points"]
+    # carried as they are, but a point exported before it gets the null banding object
+    assert doc["format"] == FORMAT and doc["points"] == [_with_banding(p)
+                                                         for p in published["points"]]
+    assert all(p["banding"]["onset_rate"] is None and p["banding"]["seeds"] == p["seeds"]
+               and p["sigma_y_above_onset"] is None for p in doc["points"])
     assert doc["versions"] == published["versions"]
     _assert_close_tree(doc["fits"], published["fits"], FIT_RTOL)
     assert doc["replaced"] == [] and "error_model" not in doc
@@ -429,7 +444,7 @@ def test_results_file_point_replaces_the_json_one(h5_first: bool, tmp_path: Path
         runs = p["runs"]
         if key != KEY:
             assert {k: v for k, v in p.items() if k != "runs"} == \
-                {k: v for k, v in _points(published)[key].items() if k != "runs"}
+                {k: v for k, v in _with_banding(_points(published)[key]).items() if k != "runs"}
         for run in runs:
             wetgran_version = doc["versions"][run["versions"]]["versions"]["wetgran"]
             assert wetgran_version == ("test" if key == KEY else "0.1.0")

@@ -25,18 +25,37 @@ in the same directory, fsync, rename):
     with its number of runs; ``points[i].runs[j].versions`` indexes this list.
 ``phi_rcp``, ``units``
     The random close packing of Eqs. 6--7 and the units of the numbers.
+``banding_detector``
+    The shear-banding detector the points were judged with
+    (:func:`wetgran.analyse.banding_calibration.detector_record`): its ``statistic``,
+    ``alpha``, ``amplitude_scale``, ``null_rate``, ``point_alpha`` and ``width_share``,
+    and its measured ``false_positive_rate`` and ``detection_rate`` (``k`` of ``n``
+    seed-rates, ``fraction``, the one-sided 95 % bounds ``lower_95`` and ``upper_95``,
+    ``points_banded`` of ``points``, the box ``lengths`` and each case with its
+    ``wetgran measure`` command), read from the calibration summary in the package data
+    (``calibration``: its name, version, the benchmark and its commands);
+    ``calibration_applies`` is false if the settings differ from those calibrated.
 ``points``
     One entry per measured state point, sorted by ``(phi, eps, length)``:
     ``key, phi, eps, length, seeds, n_seeds, run_ids``; ``sigma_y, sigma_y_err``
     (Eq. 2); ``offsets`` (``{component: {value, error}}``); ``principal`` (Eq. 1);
     ``energy_balance`` (the measurement's stored energy balance per rate, or null if
-    it has none); ``flags``; ``cpu_seconds`` (sum of the stored ``wall_time`` of its
-    runs: each run is one serial LAMMPS process, so this is the core time it used,
-    including waits on a shared core); ``command`` (the ``wetgran measure`` line
-    that reproduces the point from scratch, built from the stored parameters of its
-    runs; for a target measurement the ``wetgran measure --target-error ...`` line
-    of :func:`target_command`; null with ``command_note`` if the CLI cannot express
-    them); for a target measurement also ``target`` (target, met, systematics, the
+    it has none); ``banding`` (:meth:`wetgran.analyse.banding.Banding.to_json`: the
+    rule, ``onset_rate`` (null when no rate bands), ``rates``, ``seeds``, per rate
+    ``seeds_banded``, ``seeds_tested``, ``critical_count``, ``banded_at`` and the
+    sheared ``width`` with ``width_err``, per seed and rate the statistic, p-value,
+    amplitude, width and verdict; every entry of :data:`BANDING_FIELDS` is there, null
+    but ``seeds`` for a point stored without a verdict); ``sigma_y_above_onset``,
+    ``sigma_y_above_onset_err`` and ``above_onset`` (the yield stress of a banded point
+    fitted on the rates above its onset, null when fewer than three rates lie above it
+    and for a point that does not band); ``flags``; ``cpu_seconds`` (sum of the
+    stored ``wall_time`` of its runs: each run is one serial LAMMPS process, so this
+    is the core time it used, including waits on a shared core); ``command`` (the
+    ``wetgran measure`` line that reproduces the point from scratch, built from the
+    stored parameters of its runs; for a target measurement the
+    ``wetgran measure --target-error ...`` line of :func:`target_command`; null with
+    ``command_note`` if the CLI cannot express them); for a target measurement also
+    ``target`` (target, met, systematics, the
     achieved split: statistics, extrapolation, model, finite size, protocol, each with its
     measured/estimated status, the sums ``counted``, ``systematic``, ``total``, and
     ``plan_inputs``: what the planner was given, ``target``, ``fixed`` (the fixed
@@ -56,7 +75,9 @@ in the same directory, fsync, rename):
 :data:`FORMAT`, is a document written before (its HDF5 files need not exist any
 more): its points are carried over as they are (``source``, ``runs``, ``command``,
 ``target``, ...), the version indices of their runs remapped into this document's
-``versions``.  A point that is also in a results file is replaced by that one (the
+``versions``; a point exported before the ``banding`` object existed gets the null one
+(and null ``sigma_y_above_onset``, ``sigma_y_above_onset_err``, ``above_onset``).  A
+point that is also in a results file is replaced by that one (the
 re-measured point wins, whatever the order of the sources; listed in ``replaced``);
 the same point in two results files, or in two JSON sources, is an error.  The fits
 are recomputed over the final points.
@@ -83,7 +104,7 @@ plateau or with shear banding**: a point flagged ``shear_banding`` gets
 ``sigma_y = null`` (and null principal stresses) in the export even where the
 results file holds a value, since a yield stress of a banded packing depends on
 its history; its offsets stay (they are measured stresses).  No time series is
-exported; the file stays at a few kB per point.
+exported; the file stays at a few tens of kB per point.
 
 :func:`load_phase_json` reads such a document back into the objects of
 :mod:`wetgran.results.schema` that :mod:`wetgran.report` draws (``wetgran report FILE.json``).
@@ -93,9 +114,15 @@ exported; the file stays at a few kB per point.
 from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
 from .commands import measure_command, plan_inputs_of, target_command
 from .common import FORMAT, FORMAT_VERSION
-from .export import build_document, export_phase_diagram, write_json_atomic
+from .export import (
+    BANDING_FIELDS,
+    build_document,
+    export_phase_diagram,
+    unmeasured_banding,
+    write_json_atomic,
+)
 from .fits import scaling_fits
-from .load import PhaseJSON, load_phase_json
+from .load import PhaseJSON, banding_of, load_phase_json
 from .load import tree_of as _tree_of  # noqa: F401  (read by the tests)
 from .resplit import (
     PACKAGE_ERROR_MODEL,
@@ -106,11 +133,13 @@ from .resplit import (
 )
 
 __all__ = [
+    "BANDING_FIELDS",
     "FLAG_SHEAR_BANDING",
     "FORMAT",
     "FORMAT_VERSION",
     "PACKAGE_ERROR_MODEL",
     "PhaseJSON",
+    "banding_of",
     "build_document",
     "error_model_record",
     "export_phase_diagram",
@@ -122,6 +151,7 @@ __all__ = [
     "scaling_fits",
     "stored_plan_inputs",
     "target_command",
+    "unmeasured_banding",
     "write_json_atomic",
 ]
 

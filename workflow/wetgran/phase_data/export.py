@@ -16,6 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..analyse.banding_calibration import detector_record
 from ..constants import PHI_RCP
 from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
 from ..results.schema import CURVES, Measurement
@@ -32,6 +33,7 @@ if TYPE_CHECKING:
 
 
 __all__ = [
+    "BANDING_FIELDS",
     "CURVE_NAMES",
     "TARGETS",
     "UNITS",
@@ -94,15 +96,27 @@ def _energy_balance(tree: Any) -> Any:
     return clean(tree) if isinstance(tree, Mapping) else None
 
 
-def _banding(m: Measurement) -> dict[str, Any] | None:
-    """The point's banding summary: rule, onset and per rate the seeds that band."""
+BANDING_FIELDS = ("rule", "statistic", "onset_rate", "rates", "seeds", "seeds_banded",
+                  "seeds_tested", "critical_count", "banded_at", "width_share", "width",
+                  "width_err")
+"""Entries of every exported point's ``banding`` object (null where not measured)."""
+
+
+def unmeasured_banding(seeds: Iterable[int], rates: Iterable[float] | None = None
+                       ) -> dict[str, Any]:
+    """The ``banding`` object of a point stored without a banding verdict: every entry of
+    :data:`BANDING_FIELDS` null but its ``seeds`` (and ``rates`` when known)."""
+    return {**dict.fromkeys(BANDING_FIELDS), "seeds": [int(s) for s in seeds],
+            "rates": None if rates is None else [float(r) for r in rates]}
+
+
+def _banding(m: Measurement, seeds: list[int]) -> dict[str, Any]:
+    """The point's ``banding`` object (:meth:`Banding.to_json`: the rule, the onset, per
+    rate the seeds that band and the sheared width, per seed and rate the verdict)."""
     b = m.banding
     if b is None:
-        return None
-    return {"rule": b.rule, "statistic": b.statistic, "onset_rate": b.onset_rate,
-            "rates": list(b.rates), "seeds": list(b.seeds),
-            "seeds_banded": list(b.seeds_banded), "seeds_tested": list(b.seeds_tested),
-            "critical_count": list(b.critical), "banded_at": list(b.banded_at)}
+        return unmeasured_banding(seeds, m.rates)
+    return {**dict.fromkeys(BANDING_FIELDS), **b.to_json()}
 
 
 def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, Any]],
@@ -145,7 +159,7 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         "sigma_y_above_onset": m.sigma_y_above_onset,
         "sigma_y_above_onset_err": m.sigma_y_above_onset_err,
         "above_onset": m.above_onset.to_json() if m.above_onset is not None else None,
-        "banding": _banding(m),
+        "banding": _banding(m, seeds),
         "offsets": offsets,
         "principal": {n: ys[n] for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
         "energy_balance": _energy_balance(tree.get("energy_balance")),
@@ -309,6 +323,11 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
                         version_counts[run["versions"]] += 1
                 runs.append(run)
             new["runs"] = runs
+            if not isinstance(new.get("banding"), Mapping):  # exported before it existed
+                new["banding"] = unmeasured_banding(new.get("seeds", []),
+                                                    (new.get("curves") or {}).get("rate"))
+            for name in ("sigma_y_above_onset", "sigma_y_above_onset_err", "above_onset"):
+                new.setdefault(name, None)
             points[key] = new
             kept += 1
         entry["n_replaced"] = entry["n_points"] - kept
@@ -323,7 +342,7 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         "sources": described,
         "versions": [{"versions": v, "n_runs": n}
                      for v, n in zip(version_sets, version_counts, strict=True)],
-        "phi_rcp": PHI_RCP, "units": UNITS,
+        "phi_rcp": PHI_RCP, "units": UNITS, "banding_detector": detector_record(),
     }
     if documents:
         doc["replaced"] = replaced

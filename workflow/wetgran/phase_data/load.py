@@ -9,17 +9,19 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..results.schema import Measurement, PhaseDiagram, RunInfo
+from ..analyse.banding import Banding
+from ..results.schema import AboveOnset, Measurement, PhaseDiagram, RunInfo
 from ..storage import ResultsFileError
 from .common import FORMAT, FORMAT_VERSION, number
 
 __all__ = [
+    "banding_of",
     "load_phase_json",
     "read_document",
     "tree_of",
@@ -88,6 +90,23 @@ def tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
     return tree
 
 
+def banding_of(entry: Mapping[str, Any]) -> tuple[Banding | None, AboveOnset | None]:
+    """The banding verdict and the stress above the onset of an exported point.
+
+    A point exported before the per-frame profiles were stored has no ``banding``
+    object, or one whose entries are null: both read as None.
+    """
+    obj = entry.get("banding")
+    banding = (Banding.from_json(obj) if isinstance(obj, Mapping)
+               and obj.get("seed_banded") is not None and obj.get("rates") is not None
+               else None)
+    above = entry.get("above_onset")
+    above_onset = (AboveOnset.from_json(above, entry.get("sigma_y_above_onset"),
+                                        entry.get("sigma_y_above_onset_err"))
+                   if isinstance(above, Mapping) else None)
+    return banding, above_onset
+
+
 def read_document(source: Path) -> dict[str, Any]:
     """The parsed phase-diagram document at ``source``, checked for its format and points.
 
@@ -144,7 +163,10 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
             if not isinstance(entry, Mapping) or name not in entry:
                 raise ResultsFileError(f"point {i} of phase-diagram file '{source}' lacks "
                                        f"{name!r}: rerun 'wetgran export'")
-        measurements.append(Measurement.from_tree(str(entry["key"]), tree_of(entry), source))
+        banding, above_onset = banding_of(entry)
+        measurements.append(replace(Measurement.from_tree(str(entry["key"]), tree_of(entry),
+                                                          source),
+                                    banding=banding, above_onset=above_onset))
     sets = [s.get("versions", {}) for s in doc.get("versions", [])]
     runs = [RunInfo(str(r["run_id"]), {str(k): str(v) for k, v in sets[r["versions"]].items()}
                     if isinstance(r.get("versions"), int) and r["versions"] < len(sets) else {},
