@@ -293,7 +293,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import make_report
 
     outdir = args.outdir or args.file.with_name(args.file.stem + "_report")
-    result = make_report(args.file, outdir)
+    result = make_report(args.file, outdir, profiles=args.profiles)
     print(f"report: {result.markdown}")
     return 0
 

@@ -181,6 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="results file (HDF5) or phase-diagram JSON written by 'wetgran export'")
     p.add_argument("--outdir", "--out", type=Path, default=None,
                    help="output directory (default: FILE_report)")
+    p.add_argument("--profiles", type=Path, default=None, metavar="FILE.h5",
+                   help="results file with per-frame velocity profiles (--dump-frames): "
+                   "one figure per measurement of it, v_x(y) of one run at every rate")
     _export_parser(sub)
     _calibrate_parser(sub)
 

@@ -22,21 +22,33 @@ output directory
     combined (:mod:`wetgran.analyse.balance`);
 ``fig3_sigma_phi.png``
     if at least two measurements share ``eps`` at different ``phi``: ``sigma_y(phi)``
-    per ``eps`` with the Eq. 6 fit, and ``sigma_y / eq6_scaling(phi)``;
+    per ``eps`` with the Eq. 6 fit, and ``sigma_y / eq6_scaling(phi)``; the yield
+    stress of a banded point fitted above its onset as an open marker with dashed
+    error bars ("above the banding onset"; not in the fits);
 ``fig4_sigma_eps.png``
     if at least two measurements share ``phi`` at different ``eps``: ``sigma_y(eps)``
     per ``phi`` (log--log) with the ``eps**(1/2)`` line, and ``sigma_y / eps**(1/2)``;
+    the values above the banding onset as in Fig. 3, also of a ``phi`` without any
+    ``sigma_y`` (the paper's ``phi = 0.6`` series is drawn when it was measured,
+    even where it bands);
 ``fig5_collapse.png``
     if there are at least two measurements: ``sigma_y / (eps**(1/2) eq6_scaling(phi))``
     with ``B`` (``/phase_diagram``, else :func:`wetgran.reduce.scaling.fit_eq7`) and the
     paper's ``B = 9.1 +- 1.1``;
 ``fig_phase_diagram.png``
     if the measurements span at least two ``phi`` and two ``eps > 0``: the jamming
-    phase diagram in the ``(phi, eps)`` plane, ``sigma_y`` as colour (log scale) and
-    contours interpolated on the measured grid, the measured points marked and the
-    points without a number or with flags drawn distinctly (:func:`plot_phase_map`);
+    phase diagram in the ``(phi, eps)`` plane, shaded by its three regions (a yield
+    stress, shear banding with each point's onset rate, no yield stress), ``sigma_y``
+    as colour (log scale) and contours interpolated on the measured grid, the measured
+    points marked and the points without a number or with flags drawn distinctly
+    (:func:`plot_phase_map`);
+``fig_rate_profiles_<key>.png``
+    with ``profiles`` (``--profiles FILE.h5``): per measurement of that results file
+    with per-frame velocity profiles, one run's time-averaged ``v_x(y) / (rate L_y)``
+    against ``y / L_y`` at every rate, the imposed line dashed (:func:`plot_rate_profiles`);
 ``report.md``
-    the table of all measurements, the comparison with Eq. 7 for ``B = 9.1``, the
+    the table of all measurements, the shear-banded points with their onsets and the
+    yield stress above them, the comparison with Eq. 7 for ``B = 9.1``, the
     energy balance, the phase-diagram fit, the software versions of the runs and
     links to the figures.
 
@@ -79,10 +91,12 @@ from .figures import (
     plot_ladder,
     plot_phase_map,
     plot_profiles,
+    plot_rate_profiles,
     plot_sigma_eps,
     plot_sigma_phi,
     principal_path,
     read_profiles,
+    read_rate_profiles,
 )
 from .figures import von_mises_ellipse as von_mises_ellipse  # kept at wetgran.report
 from .markdown import free_exponent_section, markdown_text
@@ -106,7 +120,9 @@ __all__ = [
     "plot_energy_balance",
     "plot_fig1",
     "plot_phase_map",
+    "plot_rate_profiles",
     "principal_path",
+    "read_rate_profiles",
 ]
 
 
@@ -149,7 +165,8 @@ class ReportResult:
     markdown: Path
 
 
-def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
+def make_report(path: str | Path, outdir: str | Path,
+                profiles: str | Path | None = None) -> ReportResult:
     """Write the figures (paper, Figs. 2--5) and ``report.md`` of a results file.
 
     Parameters
@@ -159,6 +176,10 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         phase-diagram document written by :func:`wetgran.phase_data.export_phase_diagram`.
     outdir
         Output directory (created if missing; existing figures are overwritten).
+    profiles
+        A results file whose runs stored per-frame velocity profiles (e.g. of a point
+        at the banding boundary): per measurement of it, the profiles of one run at
+        every rate (``fig_rate_profiles_<key>.png``).  None: no such figure.
 
     Returns
     -------
@@ -191,9 +212,9 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         figures.append(plot_ladder(m, out / f"fig_ladder_{slug}.png"))
         if m.energy_balance:
             figures.append(plot_energy_balance(m, out / f"fig_energy_{slug}.png"))
-        profiles = read_profiles(rf, m) if rf is not None else []
-        if profiles:
-            figures.append(plot_profiles(m, profiles, out / f"fig_profile_{slug}.png"))
+        slowest = read_profiles(rf, m) if rf is not None else []
+        if slowest:
+            figures.append(plot_profiles(m, slowest, out / f"fig_profile_{slug}.png"))
     if sc.by_eps:
         figures.append(plot_sigma_phi(sc, out / "fig3_sigma_phi.png"))
     if sc.by_phi:
@@ -202,6 +223,13 @@ def make_report(path: str | Path, outdir: str | Path) -> ReportResult:
         figures.append(plot_collapse(ms, sc, out / "fig5_collapse.png"))
     if _spans_phase_plane(ms):
         figures.append(plot_phase_map(ms, out / "fig_phase_diagram.png"))
+    if profiles is not None:
+        rp = ResultsFile(profiles)
+        for m in load_measurements(profiles):
+            per_rate = read_rate_profiles(rp, m)
+            if per_rate:
+                figures.append(plot_rate_profiles(
+                    m, per_rate, out / f"fig_rate_profiles_{_slug(m.key)}.png"))
     markdown = out / "report.md"
     markdown.write_text(markdown_text(source, ms, pd, sc, runs, figures, out)
                         + free_exponent_section(ms), encoding="utf-8")

@@ -13,12 +13,15 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 from matplotlib.ticker import NullFormatter
 from matplotlib.tri import LinearTriInterpolator, Triangulation
 from numpy.typing import ArrayLike
 
 from ..analyse.balance import BALANCE_TOLERANCE
+from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX, band_width, mean_profile
 from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from ..flags import SHEAR_BANDING
 from ..reduce.scaling import eq6_scaling
@@ -28,7 +31,11 @@ from ..storage import ResultsFile
 from .common import Scaling, format_pm, group_by, is_flagged
 
 __all__ = [
+    "ABOVE_ONSET_GID",
+    "ABOVE_ONSET_LABEL",
     "DPI",
+    "ONSET_GID",
+    "REGIONS",
     "plot_collapse",
     "plot_energy_balance",
     "plot_fig1",
@@ -36,10 +43,13 @@ __all__ = [
     "plot_ladder",
     "plot_phase_map",
     "plot_profiles",
+    "plot_rate_profiles",
     "plot_sigma_eps",
     "plot_sigma_phi",
     "principal_path",
+    "point_region",
     "read_profiles",
+    "read_rate_profiles",
     "von_mises_ellipse",
 ]
 
@@ -58,6 +68,12 @@ GROUP_MARKERS = ("o", "s", "D", "^", "v", "<", ">", "p")
 GROUP_COLORS = ("black", "tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange",
                 "tab:brown", "tab:cyan")
 """Marker and colour cycle of the series in Figs. 3--5 (black, red, blue as in the paper)."""
+ABOVE_ONSET_LABEL = "above the banding onset (open, dashed bars)"
+"""Legend entry of the yield stresses fitted above the banding onset (Figs. 3 and 4)."""
+ABOVE_ONSET_GID = "above_onset"
+"""``gid`` of their markers (one artist per point)."""
+ONSET_GID = "onset"
+"""``gid`` of the onset annotations of the phase map."""
 
 
 def _set_label(symbol: str, values: Iterable[float]) -> str:
@@ -331,6 +347,97 @@ def plot_profiles(m: Measurement, profiles: Sequence[Mapping[str, Any]], path: P
     return _save(fig, path)
 
 
+def read_rate_profiles(rf: ResultsFile, m: Measurement, seed: int | None = None
+                       ) -> list[dict[str, Any]]:
+    """The time-averaged velocity profile of one run of ``m`` at each of its rates.
+
+    The run is that of ``seed``, else the first with per-frame profiles (the bands of
+    different seeds sit at different heights: a seed average would smear them).  Per
+    rate, fast to slow: ``rate``, ``y`` (bin centres), ``vx`` (the count-weighted mean
+    over the frames after the ladder's ``transient_strain``), ``width``
+    (:func:`wetgran.analyse.banding.band_width`) and the ``seed``; empty when no run of
+    ``m`` stored per-frame profiles.
+    """
+    for run_id, run_seed in zip(m.run_ids, m.seeds or (None,) * len(m.run_ids), strict=True):
+        if seed is not None and run_seed != seed:
+            continue
+        run = rf.read_run(run_id)
+        transient = float(run["params"].get("ladder", {}).get("transient_strain", 0.0))
+        out = []
+        for prof in (run["data"].get("profile") or {}).values():
+            if FRAME_VX not in prof:
+                continue
+            keep = np.asarray(prof[FRAME_STRAIN], dtype=float) >= transient
+            vx = mean_profile(np.asarray(prof[FRAME_VX])[keep], np.asarray(prof[FRAME_COUNT])[keep])
+            rate = float(prof["rate"])
+            y = np.asarray(prof["y"], dtype=float)
+            out.append({"rate": rate, "y": y, "vx": vx, "width": band_width(y, vx, rate),
+                        "seed": run_seed})
+        if out:
+            return sorted(out, key=lambda p: -p["rate"])
+    return []
+
+
+def plot_rate_profiles(m: Measurement, profiles: Sequence[Mapping[str, Any]],
+                       path: Path) -> Path:
+    """``v_x(y) / (rate L_y)`` against ``y / L_y`` at every rate of one run, one panel.
+
+    The drift is removed (each profile's mean is that of the imposed line), so a
+    homogeneous flow lies on the imposed line ``v_x / (rate L_y) = y / L_y`` (dashed);
+    the legend gives each rate with its sheared width
+    (:func:`wetgran.analyse.banding.band_width`).
+    """
+    import matplotlib  # noqa: PLC0415  (colour map only)
+
+    fig, (ax,) = _figure(1, width=6.0, height=4.6)
+    ax.plot([0, 1], [0, 1], "--", color="0.3", lw=1.2, label="imposed shear")
+    cmap = matplotlib.colormaps["viridis"]
+    for i, prof in enumerate(profiles):
+        y, vx, rate = np.asarray(prof["y"], float), np.asarray(prof["vx"], float), prof["rate"]
+        ly = 2.0 * y.size * float(y[0])
+        u = (vx - np.nanmean(vx - rate * y)) / (rate * ly)
+        width = prof.get("width", math.nan)
+        ax.plot(y / ly, u, "o-", ms=3.5, lw=1.2, color=cmap(i / max(len(profiles) - 1, 1)),
+                label=f"γ̇ = {rate:g} /τ, width {width:.2f}" if math.isfinite(width)
+                else f"γ̇ = {rate:g} /τ")
+    ax.set_xlim(0, 1)
+    ax.set_xlabel(r"$y / L_y$")
+    ax.set_ylabel(r"$v_x / (\dot\gamma L_y)$ (drift removed)")
+    seed = profiles[0].get("seed") if profiles else None
+    ax.set_title("one run per rate" + (f" (seed {seed})" if seed is not None else ""),
+                 fontsize="medium")
+    ax.legend(fontsize="x-small")
+    fig.suptitle(f"Velocity profiles per rate: {m.label}")
+    return _save(fig, path)
+
+
+def _above_onset(ax: Axes, groups: Mapping[float, Sequence[Measurement]], x: str,
+                 scale: Callable[[Measurement], float], label: Callable[[float], str],
+                 labelled: Sequence[float] = ()) -> int:
+    """The yield stresses of the banded points fitted above their onset, ``sigma_y *
+    scale(m)``: open markers in the colour of their group, dashed error bars.
+
+    A group not in ``labelled`` (no point of it has a ``sigma_y``) is named by its
+    series here.  Returns the number of points drawn.
+    """
+    drawn = 0
+    for i, (value, group) in enumerate(groups.items()):
+        marker, color = _style(i)
+        sub = [m for m in group if math.isfinite(m.sigma_y_above_onset * scale(m))]
+        for j, m in enumerate(sub):
+            bars = ax.errorbar([getattr(m, x)], [m.sigma_y_above_onset * scale(m)],
+                               yerr=[m.sigma_y_above_onset_err * scale(m)], fmt=marker,
+                               color=color, ms=6, capsize=2.5, lw=1.0, mfc="white",
+                               label=label(value) if j == 0 and value not in labelled else None)
+            bars[0].set_gid(ABOVE_ONSET_GID)
+            for line in bars[2]:
+                line.set_linestyle("--")
+        drawn += len(sub)
+    if drawn:
+        ax.plot([], [], "o", color="0.3", mfc="white", ls="none", label=ABOVE_ONSET_LABEL)
+    return drawn
+
+
 def _scatter_groups(ax: Axes, groups: Mapping[float, Sequence[Measurement]], x: str,
                     y: Callable[[Measurement], float], yerr: Callable[[Measurement], float],
                     label: Callable[[float], str], dodge: float = 0.0) -> None:
@@ -361,6 +468,10 @@ def plot_sigma_phi(sc: Scaling, path: Path) -> Path:
     finite = {e: [m for m in g if math.isfinite(eq6_or_nan(m.phi))] for e, g in sc.by_eps.items()}
     _scatter_groups(ax_r, finite, "phi", lambda m: m.sigma_y / eq6_or_nan(m.phi),
                     lambda m: m.sigma_y_err / eq6_or_nan(m.phi), lambda e: f"ε = {e:g}")
+    shown = [e for e, g in sc.by_eps.items() if any(math.isfinite(m.sigma_y) for m in g)]
+    _above_onset(ax, sc.by_eps, "phi", lambda m: 1.0, lambda e: f"ε = {e:g}", shown)
+    _above_onset(ax_r, finite, "phi", lambda m: 1.0 / eq6_or_nan(m.phi),
+                 lambda e: f"ε = {e:g}", shown)
     phis = [m.phi for m in ms if math.isfinite(eq6_or_nan(m.phi))]
     if phis:
         lo, hi = max(0.01, min(phis) - 0.03), max(phis) + 0.6 * (PHI_RCP - max(phis))
@@ -400,6 +511,12 @@ def plot_sigma_eps(sc: Scaling, path: Path) -> Path:
     _scatter_groups(ax, groups, "eps", lambda m: m.sigma_y, lambda m: m.sigma_y_err, label)
     _scatter_groups(ax_r, groups, "eps", lambda m: m.sigma_y / math.sqrt(m.eps),
                     lambda m: m.sigma_y_err / math.sqrt(m.eps), lambda p: f"φ = {p:g}")
+    # the banded points above their onset, also of a phi without a sigma_y (paper: 0.6)
+    banded = {p: [m for m in g if m.eps > 0] for p, g in sc.by_phi.items()}
+    shown = [p for p, g in groups.items() if g]
+    _above_onset(ax, banded, "eps", lambda m: 1.0, label, shown)
+    _above_onset(ax_r, banded, "eps", lambda m: 1.0 / math.sqrt(m.eps),
+                 lambda p: f"φ = {p:g}", shown)
     if ms:
         eps = [m.eps for m in ms]
         grid = np.geomspace(min(eps) / 2.0, max(eps) * 2.0, 100)
@@ -486,20 +603,74 @@ POINT_STYLE = {
 }
 """Marker of each class of point in :func:`plot_phase_map`."""
 
+REGIONS = {
+    "yield stress": ("tab:green", "yield stress (σ_y measured)"),
+    "banded": ("tab:purple", "shear banding (onset rate annotated)"),
+    "no yield stress": ("tab:red", "no yield stress: fluid, or not measured"),
+}
+"""Colour and legend label of each region of :func:`plot_phase_map`."""
+
+
+def point_region(m: Measurement) -> str:
+    """The region of the phase map ``m`` belongs to: ``"banded"`` (flagged
+    ``shear_banding``), ``"yield stress"`` (a positive ``sigma_y``) or
+    ``"no yield stress"`` (no plateau, a failed run, or nothing measured)."""
+    if SHEAR_BANDING in m.all_flags:
+        return "banded"
+    return "yield stress" if _has_number(m) else "no yield stress"
+
+
+def _onset_text(m: Measurement) -> str:
+    """``"onset 0.0182/τ"`` (and ``σ_y`` above it), or why there is none."""
+    onset = (m.banding.onset_rate if m.banding is not None
+             else m.above_onset.onset_rate if m.above_onset is not None else None)
+    if onset is None:
+        return "onset n/a" if m.banding is None else "no onset"
+    text = f"onset {onset:g}/τ"
+    if math.isfinite(m.sigma_y_above_onset):
+        text += f"\nσ_y above: {m.sigma_y_above_onset:.2g}"
+    return text
+
+
+def _draw_regions(ax: Axes, points: Sequence[Measurement]) -> None:
+    """Shade the plane by the region of the nearest point (in ``phi`` and ``log10 eps``,
+    each scaled by its range) over the axes' extent, under everything else."""
+    x = np.array([m.phi for m in points])
+    y = np.log10([m.eps for m in points])
+    sx, sy = (np.ptp(x) or 1.0), (np.ptp(y) or 1.0)
+    (x0, x1), (y0, y1) = ax.get_xlim(), np.log10(ax.get_ylim())
+    gx, gy = np.meshgrid(np.linspace(x0, x1, 240), np.linspace(y0, y1, 200))
+    dist = ((gx[..., None] - x) / sx) ** 2 + ((gy[..., None] - y) / sy) ** 2
+    names = list(REGIONS)
+    cls = np.array([names.index(point_region(m)) for m in points])[np.argmin(dist, axis=-1)]
+    ax.pcolormesh(gx, 10**gy, cls, cmap=ListedColormap([c for c, _ in REGIONS.values()]),
+                  vmin=-0.5, vmax=len(names) - 0.5, alpha=0.18, shading="auto", zorder=0,
+                  rasterized=True)
+
 
 def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
-    """The jamming phase diagram: ``sigma_y`` over the ``(phi, eps)`` plane.
+    """The jamming phase diagram: its regions and ``sigma_y`` over the ``(phi, eps)`` plane.
 
-    ``log10 sigma_y`` is interpolated linearly over a Delaunay triangulation of the
-    points with a number in the ``(phi, log10 eps)`` plane (no extrapolation beyond
-    their hull; shear-banded points are left out) and drawn as filled contours with a
-    logarithmic colour scale (values in the JSON export and the report table); every
-    measured point is marked, those without a number or with flags distinctly, and
-    ``phi_rcp`` is drawn as a vertical line.
+    The plane is shaded by three regions (:data:`REGIONS`, :func:`point_region`): a
+    yield stress (``sigma_y`` measured), shear banding (each banded point annotated
+    with its onset rate, and the ``sigma_y`` fitted above it where there is one) and
+    no yield stress (fluid, or not measured), each place taking the region of the
+    nearest measured point.  ``log10 sigma_y`` is interpolated linearly over a
+    Delaunay triangulation of the points with a number in the ``(phi, log10 eps)``
+    plane (no extrapolation beyond their hull; shear-banded points are left out) and
+    drawn as filled contours with a logarithmic colour scale (values in the JSON
+    export and the report table); every measured point is marked, those without a
+    number or with flags distinctly, and ``phi_rcp`` is drawn as a vertical line.
     """
-    fig, (ax,) = _figure(1, width=6.4, height=5.6)
+    fig, (ax,) = _figure(1, width=6.4, height=5.8)
     points = [m for m in ms if m.eps > 0]
-    good = [m for m in points if _has_number(m) and _point_class(m) != "banded"]
+    phis = [m.phi for m in points]
+    epss = [m.eps for m in points]
+    ax.set_xlim(min(phis) - 0.02, max(max(phis), PHI_RCP) + 0.02)
+    ax.set_yscale("log")
+    ax.set_ylim(min(epss) / 1.3, max(epss) * 1.3)
+    _draw_regions(ax, points)
+    good = [m for m in points if point_region(m) == "yield stress"]
     if len(good) >= 3:
         x = np.array([m.phi for m in good])
         y = np.log10([m.eps for m in good])
@@ -525,16 +696,19 @@ def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
         sub = [m for m in points if _point_class(m) == cls]
         if sub:
             ax.plot([m.phi for m in sub], [m.eps for m in sub], ls="none", **style)
-    phis = [m.phi for m in points]
+    for m in points:
+        if point_region(m) == "banded":
+            ax.annotate(_onset_text(m), (m.phi, m.eps), xytext=(0, 9),
+                        textcoords="offset points", ha="center", va="bottom",
+                        fontsize=5.5, color="indigo", gid=ONSET_GID)
     ax.axvline(PHI_RCP, color="0.3", ls=":", lw=1.2, label=f"φ_rcp = {PHI_RCP:g} (jamming)")
-    ax.set_xlim(min(phis) - 0.02, max(max(phis), PHI_RCP) + 0.02)
-    epss = [m.eps for m in points]
-    ax.set_yscale("log")
-    ax.set_ylim(min(epss) / 1.3, max(epss) * 1.3)
     ax.set_xlabel("packing fraction φ")
     ax.set_ylabel(r"capillary bridge energy $\varepsilon$ [$F_c\,D$]")
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=2,
-               fontsize="x-small")
+    handles, labels = ax.get_legend_handles_labels()
+    for color, label in REGIONS.values():
+        handles.append(Patch(facecolor=color, alpha=0.35, edgecolor="none"))
+        labels.append(f"region: {label}")
+    fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize="x-small")
     fig.suptitle(f"Jamming phase diagram: σ_y over (φ, ε), {len(good)} of {len(points)} "
                  f"points with a number, {_set_label('L', [m.length for m in points])}",
                  fontsize="medium")

@@ -14,6 +14,7 @@ from typing import Any
 
 from ..analyse.balance import BALANCE_SIGMAS, BALANCE_TOLERANCE
 from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
+from ..flags import SHEAR_BANDING
 from ..phase_data import scaling_fits
 from ..reduce.stress import COMPONENTS
 from ..results.schema import Measurement, PhaseDiagram, RunInfo
@@ -65,6 +66,50 @@ def _eq7_rows(ms: Sequence[Measurement]) -> list[list[str]]:
                      _num(m.sigma_y / pred, ".3f"), _num(z_meas, "+.2f"),
                      _num(z_total, "+.2f"), format_pm(b_meas, b_err)])
     return rows
+
+
+def _banding_rows(ms: Sequence[Measurement]) -> list[list[str]]:
+    rows = []
+    for m in ms:
+        if SHEAR_BANDING not in m.all_flags:
+            continue
+        b, above = m.banding, m.above_onset
+        onset = (b.onset_rate if b is not None
+                 else above.onset_rate if above is not None else None)
+        if b is None:
+            seeds = width = "n/a"
+            rule = "not stored"
+        else:
+            rule = b.rule.split(":")[0]
+            k = b.rates.index(onset) if onset in b.rates else None
+            seeds = "—" if k is None else f"{b.seeds_banded[k]} of {b.seeds_tested[k]}"
+            width = "—" if k is None else format_pm(b.width[k], b.width_err[k])
+        if above is None:
+            sigma, used = "n/a", "n/a"
+        else:
+            sigma = format_pm(m.sigma_y_above_onset, m.sigma_y_above_onset_err)
+            used = ", ".join(f"{r:g}" for r in above.rates) or "none"
+            if not math.isfinite(m.sigma_y_above_onset):
+                sigma = "none (fewer than 3 rates above the onset, or no plateau)"
+        rows.append([m.key, f"{m.phi:g}", f"{m.eps:g}", rule,
+                     "n/a" if onset is None else f"{onset:g}", seeds, width, used, sigma])
+    return rows
+
+
+def _banding_lines(ms: Sequence[Measurement]) -> list[str]:
+    rows = _banding_rows(ms)
+    if not rows:
+        return ["No point is flagged `shear_banding`."]
+    lines = [f"{len(rows)} point(s) flagged `shear_banding` (no σ_y: the yield stress of a "
+             "banded packing depends on its history). Onset: the highest rate at which the "
+             "point bands (binomial rule over its seeds); width: the fraction of the box "
+             "carrying 80 % of the velocity jump at the onset, over 0.8 (1: the whole gap "
+             "shears), mean over the seeds; σ_y above the onset: Eq. 2 of the offsets fitted "
+             "on the faster rates only (open markers in Figs. 3 and 4, not in any fit). "
+             "n/a: the point was stored before the per-frame profiles and their verdict.", ""]
+    lines += _table(["key", "φ", "ε", "rule", "onset rate", "seeds banded at onset",
+                     "width at onset", "rates above onset", "σ_y above onset"], rows)
+    return lines
 
 
 def _energy_lines(ms: Sequence[Measurement]) -> list[str]:
@@ -192,6 +237,7 @@ def markdown_text(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | No
                      "S_xy(0)", "model (xx / yy / xy)", "flags"], _measurement_rows(ms))
     lines += ["", "σ_y: von Mises yield stress (Eq. 2) of the offsets; σ₁ ≥ σ₂: principal "
               "stresses (Eq. 1); S(0): offsets extrapolated to γ̇ → 0 with the model given.",
+              "", "## Shear banding", "", *_banding_lines(ms),
               "", "## Comparison with Eq. 7", "",
               f"Eq. 7: σ_y ≃ B ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ² with φ_rcp = {PHI_RCP:g} and the "
               f"paper's B = {format_pm(PAPER_B, PAPER_B_ERR)}. Δ = σ_y − prediction; "
