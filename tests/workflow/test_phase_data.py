@@ -29,16 +29,21 @@ import wetgran.report.figures as report_figures
 import wetgran.report.markdown as report_markdown
 from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
 from wetgran import cli, options
+from wetgran.analyse.banding import NO_PROFILES_RULE
+from wetgran.analyse.banding_calibration import detector_record
 from wetgran.measure import StatePoint, sweep
 from wetgran.params import IntegrationParams, ModelParams, RunParams, SystemParams, preset
 from wetgran.phase_data import (
+    BANDING_FIELDS,
     FORMAT,
     _tree_of,
+    banding_of,
     build_document,
     export_phase_diagram,
     load_phase_json,
     measure_command,
     scaling_fits,
+    unmeasured_banding,
     write_json_atomic,
 )
 from wetgran.phase_data.common import document_path
@@ -119,6 +124,26 @@ def test_export_has_every_point_with_its_numbers(sweep_file: Path,
                                "n_measurements": 6}]
     # no time series: a few kB per point
     assert path.stat().st_size < 12_000 * len(doc["points"])
+
+
+def test_every_point_carries_banding_and_the_detector_record(
+        exported: tuple[Path, dict[str, Any]]) -> None:
+    path, doc = exported
+    assert doc["banding_detector"] == detector_record()
+    assert doc["banding_detector"]["false_positive_rate"]["n"] == 264
+    for p in doc["points"]:
+        b = p["banding"]
+        assert set(BANDING_FIELDS) <= set(b) and b["seeds"] == p["seeds"]
+        assert b["onset_rate"] is None and b["seeds_banded"] == [0] * len(p["curves"]["rate"])
+        assert b["rule"] == NO_PROFILES_RULE and b["width"] == [None] * len(b["rates"])
+        assert p["sigma_y_above_onset"] is None and p["sigma_y_above_onset_err"] is None
+    back = load_phase_json(path)
+    assert all(m.banding is not None and m.banding.seeds == SEEDS for m in back.measurements)
+
+
+def test_banding_of_an_entry() -> None:
+    assert banding_of({}) == (None, None)
+    assert banding_of({"banding": unmeasured_banding([1, 2])}) == (None, None)
 
 
 def test_commands_reproduce_the_stored_runs(exported: tuple[Path, dict[str, Any]]) -> None:
