@@ -238,3 +238,15 @@ def test_drift_z_detects_a_drifting_window() -> None:
     noise = rng.normal(0.0, 1.0, 4000)
     assert drift_z(noise) < DRIFT_LIMIT
     assert drift_z(noise + np.linspace(0.0, 2.0, 4000)) > DRIFT_LIMIT
+
+
+@pytest.mark.parametrize("n", [2, 40, 63])
+def test_drift_z_of_a_window_too_short_to_halve_is_nan(n: int) -> None:
+    """A fast rung can leave fewer than 2 x MIN_SAMPLES samples in its stationary
+    window: its drift is unknown (NaN, which no limit flags), not an error that loses
+    the runs of the measurement."""
+    from wetgran.analyse.ladder import DRIFT_LIMIT, drift_z
+
+    z = drift_z(np.linspace(0.0, 5.0, n))
+    assert np.isnan(z) and not z > DRIFT_LIMIT
+    assert drift_z(np.linspace(0.0, 5.0, 64)) > DRIFT_LIMIT

@@ -21,7 +21,7 @@ import numpy as np
 from ..params import RunParams
 from ..simulate.series import LadderRun, RateSeries
 from .balance import EnergyBalance, energy_balance
-from .timeseries import StationaryAverages, StationaryResult, block_average
+from .timeseries import MIN_SAMPLES, StationaryAverages, StationaryResult, block_average
 
 __all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary",
            "StationaryWindow", "drift_z", "rung_converged", "rung_errors", "stationary_window"]
@@ -45,9 +45,13 @@ def drift_z(x: np.ndarray) -> float:
 
     Each half is block-averaged, so the error accounts for correlation; a value
     well above 1 means the window still drifts (a transient not discarded, or a
-    slow relaxation such as ageing).
+    slow relaxation such as ageing).  A window whose halves are shorter than
+    :data:`~wetgran.analyse.timeseries.MIN_SAMPLES` (a fast rung of few samples) cannot
+    be judged: NaN, which no drift limit flags.
     """
     half = x.size // 2
+    if half < MIN_SAMPLES:
+        return math.nan
     a, b = block_average(x[:half], min_blocks=8), block_average(x[half:], min_blocks=8)
     err = float(np.hypot(a.error, b.error))
     return abs(a.mean - b.mean) / err if err > 0 else 0.0
