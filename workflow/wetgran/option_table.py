@@ -160,6 +160,14 @@ OPTIONS: tuple[Option, ...] = (
     Option("C", _MODEL, "hardness C of Eq. 3b", section="model", field="C", fixable=2),
     Option("exponent", _MODEL, "force exponent n of Eq. 3a", section="model",
            field="exponent", fixable=3),
+    Option("friction", _MODEL, "Coulomb friction coefficient mu >= 0 of the contacts "
+           "(default 0: frictionless; > 0: LAMMPS granular contacts, fix nve/sphere)",
+           section="model", field="friction", metavar="MU", target="refuses",
+           written="changed"),
+    Option("restitution", _MODEL, "coefficient of restitution e in (0, 1] (default 1: "
+           "elastic; < 1: LAMMPS granular contacts with coeff_restitution damping)",
+           section="model", field="restitution", metavar="E", target="refuses",
+           written="changed"),
     Option("dt", _INTEGRATION, "time step in tau", section="integration", field="dt",
            fixable=1),
     Option("skin", _INTEGRATION, "neighbour skin in D", section="integration", field="skin",

@@ -363,6 +363,15 @@ def option_name(key: str) -> str:
     return option(key).flag
 
 
+def _at_default(key: str, value: Any) -> bool:
+    """Whether option ``key`` gives the default of the parameter it sets (``--restitution 1``)."""
+    o = option(key)
+    if o.section is None or o.field is None:
+        return False
+    sections = {**RunParams.SECTIONS, GuardParams.SECTION: GuardParams}
+    return bool(value == sections[o.section].__dataclass_fields__[o.field].default)
+
+
 def target_mode(opts: dict[str, Any]) -> bool:
     """Whether the options ask for the target mode; refuses options that do not fit."""
     if "target_error" not in opts:
@@ -371,7 +380,8 @@ def target_mode(opts: dict[str, Any]) -> bool:
             raise CLIError(f"{', '.join(given)} needs --target-error: give e.g. "
                            "--target-error 0.05")
         return False
-    clash = [option_name(k) for k in NOT_WITH_TARGET if opts.get(k)]
+    clash = [option_name(k) for k in NOT_WITH_TARGET
+             if opts.get(k) and not _at_default(k, opts[k])]
     if clash:
         raise CLIError(f"{', '.join(clash)} is not supported with --target-error: leave it out")
     return True

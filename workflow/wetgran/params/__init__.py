@@ -19,7 +19,9 @@ The modules: :mod:`~wetgran.params.ids` (:func:`canonical_json`, :func:`stable_i
 :func:`n_particles`, :func:`realised_phi`), :mod:`~wetgran.params.fields` (the
 validation machinery and the base of the sections), :mod:`~wetgran.params.sections`
 (:class:`ModelParams`, :class:`SystemParams`, :class:`IntegrationParams`,
-:class:`GuardParams`), :mod:`~wetgran.params.ladder` (:class:`LadderParams`,
+:class:`GuardParams`), :mod:`~wetgran.params.contact` (:func:`granular_contact`, the
+LAMMPS ``granular`` coefficients of a model with friction or restitution),
+:mod:`~wetgran.params.ladder` (:class:`LadderParams`,
 :data:`PRESETS`) and :mod:`~wetgran.params.run` (:class:`RunParams`); every public
 name is importable from :mod:`wetgran.params`.
 
@@ -38,6 +40,7 @@ every Python process.  Adding a field to a section changes every id.
 """
 
 from ..constants import PHI_RCP, PHI_SHEAR_BANDS
+from .contact import GranularContact, granular_contact, hertz_stiffness, matched_overlap
 from .geometry import interaction_cutoff, n_particles, radii, realised_phi
 from .ids import ID_LENGTH, canonical_json, stable_id
 from .ladder import PRESETS, LadderParams, geometric_rates, preset
@@ -50,6 +53,7 @@ __all__ = [
     "PHI_SHEAR_BANDS",
     "PRESETS",
     "INTEGRATORS",
+    "GranularContact",
     "GuardParams",
     "IntegrationParams",
     "LadderParams",
@@ -58,7 +62,10 @@ __all__ = [
     "SystemParams",
     "canonical_json",
     "geometric_rates",
+    "granular_contact",
+    "hertz_stiffness",
     "interaction_cutoff",
+    "matched_overlap",
     "n_particles",
     "preset",
     "radii",

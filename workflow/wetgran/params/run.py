@@ -55,6 +55,15 @@ class RunParams:
             if not isinstance(value, cls):
                 raise ValueError(f"{name} = {value!r} is not a {cls.__name__}: build it with "
                                  f"{cls.__name__}(...) or use RunParams.from_dict")
+        if self.model.granular and self.integration.integrator != "verlet":
+            raise field_error(field_of(IntegrationParams, "integrator"), "integrator",
+                              self.integration.integrator,
+                              f"does not take friction = {self.model.friction!r}, "
+                              f"restitution = {self.model.restitution!r}",
+                              why="fix nve/gear has no rotational degrees of freedom; the "
+                                  "granular contacts run with fix nve/sphere (velocity "
+                                  "Verlet)",
+                              example="verlet (or --friction 0 --restitution 1)")
         length, cutoff = self.system.length, self.model.cutoff
         if length < 4 * cutoff:
             raise field_error(field_of(SystemParams, "length"), "length", length,

@@ -38,9 +38,20 @@ class ModelParams(Section):
         Mass per area ``rho``; disk masses are ``pi rho R_i^2``.
     dimension : int
         Spatial dimension (only 2).
+    friction : float
+        Coulomb friction coefficient mu of the contacts (0: frictionless, the paper's
+        model).
+    restitution : float
+        Normal coefficient of restitution e of a collision, in (0, 1] (1: elastic, the
+        paper's model).
+        Both are left out of :meth:`to_dict` (and so of the run id) at their defaults,
+        so the runs of the paper's model keep their ids.  Away from them the contacts
+        are those of LAMMPS's ``granular`` pair style (:attr:`granular`,
+        :mod:`wetgran.params.contact`).
     """
 
     SECTION: ClassVar[str] = "model"
+    _CONTACT: ClassVar[dict[str, float]] = {"friction": 0.0, "restitution": 1.0}
 
     C: float = param(300.0, lo=0.0, example="300",
                      why="the hardness C of the soft-core repulsion (Eq. 3b) must be positive")
@@ -59,12 +70,39 @@ class ModelParams(Section):
                            why="the mass per area must be positive")
     dimension: int = param(2, choices=(2,), example="2",
                            why="only two-dimensional disks are implemented")
+    friction: float = param(0.0, lo=0.0, lo_open=False, example="0.3",
+                            why="the Coulomb friction coefficient mu must be non-negative "
+                                "(0: frictionless disks)")
+    restitution: float = param(1.0, lo=0.0, hi=1.0, hi_open=False, example="0.9",
+                               why="the coefficient of restitution e must lie in (0, 1] "
+                                   "(1: elastic collisions)")
 
     def _validate_relations(self) -> None:
         if self.eps > 0 and self.Fc == 0:
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
                               f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
                               "rupture)", example="1.0 (or --eps 0 for dry disks)")
+        if self.granular and self.Fc == 0:
+            raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
+                              f"is zero with friction = {self.friction!r}, restitution = "
+                              f"{self.restitution!r}",
+                              why="the Hertz stiffness of the granular contacts is matched "
+                                  "to Eq. 3 at the force Fc, which must be positive",
+                              example="1.0")
+
+    @property
+    def granular(self) -> bool:
+        """Whether the contacts are LAMMPS's ``granular`` ones (friction > 0 or restitution
+        < 1) instead of the frictionless, elastic repulsion of Eq. 3."""
+        return any(getattr(self, name) != value for name, value in self._CONTACT.items())
+
+    def to_dict(self) -> dict[str, Any]:
+        """As for every section, without ``friction`` and ``restitution`` at their defaults."""
+        d = super().to_dict()
+        for name, value in self._CONTACT.items():
+            if d[name] == value:
+                del d[name]
+        return d
 
     @property
     def radii(self) -> tuple[float, float]:
