@@ -36,6 +36,7 @@ from ..params import GuardParams, ModelParams, RunParams
 from .series import RateSeries, Violation
 
 __all__ = [
+    "DRIFT_OFF",
     "GUARD_COLUMNS",
     "INSTABILITY_ERRORS",
     "RATE_CHECKS",
@@ -66,6 +67,12 @@ other LAMMPS error is a bug or bad input and is raised."""
 
 RateCheck = Callable[[RateSeries, RunParams], str | None]
 """A check on the complete samples of one rate: the reason of a failure, or None."""
+
+DRIFT_OFF = 1.0e300
+"""The drift bound of a run with granular contacts: no bound.  Their friction and
+damping dissipate energy that the guard's balance (energies, rupture dissipation and
+shear work, inside LAMMPS) does not hold; the energy balance of the analysis counts
+it (:mod:`wetgran.simulate.contact`)."""
 
 RATE_CHECKS: tuple[RateCheck, ...] = ()
 """Rate checks applied by default after every rate (the energy balance plugs in here)."""

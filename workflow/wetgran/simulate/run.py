@@ -43,14 +43,17 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..decks import SERIES_COLUMNS, deck_path, read_columns, set_variables
 from ..engine import launch
-from ..params import GuardParams, RunParams
+from ..params import GuardParams, RunParams, granular_contact
+from .contact import ContactPower
 from .guard import (
+    DRIFT_OFF,
     RATE_CHECKS,
     RateCheck,
     apply_rate_checks,
@@ -70,9 +73,15 @@ ProgressCallback = Callable[[int, int, float], None]
 
 
 def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
-    """Variables of ``shear_setup.lmp`` for a run."""
+    """Variables of ``shear_setup.lmp`` for a run.
+
+    A model with friction or restitution adds those of its granular contacts
+    (:meth:`wetgran.params.GranularContact.variables`) and ``contact_every``, the
+    sample interval, at which :class:`~wetgran.simulate.contact.ContactPower`
+    measures their dissipation.
+    """
     m, integ = params.model, params.integration
-    return {
+    variables: dict[str, object] = {
         "datafile": str(datafile),
         "C": m.C,
         "exponent": m.exponent,
@@ -82,6 +91,10 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
         "skin": integ.skin,
         "integrator": integ.integrator,
     }
+    if m.granular:
+        variables |= {**granular_contact(m).variables(),
+                      "contact_every": params.ladder.sample_every}
+    return variables
 
 
 def _concat(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -149,6 +162,8 @@ def run_ladder(
         A LAMMPS error that does not mean an unstable run (bad input, a bug).
     """
     guard = guard or GuardParams()
+    if params.model.granular:  # friction and damping are not in the guard's energy
+        guard = replace(guard, guard_drift=DRIFT_OFF)
     n_rates = len(params.ladder.rates)
     if restart is None and first_rung != 0:
         raise ValueError(f"first_rung = {first_rung!r} needs the restart state of the rungs "
@@ -194,6 +209,7 @@ def run_ladder(
     try:
         set_variables(lmp, variables)
         lmp.command(f"include {deck_path('shear_setup.lmp')}")
+        contacts = ContactPower(lmp, m) if m.granular else None
         n_atoms = int(lmp.get_natoms())
         prev = ladder.rates[first_rung - 1] if first_rung else 0.0
         for k in range(first_rung, n_rates):
@@ -227,6 +243,8 @@ def run_ladder(
                     # a time step per rung only when it scales with the rate
                     "rung_dt": dt if integ.dt_rate > 0.0 else 0.0,
                 })
+                if contacts is not None:
+                    contacts.rate = rate
                 try:
                     lmp.command(f"include {deck_path('shear_rate.lmp')}")
                 except Exception as exc:  # the lammps module raises plain Exception
@@ -241,6 +259,8 @@ def run_ladder(
                 if failure is None and step < end:
                     failure = Violation("guard", "a run guard stopped the run", step, rate)
                 data = read_columns(out, SERIES_COLUMNS)
+                if contacts is not None:
+                    data |= contacts.columns(data["step"])
                 # drop the sample at the first step: it belongs to the previous run
                 chunks.append({key: val[1:] for key, val in data.items()})
                 guards.append(rows)
