@@ -43,6 +43,22 @@ statistical error does not contain: at the default time step the energy drift of
 NVE is 4.4e-6 per particle per tau (``benchmarks/bench_timestep.py``), about 3 % of
 the injected power at the slowest rate of the ``quick`` ladder.
 
+Friction and damping
+--------------------
+With granular contacts (``friction > 0`` or ``restitution < 1``) collisions are no
+longer elastic, and ``D`` counts the friction and damping dissipation as measured
+quantities (:mod:`wetgran.simulate.contact`), not as what is left over: the series
+then hold the friction and damping powers at every sample (``friction_power``,
+``damping_power``), integrated over the window like the shear power, and the
+energies of the contacts (``normal_energy`` of the Hertz springs,
+``tangential_energy`` of the tangential springs) and of the rotations
+(``rotational_ke``).  The friction dissipation is the integral of its power less the
+change of the tangential spring energy (the work that went into the springs); the
+Hertz and rotational energies enter ``Delta U``:
+
+.. math:: R = \frac{W}{D_\mathrm{rupture} + D_\mathrm{friction} + D_\mathrm{damping}
+          + \Delta U} = 1 .
+
 Older results
 -------------
 Runs stored before the ``pe`` and ``ke`` columns existed have no ``Delta U`` term,
@@ -63,6 +79,7 @@ from numpy.typing import ArrayLike
 
 from ..flags import energy_imbalance as imbalance_flag
 from ..reduce.stress import seed_average
+from ..simulate.contact import CONTACT_COLUMNS
 from .timeseries import MIN_SAMPLES, block_average
 
 __all__ = [
@@ -113,6 +130,12 @@ class EnergyBalance:
         What the series lacked: :data:`NO_DELTA_U` (left out), :data:`NO_DISSIPATED`
         (``D`` from ``eps`` times the rupture count, without the overshoot beyond
         ``s_c`` at rupture).  Empty for a complete balance.
+    friction, damping : float
+        Energy dissipated by the friction and by the normal damping of granular
+        contacts in the window (0 without them); ``dissipated`` is the rupture
+        dissipation alone.
+    contacts : bool
+        Whether the series held the measured dissipation of granular contacts.
     """
 
     ratio: float
@@ -122,6 +145,9 @@ class EnergyBalance:
     delta_u: float
     duration: float
     missing: tuple[str, ...] = ()
+    friction: float = 0.0
+    damping: float = 0.0
+    contacts: bool = False
 
 
 def _column(data: Mapping[str, ArrayLike], name: str, n: int) -> np.ndarray:
@@ -141,7 +167,8 @@ def energy_balance(data: Mapping[str, ArrayLike], *, rate: float, area: float,
         Series of the window, equally spaced by ``sample_dt``: ``Sxy`` (per area,
         pressure sign convention) and ``dissipated`` (cumulative, whole box), or
         ``ruptured`` (cumulative count) with ``eps``; optionally ``pe`` and ``ke``
-        (whole box) for ``Delta U``.
+        (whole box) for ``Delta U``, and the
+        :data:`~wetgran.simulate.contact.CONTACT_COLUMNS` of granular contacts.
     rate
         Shear rate of the window (1/tau), > 0.
     area
@@ -192,15 +219,30 @@ def energy_balance(data: Mapping[str, ArrayLike], *, rate: float, area: float,
     power = -rate * area * sxy
     p = 0.5 * (power[1:] + power[:-1])          # trapezoid: power of each interval
     d = np.diff(cumulative) / sample_dt          # dissipation rate of each interval
+    contacts = all(name in data for name in CONTACT_COLUMNS)
+    d_fric = d_damp = np.zeros(n - 1)
+    if contacts:
+        # friction and damping, measured: their powers of each interval, less the
+        # work stored in the tangential springs; the contacts' and rotations' energies
+        friction_power = _column(data, "friction_power", n)
+        damping_power = _column(data, "damping_power", n)
+        d_fric = (0.5 * (friction_power[1:] + friction_power[:-1])
+                  - np.diff(_column(data, "tangential_energy", n)) / sample_dt)
+        d_damp = 0.5 * (damping_power[1:] + damping_power[:-1])
+        energy = energy + _column(data, "normal_energy", n) + _column(data, "rotational_ke", n)
     u = np.diff(energy) / sample_dt              # energy change rate of each interval
     duration = (n - 1) * sample_dt
     work = float(p.sum() * sample_dt)
     dissipated = float(cumulative[-1] - cumulative[0])
+    friction = float(d_fric.sum() * sample_dt)
+    damping = float(d_damp.sum() * sample_dt)
     delta_u = float(energy[-1] - energy[0])
-    out = dissipated + delta_u
+    out = dissipated + friction + damping + delta_u
+    d = d + d_fric + d_damp
     if out == 0.0:
         nan = float("nan")
-        return EnergyBalance(nan, nan, work, dissipated, delta_u, duration, tuple(missing))
+        return EnergyBalance(nan, nan, work, dissipated, delta_u, duration, tuple(missing),
+                             friction, damping, contacts)
     ratio = work / out
     if p.size < MIN_SAMPLES:  # too short for blocking: a ratio without an error
         error = math.nan
@@ -211,7 +253,7 @@ def energy_balance(data: Mapping[str, ArrayLike], *, rate: float, area: float,
         ends = abs(ratio - 1.0) * math.sqrt(2.0 * float(np.var(energy)))
         error = math.hypot(blocked, ends) / abs(out)
     return EnergyBalance(ratio, float(error), work, dissipated, delta_u, duration,
-                         tuple(missing))
+                         tuple(missing), friction, damping, contacts)
 
 
 def imbalanced(ratio: float, error: float) -> bool:

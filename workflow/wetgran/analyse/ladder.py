@@ -23,14 +23,19 @@ from ..simulate.series import LadderRun, RateSeries
 from .balance import EnergyBalance, energy_balance
 from .timeseries import StationaryAverages, StationaryResult, block_average
 
-__all__ = ["AVERAGED", "BALANCE_KEYS", "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary",
-           "StationaryWindow", "drift_z", "rung_converged", "rung_errors", "stationary_window"]
+__all__ = ["AVERAGED", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT", "LadderAnalysis",
+           "LadderSummary", "StationaryWindow", "drift_z", "rung_converged", "rung_errors",
+           "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
                 "duration": "energy_duration"}
 """Fields of :class:`~wetgran.analyse.balance.EnergyBalance` and their arrays in the ``summary/``
 group; ``energy_missing`` holds the missing terms (comma-separated, empty if none)."""
+
+CONTACT_KEYS = {"friction": "energy_friction", "damping": "energy_damping"}
+"""The friction and damping dissipation of a run with granular contacts and their
+arrays in the ``summary/`` group (only in such a run's summary)."""
 
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
@@ -101,6 +106,9 @@ class LadderSummary:
         if self.balance:
             for name, key in BALANCE_KEYS.items():
                 tree[key] = np.array([getattr(b, name) for b in self.balance])
+            if any(b.contacts for b in self.balance):
+                for name, key in CONTACT_KEYS.items():
+                    tree[key] = np.array([getattr(b, name) for b in self.balance])
             missing = sorted({m for b in self.balance for m in b.missing})
             tree["energy_missing"] = ",".join(missing)
         return tree

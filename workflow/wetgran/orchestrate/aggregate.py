@@ -21,7 +21,7 @@ import numpy as np
 
 from ..analyse.balance import NO_SERIES, combine_seeds, energy_balance
 from ..analyse.banding import point_banding
-from ..analyse.ladder import BALANCE_KEYS, DRIFT_LIMIT
+from ..analyse.ladder import BALANCE_KEYS, CONTACT_KEYS, DRIFT_LIMIT
 from ..constants import PHI_SHEAR_BANDS
 from ..flags import (
     ABOVE_ONSET,
@@ -48,7 +48,8 @@ from ..results.schema import CURVES, AboveOnset, ComponentFit, Measurement, Stat
 from ..simulate.series import Violation
 from ..storage import ResultsFile
 
-__all__ = ["MIN_RATES_ABOVE_ONSET", "above_onset", "aggregate", "component_offsets", "run_balance"]
+__all__ = ["MIN_RATES_ABOVE_ONSET", "above_onset", "aggregate", "component_offsets",
+           "dissipation_powers", "run_balance"]
 
 MIN_RATES_ABOVE_ONSET = 3
 """Fewest rates above the banding onset for :func:`above_onset` to fit offsets."""
@@ -84,6 +85,24 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
         errors.append(b.error)
         missing_terms.update(b.missing)
     return np.array(ratios), np.array(errors), tuple(sorted(missing_terms))
+
+
+def dissipation_powers(summaries: Sequence[Mapping[str, Any]]) -> dict[str, list[float]]:
+    """Seed means of the shear power and of the rupture, friction and damping
+    dissipation rates per rate (energy over the balance window's duration, whole box),
+    for runs with granular contacts; empty for others (their summaries hold no
+    ``energy_friction``)."""
+    if not summaries or not all(CONTACT_KEYS["friction"] in s for s in summaries):
+        return {}
+    terms = {"shear": BALANCE_KEYS["work"], "rupture": BALANCE_KEYS["dissipated"],
+             "friction": CONTACT_KEYS["friction"], "damping": CONTACT_KEYS["damping"]}
+    out = {}
+    for name, key in terms.items():
+        rates = [np.asarray(s[key], dtype=float) / np.asarray(s[BALANCE_KEYS["duration"]],
+                                                              dtype=float)
+                 for s in summaries]
+        out[name] = [float(v) for v in np.mean(rates, axis=0)]
+    return out
 
 
 def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile, *,
@@ -193,6 +212,9 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         "rupture_rate": [float(np.mean([s["summary"]["rupture_rate"][k] for s in stored]))
                          for k in range(rates.size)],
     }
+    powers = dissipation_powers([s["summary"] for s in stored if s.get("status") != "failed"])
+    if powers:
+        extra["dissipation_power"] = powers
     return Measurement(point=point, run_ids=tuple(p.run_id for p in runs),
                        seeds=tuple(p.system.seed for p in runs), rates=rates, curves=curves,
                        fits={c: ComponentFit.of_fit(c, f, offsets[c]) for c, f in fits.items()},

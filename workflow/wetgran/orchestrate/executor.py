@@ -22,6 +22,7 @@ import numpy as np
 from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX
 from ..analyse.ladder import LadderAnalysis, rung_converged
 from ..params import GuardParams, RunParams
+from ..simulate.contact import CONTACT_COLUMNS
 from ..simulate.run import run_ladder
 from ..simulate.series import LadderRun
 from ..storage import ResultsFile
@@ -90,12 +91,14 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
 
 RAW_SERIES = ("strain", "Sxx", "Syy", "Sxy", "T_G", "bridges", "ruptured", "dissipated", "pe",
               "ke")
-"""Time series stored per rate."""
+"""Time series stored per rate (and :data:`wetgran.simulate.contact.CONTACT_COLUMNS` in a run
+with granular contacts)."""
 
 
 def _raw_series(rs: Any) -> dict[str, Any]:
     """Stored time series of one rate, with the largest overlap and drift its guard recorded."""
     out: dict[str, Any] = {name: rs.data[name] for name in RAW_SERIES}
+    out |= {name: rs.data[name] for name in CONTACT_COLUMNS if name in rs.data}
     rows = rs.guard
     if rows and len(rows["step"]):
         out["guard_max_overlap"] = float(np.max(rows["max_overlap"]))

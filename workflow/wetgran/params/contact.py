@@ -78,10 +78,6 @@ class GranularContact:
         return {"contact": "granular", "kn": self.kn, "kt": self.kt,
                 "friction": self.friction, "restitution": self.restitution}
 
-    def normal_force(self, delta: float, r_pair: float) -> float:
-        """Elastic normal force :math:`k_n \\sqrt{R_{ij} \\delta}\\,\\delta` at overlap ``delta``."""
-        return self.kn * math.sqrt(r_pair * delta) * delta
-
 
 def granular_contact(model: ModelParams) -> GranularContact:
     """The granular contacts of ``model`` (which must have :attr:`ModelParams.granular`).

@@ -27,8 +27,12 @@ velocities :math:`\omega_i, \omega_j` and lever arms :math:`d = R - \delta/2`:
 Each call records the sums over the contacts, the elastic Hertz energy
 :math:`\sum \tfrac{2}{5} k_n \sqrt{R_{ij}}\,\delta^{5/2}` (the ``granular`` style adds
 none to ``pe``) and the rotational kinetic energy :math:`\sum m R^2 \omega^2 / 4`, as
-the columns :data:`CONTACT_COLUMNS` of the step.  The velocities are those the forces
-were computed with (half a step behind the positions in velocity Verlet); the
+the columns :data:`CONTACT_COLUMNS` of the step.  The callback runs after the forces
+are computed, when velocity Verlet holds the velocities half a step behind the
+positions; it advances them by the half-kick still to come (``fix nve/sphere disc``:
+:math:`\omega` by :math:`\tau\,dt / (m R^2)`), so that the powers are those of
+the step, the mean of the half steps before and after it (a power taken half a step
+early overcounts the work of the springs by :math:`dt\,F^2 / (2 m)`).  The
 energy balance (:mod:`wetgran.analyse.balance`) integrates the powers over a rung as
 it integrates the shear power.
 """
@@ -143,7 +147,13 @@ class ContactPower:
         lmp = self._lmp
         try:
             atoms = {name: np.array(lmp.numpy.extract_atom(name)[:nlocal])
-                     for name in ("id", "x", "v", "omega", "radius", "rmass")}
+                     for name in ("id", "x", "v", "omega", "radius", "rmass", "f", "torque")}
+            # the velocities at the step, as the second half-kick will set them
+            half = 0.5 * float(lmp.extract_global("dt"))
+            mass = atoms["rmass"][:, None]
+            atoms["v"] = atoms["v"] + half * atoms["f"] / mass
+            atoms["omega"] = atoms["omega"] + half * atoms["torque"] / (
+                0.5 * mass * atoms["radius"][:, None] ** 2)
             pairs, ids = self._local("contact_pairs", 10), self._local("contact_ids", 2)
             self.rows[int(step)] = contact_sums(self._model, self.rate, pairs, ids, atoms)
         except Exception as exc:  # LAMMPS ignores a callback's exception: keep it
