@@ -76,7 +76,7 @@ def test_a_sliding_pair_dissipates_its_tangential_energy(mu: float, tmp_path: Pa
     """Sliding at the contact speed u0 under the bridge's load Fc, friction dissipates
     m_t u0^2 / 2, m_t = 1 / (2/m + 2 R^2/I) = m/6 for two equal disks, until they roll."""
     model = ModelParams(friction=mu)
-    u0, dt = 0.1, 1e-5
+    u0, dt = 0.1, 1e-4  # a time step coarse enough to see a power half a step off
     # at the overlap delta_c the Hertz force of two mean disks balances the bridge's Fc
     rows, _ = _run_pair(model, tmp_path, -matched_overlap(model), (0.0, u0 / 2), 20000, dt)
     friction = _integral(rows, "friction_power", dt)

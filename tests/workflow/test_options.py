@@ -56,7 +56,7 @@ VALUES: dict[str, Any] = {
     "transient_strain": 0.25, "C": 150.123456789, "exponent": 1.5, "dt": 0.0005,
     "skin": 0.25, "dt_rate": 0.01, "dt_exponent": 1.0, "integrator": "gear",
     "guard_sample": 0.05, "guard_every": 0.2, "guard_trace": 2.0, "guard_overlap": 0.04,
-    "guard_drift": 0.02, "guard_window": 5.0, "seeds": 4,
+    "guard_drift": 0.02, "guard_window": 5.0, "seeds": 4, "friction": 0.3, "restitution": 0.9,
 }
 """A value other than the default of every option that sets a parameter or a fixed
 setting of the target mode."""
@@ -235,3 +235,19 @@ def test_target_option_to_plan_to_command_and_back(given: dict[str, Any],
     assert inputs is not None and set(inputs) == set(PLAN_INPUTS)
     assert canonical_json(inputs) == canonical_json({**plan_inputs(opts), "error_model": None})
     assert plan_from((POINT["phi"], POINT["eps"]), inputs, error_model).to_dict() == p.to_dict()
+
+
+@pytest.mark.parametrize(("given", "refused"), [({"friction": 0.3}, True),
+                                                ({"restitution": 0.9}, True),
+                                                ({"friction": 0.0, "restitution": 1.0}, False)])
+def test_target_mode_refuses_granular_contacts(given: dict[str, Any], refused: bool) -> None:
+    """The error model knows the paper's contacts only; their defaults pass."""
+    from wetgran.options import CLIError, target_mode
+
+    opts = {**POINT, "target_error": 0.05, **given}
+    if refused:
+        with pytest.raises(CLIError, match=r"--(friction|restitution) is not supported with "
+                                           r"--target-error"):
+            target_mode(opts)
+    else:
+        assert target_mode(opts)

@@ -87,7 +87,8 @@ def test_run_id_independent_of_order_and_spelling() -> None:
 # One changed (valid) value for every field of every section.
 CHANGES = {
     "model": {"C": 2000.0, "exponent": 1.0, "Fc": 2.0, "eps": 0.05, "size_ratio": 1.2,
-              "mean_diameter": 1.1, "density": 2.0, "dimension": None},
+              "mean_diameter": 1.1, "density": 2.0, "dimension": None, "friction": 0.3,
+              "restitution": 0.9},
     "system": {"phi": 0.7, "length": 30.0, "seed": 2},
     "integration": {"integrator": "gear", "dt": 5e-4, "skin": 0.2, "dt_rate": 0.02,
                     "dt_exponent": None},
@@ -405,3 +406,62 @@ def test_unknown_preset() -> None:
     with pytest.raises(ValueError, match=r"^unknown preset 'fast'; allowed: quick, standard, "
                        r"paper$"):
         preset("fast")
+
+
+# --------------------------------------------------------------- friction and restitution
+
+
+@pytest.mark.parametrize("contact", [{}, {"friction": 0.0}, {"restitution": 1.0},
+                                     {"friction": 0, "restitution": 1}])
+def test_the_paper_contacts_keep_their_run_id(contact: dict) -> None:
+    """friction 0 and restitution 1, given or not, leave the stored id unchanged."""
+    model = ModelParams(**contact)
+    assert not model.granular
+    assert "friction" not in model.to_dict() and "restitution" not in model.to_dict()
+    assert make_run(model=model).run_id == "54bb0e435db14e0b"
+
+
+@pytest.mark.parametrize(("contact", "key"), [({"friction": 0.3}, "friction"),
+                                              ({"restitution": 0.9}, "restitution")])
+def test_friction_or_restitution_enters_the_run_id(contact: dict, key: str) -> None:
+    model = ModelParams(**contact)
+    assert model.granular and model.to_dict()[key] == contact[key]
+    run = make_run(model=model)
+    assert run.run_id != "54bb0e435db14e0b"
+    assert RunParams.from_dict(run.to_dict()) == run
+
+
+@pytest.mark.parametrize(("contact", "match"), [
+    ({"friction": -0.1}, r"friction = -0\.1 is outside \[0, inf\).*--friction 0\.3"),
+    ({"restitution": 0.0}, r"restitution = 0\.0 is outside \(0, 1\].*--restitution 0\.9"),
+    ({"restitution": 1.5}, r"restitution = 1\.5 is outside \(0, 1\]"),
+    ({"friction": 0.3, "Fc": 0.0, "eps": 0.0}, r"Fc = 0\.0 is zero with friction = 0\.3"),
+])
+def test_bad_contact_parameters_are_refused(contact: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        ModelParams(**contact)
+
+
+@pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8}])
+def test_gear_is_refused_with_granular_contacts(contact: dict) -> None:
+    """fix nve/gear has no rotations: the run names the integrator, the value and the fix."""
+    with pytest.raises(ValueError, match=r"integrator = 'gear' does not take friction.*"
+                                         r"fix nve/gear has no rotational.*--integrator verlet"):
+        make_run(model=ModelParams(**contact),
+                 integration=IntegrationParams(integrator="gear"))
+    assert make_run(model=ModelParams(**contact)).integration.integrator == "verlet"
+
+
+def test_the_hertz_stiffness_matches_eq3_at_fc() -> None:
+    """At the matched overlap both laws give Fc for two mean disks; at n = 3/2 k_n = C."""
+    from wetgran.params import granular_contact, matched_overlap
+
+    model = ModelParams(friction=0.3)
+    delta, r_pair = matched_overlap(model), model.mean_diameter / 4
+    contact = granular_contact(model)
+    assert model.C * math.sqrt(r_pair) * delta**model.exponent == pytest.approx(model.Fc)
+    assert contact.kn * math.sqrt(r_pair) * delta**1.5 == pytest.approx(model.Fc)
+    assert contact.kt == pytest.approx(model.Fc / delta)
+    assert granular_contact(ModelParams(friction=0.3, exponent=1.5)).kn == pytest.approx(300.0)
+    with pytest.raises(ValueError, match="friction = 0 and restitution = 1"):
+        granular_contact(ModelParams())
