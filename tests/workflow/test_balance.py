@@ -175,3 +175,29 @@ def test_combine_seeds_leaves_out_undefined_ratios() -> None:
     assert out[0].ratio == pytest.approx(1.0) and out[0].error == pytest.approx(0.02)
     with pytest.raises(ValueError, match=r"must both be \(n_seeds, 1\)"):
         combine_seeds([0.05], [[1.0, 1.0]], [[0.1, 0.1]])
+
+
+def test_friction_and_damping_are_counted_as_measured() -> None:
+    """Shear power 2 against friction power 1.5, of which 0.25 fills the tangential
+    springs, and damping 0.5: the friction dissipates 1.25, and R = 2 / 1.75 until the
+    Hertz energy that takes the remaining 0.25 is counted in Delta U."""
+    from wetgran.analyse.balance import energy_balance as balance
+
+    n, dt, rate, area = 201, 0.1, 0.5, 4.0
+    t = np.arange(n) * dt
+    data = {"Sxy": np.full(n, -1.0), "dissipated": np.zeros(n), "pe": np.zeros(n),
+            "ke": np.zeros(n), "friction_power": np.full(n, 1.5),
+            "damping_power": np.full(n, 0.5), "normal_energy": np.zeros(n),
+            "tangential_energy": 0.25 * t, "rotational_ke": np.zeros(n)}
+    b = balance(data, rate=rate, area=area, sample_dt=dt)
+    duration = (n - 1) * dt
+    assert b.contacts and b.work == pytest.approx(2.0 * duration)
+    assert b.friction == pytest.approx(1.25 * duration)
+    assert b.damping == pytest.approx(0.5 * duration)
+    assert b.ratio == pytest.approx(2.0 / 1.75)
+    # the stored Hertz energy rising at 0.25 closes it
+    b = balance({**data, "normal_energy": 0.25 * t}, rate=rate, area=area, sample_dt=dt)
+    assert b.ratio == pytest.approx(1.0) and b.delta_u == pytest.approx(0.25 * duration)
+    # without the contact series: the paper's balance, no friction or damping
+    plain = {k: v for k, v in data.items() if k in ("Sxy", "dissipated", "pe", "ke")}
+    assert not balance(plain, rate=rate, area=area, sample_dt=dt).contacts
