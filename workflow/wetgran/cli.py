@@ -12,10 +12,12 @@ prints the plan and exits 0 without running.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +84,8 @@ def _measure_like(opts: dict[str, Any], phis: Sequence[float], epss: Sequence[fl
                     dask_scheduler=opts.get("dask_scheduler"),
                     dump_frames=int(opts.get("dump_frames", 20)),
                     progress=_progress(bool(opts.get("quiet"))), guard=guard,
-                    retry_failed=bool(opts.get("retry_failed")))
+                    retry_failed=bool(opts.get("retry_failed")),
+                    ranks_per_run=int(opts.get("ranks_per_run", 1)))
     if opts.get("figures"):
         from .report import make_report
 
@@ -103,7 +106,8 @@ def _cmd_target(opts: dict[str, Any], command: str, phis: Sequence[float],
     out.parent.mkdir(parents=True, exist_ok=True)
     results = sweep_to_target([], out, opts["target_error"], plans=plans, jobs=jobs,
                               progress=_progress(bool(opts.get("quiet"))), guard=guard_params(opts),
-                              dump_frames=int(opts.get("dump_frames", 20)))
+                              dump_frames=int(opts.get("dump_frames", 20)),
+                              ranks_per_run=int(opts.get("ranks_per_run", 1)))
     if opts.get("figures"):
         from .report import make_report
 
@@ -406,12 +410,36 @@ COMMANDS = {"measure": _cmd_measure, "sweep": _cmd_sweep, "report": _cmd_report,
             "deck": _cmd_deck, "export": _cmd_export, "calibrate": _cmd_calibrate}
 
 
+@contextlib.contextmanager
+def _one_line_warnings(command: str) -> Iterator[None]:
+    """Show an :class:`~wetgran.orchestrate.executor.OversubscribedWarning` as one line
+    ``wetgran <command>: warning: ...`` on stderr (other warnings as Python shows them)."""
+    shown = warnings.showwarning
+    if command not in ("measure", "sweep"):
+        yield
+        return
+    from .orchestrate.executor import OversubscribedWarning
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, OversubscribedWarning):
+            print(f"wetgran {command}: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wetgran`` command; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with _one_line_warnings(args.command):
+            return COMMANDS[args.command](args)
     except KeyboardInterrupt:
         print("wetgran: interrupted; finished runs are kept in the results file", file=sys.stderr)
         return 130

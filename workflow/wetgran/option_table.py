@@ -204,6 +204,9 @@ OPTIONS: tuple[Option, ...] = (
            "only and reports the model and finite-size errors beside it", kind="choice",
            choices=("count", "report"), target="needs"),
     Option("jobs", _EXECUTION, "parallel runs (default 1)", kind="positive_int"),
+    Option("ranks_per_run", _EXECUTION, "MPI ranks of each run (default 1: one serial LAMMPS "
+           "per run); R > 1 runs each run under 'mpiexec -n R' of the MPI of the lammps "
+           "wheel; jobs x R should not exceed the cores", kind="positive_int", metavar="R"),
     Option("dask_scheduler", _EXECUTION, "send runs to an existing Dask distributed scheduler",
            kind="text", metavar="ADDRESS", target="refuses"),
     Option("dump_frames", _OUTPUT, "trajectory frames per rate for the velocity profile "

@@ -420,7 +420,7 @@ def target_plans(opts: dict[str, Any], phis: Sequence[float],
                  ) -> list[Plan]:
     """The :class:`wetgran.target.Plan` of every point of target-mode options ``opts``
     (the merged options of ``measure`` or ``sweep``): :func:`plan_from` of
-    :func:`plan_inputs`.
+    :func:`plan_inputs`, with the ``ranks_per_run`` of ``opts`` (for the wall time).
 
     ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
     the one ``opts`` names."""
@@ -428,7 +428,9 @@ def target_plans(opts: dict[str, Any], phis: Sequence[float],
 
     inputs = plan_inputs(opts)
     em = error_model if error_model is not None else load_error_model(inputs["error_model"])
-    return [plan_from((phi, eps), inputs, em) for phi in phis for eps in epss]
+    ranks = int(opts.get("ranks_per_run", 1))
+    return [replace(plan_from((phi, eps), inputs, em), ranks_per_run=ranks)
+            for phi in phis for eps in epss]
 
 
 def target_options(command: str) -> dict[str, Any]:

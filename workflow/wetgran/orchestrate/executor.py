@@ -8,6 +8,7 @@ moment it arrives.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -22,12 +23,20 @@ import numpy as np
 from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX
 from ..analyse.ladder import LadderAnalysis, rung_converged
 from ..params import GuardParams, RunParams
-from ..simulate.run import run_ladder
 from ..simulate.series import LadderRun
+from ..simulate.worker import check_ranks, run_on_ranks
 from ..storage import ResultsFile
 from ..versions import versions
 
-__all__ = ["DASK_CONNECT_TIMEOUT", "RAW_SERIES", "RunTask", "compute_tasks", "execute_run"]
+__all__ = [
+    "DASK_CONNECT_TIMEOUT",
+    "RAW_SERIES",
+    "OversubscribedWarning",
+    "RunTask",
+    "compute_tasks",
+    "execute_run",
+    "oversubscription",
+]
 
 DASK_CONNECT_TIMEOUT = 30.0
 """Seconds to wait for a Dask scheduler before giving up."""
@@ -36,7 +45,7 @@ DASK_CONNECT_TIMEOUT = 30.0
 def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
                 on_rate: Callable[[int, int, float], None] | None = None,
                 guard_dict: dict[str, Any] | None = None, state: bytes | None = None,
-                first_rung: int = 0) -> dict[str, Any]:
+                first_rung: int = 0, *, ranks: int = 1) -> dict[str, Any]:
     """Run one ladder and reduce it; the unit of work sent to a worker.
 
     Takes and returns plain data so that it can cross process boundaries.
@@ -45,7 +54,9 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
     rungs), only rungs ``first_rung, ...`` are run, from that state
     (:func:`~wetgran.simulate.run.run_ladder`); the result then holds those rungs only
     (series numbered from ``first_rung``), for
-    :func:`~wetgran.orchestrate.measure.extend_runs` to join.
+    :func:`~wetgran.orchestrate.measure.extend_runs` to join.  With ``ranks`` > 1 the
+    ladder runs on that many MPI ranks (:func:`wetgran.simulate.worker.run_on_ranks`);
+    the analysis runs here.
 
     Returns
     -------
@@ -54,7 +65,8 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         :meth:`~wetgran.storage.ResultsFile.add_run`; ``data["status"]`` is
         ``"finished"``, or ``"failed"`` for a run stopped by a run guard (then
         ``data["failure"]`` holds the violation and nothing is analysed).
-        A finished run carries its final state as ``data["state"]`` (uint8).
+        A finished run carries its final state as ``data["state"]`` (uint8);
+        ``data["ranks"]`` is the number of MPI ranks the run ran on.
     """
     params = RunParams.from_dict(params_dict)
     guard = GuardParams.from_dict(guard_dict or {})
@@ -64,9 +76,9 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         shortest = min(params.ladder.steps_at(r, dt_at(r)) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
-        run = run_ladder(params, Path(tmp), dump_every=dump_every, progress=on_rate,
-                         guard=guard, restart=state, first_rung=first_rung,
-                         rung_done=rung_converged)
+        run = run_on_ranks(ranks, params, Path(tmp), dump_every=dump_every, progress=on_rate,
+                           guard=guard, restart=state, first_rung=first_rung,
+                           rung_done=rung_converged)
         if run.failure is not None:
             return _failed_run(run)
         summary = LadderAnalysis(run).run()
@@ -79,7 +91,7 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         for k, rs in enumerate(run.series)
     }
     data = {"status": "finished", "guard": guard.to_dict(), "n_atoms": run.n_atoms,
-            "wall_time": run.wall_time, "cpu_time": run.cpu_time,
+            "wall_time": run.wall_time, "cpu_time": run.cpu_time, "ranks": run.ranks,
             "phi_realised": params.realised_phi,
             "summary": summary.to_tree(), "series": series,
             "state": np.frombuffer(run.state or b"", dtype=np.uint8)}
@@ -111,7 +123,7 @@ def _failed_run(run: LadderRun) -> dict[str, Any]:
               for k, rs in enumerate(run.series)}
     data = {"status": "failed", "failure": run.failure.to_dict(), "guard": run.guard.to_dict(),
             "n_atoms": run.n_atoms, "wall_time": run.wall_time, "cpu_time": run.cpu_time,
-            "phi_realised": params.realised_phi, "series": series}
+            "ranks": run.ranks, "phi_realised": params.realised_phi, "series": series}
     return {"run_id": params.run_id, "params": params.to_dict(), "data": data}
 
 
@@ -145,6 +157,21 @@ def _profiles(run: Any) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------- the pool
+
+
+class OversubscribedWarning(UserWarning):
+    """The parallel runs ask for more cores than the machine has."""
+
+
+def oversubscription(jobs: int, ranks: int, cores: int | None = None) -> str | None:
+    """Why ``jobs`` parallel runs of ``ranks`` MPI ranks each overload this machine
+    (``cores``, default ``os.cpu_count()``), or None if they fit."""
+    cores = cores if cores is not None else os.cpu_count() or 1
+    if jobs * ranks <= cores:
+        return None
+    return (f"--jobs {jobs} x --ranks-per-run {ranks} = {jobs * ranks} processes on "
+            f"{cores} cores: the runs share cores and each runs slower; give "
+            "jobs x ranks <= the number of cores")
 
 
 @contextmanager
@@ -192,12 +219,19 @@ class RunTask:
 def compute_tasks(tasks: Sequence[RunTask], results: ResultsFile, *, jobs: int,
              dask_scheduler: str | None, dump_frames: int,
              progress: Callable[[int, int], None] | None, guard_dict: dict[str, Any],
-             overwrite: set[str], total: int, finished: int) -> list[str]:
+             overwrite: set[str], total: int, finished: int, ranks: int = 1) -> list[str]:
     """Run ``tasks`` in-process or on a pool; store each output as it arrives.
 
     ``overwrite`` holds ids that replace a stored run (retries); any other
-    run stored meanwhile by another sweep on the same file is kept.
+    run stored meanwhile by another sweep on the same file is kept.  Each run runs on
+    ``ranks`` MPI ranks (:func:`execute_run`); more local processes than cores
+    (``jobs x ranks``, without Dask) warn with an :class:`OversubscribedWarning`.
     """
+    ranks = check_ranks(ranks)
+    if not dask_scheduler and tasks:
+        why = oversubscription(min(jobs, len(tasks)), ranks)
+        if why is not None:
+            warnings.warn(why, OversubscribedWarning, stacklevel=2)
     vers = versions()
     computed: list[str] = []
     if progress:
@@ -234,10 +268,10 @@ def compute_tasks(tasks: Sequence[RunTask], results: ResultsFile, *, jobs: int,
                         progress(base + k - 1, total)  # the last rate counts when stored
 
                 store(task, execute_run(p.to_dict(), dump_frames, on_rate, guard_dict,
-                                        *task.tail))
+                                        *task.tail, ranks=ranks))
         else:
             futures = {executor.submit(execute_run, t.params.to_dict(), dump_frames, None,
-                                       guard_dict, *t.tail): t for t in tasks}
+                                       guard_dict, *t.tail, ranks=ranks): t for t in tasks}
             for fut in as_completed(futures):
                 store(futures[fut], fut.result())
     return computed

@@ -59,13 +59,17 @@ def run_all(
     progress: Callable[[int, int], None] | None = None,
     guard: GuardParams | None = None,
     retry_failed: bool = False,
+    ranks_per_run: int = 1,
 ) -> list[str]:
     """Run every parameter set not yet in ``results``; store each as it finishes.
 
     A run stopped by a run guard is stored as failed and the others carry on.
     Stored runs are skipped, failed ones too unless ``retry_failed`` (a failed
     run is deterministic: rerunning it with the same parameters and bounds
-    fails again; retry after changing the guard bounds).
+    fails again; retry after changing the guard bounds).  Each run runs on
+    ``ranks_per_run`` MPI ranks (:func:`wetgran.simulate.worker.run_on_ranks`); the
+    number of ranks is no parameter of a run (the run id does not depend on it), so a
+    run stored from any number of ranks counts as done.
 
     Returns
     -------
@@ -82,7 +86,7 @@ def run_all(
     return compute_tasks([RunTask(p) for p in todo.values()], results, jobs=jobs,
                     dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,
                     guard_dict=(guard or GuardParams()).to_dict(), overwrite=failed,
-                    total=total, finished=finished)
+                    total=total, finished=finished, ranks=ranks_per_run)
 
 
 def _strain_run(data: dict[str, Any], params: RunParams) -> np.ndarray:
@@ -134,6 +138,7 @@ def extend_runs(
     strain_per_rate: float | None = None,
     dump_frames: int = 0,
     dask_scheduler: str | None = None,
+    ranks_per_run: int = 1,
 ) -> list[RunParams]:
     """Continue stored runs to lower rates, from their final states.
 
@@ -157,7 +162,7 @@ def extend_runs(
         Lower rates to append, strictly decreasing and below each parent's last rate.
     results
         The results file holding the parents; the children are stored there.
-    jobs, progress, guard, dump_frames, dask_scheduler
+    jobs, progress, guard, dump_frames, dask_scheduler, ranks_per_run
         As for :func:`run_all` (``progress`` counts the new rates).
     strain_per_rate
         (Minimum) strain of the new rungs; default the last rung's of each parent.
@@ -205,7 +210,7 @@ def extend_runs(
     todo = sum(t.units for t in tasks)
     compute_tasks(tasks, results, jobs=jobs, dask_scheduler=dask_scheduler, dump_frames=dump_frames,
              progress=progress, guard_dict=(guard or GuardParams()).to_dict(), overwrite=set(),
-             total=total, finished=total - todo)
+             total=total, finished=total - todo, ranks=ranks_per_run)
     return children
 
 
@@ -238,6 +243,7 @@ def sweep(
     progress: Callable[[int, int], None] | None = None,
     guard: GuardParams | None = None,
     retry_failed: bool = False,
+    ranks_per_run: int = 1,
 ) -> PhaseDiagram:
     """Measure every state point; fit Eqs. 6 and 7 when the points allow it.
 
@@ -245,7 +251,8 @@ def sweep(
     written to ``out`` when it finishes, so an interrupted sweep resumes.
     Every run is checked against the run guards ``guard`` (default bounds);
     a point with a failed run has no yield stress and is left out of the fits
-    (see :func:`run_all` for ``retry_failed``).
+    (see :func:`run_all` for ``retry_failed`` and ``ranks_per_run``, the MPI ranks of
+    each run).
     """
     model = model or ModelParams()
     integration = integration or IntegrationParams()
@@ -254,7 +261,7 @@ def sweep(
     results = ResultsFile(out)
     run_all([p for runs in plan.values() for p in runs], results, jobs=jobs,
             dask_scheduler=dask_scheduler, dump_frames=dump_frames, progress=progress,
-            guard=guard, retry_failed=retry_failed)
+            guard=guard, retry_failed=retry_failed, ranks_per_run=ranks_per_run)
     measurements = []
     for pt, runs in plan.items():
         m = aggregate(pt, runs, results, n_boot=n_boot)

@@ -44,6 +44,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -60,10 +61,10 @@ from .guard import (
     last_check,
     read_guard_file,
 )
-from .packing import build_packing
+from .packing import Packing, build_packing
 from .series import LadderRun, RateSeries, RungRule, Violation
 
-__all__ = ["ProgressCallback", "run_ladder", "setup_variables"]
+__all__ = ["ProgressCallback", "packing_of", "run_ladder", "setup_variables", "sync_ranks"]
 
 ProgressCallback = Callable[[int, int, float], None]
 """Called as ``progress(done_rates, n_rates, rate)`` after each rate."""
@@ -84,6 +85,26 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
     }
 
 
+def packing_of(params: RunParams) -> Packing:
+    """The initial packing of the run ``params`` (built from ``params.system.seed``)."""
+    m, s = params.model, params.system
+    return build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
+                         mean_diameter=m.mean_diameter, density=m.density, C=m.C,
+                         exponent=m.exponent)
+
+
+def sync_ranks(lmp: Any) -> None:
+    """Return on every rank only when all ranks of ``lmp`` got here.
+
+    Rank 0 alone writes the sample and guard files of a rate (and closes them at the
+    end of ``shear_rate.lmp``); every rank reads them to take the same decisions
+    (guards, adaptive rungs), so none may read before rank 0 is done with them.  The
+    immediate evaluation of ``count(all)`` is a collective operation (an
+    ``MPI_Allreduce``) of LAMMPS: no rank leaves it before every rank has entered it.
+    """
+    lmp.command("variable wetgran_sync equal $(count(all))")
+
+
 def _concat(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Join the columns of consecutive chunks of one rate."""
     if len(parts) == 1:
@@ -102,6 +123,7 @@ def run_ladder(
     restart: bytes | None = None,
     first_rung: int = 0,
     rung_done: RungRule | None = None,
+    packing: Packing | None = None,
 ) -> LadderRun:
     """Run the whole shear-rate ladder of ``params``.
 
@@ -133,6 +155,9 @@ def run_ladder(
         The rung-stopping rule of an adaptive ladder (``params.ladder.block_error >
         0``), asked after each chunk of a rung (e.g. :func:`wetgran.analyse.ladder.rung_converged`);
         needed for an adaptive ladder, unused for fixed rungs.
+    packing
+        The packing to start from, :func:`packing_of` ``params`` (default: built here;
+        unused with ``restart``).
 
     Returns
     -------
@@ -165,33 +190,38 @@ def run_ladder(
         with tempfile.TemporaryDirectory(prefix="wetgran-") as tmp:
             return run_ladder(params, Path(tmp), dump_every=dump_every, progress=progress,
                               guard=guard, rate_checks=rate_checks, restart=restart,
-                              first_rung=first_rung, rung_done=rung_done)
+                              first_rung=first_rung, rung_done=rung_done, packing=packing)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     start, cpu_start = time.perf_counter(), time.process_time()
 
-    m, s = params.model, params.system
+    m = params.model
     ladder, integ = params.ladder, params.integration
     datafile = workdir / "packing.data"
     variables = setup_variables(params, datafile)
-    if restart is None:
-        packing = build_packing(
-            s.phi, s.length, s.seed, size_ratio=m.size_ratio, mean_diameter=m.mean_diameter,
-            density=m.density, C=m.C, exponent=m.exponent,
-        )
-        packing.write_data(datafile)
-    else:
-        restart_file = workdir / "parent.restart"
-        restart_file.write_bytes(restart)
-        # the time step the parent ended with (the restart file holds it too)
-        variables |= {"restart": 1, "restartfile": str(restart_file),
-                      "dt": integ.dt_at(ladder.rates[first_rung - 1])}
-
     series: list[RateSeries] = []
     failure: Violation | None = None
     state: bytes | None = None
+    if restart is None and packing is None:
+        # under mpiexec the compression runs on every rank (it is LAMMPS too)
+        packing = packing_of(params)
     lmp = launch()
     try:
+        # on many ranks (under mpiexec) rank 0 alone writes the input files, which
+        # LAMMPS reads on rank 0 only
+        lead = int(lmp.extract_setting("world_rank")) == 0
+        many = int(lmp.extract_setting("world_size")) > 1
+        if restart is None:
+            if lead:
+                assert packing is not None
+                packing.write_data(datafile)
+        else:
+            restart_file = workdir / "parent.restart"
+            if lead:
+                restart_file.write_bytes(restart)
+            # the time step the parent ended with (the restart file holds it too)
+            variables |= {"restart": 1, "restartfile": str(restart_file),
+                          "dt": integ.dt_at(ladder.rates[first_rung - 1])}
         set_variables(lmp, variables)
         lmp.command(f"include {deck_path('shear_setup.lmp')}")
         n_atoms = int(lmp.get_natoms())
@@ -233,6 +263,8 @@ def run_ladder(
                     failure = lammps_failure(exc, int(lmp.extract_global("ntimestep")), rate)
                     if failure is None:
                         raise
+                if many:
+                    sync_ranks(lmp)
                 step = int(lmp.extract_global("ntimestep"))
                 rows = read_guard_file(guard_file)
                 last = last_check(rows, step)
@@ -265,7 +297,7 @@ def run_ladder(
         if failure is None:
             final = workdir / "final.restart"
             lmp.command(f"write_restart {final}")
-            state = final.read_bytes()
+            state = final.read_bytes() if lead else None
     finally:
         lmp.close()
     return LadderRun(params=params, n_atoms=n_atoms, series=tuple(series),

@@ -113,6 +113,7 @@ class LadderRun:
     cpu_time : float
         CPU seconds of this process over the same span (``time.process_time``,
         all threads): the cost of the run, independent of the load of the machine.
+        A run on many ranks counts the cores it held: ``wall_time * ranks``.
     state : bytes or None
         The final state written by ``write_restart`` after a complete ladder
         (``None`` for a failed run); continue it with ``run_ladder(...,
@@ -121,6 +122,9 @@ class LadderRun:
         Ladder index of ``series[0]``: 0 for a run from a packing, the number of
         rungs of the parent for a continuation (whose ``series`` holds only the
         new rungs).
+    ranks : int
+        MPI ranks the run ran on (:func:`wetgran.simulate.worker.run_on_ranks`; 1: one
+        serial LAMMPS in the calling process).
     """
 
     params: RunParams
@@ -133,6 +137,7 @@ class LadderRun:
     cpu_time: float = float("nan")
     state: bytes | None = None
     first_rung: int = 0
+    ranks: int = 1
 
 
 RungRule = Callable[[RateSeries, RunParams, int], bool]

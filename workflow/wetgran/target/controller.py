@@ -419,7 +419,8 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
                     systematics: str = "count",
                     progress: Callable[[int, int], None] | None = None,
                     guard: Any = None, n_boot: int = 200, dump_frames: int = 20,
-                    plans: Sequence[Plan] | None = None) -> list[TargetResult]:
+                    plans: Sequence[Plan] | None = None,
+                    ranks_per_run: int = 1) -> list[TargetResult]:
     """Measure every point to ``target``, all points in lockstep rounds.
 
     Each round runs the new seeds of all points in one :func:`~wetgran.measure.run_all`
@@ -428,7 +429,9 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
     ``dump_frames`` trajectory frames per rate for the velocity profile (shear bands
     are flagged from it; 0: none), ``guard`` the run guards, ``n_boot`` the bootstrap
     replicas, as for :func:`wetgran.measure.sweep`.  Other arguments as for
-    :func:`plan`; ``plans`` (from :func:`plan`) skips planning.
+    :func:`plan`; ``plans`` (from :func:`plan`) skips planning.  Every run runs on
+    ``ranks_per_run`` MPI ranks (the plans' :attr:`Plan.ranks_per_run`; the CPU time
+    of a run is its wall time x ranks).
     Rerunning after an interruption resumes (module docstring).
 
     Returns
@@ -440,6 +443,7 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
         plans = [plan(pt, target, fixed=fixed, error_model=error_model, jobs=jobs,
                       max_cpu_hours=max_cpu_hours, min_seeds=min_seeds,
                       systematics=systematics) for pt in points]
+    plans = [replace(p, ranks_per_run=ranks_per_run) for p in plans]
     results = ResultsFile(out)
     tracks = [_Track(plan=p, ladder=p.ladder, runs={}, dump_frames=int(dump_frames))
               for p in plans]
@@ -448,14 +452,14 @@ def sweep_to_target(points: Iterable[StatePoint | tuple[float, float]], out: str
     while any(t.stop is None for t in tracks):
         active = [t for t in tracks if t.stop is None]
         _extend(active, results, jobs=jobs, progress=progress, guard=guard,
-                dump_frames=dump_frames)
+                dump_frames=dump_frames, ranks_per_run=ranks_per_run)
         fresh = []
         for t in active:
             for s in t.new_seeds:
                 t.runs[s] = t.plan.run_params(s, t.ladder)
                 fresh.append(t.runs[s])
         run_all(fresh, results, jobs=jobs, progress=progress, guard=guard,
-                dump_frames=dump_frames)
+                dump_frames=dump_frames, ranks_per_run=ranks_per_run)
         for t in active:
             t.measurement = aggregate(t.plan.point, [t.runs[s] for s in sorted(t.runs)],
                                       results, n_boot=n_boot)

@@ -141,6 +141,9 @@ class Plan:
         rungs from ``strain_min`` and each fixed strain whose seed scatter is measured at
         the point, with their seeds, predicted statistics and cost; ``chosen`` marks the
         one taken.
+    ranks_per_run : int
+        MPI ranks of each run: the CPU seconds stay those predicted (a run on R ranks
+        costs its wall time x R), the wall time is divided by R (ideal scaling).
     """
 
     phi: float
@@ -169,6 +172,7 @@ class Plan:
     min_seeds: int | None = None
     fixed_values: Mapping[str, Any] = field(default_factory=dict)
     ladder_options: tuple[Mapping[str, Any], ...] = ()
+    ranks_per_run: int = 1
 
     @property
     def point(self) -> StatePoint:
@@ -204,8 +208,10 @@ class Plan:
 
     @property
     def wall_seconds(self) -> float:
-        """Predicted wall time of the first round at :attr:`jobs` parallel runs."""
-        return math.ceil(len(self.seeds) / self.jobs) * self.cpu_seconds_per_seed
+        """Predicted wall time of the first round at :attr:`jobs` parallel runs of
+        :attr:`ranks_per_run` ranks each."""
+        return (math.ceil(len(self.seeds) / self.jobs) * self.cpu_seconds_per_seed
+                / self.ranks_per_run)
 
     def run_params(self, seed: int, ladder: LadderParams | None = None) -> RunParams:
         """The run of ``seed`` on ``ladder`` (default the initial one)."""
@@ -258,7 +264,9 @@ class Plan:
                      "cpu_seconds_per_seed_max": self.cpu_seconds_per_seed_max,
                      "wall_seconds": self.wall_seconds, "jobs": self.jobs,
                      "max_cpu_hours": self.max_cpu_hours,
-                     "budget_shortfall": self.budget_shortfall()},
+                     "budget_shortfall": self.budget_shortfall(),
+                     **({"ranks_per_run": self.ranks_per_run} if self.ranks_per_run > 1
+                        else {})},
             "ladder_options": [dict(o) for o in self.ladder_options],
             "error_model": self.error_model_path,
         })
@@ -328,7 +336,9 @@ class Plan:
             f"({self.cpu_seconds_per_seed:.3g} CPU-s per seed at the minimum strain per rung"
             + (f", {self.cpu_seconds_per_seed_max:.3g} if every rung runs its largest strain"
                if spread else "")
-            + f"), wall time {_duration(self.wall_seconds)}{wall} at --jobs {self.jobs}; "
+            + f"), wall time {_duration(self.wall_seconds)}{wall} at --jobs {self.jobs}"
+            + (f" x --ranks-per-run {self.ranks_per_run}" if self.ranks_per_run > 1 else "")
+            + "; "
             f"budget: {budget}")
         short = self.budget_shortfall()
         if short:
