@@ -24,9 +24,9 @@ def count_runs(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     calls: list[int] = []
     real = wm.execute_run
 
-    def counting(params_dict: dict[str, Any], *args: Any) -> dict[str, Any]:
+    def counting(params_dict: dict[str, Any], *args: Any, **kwargs: Any) -> dict[str, Any]:
         calls.append(params_dict["system"]["seed"])
-        return real(params_dict, *args)
+        return real(params_dict, *args, **kwargs)
 
     monkeypatch.setattr(wm, "execute_run", counting)
     return calls

@@ -150,7 +150,9 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
         "principal": {n: ys[n] for n in ("sigma1", "sigma1_err", "sigma2", "sigma2_err")},
         "energy_balance": _energy_balance(tree.get("energy_balance")),
         "flags": flags,
-        "cpu_seconds": float(sum(number(r["attrs"].get("wall_time")) for r in runs)),
+        # a run on R MPI ranks held R cores for its wall time
+        "cpu_seconds": float(sum(number(r["attrs"].get("wall_time"))
+                                 * int(r["attrs"].get("ranks", 1)) for r in runs)),
         "command": command,
         "curves": curves, "fits": fits,
         "failed_runs": m.failed_runs,
@@ -158,6 +160,8 @@ def _point(key: str, tree: Mapping[str, Any], meta: Mapping[str, Mapping[str, An
                   "status": str(r["attrs"].get("status", "finished")),
                   "finished_utc": str(r["finished_utc"]),
                   "wall_time": number(r["attrs"].get("wall_time")),
+                  **({"ranks": int(r["attrs"]["ranks"])}
+                     if int(r["attrs"].get("ranks", 1)) > 1 else {}),
                   "versions": version_index[json.dumps(r["versions"], sort_keys=True)]}
                  for rid, r in zip(run_ids, runs, strict=True)],
         "phi_realised": number(attrs0.get("phi_realised")),

@@ -148,7 +148,7 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
     sets = [s.get("versions", {}) for s in doc.get("versions", [])]
     runs = [RunInfo(str(r["run_id"]), {str(k): str(v) for k, v in sets[r["versions"]].items()}
                     if isinstance(r.get("versions"), int) and r["versions"] < len(sets) else {},
-                    str(r.get("finished_utc", "")))
+                    str(r.get("finished_utc", "")), int(r.get("ranks", 1)))
             for p in points for r in p.get("runs", [])]
     fits = doc.get("fits") or {}
     pd = None

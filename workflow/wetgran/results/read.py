@@ -61,9 +61,7 @@ def _runs(rf: ResultsFile) -> list[RunInfo]:
     """Versions of every stored run (reads each run in full: cost grows with the file)."""
     infos = []
     for run_id in sorted(rf.finished_runs()):
-        run = rf.read_run(run_id)
-        infos.append(RunInfo(run_id, {str(k): str(v) for k, v in run["versions"].items()},
-                             str(run["finished_utc"])))
+        infos.append(RunInfo.from_tree(rf.read_run(run_id), run_id))
     return infos
 
 

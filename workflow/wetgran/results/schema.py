@@ -771,8 +771,24 @@ class PhaseDiagram:
 
 @dataclass(frozen=True)
 class RunInfo:
-    """Metadata of one stored run: id, software versions and completion time."""
+    """Metadata of one stored run: id, software versions, completion time and the MPI
+    ranks it ran on (``data/ranks`` of the run; 1 for runs stored without it)."""
 
     run_id: str
     versions: Mapping[str, str]
     finished_utc: str
+    ranks: int = 1
+
+    def to_tree(self) -> dict[str, Any]:
+        """The record of :meth:`from_tree`: ``run_id``, ``versions``, ``finished_utc``,
+        ``data/ranks`` (the layout of a run as :meth:`~wetgran.storage.ResultsFile.read_run`
+        gives it)."""
+        return {"run_id": self.run_id, "versions": dict(self.versions),
+                "finished_utc": self.finished_utc, "data": {"ranks": self.ranks}}
+
+    @classmethod
+    def from_tree(cls, tree: Mapping[str, Any], run_id: str | None = None) -> RunInfo:
+        """Build from a stored run (``read_run``; its id as ``run_id``) or a :meth:`to_tree`."""
+        return cls(str(run_id if run_id is not None else tree["run_id"]),
+                   {str(k): str(v) for k, v in tree["versions"].items()},
+                   str(tree["finished_utc"]), int(tree.get("data", {}).get("ranks", 1)))
