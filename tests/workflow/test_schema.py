@@ -180,3 +180,15 @@ def test_a_measurement_with_a_failed_run_keeps_its_fits_without_offsets(
     rf.add_group(f"measurements/{mixed.key}", mixed.to_tree(), overwrite=True)
     _tree_round_trip(rf, mixed.key)
     _json_round_trip(mixed)
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 8])
+def test_run_info_round_trip(ranks: int) -> None:
+    """RunInfo -> to_tree -> from_tree is the same RunInfo; a stored run without
+    ``data/ranks`` (written before it was stored) ran on 1 rank."""
+    from wetgran.results.schema import RunInfo
+
+    info = RunInfo("0123456789abcdef", {"lammps": "x"}, "2024-01-01T00:00:00+00:00", ranks)
+    assert RunInfo.from_tree(info.to_tree()) == info
+    old = {"versions": {"lammps": "x"}, "finished_utc": info.finished_utc, "data": {}}
+    assert RunInfo.from_tree(old, info.run_id).ranks == 1

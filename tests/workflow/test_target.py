@@ -1020,3 +1020,30 @@ def test_exported_target_point_reproduces_its_plan(tmp_path: Path, em_file: Path
 
     assert main(["report", str(tmp_path / "pd.json"), "--outdir", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "report.md").exists()
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 4])
+def test_ranks_per_run_divide_the_wall_time_not_the_cpu_time(em: ErrorModel,
+                                                               ranks: int) -> None:
+    """A run on R ranks costs its wall time x R CPU seconds: the predicted CPU seconds stay,
+    the wall time is divided by R; the record names the ranks only when > 1."""
+    from dataclasses import replace
+
+    one = plan(POINT, 0.2, error_model=em, jobs=2)
+    p = replace(one, ranks_per_run=ranks)
+    assert p.cpu_seconds == one.cpu_seconds
+    assert p.wall_seconds == pytest.approx(one.wall_seconds / ranks, rel=1e-12)
+    cost = p.to_dict()["cost"]
+    assert cost.get("ranks_per_run", 1) == ranks and ("ranks_per_run" in cost) == (ranks > 1)
+    assert ("--ranks-per-run" in p.describe()) == (ranks > 1)
+
+
+def test_dry_run_with_ranks_per_run(em_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["measure", "--phi", "0.8", "--eps", "0.01", "--target-error", "0.2",
+                 "--error-model", str(em_file), "--jobs", "1", "--ranks-per-run", "2",
+                 "--dry-run", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    cost, seeds = doc["cost"], doc["settings"]["seeds"]
+    assert cost["ranks_per_run"] == 2 and cost["jobs"] == 1
+    assert cost["wall_seconds"] == pytest.approx(len(seeds) * cost["cpu_seconds_per_seed"] / 2,
+                                                 rel=1e-12)

@@ -22,7 +22,7 @@ from wetgran.options import build_parser, merged, run_params
 from wetgran.orchestrate.executor import OversubscribedWarning, compute_tasks, oversubscription
 from wetgran.orchestrate.measure import run_all
 from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
-from wetgran.simulate.worker import check_ranks, run_on_ranks
+from wetgran.simulate.worker import WATCH_INTERVAL, check_ranks, run_on_ranks
 from wetgran.storage import ResultsFile
 
 SHORT = LadderParams(rates=(0.1,), strain_per_rate=0.02, sample_every=10, transient_strain=0.0)
@@ -152,6 +152,45 @@ def _worker_ranks() -> list[int]:
             if "wetgran.simulate.worker" in line and "mpiexec" not in line]
 
 
+ORPHAN = """
+import sys
+from pathlib import Path
+from wetgran.params import IntegrationParams, LadderParams, ModelParams, RunParams, SystemParams
+from wetgran.simulate.worker import run_on_ranks
+ladder = LadderParams(rates=(0.1,), strain_per_rate=20.0, sample_every=100, transient_strain=0.0)
+run_on_ranks(2, RunParams(model=ModelParams(C=300.0), system=SystemParams(phi=0.8, length=10.0,
+             seed=1), integration=IntegrationParams(dt=1e-3), ladder=ladder), Path(sys.argv[1]))
+"""
+"""A run of 200,000 steps: minutes, far longer than the test waits for its ranks to end."""
+
+
+@pytest.mark.slow
+@pytest.mark.mpi
+def test_no_rank_outlives_a_killed_caller(tmp_path: Path) -> None:
+    """``kill -9`` of the process that started a run on 2 ranks ends the ranks within a
+    few :data:`WATCH_INTERVAL`, in the middle of a rate (no output could stop them)."""
+    before = set(_worker_ranks())
+    proc = subprocess.Popen([sys.executable, "-c", ORPHAN, str(tmp_path)])
+    try:
+        deadline = time.monotonic() + 120
+        while len(set(_worker_ranks()) - before) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert len(set(_worker_ranks()) - before) == 2, "the ranks did not start in 120 s"
+        time.sleep(2.0)  # inside the rate
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 3 * WATCH_INTERVAL + 2
+    while set(_worker_ranks()) - before and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = set(_worker_ranks()) - before
+    for pid in left:  # do not leave them running when the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not left, "ranks outlived the killed caller"
+
+
 @pytest.mark.slow
 @pytest.mark.mpi
 def test_kill_9_mid_ladder_then_resume(tmp_path: Path) -> None:
@@ -160,7 +199,8 @@ def test_kill_9_mid_ladder_then_resume(tmp_path: Path) -> None:
     (the first one keeps its time stamp) and measures both seeds."""
     out = tmp_path / "m.h5"
     args = [sys.executable, "-m", "wetgran.cli", "measure", "--phi", "0.8", "--eps", "0.01",
-            "--seeds", "2", "--ranks-per-run", "2", "--out", str(out), "--json", *TINY_CLI]
+            "--seeds", "2", "--ranks-per-run", "2", "--out", str(out), "--json", *TINY_CLI,
+            "--length", "12"]  # runs of ~10 s: a rank left running would still run
     before = set(_worker_ranks())
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -177,7 +217,7 @@ def test_kill_9_mid_ladder_then_resume(tmp_path: Path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 3 * WATCH_INTERVAL + 2
     while set(_worker_ranks()) - before and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not set(_worker_ranks()) - before, "ranks outlived the killed measurement"

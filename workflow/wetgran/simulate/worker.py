@@ -237,17 +237,24 @@ def run_on_ranks(
 
 
 def _watch(parent: int) -> None:
-    """End this process when the process ``parent`` is gone (checked every
-    :data:`WATCH_INTERVAL` seconds in a daemon thread)."""
+    """End this process when the process ``parent`` (the caller of :func:`run_on_ranks`)
+    or this rank's own parent (the launcher's proxy) is gone, checked every
+    :data:`WATCH_INTERVAL` seconds in a daemon thread."""
+    launcher = os.getppid()
+
+    def gone(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:
+            return False  # alive
+        return False
 
     def watch() -> None:
         while True:
-            try:
-                os.kill(parent, 0)
-            except ProcessLookupError:
+            if gone(parent) or os.getppid() != launcher:
                 os._exit(EXIT_ORPHANED)
-            except PermissionError:
-                pass  # alive, another user's (cannot happen for our parent)
             time.sleep(WATCH_INTERVAL)
 
     threading.Thread(target=watch, name="wetgran-parent-watch", daemon=True).start()
