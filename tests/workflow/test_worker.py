@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +153,30 @@ def _worker_ranks() -> list[int]:
             if "wetgran.simulate.worker" in line and "mpiexec" not in line]
 
 
+def _kill_9(proc: subprocess.Popen[str], ready: Callable[[], bool], wait: float) -> set[int]:
+    """Wait (up to ``wait`` s) until ``ready()``, ``kill -9`` the caller ``proc``; return the
+    ranks still running a few :data:`WATCH_INTERVAL` later (killed, after the look)."""
+    before = set(_worker_ranks())
+    try:
+        deadline = time.monotonic() + wait
+        while not ready():
+            if time.monotonic() > deadline:
+                pytest.fail(f"the ranks were not running as expected within {wait} s")
+            time.sleep(0.2)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 3 * WATCH_INTERVAL + 2
+    while set(_worker_ranks()) - before and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = set(_worker_ranks()) - before
+    for pid in left:  # do not leave them running when the test fails
+        os.kill(pid, signal.SIGKILL)
+    return left
+
+
 ORPHAN = """
 import sys
 from pathlib import Path
@@ -171,23 +196,14 @@ def test_no_rank_outlives_a_killed_caller(tmp_path: Path) -> None:
     few :data:`WATCH_INTERVAL`, in the middle of a rate (no output could stop them)."""
     before = set(_worker_ranks())
     proc = subprocess.Popen([sys.executable, "-c", ORPHAN, str(tmp_path)])
-    try:
-        deadline = time.monotonic() + 120
-        while len(set(_worker_ranks()) - before) < 2 and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert len(set(_worker_ranks()) - before) == 2, "the ranks did not start in 120 s"
-        time.sleep(2.0)  # inside the rate
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    deadline = time.monotonic() + 3 * WATCH_INTERVAL + 2
-    while set(_worker_ranks()) - before and time.monotonic() < deadline:
-        time.sleep(0.2)
-    left = set(_worker_ranks()) - before
-    for pid in left:  # do not leave them running when the test fails
-        os.kill(pid, signal.SIGKILL)
+    started: list[float] = []
+
+    def inside_the_rate() -> bool:  # two ranks running for 2 s
+        if len(set(_worker_ranks()) - before) == 2 and not started:
+            started.append(time.monotonic())
+        return bool(started) and time.monotonic() > started[0] + 2.0
+
+    left = _kill_9(proc, inside_the_rate, 120)
     assert not left, "ranks outlived the killed caller"
 
 
@@ -203,24 +219,12 @@ def test_kill_9_mid_ladder_then_resume(tmp_path: Path) -> None:
             "--length", "12"]  # runs of ~10 s: a rank left running would still run
     before = set(_worker_ranks())
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline:
-            if out.exists() and len(ResultsFile(out).finished_runs()) == 1 \
-                    and set(_worker_ranks()) - before:
-                break
-            time.sleep(0.2)
-        else:
-            pytest.fail("the first run was not stored, or the second did not start, in 300 s")
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    deadline = time.monotonic() + 3 * WATCH_INTERVAL + 2
-    while set(_worker_ranks()) - before and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert not set(_worker_ranks()) - before, "ranks outlived the killed measurement"
+
+    def second_run() -> bool:  # the first run stored, the second one's ranks running
+        return (out.exists() and len(ResultsFile(out).finished_runs()) == 1
+                and bool(set(_worker_ranks()) - before))
+
+    assert not _kill_9(proc, second_run, 300), "ranks outlived the killed measurement"
     rf = ResultsFile(out)
     (kept,) = rf.finished_runs()
     stamp = rf.read_run(kept)["finished_utc"]

@@ -49,10 +49,9 @@ from pathlib import Path
 from typing import Any
 
 from ..engine import launch
-from ..params import GuardParams, RunParams
-from .guard import RATE_CHECKS, RateCheck
+from ..params import RunParams
 from .run import ProgressCallback, packing_of, run_ladder
-from .series import LadderRun, RungRule
+from .series import LadderRun
 
 __all__ = [
     "ERROR_PREFIX",
@@ -147,26 +146,13 @@ def _child_env() -> dict[str, str]:
     return env
 
 
-def run_on_ranks(
-    ranks: int,
-    params: RunParams,
-    workdir: Path,
-    *,
-    dump_every: int = 0,
-    progress: ProgressCallback | None = None,
-    guard: GuardParams | None = None,
-    rate_checks: tuple[RateCheck, ...] = RATE_CHECKS,
-    restart: bytes | None = None,
-    first_rung: int = 0,
-    rung_done: RungRule | None = None,
-) -> LadderRun:
+def run_on_ranks(ranks: int, params: RunParams, workdir: Path, *,
+                 progress: ProgressCallback | None = None, **ladder: Any) -> LadderRun:
     """:func:`~wetgran.simulate.run.run_ladder` of ``params`` on ``ranks`` MPI ranks.
 
     With ``ranks == 1`` the ladder runs in this process.  Otherwise a worker runs it
     under ``mpiexec -n ranks`` (module docstring); ``progress`` is called here as each
-    rate finishes.  The keyword arguments are those of
-    :func:`~wetgran.simulate.run.run_ladder` (``rung_done`` and ``rate_checks`` must be
-    importable functions: they are pickled by name).
+    rate finishes.
 
     Parameters
     ----------
@@ -177,6 +163,13 @@ def run_on_ranks(
     workdir
         The run's work directory, shared by the ranks (it holds the spec, the LAMMPS
         files and the result).
+    progress
+        Called as ``progress(done_rates, n_rates, rate)`` after each rate.
+    **ladder
+        The other keyword arguments of :func:`~wetgran.simulate.run.run_ladder`
+        (``dump_every``, ``guard``, ``rate_checks``, ``restart``, ``first_rung``,
+        ``rung_done``); functions among them must be importable (they are pickled by
+        name).
 
     Returns
     -------
@@ -194,16 +187,14 @@ def run_on_ranks(
         and the worker's error.
     """
     ranks = check_ranks(ranks)
-    kwargs: dict[str, Any] = {"dump_every": dump_every, "guard": guard,
-                              "rate_checks": rate_checks, "restart": restart,
-                              "first_rung": first_rung, "rung_done": rung_done}
     if ranks == 1:
-        return run_ladder(params, workdir, progress=progress, **kwargs)
+        return run_ladder(params, workdir, progress=progress, **ladder)
+    kwargs = dict(ladder)
     workdir = Path(workdir).resolve()
     workdir.mkdir(parents=True, exist_ok=True)
     # the packing is built here, serially: the same packing as on one rank
     wall, cpu = time.perf_counter(), time.process_time()
-    kwargs["packing"] = packing_of(params) if restart is None else None
+    kwargs["packing"] = packing_of(params) if ladder.get("restart") is None else None
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     spec, result = workdir / SPEC_NAME, workdir / RESULT_NAME
     result.unlink(missing_ok=True)
