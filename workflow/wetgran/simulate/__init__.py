@@ -9,4 +9,7 @@
     The run guards: their bounds in the deck and their verdict.
 :mod:`~wetgran.simulate.run`
     :func:`~wetgran.simulate.run.run_ladder`: the packing, the deck, every rung.
+:mod:`~wetgran.simulate.worker`
+    :func:`~wetgran.simulate.worker.run_on_ranks`: the same ladder on many MPI ranks,
+    in a worker under ``mpiexec``.
 """

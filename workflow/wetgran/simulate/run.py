@@ -27,6 +27,15 @@ concatenated); its ``strain_run`` is the strain realised.  The decision depends
 only on the samples, so the same parameters give the same rungs.  The rule is
 passed in, not imported: the simulation does not depend on the analysis.
 
+Many ranks
+----------
+Under ``mpiexec`` (:mod:`wetgran.simulate.worker`) every rank calls :func:`run_ladder`
+with the same ``workdir`` and LAMMPS runs on all of them: rank 0 writes the input files
+(LAMMPS reads them there) and LAMMPS writes its files from rank 0; after each rate every
+rank reads them once all ranks are past the rate (:func:`sync_ranks`), so the guards
+and the adaptive rungs decide the same on every rank.  Only rank 0 reads the final
+state.  On one rank the run is the same as without MPI, to the last bit.
+
 Final state and continuation
 ----------------------------
 A complete ladder ends with ``write_restart``; its bytes are
