@@ -194,7 +194,8 @@ def run_on_ranks(ranks: int, params: RunParams, workdir: Path, *,
     workdir.mkdir(parents=True, exist_ok=True)
     # the packing is built here, serially: the same packing as on one rank
     wall, cpu = time.perf_counter(), time.process_time()
-    kwargs["packing"] = packing_of(params) if ladder.get("restart") is None else None
+    if ladder.get("restart") is None and ladder.get("packing") is None:
+        kwargs["packing"] = packing_of(params)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     spec, result = workdir / SPEC_NAME, workdir / RESULT_NAME
     result.unlink(missing_ok=True)
