@@ -153,9 +153,11 @@ def _worker_ranks() -> list[int]:
             if "wetgran.simulate.worker" in line and "mpiexec" not in line]
 
 
-def _kill_9(proc: subprocess.Popen[str], ready: Callable[[], bool], wait: float) -> set[int]:
-    """Wait (up to ``wait`` s) until ``ready()``, ``kill -9`` the caller ``proc``; return the
-    ranks still running a few :data:`WATCH_INTERVAL` later (killed, after the look)."""
+def _kill_9(proc: subprocess.Popen[str], ready: Callable[[], bool], wait: float,
+            sig: int = signal.SIGKILL) -> set[int]:
+    """Wait (up to ``wait`` s) until ``ready()``, send ``sig`` (``kill -9``) to the caller
+    ``proc``; return the ranks still running a few :data:`WATCH_INTERVAL` later (killed,
+    after the look)."""
     before = set(_worker_ranks())
     try:
         deadline = time.monotonic() + wait
@@ -163,7 +165,7 @@ def _kill_9(proc: subprocess.Popen[str], ready: Callable[[], bool], wait: float)
             if time.monotonic() > deadline:
                 pytest.fail(f"the ranks were not running as expected within {wait} s")
             time.sleep(0.2)
-        os.kill(proc.pid, signal.SIGKILL)
+        os.kill(proc.pid, sig)
         proc.wait()
     finally:
         if proc.poll() is None:
@@ -191,9 +193,11 @@ run_on_ranks(2, RunParams(model=ModelParams(C=300.0), system=SystemParams(phi=0.
 
 @pytest.mark.slow
 @pytest.mark.mpi
-def test_no_rank_outlives_a_killed_caller(tmp_path: Path) -> None:
-    """``kill -9`` of the process that started a run on 2 ranks ends the ranks within a
-    few :data:`WATCH_INTERVAL`, in the middle of a rate (no output could stop them)."""
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill-9", "ctrl-c"])
+def test_no_rank_outlives_a_killed_caller(tmp_path: Path, sig: int) -> None:
+    """``kill -9`` (or Ctrl-C) of the process that started a run on 2 ranks ends the ranks
+    within a few :data:`WATCH_INTERVAL`, in the middle of a rate (no output could stop
+    them)."""
     before = set(_worker_ranks())
     proc = subprocess.Popen([sys.executable, "-c", ORPHAN, str(tmp_path)])
     started: list[float] = []
@@ -203,7 +207,7 @@ def test_no_rank_outlives_a_killed_caller(tmp_path: Path) -> None:
             started.append(time.monotonic())
         return bool(started) and time.monotonic() > started[0] + 2.0
 
-    left = _kill_9(proc, inside_the_rate, 120)
+    left = _kill_9(proc, inside_the_rate, 120, sig)
     assert not left, "ranks outlived the killed caller"
 
 

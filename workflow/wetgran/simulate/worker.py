@@ -168,8 +168,8 @@ def run_on_ranks(ranks: int, params: RunParams, workdir: Path, *,
     **ladder
         The other keyword arguments of :func:`~wetgran.simulate.run.run_ladder`
         (``dump_every``, ``guard``, ``rate_checks``, ``restart``, ``first_rung``,
-        ``rung_done``); functions among them must be importable (they are pickled by
-        name).
+        ``rung_done``, ``packing``: default built here, serially); functions among them
+        must be importable (they are pickled by name).
 
     Returns
     -------
