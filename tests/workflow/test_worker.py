@@ -61,6 +61,22 @@ def test_two_ranks_equal_one_rank(tmp_path: Path) -> None:
     assert two.cpu_time >= two.wall_time > 0.0
 
 
+@pytest.mark.mpi
+def test_a_guard_stops_two_ranks_where_it_stops_one(tmp_path: Path) -> None:
+    """A bound broken inside LAMMPS (an overlap bound below the packing's overlaps) stops
+    the run on 2 ranks at the same check, with the same violation, as on one rank."""
+    from wetgran.params import GuardParams
+
+    params = _params(ladder=LadderParams(rates=(0.1,), strain_per_rate=0.1, sample_every=10,
+                                         transient_strain=0.0))
+    guard = GuardParams(guard_overlap=1e-9)
+    one = run_on_ranks(1, params, tmp_path / "one", guard=guard)
+    two = run_on_ranks(2, params, tmp_path / "two", guard=guard)
+    assert one.failure is not None and one.failure.check == "overlap"
+    assert two.failure == one.failure
+    assert two.state is None and len(two.series) == 1
+
+
 def test_run_id_does_not_depend_on_ranks() -> None:
     """--ranks-per-run is execution, not a parameter: the same run id for 1 and 2."""
     parser = build_parser()
