@@ -93,13 +93,14 @@ def test_concurrent_sweeps_share_a_file(tmp_path: Path, tiny: dict[str, object],
     other = ResultsFile(out)
     seen: list[int] = []
 
-    def racing(params_dict: dict[str, object], *args: object) -> dict[str, object]:
+    def racing(params_dict: dict[str, object], *args: object, **kwargs: object
+               ) -> dict[str, object]:
         seen.append(params_dict["system"]["seed"])
-        result = real(params_dict, *args)
+        result = real(params_dict, *args, **kwargs)
         if len(seen) == 1:  # the other sweep finishes seed 1 and then seed 2
             other.add_run(result["run_id"], result["params"], result["data"])
             twin = dict(params_dict, system=dict(params_dict["system"], seed=2))
-            res2 = real(twin, *args)
+            res2 = real(twin, *args, **kwargs)
             other.add_run(res2["run_id"], res2["params"], res2["data"])
         return result
 

@@ -23,6 +23,7 @@ import numpy as np
 from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX
 from ..analyse.ladder import LadderAnalysis, rung_converged
 from ..params import GuardParams, RunParams
+from ..simulate.run import run_ladder
 from ..simulate.series import LadderRun
 from ..simulate.worker import check_ranks, run_on_ranks
 from ..storage import ResultsFile
@@ -76,9 +77,10 @@ def execute_run(params_dict: dict[str, Any], dump_frames: int = 0,
         shortest = min(params.ladder.steps_at(r, dt_at(r)) for r in params.ladder.rates)
         dump_every = max(params.ladder.sample_every, shortest // dump_frames)
     with tempfile.TemporaryDirectory(prefix="wetgran-run-") as tmp:
-        run = run_on_ranks(ranks, params, Path(tmp), dump_every=dump_every, progress=on_rate,
-                           guard=guard, restart=state, first_rung=first_rung,
-                           rung_done=rung_converged)
+        ladder = {"dump_every": dump_every, "progress": on_rate, "guard": guard,
+                  "restart": state, "first_rung": first_rung, "rung_done": rung_converged}
+        run = (run_ladder(params, Path(tmp), **ladder) if check_ranks(ranks) == 1
+               else run_on_ranks(ranks, params, Path(tmp), **ladder))
         if run.failure is not None:
             return _failed_run(run)
         summary = LadderAnalysis(run).run()
