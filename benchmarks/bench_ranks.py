@@ -87,6 +87,7 @@ def main() -> None:
     parser.add_argument("--sizes", default="400,6000,25000")
     parser.add_argument("--steps", type=int, default=2000)
     args = parser.parse_args()
+    host = machine()
     rows = []
     for n in (int(s) for s in args.sizes.split(",")):
         params = params_for(n, args.steps)
@@ -102,8 +103,8 @@ def main() -> None:
         print(f"N = {row['n']:6d}: speed-up 1 -> 2 ranks wetgran {row['speedup_wetgran']:.2f}, "
               f"bare plugin {row['speedup_bare']:.2f}; one rank: wetgran wall / LAMMPS loop "
               f"{row['python_side_1rank']:.2f}", flush=True)
-    write_result(RESULTS / "bench_ranks.json", {"machine": machine(), "command":
-                                                 command_line(), "rows": rows})
+    write_result(RESULTS / "bench_ranks.json", {"machine": host, "command": command_line(),
+                                                 "rows": rows})
 
 
 if __name__ == "__main__":
