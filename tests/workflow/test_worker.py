@@ -116,6 +116,20 @@ def test_worker_error_is_one_line(tmp_path: Path) -> None:
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8}])
+def test_granular_contacts_on_many_ranks_are_refused(contact: dict[str, float],
+                                                     tmp_path: Path) -> None:
+    """Their dissipation is summed on each rank's own contacts: refused before any
+    run, one line naming the fix."""
+    params = RunParams(model=ModelParams(C=300.0, **contact),
+                       system=SystemParams(phi=0.8, length=10.0, seed=1),
+                       integration=IntegrationParams(dt=1e-3), ladder=SHORT)
+    with pytest.raises(ValueError, match=r"ranks_per_run = 2 with friction = .* measured on "
+                                         r"one rank only; use --ranks-per-run 1"):
+        run_on_ranks(2, params, tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
 @pytest.mark.parametrize(("jobs", "ranks", "cores", "warns"),
                          [(1, 2, 2, False), (2, 1, 2, False), (2, 2, 2, True), (1, 3, 2, True)])
 def test_oversubscription(jobs: int, ranks: int, cores: int, warns: bool) -> None:

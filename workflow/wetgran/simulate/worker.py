@@ -189,6 +189,13 @@ def run_on_ranks(ranks: int, params: RunParams, workdir: Path, *,
     ranks = check_ranks(ranks)
     if ranks == 1:
         return run_ladder(params, workdir, progress=progress, **ladder)
+    if params.model.granular:
+        # the dissipation of the granular contacts is summed per rank in a Python
+        # callback (wetgran.simulate.contact), which sees only that rank's contacts
+        raise ValueError(f"ranks_per_run = {ranks} with friction = {params.model.friction:g}"
+                         f", restitution = {params.model.restitution:g}: the friction and "
+                         "damping dissipation is measured on one rank only; use "
+                         "--ranks-per-run 1 with --friction or --restitution")
     kwargs = dict(ladder)
     workdir = Path(workdir).resolve()
     workdir.mkdir(parents=True, exist_ok=True)
