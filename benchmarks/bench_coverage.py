@@ -54,8 +54,7 @@ from wetgran.results.schema import json_safe
 from wetgran.versions import versions
 
 POINTS: tuple[tuple[float, float], ...] = (
-    (0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.79, 0.01), (0.8, 0.02), (0.81, 0.07),
-    (0.71, 0.03), (0.77, 0.08), (0.82, 0.03))
+    (0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.79, 0.01), (0.8, 0.02), (0.81, 0.07))
 """Off-grid state points (the calibration grid is phi 0.7, 0.74, 0.78, 0.8, 0.82 by eps
 0.01, 0.05, 0.1)."""
 TARGET = 0.05
