@@ -5,11 +5,18 @@ Each is defined here once; the modules that use one import it from here.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_B", "PAPER_B_ERR", "PHI_RCP", "PHI_SHEAR_BANDS"]
+__all__ = ["PAPER_B", "PAPER_B_ERR", "PHI_RCP", "PHI_RCP_3D", "PHI_SHEAR_BANDS"]
 
 PHI_RCP: float = 0.84
 """Random close packing of the 1:1 bidisperse disk mixture (paper, Fig. 3): the upper
 bound of a packing fraction and the ``phi_rcp`` of Eqs. 6 and 7."""
+
+PHI_RCP_3D: float = 0.646
+"""Random close packing (jamming) of the 1:1 bidisperse *sphere* mixture of diameter ratio
+1.4, not measured by wetgran: the literature value phi_c = 0.646 of O'Hern, Silbert, Liu
+and Nagel, Phys. Rev. E 68, 011306 (2003), for exactly this mixture (frictionless soft
+spheres, 50:50 by number, diameter ratio 1.4, extrapolated to large N).  It is the upper
+bound of a packing fraction in three dimensions."""
 
 PHI_SHEAR_BANDS: float = 0.54
 """Below this packing fraction the disks may condense into shear bands, which makes the

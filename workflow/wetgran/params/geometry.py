@@ -1,4 +1,8 @@
-"""The geometry of the 1:1 mixture of disks: radii, cutoff, number of disks, packing fraction."""
+"""The geometry of the 1:1 mixture of disks (or spheres): radii, cutoff, number of
+particles, packing fraction.
+
+In two dimensions the packing fraction is an area fraction, ``sum_i pi R_i^2 / L^2``;
+in three (``dimension=3``) a volume fraction, ``sum_i (4/3) pi R_i^3 / L^3``."""
 
 import math
 
@@ -58,8 +62,24 @@ def _pair_area(size_ratio: float, mean_diameter: float) -> float:
     return math.pi * (r_small**2 + r_large**2)
 
 
+def _pair_volume(size_ratio: float, mean_diameter: float) -> float:
+    """Volume of one small plus one large sphere."""
+    r_small, r_large = radii(size_ratio, mean_diameter)
+    return 4.0 / 3.0 * math.pi * (r_small**3 + r_large**3)
+
+
+def _pair_content(size_ratio: float, mean_diameter: float, dimension: int) -> float:
+    """Area (2D) or volume (3D) of one small plus one large particle."""
+    if dimension == 2:
+        return _pair_area(size_ratio, mean_diameter)
+    if dimension == 3:
+        return _pair_volume(size_ratio, mean_diameter)
+    raise ValueError(f"dimension = {dimension!r} is not one of 2, 3: give dimension=2 "
+                     "(disks) or dimension=3 (spheres)")
+
+
 def n_particles(phi: float, length: float, size_ratio: float = 1.4,
-                mean_diameter: float = 1.0) -> int:
+                mean_diameter: float = 1.0, dimension: int = 2) -> int:
     """Return the number of disks of a 1:1 mixture at packing fraction ``phi``.
 
     ``phi = sum_i pi R_i^2 / L^2`` with ``N/2`` small and ``N/2`` large disks,
@@ -76,31 +96,35 @@ def n_particles(phi: float, length: float, size_ratio: float = 1.4,
         Side of the square box.
     size_ratio, mean_diameter
         Disk geometry, see :func:`radii`.
+    dimension
+        2 (disks in an ``L x L`` box, the default) or 3: spheres in an ``L x L x L``
+        box, ``N/2 = phi L^3 / ((4/3) pi (R_s^3 + R_l^3))``.
 
     Returns
     -------
     int
         Even number of disks, at least 2.
     """
-    pairs = max(1, round(phi * length**2 / _pair_area(size_ratio, mean_diameter)))
+    content = _pair_content(size_ratio, mean_diameter, dimension)
+    pairs = max(1, round(phi * length**dimension / content))
     return 2 * pairs
 
 
 def realised_phi(n: int, length: float, size_ratio: float = 1.4,
-                 mean_diameter: float = 1.0) -> float:
+                 mean_diameter: float = 1.0, dimension: int = 2) -> float:
     """Return the packing fraction of ``n`` disks (1:1 mixture) in a box of side ``length``.
 
     Parameters
     ----------
     n
         Even number of disks, e.g. from :func:`n_particles`.
-    length, size_ratio, mean_diameter
+    length, size_ratio, mean_diameter, dimension
         As in :func:`n_particles`.
 
     Returns
     -------
     float
-        ``(n / 2) pi (R_s^2 + R_l^2) / L^2``.
+        ``(n / 2) pi (R_s^2 + R_l^2) / L^2`` (in 3D ``(n / 2) (4/3) pi (R_s^3 + R_l^3) / L^3``).
 
     Raises
     ------
@@ -110,5 +134,5 @@ def realised_phi(n: int, length: float, size_ratio: float = 1.4,
     if n < 2 or n % 2:
         raise ValueError(f"n = {n!r} is not a positive even number: a 1:1 mixture needs "
                          "pairs of disks; choose e.g. n_particles(phi, length)")
-    return (n // 2) * _pair_area(size_ratio, mean_diameter) / length**2
+    return (n // 2) * _pair_content(size_ratio, mean_diameter, dimension) / length**dimension
 

@@ -5,6 +5,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Self
 
+from ..constants import PHI_RCP_3D
 from .fields import Section, field_error, field_of
 from .geometry import n_particles, realised_phi
 from .ids import stable_id
@@ -64,6 +65,14 @@ class RunParams:
                                   "granular contacts run with fix nve/sphere (velocity "
                                   "Verlet)",
                               example="verlet (or --friction 0 --restitution 1)")
+        if self.model.dimension == 3 and not self.system.phi < PHI_RCP_3D:
+            raise field_error(field_of(SystemParams, "phi"), "phi", self.system.phi,
+                              f"is outside (0, {PHI_RCP_3D}) for dimension = 3",
+                              why=f"the volume fraction of the spheres must be below the "
+                                  f"random close packing {PHI_RCP_3D} of the 1.4 bidisperse "
+                                  "sphere mixture (a literature value, not measured by "
+                                  "wetgran)",
+                              example="0.58")
         length, cutoff = self.system.length, self.model.cutoff
         if length < 4 * cutoff:
             raise field_error(field_of(SystemParams, "length"), "length", length,
@@ -93,13 +102,13 @@ class RunParams:
     def n_particles(self) -> int:
         """Number of disks, see :func:`n_particles`."""
         return n_particles(self.system.phi, self.system.length, self.model.size_ratio,
-                           self.model.mean_diameter)
+                           self.model.mean_diameter, self.model.dimension)
 
     @property
     def realised_phi(self) -> float:
         """Packing fraction of :attr:`n_particles` disks, see :func:`realised_phi`."""
         return realised_phi(self.n_particles, self.system.length, self.model.size_ratio,
-                            self.model.mean_diameter)
+                            self.model.mean_diameter, self.model.dimension)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Return ``{"model": {...}, "system": {...}, "integration": {...}, "ladder": {...}}``."""

@@ -35,9 +35,16 @@ class ModelParams(Section):
     mean_diameter : float
         Mean disk diameter ``D`` (length unit).
     density : float
-        Mass per area ``rho``; disk masses are ``pi rho R_i^2``.
+        Mass per area ``rho``; disk masses are ``pi rho R_i^2``.  In three dimensions
+        the mass per volume: sphere masses are ``(4/3) pi rho R_i^3``.
     dimension : int
-        Spatial dimension (only 2).
+        Spatial dimension: 2 (disks, the paper's model) or 3 (spheres, frictionless
+        only).  The time unit is LAMMPS's ``tau = sqrt(M D / F_c)`` of the mass unit
+        ``M``, the length ``D`` and the force ``F_c`` in both: with ``density = 1``,
+        ``M = rho D^2`` and ``tau = sqrt(rho D^3 / F_c)`` in 2D, ``M = rho D^3`` and
+        ``tau = sqrt(rho D^4 / F_c)`` in 3D (a particle of the mean diameter has mass
+        ``pi/4`` and ``pi/6`` of ``M``).  The field is part of the run id at every
+        value, so the ids of the two-dimensional runs are those they always had.
     friction : float
         Coulomb friction coefficient mu of the contacts (0: frictionless, the paper's
         model).
@@ -68,8 +75,8 @@ class ModelParams(Section):
                                  why="the mean disk diameter must be positive")
     density: float = param(1.0, lo=0.0, example="1.0",
                            why="the mass per area must be positive")
-    dimension: int = param(2, choices=(2,), example="2",
-                           why="only two-dimensional disks are implemented")
+    dimension: int = param(2, choices=(2, 3), example="3",
+                           why="the particles are disks (2) or spheres (3)")
     friction: float = param(0.0, lo=0.0, lo_open=False, example="0.3",
                             why="the Coulomb friction coefficient mu must be non-negative "
                                 "(0: frictionless disks)")
@@ -82,6 +89,13 @@ class ModelParams(Section):
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
                               f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
                               "rupture)", example="1.0 (or --eps 0 for dry disks)")
+        if self.granular and self.dimension == 3:
+            raise field_error(field_of(ModelParams, "dimension"), "dimension", self.dimension,
+                              f"does not take friction = {self.friction!r}, restitution = "
+                              f"{self.restitution!r}",
+                              why="the granular contacts are implemented for disks only; "
+                                  "spheres are frictionless and elastic",
+                              example="2 (or --friction 0 --restitution 1)")
         if self.granular and self.Fc == 0:
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
                               f"is zero with friction = {self.friction!r}, restitution = "
@@ -124,8 +138,11 @@ class SystemParams(Section):
     phi : float
         Target packing fraction, in (0, 0.84); a :class:`UserWarning` is issued
         below 0.54 where shear bands make the yield stress history dependent.
+        With spheres (``model.dimension = 3``) the volume fraction, in (0, 0.646)
+        (:data:`~wetgran.constants.PHI_RCP_3D`, checked by
+        :class:`~wetgran.params.RunParams`).
     length : float
-        Side of the square periodic box.
+        Side of the square (cubic in 3D) periodic box.
     seed : int
         Random seed of the initial configuration (LAMMPS range 1..900000000).
     """

@@ -16,6 +16,14 @@ is made in two steps:
 Units are those of the paper: the mean diameter ``D = R_s + R_l``, the mass
 per area ``rho`` (``m_i = pi rho R_i^2``) and the capillary force ``F_c``.
 The same seed gives the same packing, to the last bit, on one MPI rank.
+
+Spheres
+-------
+With ``dimension=3`` the same two steps make a packing of the 1:1 mixture of
+*spheres* in a cubic periodic box ``[0, L)^3``: ``phi`` is the volume fraction
+``sum_i (4/3) pi R_i^3 / L^3`` (below :data:`~wetgran.constants.PHI_RCP_3D`),
+``rho`` the mass per volume (``m_i = (4/3) pi rho R_i^3``), and
+``compress.lmp`` runs with ``dimension 3`` (no ``fix enforce2d``).
 Close to random close packing (``phi`` above about 0.83 at L = 20) the
 compression may jam, and the relaxation then ends at ``relax_max`` steps with
 a :class:`UserWarning`.
@@ -54,7 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ..constants import PHI_RCP, PHI_SHEAR_BANDS
+from ..constants import PHI_RCP, PHI_RCP_3D, PHI_SHEAR_BANDS
 from ..decks import deck_path, set_variables
 from ..engine import launch
 from ..params import (
@@ -66,6 +74,7 @@ from ..params import (
 
 __all__ = [
     "PHI_START",
+    "PHI_START_3D",
     "Packing",
     "build_packing",
     "n_particles",
@@ -76,6 +85,9 @@ __all__ = [
 PHI_START = 0.35
 """Packing fraction of the random placement before compression."""
 
+PHI_START_3D = 0.25
+"""Volume fraction of the random placement of spheres before compression."""
+
 _MAX_PLACEMENT_ROUNDS = 10_000
 _TRIALS = 32
 
@@ -85,14 +97,15 @@ _TRIALS = 32
 
 @dataclass(frozen=True, eq=False)
 class Packing:
-    """A packing of disks in a square periodic box ``[0, length)^2``.
+    """A packing of disks in a square periodic box ``[0, length)^2`` (spheres in a cube
+    ``[0, length)^3`` for ``dimension = 3``).
 
     The arrays are read-only; the object is immutable.  Equality is not
     defined (compare the arrays with :func:`numpy.array_equal`).
 
     Attributes
     ----------
-    positions : ndarray of float, shape (n, 2)
+    positions : ndarray of float, shape (n, dimension)
         Disk centres, inside ``[0, length)``; row ``k`` is atom ID ``k + 1``.
     radii : ndarray of float, shape (n,)
         Disk radii.
@@ -107,7 +120,10 @@ class Packing:
     n : int
         Number of disks.
     density : float
-        Mass per area ``rho``; the masses are ``pi rho R_i^2``.
+        Mass per area ``rho``; the masses are ``pi rho R_i^2`` (3D: mass per volume,
+        ``(4/3) pi rho R_i^3``).
+    dimension : int
+        2 (disks) or 3 (spheres).
     """
 
     positions: NDArray[np.float64]
@@ -118,6 +134,7 @@ class Packing:
     seed: int
     n: int
     density: float = 1.0
+    dimension: int = 2
 
     def __post_init__(self) -> None:
         for name, dtype in (("positions", np.float64), ("radii", np.float64),
@@ -125,7 +142,7 @@ class Packing:
             arr = np.array(getattr(self, name), dtype=dtype)  # a private copy
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        if self.positions.shape != (self.n, 2) or self.radii.shape != (self.n,) \
+        if self.positions.shape != (self.n, self.dimension) or self.radii.shape != (self.n,) \
                 or self.types.shape != (self.n,):
             raise ValueError(f"inconsistent packing arrays: positions {self.positions.shape}, "
                              f"radii {self.radii.shape}, types {self.types.shape} for n = "
@@ -133,7 +150,9 @@ class Packing:
 
     @property
     def masses(self) -> NDArray[np.float64]:
-        """Disk masses ``pi rho R_i^2``."""
+        """Disk masses ``pi rho R_i^2`` (spheres: ``(4/3) pi rho R_i^3``)."""
+        if self.dimension == 3:
+            return 4.0 / 3.0 * math.pi * self.density * self.radii**3
         return math.pi * self.density * self.radii**2
 
     def max_overlap(self) -> float:
@@ -148,7 +167,7 @@ class Packing:
         if len(pairs) == 0:
             return 0.0
         d = _minimum_image(pos[pairs[:, 0]] - pos[pairs[:, 1]], self.length)
-        overlap = self.radii[pairs[:, 0]] + self.radii[pairs[:, 1]] - np.hypot(d[:, 0], d[:, 1])
+        overlap = self.radii[pairs[:, 0]] + self.radii[pairs[:, 1]] - _norm(d)
         return max(0.0, float(overlap.max()))
 
     def write_data(self, path: str | Path) -> Path:
@@ -158,7 +177,9 @@ class Packing:
         ``fix deform ... xy``), ``[0, length]^2 x [-0.5, 0.5]``.  The density
         column is ``3 rho / (4 R)`` so that LAMMPS, which multiplies it by the
         sphere volume ``4/3 pi R^3``, sets the disk mass ``pi rho R^2``.  Numbers
-        are written with ``repr`` and read back bit for bit.
+        are written with ``repr`` and read back bit for bit.  Spheres
+        (``dimension = 3``): the box is ``[0, length]^3`` and the density column
+        ``rho``, the sphere mass ``(4/3) pi rho R^3``.
 
         Parameters
         ----------
@@ -180,11 +201,22 @@ def _minimum_image(d: NDArray[np.float64], length: float) -> NDArray[np.float64]
     return d - length * np.rint(d / length)
 
 
+def _norm(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Lengths of the rows of ``d`` (2 or 3 columns; ``np.hypot`` for 2)."""
+    if d.shape[1] == 2:
+        return np.hypot(d[:, 0], d[:, 1])
+    return np.sqrt(np.sum(d * d, axis=1))
+
+
 def _write_data(path: Path, positions: NDArray[np.float64], radii_: NDArray[np.float64],
                 types: NDArray[np.int64], length: float, density: float, title: str) -> Path:
-    """Write a 2D ``atom_style sphere`` data file (see :meth:`Packing.write_data`)."""
+    """Write an ``atom_style sphere`` data file (see :meth:`Packing.write_data`); the
+    number of columns of ``positions`` is the dimension."""
     def num(x: Any) -> str:
         return repr(float(x))
+
+    if positions.shape[1] == 3:
+        return _write_data_3d(path, positions, radii_, types, length, density, title)
 
     lines = [
         f"LAMMPS data file: {title}",
@@ -208,11 +240,31 @@ def _write_data(path: Path, positions: NDArray[np.float64], radii_: NDArray[np.f
     return path
 
 
+def _write_data_3d(path: Path, positions: NDArray[np.float64], radii_: NDArray[np.float64],
+                   types: NDArray[np.int64], length: float, density: float,
+                   title: str) -> Path:
+    """The data file of spheres in the cube ``[0, length]^3`` (density column ``rho``)."""
+    def num(x: Any) -> str:
+        return repr(float(x))
+
+    lines = [f"LAMMPS data file: {title}", "", f"{len(radii_)} atoms",
+             f"{int(types.max()) if len(types) else 2} atom types", ""]
+    lines += [f"0.0 {num(length)} {a}lo {a}hi" for a in "xyz"]
+    lines += ["0.0 0.0 0.0 xy xz yz", "", "Atoms # sphere", ""]
+    lines += [
+        f"{k + 1} {int(t)} {num(2.0 * r)} {num(density)} {num(x)} {num(y)} {num(z)}"
+        for k, (t, r, (x, y, z)) in enumerate(zip(types, radii_, positions, strict=True))
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 # ------------------------------------------------------------------- validation
 
 
 def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diameter: float,
-              density: float, C: float, exponent: float, eps: float, Fc: float) -> None:
+              density: float, C: float, exponent: float, eps: float, Fc: float,
+              dimension: int = 2) -> None:
     """Check the arguments of :func:`build_packing` (see there)."""
     for name, value in (("phi", phi), ("length", length), ("size_ratio", size_ratio),
                         ("mean_diameter", mean_diameter), ("density", density), ("C", C),
@@ -221,7 +273,15 @@ def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diam
                 or not math.isfinite(value):
             raise ValueError(f"{name} = {value!r} is not a finite number; "
                              f"pass a float, e.g. {name}=1.0")
-    if not 0.0 < phi < PHI_RCP:
+    if dimension not in (2, 3):
+        raise ValueError(f"dimension = {dimension!r} is not one of 2, 3: the particles are "
+                         "disks (2) or spheres (3); choose e.g. dimension=2")
+    if dimension == 3 and not 0.0 < phi < PHI_RCP_3D:
+        raise ValueError(f"phi = {phi!r} is outside (0, {PHI_RCP_3D}) for dimension = 3: the "
+                         "volume fraction must be positive and below random close packing "
+                         f"({PHI_RCP_3D}, a literature value, not measured by wetgran) of the "
+                         "bidisperse spheres; choose e.g. phi=0.58")
+    if dimension == 2 and not 0.0 < phi < PHI_RCP:
         raise ValueError(f"phi = {phi!r} is outside (0, {PHI_RCP}): the packing fraction must "
                          f"be positive and below random close packing ({PHI_RCP}) of the "
                          "bidisperse disks; choose e.g. phi=0.8")
@@ -254,8 +314,9 @@ def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diam
 
 
 def random_placement(radii_: NDArray[np.float64], box: float,
-                     rng: np.random.Generator) -> NDArray[np.float64]:
-    """Place disks uniformly at random in a periodic square box without overlaps.
+                     rng: np.random.Generator, dimension: int = 2) -> NDArray[np.float64]:
+    """Place disks uniformly at random in a periodic square box without overlaps
+    (spheres in a periodic cube for ``dimension = 3``).
 
     All centres are drawn at once; of every overlapping pair the disk with the
     larger index becomes a candidate for a new position.  Then, round after
@@ -272,10 +333,12 @@ def random_placement(radii_: NDArray[np.float64], box: float,
         Side of the periodic box.
     rng
         Random generator (consumed).
+    dimension
+        2 (disks, the default) or 3 (spheres).
 
     Returns
     -------
-    ndarray of float, shape (n, 2)
+    ndarray of float, shape (n, dimension)
         Centres in ``[0, box)``.
 
     Raises
@@ -286,7 +349,7 @@ def random_placement(radii_: NDArray[np.float64], box: float,
     radii_ = np.asarray(radii_, dtype=float)
     n = len(radii_)
     reach = 2.0 * float(radii_.max())
-    pos = rng.uniform(0.0, box, size=(n, 2))
+    pos = rng.uniform(0.0, box, size=(n, dimension))
     candidates = _overlap_losers(pos, np.arange(n), radii_, box, reach)
     for _ in range(_MAX_PLACEMENT_ROUNDS):
         if len(candidates) == 0:
@@ -294,11 +357,11 @@ def random_placement(radii_: NDArray[np.float64], box: float,
         settled = np.ones(n, dtype=bool)
         settled[candidates] = False
         settled_idx = np.flatnonzero(settled)
-        trials = rng.uniform(0.0, box, size=(len(candidates), _TRIALS, 2))
+        trials = rng.uniform(0.0, box, size=(len(candidates), _TRIALS, dimension))
         owner = np.repeat(candidates, _TRIALS)
         bad = np.zeros(len(owner), dtype=bool)
         if len(settled_idx):
-            near = cKDTree(trials.reshape(-1, 2), boxsize=box).sparse_distance_matrix(
+            near = cKDTree(trials.reshape(-1, dimension), boxsize=box).sparse_distance_matrix(
                 cKDTree(pos[settled_idx], boxsize=box), reach, output_type="ndarray")
             hit = near["v"] < radii_[owner[near["i"]]] + radii_[settled_idx[near["j"]]]
             bad[near["i"][hit]] = True
@@ -323,7 +386,7 @@ def _overlap_losers(pos: NDArray[np.float64], subset: NDArray[np.intp],
         return np.zeros(0, dtype=np.intp)
     a, b = subset[pairs[:, 0]], subset[pairs[:, 1]]
     d = _minimum_image(pos[a] - pos[b], box)
-    hit = np.hypot(d[:, 0], d[:, 1]) < radii_[a] + radii_[b]
+    hit = _norm(d) < radii_[a] + radii_[b]
     return np.unique(np.maximum(a[hit], b[hit]))
 
 
@@ -344,6 +407,7 @@ def build_packing(
     Fc: float = 1.0,
     workdir: str | Path | None = None,
     deck_vars: dict[str, Any] | None = None,
+    dimension: int = 2,
 ) -> Packing:
     """Build a relaxed random packing of the 1:1 bidisperse disk mixture.
 
@@ -377,6 +441,9 @@ def build_packing(
         a temporary directory, deleted afterwards, when ``None``.
     deck_vars
         Extra variables for ``compress.lmp`` (e.g. ``{"compress_steps": 4000}``).
+    dimension
+        2 (disks, the default) or 3: spheres in a cube, ``phi`` the volume fraction in
+        ``(0, 0.646)`` and ``density`` the mass per volume (module docstring).
 
     Returns
     -------
@@ -398,9 +465,11 @@ def build_packing(
         dependent, and if the relaxation ends before the kinetic energy per
         disk is below ``ke_tol``.
     """
-    _validate(phi, length, seed, size_ratio, mean_diameter, density, C, exponent, eps, Fc)
+    _validate(phi, length, seed, size_ratio, mean_diameter, density, C, exponent, eps, Fc,
+              dimension)
+    extra = {"dimension": 3} if dimension == 3 else {}
     args = (float(phi), float(length), int(seed), float(size_ratio), float(mean_diameter),
-            float(density), float(C), float(exponent), dict(deck_vars or {}))
+            float(density), float(C), float(exponent), {**extra, **(deck_vars or {})})
     if workdir is None:
         with tempfile.TemporaryDirectory(prefix="wetgran-packing-") as tmp:
             return _build(*args, Path(tmp))
@@ -413,16 +482,20 @@ def _build(phi: float, length: float, seed: int, size_ratio: float, mean_diamete
            density: float, C: float, exponent: float, deck_vars: dict[str, Any],
            workdir: Path) -> Packing:
     """Random placement and compression in ``workdir`` (arguments already checked)."""
+    dim = int(deck_vars.get("dimension", 2))
     r_small, r_large = radii(size_ratio, mean_diameter)
-    n = n_particles(phi, length, size_ratio, mean_diameter)
+    n = n_particles(phi, length, size_ratio, mean_diameter, dim)
     types = np.repeat(np.array([1, 2], dtype=np.int64), n // 2)
     radius = np.where(types == 1, r_small, r_large)
 
     # loose random placement at PHI_START (or at phi itself if that is lower)
-    phi_now = realised_phi(n, length, size_ratio, mean_diameter)
-    box = length * math.sqrt(phi_now / min(PHI_START, phi_now))
+    phi_now = realised_phi(n, length, size_ratio, mean_diameter, dim)
+    if dim == 2:
+        box = length * math.sqrt(phi_now / min(PHI_START, phi_now))
+    else:  # spheres: start at a lower volume fraction, PHI_START of the 3D scale
+        box = length * (phi_now / min(PHI_START_3D, phi_now)) ** (1.0 / 3.0)
     rng = np.random.default_rng(seed)
-    loose = random_placement(radius, box, rng)
+    loose = random_placement(radius, box, rng, dim)
     loose_file = _write_data(workdir / "loose.data", loose, radius, types, box, density,
                              f"wetgran loose placement: n {n} box {box!r} seed {seed}")
 
@@ -438,29 +511,32 @@ def _build(phi: float, length: float, seed: int, size_ratio: float, mean_diamete
         ke_disk = float(lmp.extract_variable("ke_disk"))
         ke_tol = float(lmp.extract_variable("ke_tol"))
         boxlo, boxhi, xy, _yz, _xz, _periodic, _change = lmp.extract_box()
-        x = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)[:, :2].copy()
+        x = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3)[:, :dim].copy()
         got_r = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1)).copy()
         got_m = np.ctypeslib.as_array(lmp.gather_atoms("rmass", 1, 1)).copy()
         got_t = np.ctypeslib.as_array(lmp.gather_atoms("type", 0, 1)).copy()
     finally:
         lmp.close()
 
-    side = (boxhi[0] - boxlo[0], boxhi[1] - boxlo[1])
+    side = tuple(boxhi[k] - boxlo[k] for k in range(dim))
     if not (np.allclose(side, length, rtol=1e-12) and xy == 0.0
             and np.array_equal(got_t, types) and np.allclose(got_r, radius, rtol=1e-12)):
         raise RuntimeError(f"compress.lmp returned box {side}, tilt {xy}, or types/radii that "
                            f"differ from those written; see {workdir / 'compress.log'}")
-    mass_error = float(np.max(np.abs(got_m / (math.pi * density * radius**2) - 1.0)))
+    want_m = math.pi * density * radius**2 if dim == 2 \
+        else 4.0 / 3.0 * math.pi * density * radius**3
+    mass_error = float(np.max(np.abs(got_m / want_m - 1.0)))
     if mass_error > 1e-12:
-        raise RuntimeError(f"LAMMPS set disk masses that differ from pi rho R^2 (max relative "
+        raise RuntimeError(f"LAMMPS set particle masses that differ from pi rho R^2 (2D) or "
+                           f"4/3 pi rho R^3 (3D) (max relative "
                            f"error {mass_error:.3g}); check the density convention of "
                            "read_data and set in this LAMMPS version")
     if ke_disk >= ke_tol:
         warnings.warn(f"the packing at phi = {phi!r} is not relaxed: kinetic energy per disk "
                       f"{ke_disk:.3g} >= ke_tol {ke_tol:.3g} after relax_max steps; raise "
                       "deck_vars['relax_max']", UserWarning, stacklevel=3)
-    x = np.mod(x - np.array(boxlo[:2]), length)
+    x = np.mod(x - np.array(boxlo[:dim]), length)
     x[x >= length] = 0.0
     return Packing(positions=x, radii=radius, types=types, length=length,
-                   phi_realised=realised_phi(n, length, size_ratio, mean_diameter),
-                   seed=seed, n=n, density=density)
+                   phi_realised=realised_phi(n, length, size_ratio, mean_diameter, dim),
+                   seed=seed, n=n, density=density, dimension=dim)

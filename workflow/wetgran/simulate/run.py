@@ -112,7 +112,7 @@ def packing_of(params: RunParams) -> Packing:
     m, s = params.model, params.system
     return build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
                          mean_diameter=m.mean_diameter, density=m.density, C=m.C,
-                         exponent=m.exponent)
+                         exponent=m.exponent, dimension=m.dimension)
 
 
 def sync_ranks(lmp: Any) -> None:
