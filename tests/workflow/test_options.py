@@ -46,7 +46,7 @@ from wetgran.target import load_error_model
 SECTIONS = {**RunParams.SECTIONS, "guard": GuardParams}
 """Every parameter section an option can set."""
 NO_OPTION = {("model", "Fc"), ("model", "size_ratio"), ("model", "mean_diameter"),
-             ("model", "density"), ("model", "dimension"), ("ladder", "block_error"),
+             ("model", "density"), ("ladder", "block_error"),
              ("ladder", "strain_chunk"), ("ladder", "max_strain_per_rate")}
 """The parameter fields no option sets (the Python API, or the target mode, sets them)."""
 
@@ -57,11 +57,13 @@ VALUES: dict[str, Any] = {
     "skin": 0.25, "dt_rate": 0.01, "dt_exponent": 1.0, "integrator": "gear",
     "guard_sample": 0.05, "guard_every": 0.2, "guard_trace": 2.0, "guard_overlap": 0.04,
     "guard_drift": 0.02, "guard_window": 5.0, "seeds": 4, "friction": 0.3, "restitution": 0.9,
+    "dimension": 3,
 }
 """A value other than the default of every option that sets a parameter or a fixed
 setting of the target mode."""
-WITH = {"dt_exponent": {"dt_rate": 0.01}}
-"""What an option needs beside it to have an effect (the exponent scales dt below dt_rate)."""
+WITH = {"dt_exponent": {"dt_rate": 0.01}, "dimension": {"phi": 0.58}}
+"""What an option needs beside it to have an effect (the exponent scales dt below dt_rate)
+or to be valid (spheres pack below 0.646)."""
 POINT = {"phi": 0.8, "eps": 0.01}
 
 

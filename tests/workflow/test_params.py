@@ -247,7 +247,7 @@ def test_sections_are_frozen() -> None:
     (ModelParams, {"size_ratio": 0.9}, r"size_ratio = 0\.9 is outside \[1, inf\)"),
     (ModelParams, {"mean_diameter": 0.0}, r"mean_diameter = 0\.0 is outside \(0, inf\)"),
     (ModelParams, {"density": -1.0}, r"density = -1\.0 is outside \(0, inf\)"),
-    (ModelParams, {"dimension": 3}, r"dimension = 3 is not one of 2: only two-dimensional"),
+    (ModelParams, {"dimension": 4}, r"dimension = 4 is not one of 2, 3: the particles are disks"),
     (IntegrationParams, {"integrator": "gear5"},
      r"integrator = 'gear5' is not one of 'verlet', 'gear': .*Gear predictor-corrector "
      r"\(fix nve/gear\); choose e\.g\. --integrator gear$"),

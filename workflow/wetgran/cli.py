@@ -379,8 +379,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 def _cmd_deck(args: argparse.Namespace) -> int:
     from .decks import render_standalone
     from .simulate.guard import deck_variables
-    from .simulate.packing import build_packing
-    from .simulate.run import setup_variables
+    from .simulate.run import packing_of, setup_variables
 
     opts = merged(args)
     params = run_params(opts, float(opts["phi"]), float(opts["eps"]))
@@ -392,11 +391,7 @@ def _cmd_deck(args: argparse.Namespace) -> int:
         raise ValueError(f"block_error = {params.ladder.block_error!r} is not supported by "
                          "'wetgran deck': ladder.lmp runs a fixed strain per rate; run "
                          "adaptive rungs with 'wetgran measure', or leave the target out")
-    m, s = params.model, params.system
-    packing = build_packing(s.phi, s.length, s.seed, size_ratio=m.size_ratio,
-                            mean_diameter=m.mean_diameter, density=m.density, C=m.C,
-                            exponent=m.exponent)
-    data = packing.write_data(args.data)
+    data = packing_of(params).write_data(args.data)
     lad = params.ladder
     values = {**setup_variables(params, Path(data).resolve()),
               **deck_variables(guard_params(opts), params.model, params.integration.dt),

@@ -28,10 +28,12 @@ import numpy as np
 
 __all__ = [
     "SERIES_COLUMNS",
+    "SERIES_COLUMNS_3D",
     "deck_dir",
     "deck_path",
     "read_columns",
     "render_standalone",
+    "series_columns",
     "set_variables",
 ]
 
@@ -45,6 +47,16 @@ SERIES_COLUMNS = (
 ``pe`` the potential energy (repulsion and bridges) and ``ke`` the kinetic energy
 relative to the shear profile, both of the whole box, not per particle.
 """
+
+
+SERIES_COLUMNS_3D = (*SERIES_COLUMNS, "Szz", "Sxz", "Syz")
+"""Columns of the sample files of spheres (``dimension 3``): those of
+:data:`SERIES_COLUMNS` and the other three components of the symmetric stress tensor."""
+
+
+def series_columns(dimension: int) -> tuple[str, ...]:
+    """Columns of the sample files in ``dimension`` 2 or 3."""
+    return SERIES_COLUMNS_3D if dimension == 3 else SERIES_COLUMNS
 
 
 def read_columns(path: Path, columns: Sequence[str]) -> dict[str, np.ndarray]:

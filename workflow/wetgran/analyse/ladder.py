@@ -23,9 +23,9 @@ from ..simulate.series import LadderRun, RateSeries
 from .balance import EnergyBalance, energy_balance
 from .timeseries import MIN_SAMPLES, StationaryAverages, StationaryResult, block_average
 
-__all__ = ["AVERAGED", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT", "LadderAnalysis",
+__all__ = ["AVERAGED", "AVERAGED_3D", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT", "LadderAnalysis",
            "LadderSummary", "StationaryWindow", "drift_z", "rung_converged", "rung_errors",
-           "stationary_window"]
+           "averaged", "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
@@ -39,6 +39,14 @@ arrays in the ``summary/`` group (only in such a run's summary)."""
 
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
+
+AVERAGED_3D = (*AVERAGED, "Szz", "Sxz", "Syz")
+"""Those of spheres (``model.dimension = 3``): the other components of the stress too."""
+
+
+def averaged(dimension: int) -> tuple[str, ...]:
+    """The quantities averaged at every rate in ``dimension`` 2 or 3."""
+    return AVERAGED_3D if dimension == 3 else AVERAGED
 
 DRIFT_LIMIT = 4.0
 """Largest absolute difference of the two half-window means over its error before a rate's
@@ -156,6 +164,8 @@ def stationary_window(rs: RateSeries, params: RunParams, n_atoms: int) -> Statio
     d = {k: v[skip:] for k, v in rs.data.items()}
     series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],
               "z_bridge": 2.0 * d["bridges"] / n_atoms}
+    if params.model.dimension == 3:
+        series |= {k: d[k] for k in AVERAGED_3D[len(AVERAGED):]}
     res = StationaryAverages(series, dt=sample_dt).run()
     return StationaryWindow(skip=skip, data=d, series=series, result=res, sample_dt=sample_dt)
 
@@ -165,7 +175,7 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
 
     The window is the one of :func:`stationary_window`; the pressure is
     ``P = (Sxx + Syy) / 2``, block averaged (:func:`~wetgran.analyse.timeseries.block_average`)
-    over the same window.  These are the errors :class:`LadderAnalysis` stores
+    over the same window (``P = (Sxx + Syy + Szz) / 3`` for spheres).  These are the errors :class:`LadderAnalysis` stores
     (and the offset fits weight by), also where the blocking has not converged
     (then a lower bound of the true error, as everywhere in the summary); a
     mean of zero or a non-finite error counts as infinite.
@@ -177,7 +187,11 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
     """
     win = stationary_window(rs, params, n_atoms)
     start = win.result.start_index
-    pressure = 0.5 * (win.series["Sxx"][start:] + win.series["Syy"][start:])
+    if params.model.dimension == 3:
+        pressure = (win.series["Sxx"][start:] + win.series["Syy"][start:]
+                    + win.series["Szz"][start:]) / 3.0
+    else:
+        pressure = 0.5 * (win.series["Sxx"][start:] + win.series["Syy"][start:])
     blocks = {"Sxy": win.result["Sxy"], "P": block_average(pressure)}
     out = {}
     for name, b in blocks.items():
@@ -225,16 +239,18 @@ class LadderAnalysis:
         """Analyse every rate; the result is also stored as :attr:`results`."""
         p = self._run.params
         n_atoms = self._run.n_atoms
-        area = p.system.length**2  # the box is L x L; the tilt keeps the area
-        means: dict[str, list[float]] = {k: [] for k in AVERAGED}
-        errors: dict[str, list[float]] = {k: [] for k in AVERAGED}
-        taus: dict[str, list[float]] = {k: [] for k in AVERAGED}
+        # the box is L x L (L x L x L for spheres); the tilt keeps the area (volume)
+        area = p.system.length**p.model.dimension
+        keys = averaged(p.model.dimension)
+        means: dict[str, list[float]] = {k: [] for k in keys}
+        errors: dict[str, list[float]] = {k: [] for k in keys}
+        taus: dict[str, list[float]] = {k: [] for k in keys}
         ruptures, starts, drifts, balances = [], [], [], []
         for rs in self._run.series:
             win = stationary_window(rs, p, n_atoms)
             skip, d, series, res, sample_dt = (win.skip, win.data, win.series, win.result,
                                                win.sample_dt)
-            for k in AVERAGED:
+            for k in keys:
                 means[k].append(res[k].mean)
                 errors[k].append(res[k].error)
                 taus[k].append(res[k].tau_int)

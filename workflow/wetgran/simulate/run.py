@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from ..decks import SERIES_COLUMNS, deck_path, read_columns, set_variables
+from ..decks import deck_path, read_columns, series_columns, set_variables
 from ..engine import launch
 from ..params import GuardParams, RunParams, granular_contact
 from .contact import ContactPower
@@ -101,6 +101,8 @@ def setup_variables(params: RunParams, datafile: Path) -> dict[str, object]:
         "skin": integ.skin,
         "integrator": integ.integrator,
     }
+    if m.dimension != 2:  # set only for spheres: the decks of disks are as they were
+        variables["dimension"] = m.dimension
     if m.granular:
         variables |= {**granular_contact(m).variables(),
                       "contact_every": params.ladder.sample_every}
@@ -299,7 +301,7 @@ def run_ladder(
                     failure = decide(last, guard, m, n_atoms, rate)
                 if failure is None and step < end:
                     failure = Violation("guard", "a run guard stopped the run", step, rate)
-                data = read_columns(out, SERIES_COLUMNS)
+                data = read_columns(out, series_columns(m.dimension))
                 if contacts is not None:
                     data |= contacts.columns(data["step"])
                 # drop the sample at the first step: it belongs to the previous run
