@@ -29,6 +29,7 @@ import numpy as np
 __all__ = [
     "SERIES_COLUMNS",
     "SERIES_COLUMNS_3D",
+    "STRESS_3D_COLUMNS",
     "deck_dir",
     "deck_path",
     "read_columns",
@@ -49,7 +50,10 @@ relative to the shear profile, both of the whole box, not per particle.
 """
 
 
-SERIES_COLUMNS_3D = (*SERIES_COLUMNS, "Szz", "Sxz", "Syz")
+STRESS_3D_COLUMNS = ("Szz", "Sxz", "Syz")
+"""The components of the stress that only spheres (``dimension 3``) have."""
+
+SERIES_COLUMNS_3D = (*SERIES_COLUMNS, *STRESS_3D_COLUMNS)
 """Columns of the sample files of spheres (``dimension 3``): those of
 :data:`SERIES_COLUMNS` and the other three components of the symmetric stress tensor."""
 

@@ -389,7 +389,10 @@ def target_mode(opts: dict[str, Any]) -> bool:
     clash = [option_name(k) for k in NOT_WITH_TARGET
              if opts.get(k) and not _at_default(k, opts[k])]
     if clash:
-        raise CLIError(f"{', '.join(clash)} is not supported with --target-error: leave it out")
+        why = (" (its error model is calibrated on disks, dimension 2)"
+               if option_name("dimension") in clash else "")
+        raise CLIError(f"{', '.join(clash)} is not supported with --target-error{why}: "
+                       "leave it out")
     return True
 
 

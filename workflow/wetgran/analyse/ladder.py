@@ -18,14 +18,15 @@ from typing import Any
 
 import numpy as np
 
+from ..decks import STRESS_3D_COLUMNS
 from ..params import RunParams
 from ..simulate.series import LadderRun, RateSeries
 from .balance import EnergyBalance, energy_balance
 from .timeseries import MIN_SAMPLES, StationaryAverages, StationaryResult, block_average
 
-__all__ = ["AVERAGED", "AVERAGED_3D", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT", "LadderAnalysis",
-           "LadderSummary", "StationaryWindow", "drift_z", "rung_converged", "rung_errors",
-           "averaged", "stationary_window"]
+__all__ = ["AVERAGED", "AVERAGED_3D", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT",
+           "LadderAnalysis", "LadderSummary", "StationaryWindow", "averaged", "drift_z",
+           "rung_converged", "rung_errors", "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
@@ -40,7 +41,7 @@ arrays in the ``summary/`` group (only in such a run's summary)."""
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
 
-AVERAGED_3D = (*AVERAGED, "Szz", "Sxz", "Syz")
+AVERAGED_3D = (*AVERAGED, *STRESS_3D_COLUMNS)
 """Those of spheres (``model.dimension = 3``): the other components of the stress too."""
 
 
@@ -165,7 +166,7 @@ def stationary_window(rs: RateSeries, params: RunParams, n_atoms: int) -> Statio
     series = {"Sxx": d["Sxx"], "Syy": d["Syy"], "Sxy": d["Sxy"], "T_G": d["T_G"],
               "z_bridge": 2.0 * d["bridges"] / n_atoms}
     if params.model.dimension == 3:
-        series |= {k: d[k] for k in AVERAGED_3D[len(AVERAGED):]}
+        series |= {k: d[k] for k in STRESS_3D_COLUMNS}
     res = StationaryAverages(series, dt=sample_dt).run()
     return StationaryWindow(skip=skip, data=d, series=series, result=res, sample_dt=sample_dt)
 
@@ -175,7 +176,8 @@ def rung_errors(rs: RateSeries, params: RunParams, n_atoms: int) -> dict[str, fl
 
     The window is the one of :func:`stationary_window`; the pressure is
     ``P = (Sxx + Syy) / 2``, block averaged (:func:`~wetgran.analyse.timeseries.block_average`)
-    over the same window (``P = (Sxx + Syy + Szz) / 3`` for spheres).  These are the errors :class:`LadderAnalysis` stores
+    over the same window (``P = (Sxx + Syy + Szz) / 3`` for spheres).  These are the
+    errors :class:`LadderAnalysis` stores
     (and the offset fits weight by), also where the blocking has not converged
     (then a lower bound of the true error, as everywhere in the summary); a
     mean of zero or a non-finite error counts as infinite.

@@ -40,9 +40,11 @@ from ..reduce.stress import (
     COMPONENTS,
     TURNOVER_COMPONENT,
     YieldStress,
+    components,
     seed_average,
     turnover,
     yield_stress,
+    yield_stress_3d,
 )
 from ..results.schema import CURVES, AboveOnset, ComponentFit, Measurement, StatePoint
 from ..simulate.series import Violation
@@ -79,7 +81,8 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
         sample_dt = params.ladder.sample_interval(params.integration.dt_at(float(group["rate"])))
         start = int(group["start_index"])
         window = {k: v[start:] for k, v in group.items() if isinstance(v, np.ndarray)}
-        b = energy_balance(window, rate=float(group["rate"]), area=params.system.length**2,
+        b = energy_balance(window, rate=float(group["rate"]),
+                           area=params.system.length**params.model.dimension,
                            sample_dt=sample_dt, eps=params.model.eps)
         ratios.append(b.ratio)
         errors.append(b.error)
@@ -154,23 +157,25 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
                       rng_seed: int) -> Measurement:
     """:func:`aggregate` of runs that all finished."""
     rates = np.asarray(stored[0]["summary"]["rate"], dtype=float)
-    per_seed = {name: np.array([s["summary"][name] for s in stored]) for name in CURVES}
+    comps = components(runs[0].model.dimension)
+    names = (*CURVES, *(c for c in comps if c not in CURVES))
+    per_seed = {name: np.array([s["summary"][name] for s in stored]) for name in names}
     per_seed_err = {name: np.array([s["summary"][f"{name}_err"] for s in stored])
-                    for name in CURVES}
+                    for name in names}
     curves = {}
-    for name in CURVES:
+    for name in names:
         mean, err = seed_average(per_seed[name], per_seed_err[name], floor=True)
         curves[name] = (np.atleast_1d(mean), np.atleast_1d(err))
 
     fits, offsets, flags = component_offsets(rates, curves, per_seed, per_seed_err,
-                                             n_boot=n_boot, rng_seed=rng_seed)
-    ys = yield_stress(offsets)
-    no_plateau = [c for c in COMPONENTS if NO_PLATEAU in fits[c].flags]
+                                             n_boot=n_boot, rng_seed=rng_seed, names=comps)
+    ys, principal_3d = _yield(offsets, comps)
+    no_plateau = [c for c in comps if NO_PLATEAU in fits[c].flags]
     banding = point_banding(rates, [p.system.seed for p in runs], stored,
                             runs[0].ladder.transient_strain)
     banded = banding.banded
     above = (above_onset(rates, banding.onset_rate, curves, per_seed, per_seed_err,
-                         n_boot=n_boot, rng_seed=rng_seed) if banded else None)
+                         n_boot=n_boot, rng_seed=rng_seed, names=comps) if banded else None)
     # a weakening S_xy explains the missing plateau of a point that does not band
     if (not banded and NO_PLATEAU in fits[TURNOVER_COMPONENT].flags
             and turnover(rates, *curves[TURNOVER_COMPONENT])):
@@ -181,11 +186,12 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         # splits into shear bands has no single yield stress (it depends on
         # history, paper Fig. 3): report none, keep the extrapolation in extra
         extra_ys = {"extrapolated_sigma_y": ys.sigma_y,
-                    "extrapolated_offsets": {c: offsets[c][0] for c in COMPONENTS}}
+                    "extrapolated_offsets": {c: offsets[c][0] for c in comps}}
         nan = float("nan")
         for c in no_plateau:
             offsets[c] = (nan, nan)
         ys = YieldStress(nan, nan, nan, nan, nan, nan)
+        principal_3d = {k: nan for k in principal_3d}
 
     if point.phi < PHI_SHEAR_BANDS:
         flags.append(LOW_PHI)
@@ -205,6 +211,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
             flags.append(ABOVE_ONSET)
     extra: dict[str, Any] = {
         **extra_ys,
+        **principal_3d,
         "phi_realised": float(stored[0]["phi_realised"]),
         "n_atoms": int(stored[0]["n_atoms"]),
         "T_G": [float(v) for v in curves["T_G"][0]],
@@ -223,9 +230,20 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
                        above_onset=above)
 
 
+def _yield(offsets: Mapping[str, tuple[float, float]], comps: tuple[str, ...]
+           ) -> tuple[YieldStress, dict[str, float]]:
+    """The yield stress of the offsets of ``comps`` (Eq. 2 for disks, the von Mises stress
+    of three dimensions for spheres) and, for spheres, the smallest principal stress
+    ``sigma3`` with its error (an ``extra`` of the measurement)."""
+    if comps == COMPONENTS:
+        return yield_stress(offsets), {}
+    ys3 = yield_stress_3d(offsets)
+    return ys3.yield_stress, {"sigma3": ys3.sigma3, "sigma3_err": ys3.sigma3_err}
+
+
 def component_offsets(rates: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
                       per_seed: Mapping[str, np.ndarray], per_seed_err: Mapping[str, np.ndarray],
-                      *, n_boot: int, rng_seed: int
+                      *, n_boot: int, rng_seed: int, names: tuple[str, ...] = COMPONENTS
                       ) -> tuple[dict[str, OffsetFit], dict[str, tuple[float, float]], list[str]]:
     """Offset fit, offset with its bootstrap error over seeds, and flags per component.
 
@@ -240,6 +258,8 @@ def component_offsets(rates: np.ndarray, curves: Mapping[str, tuple[np.ndarray, 
     n_boot, rng_seed
         Bootstrap replicas and the seed of their generator (one generator for the
         components in the order of :data:`COMPONENTS`).
+    names
+        The components (:data:`~wetgran.reduce.stress.COMPONENTS_3D` for spheres).
 
     Returns
     -------
@@ -250,7 +270,7 @@ def component_offsets(rates: np.ndarray, curves: Mapping[str, tuple[np.ndarray, 
     flags: list[str] = []
     fits, offsets = {}, {}
     rng = np.random.default_rng(rng_seed)
-    for comp in COMPONENTS:
+    for comp in names:
         mean, err = curves[comp]
         fit = fit_offset(rates, mean, err)
         fits[comp] = fit
@@ -274,7 +294,8 @@ def component_offsets(rates: np.ndarray, curves: Mapping[str, tuple[np.ndarray, 
 def above_onset(rates: np.ndarray, onset_rate: float | None,
                 curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
                 per_seed: Mapping[str, np.ndarray], per_seed_err: Mapping[str, np.ndarray],
-                *, n_boot: int, rng_seed: int) -> AboveOnset:
+                *, n_boot: int, rng_seed: int, names: tuple[str, ...] = COMPONENTS
+                ) -> AboveOnset:
     """The offsets and yield stress of a banded point fitted on the rates above its onset.
 
     The rates strictly faster than ``onset_rate`` are fitted as a whole ladder is
@@ -290,11 +311,12 @@ def above_onset(rates: np.ndarray, onset_rate: float | None,
         return AboveOnset(onset_rate, tuple(float(r) for r in used), {}, {},
                           YieldStress(*(nan,) * 6), ())
     fits, offsets, flags = component_offsets(
-        used, {c: (curves[c][0][keep], curves[c][1][keep]) for c in COMPONENTS},
-        {c: per_seed[c][:, keep] for c in COMPONENTS},
-        {c: per_seed_err[c][:, keep] for c in COMPONENTS}, n_boot=n_boot, rng_seed=rng_seed)
-    ys = yield_stress(offsets)
+        used, {c: (curves[c][0][keep], curves[c][1][keep]) for c in names},
+        {c: per_seed[c][:, keep] for c in names},
+        {c: per_seed_err[c][:, keep] for c in names}, n_boot=n_boot, rng_seed=rng_seed,
+        names=names)
+    ys = _yield(offsets, names)[0]
     if any(NO_PLATEAU in f.flags for f in fits.values()):
         ys = YieldStress(*(nan,) * 6)
     return AboveOnset(onset_rate, tuple(float(r) for r in used),
-                      offsets, {c: fits[c].model for c in COMPONENTS}, ys, tuple(flags))
+                      offsets, {c: fits[c].model for c in names}, ys, tuple(flags))

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX
 from ..analyse.ladder import LadderAnalysis, rung_converged
+from ..decks import STRESS_3D_COLUMNS
 from ..params import GuardParams, RunParams
 from ..simulate.contact import CONTACT_COLUMNS
 from ..simulate.run import run_ladder
@@ -112,6 +113,8 @@ with granular contacts)."""
 def _raw_series(rs: Any) -> dict[str, Any]:
     """Stored time series of one rate, with the largest overlap and drift its guard recorded."""
     out: dict[str, Any] = {name: rs.data[name] for name in RAW_SERIES}
+    # spheres: the other components of the stress
+    out |= {name: rs.data[name] for name in STRESS_3D_COLUMNS if name in rs.data}
     out |= {name: rs.data[name] for name in CONTACT_COLUMNS if name in rs.data}
     rows = rs.guard
     if rows and len(rows["step"]):

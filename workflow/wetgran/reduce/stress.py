@@ -16,6 +16,23 @@ are square roots of positive (semi-)definite quadratic forms,
 
 and :math:`\\sigma_{1,2} = (S_{xx} + S_{yy})/2 \\pm R`.  The gradients used for linear
 error propagation are therefore ``M s / sigma_y`` and ``N s / R``.
+
+Spheres
+-------
+In three dimensions (``model.dimension = 3``) the stress tensor has six components,
+:data:`COMPONENTS_3D`; the principal stresses ``sigma1 >= sigma2 >= sigma3`` are the
+eigenvalues of the full symmetric 3x3 tensor (:func:`principal_stresses_3d`) and the
+yield stress is the three-dimensional von Mises stress (:func:`von_mises_3d`),
+
+.. math::
+
+    \\sigma_y^2 = \\tfrac12\\left[(\\sigma_1 - \\sigma_2)^2 + (\\sigma_2 - \\sigma_3)^2
+    + (\\sigma_3 - \\sigma_1)^2\\right],
+
+again the square root of a quadratic form of the components (:func:`yield_stress_3d`).
+With ``sigma3 = 0`` it is Eq. 2: the plane-stress criterion of the disks is the
+special case of a vanishing third principal stress.  The error of a principal stress
+is propagated with its gradient ``n n^T`` (``n`` its unit eigenvector).
 """
 
 from __future__ import annotations
@@ -29,20 +46,28 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "COMPONENTS",
+    "COMPONENTS_3D",
     "TURNOVER_COMPONENT",
     "TURNOVER_RATES",
     "TURNOVER_Z",
     "YieldStress",
+    "YieldStress3D",
+    "components",
     "principal_stresses",
+    "principal_stresses_3d",
     "seed_average",
     "turnover",
     "von_mises",
+    "von_mises_3d",
     "von_mises_from_components",
     "yield_stress",
+    "yield_stress_3d",
 ]
 
 COMPONENTS: tuple[str, str, str] = ("Sxx", "Syy", "Sxy")
 """Order of the stress components in vectors and covariance matrices."""
+COMPONENTS_3D: tuple[str, ...] = (*COMPONENTS, "Szz", "Sxz", "Syz")
+"""Their order in three dimensions: those of the disks, then the other three."""
 TURNOVER_COMPONENT = "Sxy"
 """The component whose weakening at the slow rates :func:`turnover` tests."""
 TURNOVER_RATES = 3
@@ -57,6 +82,22 @@ _N_MOHR: NDArray[np.float64] = np.array(
     [[0.25, -0.25, 0.0], [-0.25, 0.25, 0.0], [0.0, 0.0, 1.0]]
 )
 _MEAN_NORMAL: NDArray[np.float64] = np.array([0.5, 0.5, 0.0])
+# sigma_y^2 = xx^2 + yy^2 + zz^2 - xx yy - yy zz - zz xx + 3 (xy^2 + xz^2 + yz^2), in the
+# order of COMPONENTS_3D (xx, yy, xy, zz, xz, yz)
+_M_VON_MISES_3D: NDArray[np.float64] = np.array([
+    [1.0, -0.5, 0.0, -0.5, 0.0, 0.0],
+    [-0.5, 1.0, 0.0, -0.5, 0.0, 0.0],
+    [0.0, 0.0, 3.0, 0.0, 0.0, 0.0],
+    [-0.5, -0.5, 0.0, 1.0, 0.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 3.0, 0.0],
+    [0.0, 0.0, 0.0, 0.0, 0.0, 3.0],
+])
+
+
+def components(dimension: int) -> tuple[str, ...]:
+    """The stress components of ``dimension`` 2 (:data:`COMPONENTS`) or 3
+    (:data:`COMPONENTS_3D`)."""
+    return COMPONENTS_3D if dimension == 3 else COMPONENTS
 
 
 def _scalar_or_array(a: NDArray[np.float64]) -> NDArray[np.float64] | float:
@@ -133,6 +174,48 @@ def von_mises_from_components(
     return _scalar_or_array(np.sqrt((xx - 0.5 * yy) ** 2 + 0.75 * yy**2 + 3.0 * xy**2))
 
 
+def principal_stresses_3d(
+    sxx: float, syy: float, szz: float, sxy: float, sxz: float, syz: float
+) -> tuple[float, float, float]:
+    """Principal stresses of a 3-D symmetric stress tensor, ``sigma1 >= sigma2 >= sigma3``.
+
+    The eigenvalues of ``[[Sxx, Sxy, Sxz], [Sxy, Syy, Syz], [Sxz, Syz, Szz]]``.
+    """
+    values = np.linalg.eigvalsh(_tensor_3d(np.array([sxx, syy, sxy, szz, sxz, syz])))
+    return float(values[2]), float(values[1]), float(values[0])
+
+
+def von_mises_3d(sigma1: ArrayLike, sigma2: ArrayLike,
+                 sigma3: ArrayLike) -> NDArray[np.float64] | float:
+    """Von Mises stress in three dimensions.
+
+    .. math::
+
+        \\sigma_y = \\sqrt{\\tfrac12\\left[(\\sigma_1 - \\sigma_2)^2
+        + (\\sigma_2 - \\sigma_3)^2 + (\\sigma_3 - \\sigma_1)^2\\right]}
+
+    With ``sigma3 = 0`` this is :func:`von_mises` (Eq. 2, plane stress).
+
+    Parameters
+    ----------
+    sigma1, sigma2, sigma3 : array_like
+        Principal stresses (broadcast; any order).
+
+    Returns
+    -------
+    float or ndarray
+        ``sigma_y >= 0``.
+    """
+    s1, s2, s3 = (np.asarray(a, dtype=float) for a in (sigma1, sigma2, sigma3))
+    return _scalar_or_array(np.sqrt(0.5 * ((s1 - s2) ** 2 + (s2 - s3) ** 2 + (s3 - s1) ** 2)))
+
+
+def _tensor_3d(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The symmetric 3x3 tensor of a vector in the order of :data:`COMPONENTS_3D`."""
+    xx, yy, xy, zz, xz, yz = s
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
 def _norm_gradient(s: NDArray[np.float64], form: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """Gradient of ``sqrt(s^T form s)``, or None where it is not differentiable (zero)."""
     norm = float(np.sqrt(s @ form @ s))
@@ -154,7 +237,7 @@ def _propagate(
     replaced by the second-order (RMS) value ``tr(form cov)`` and added to the variance
     of the linear part.
     """
-    lin = np.zeros(3) if linear is None else linear
+    lin = np.zeros(len(s)) if linear is None else linear
     grad = _norm_gradient(s, form)
     if grad is None:
         var = lin @ cov @ lin + float(np.trace(form @ cov))
@@ -226,28 +309,7 @@ def yield_stress(
         or if ``cov`` is not a symmetric positive semi-definite 3x3 matrix consistent
         with the errors.
     """
-    missing = [k for k in COMPONENTS if k not in offsets]
-    if missing:
-        raise ValueError(f"offsets is missing the stress component(s) {missing}")
-    try:
-        pairs = np.array([[float(v) for v in offsets[k]] for k in COMPONENTS])
-    except (TypeError, ValueError) as exc:
-        raise ValueError("offsets must map each component to a (value, error) pair") from exc
-    if pairs.shape != (3, 2):
-        raise ValueError("offsets must map each component to a (value, error) pair")
-    s, err = pairs[:, 0], pairs[:, 1]
-    if not np.all(np.isfinite(pairs)) or np.any(err < 0):
-        raise ValueError(f"offsets must hold finite values and non-negative errors, got {pairs}")
-    if cov is None:
-        c = np.diag(err**2)
-    else:
-        c = np.asarray(cov, dtype=float)
-        if c.shape != (3, 3) or not np.all(np.isfinite(c)) or not np.allclose(c, c.T):
-            raise ValueError("cov must be a finite symmetric 3x3 matrix")
-        if np.linalg.eigvalsh(c).min() < -1e-12 * max(float(np.abs(c).max()), 1e-300):
-            raise ValueError("cov must be positive semi-definite")
-        if not np.allclose(np.diag(c), err**2, rtol=1e-6, atol=0.0):
-            raise ValueError("the diagonal of cov must equal the squared errors in offsets")
+    s, c = _offsets_and_cov(offsets, cov, COMPONENTS)
     sigma1, sigma2 = principal_stresses(*s)
     return YieldStress(
         sigma_y=float(von_mises_from_components(*s)),
@@ -257,6 +319,87 @@ def yield_stress(
         sigma2=float(sigma2),
         sigma2_err=_propagate(c, s, _N_MOHR, _MEAN_NORMAL, -1.0),
     )
+
+
+def _offsets_and_cov(offsets: Mapping[str, tuple[float, float]], cov: ArrayLike | None,
+                     names: tuple[str, ...]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The vector of the offsets of ``names`` and their covariance, checked (see
+    :func:`yield_stress`)."""
+    n = len(names)
+    missing = [k for k in names if k not in offsets]
+    if missing:
+        raise ValueError(f"offsets is missing the stress component(s) {missing}")
+    try:
+        pairs = np.array([[float(v) for v in offsets[k]] for k in names])
+    except (TypeError, ValueError) as exc:
+        raise ValueError("offsets must map each component to a (value, error) pair") from exc
+    if pairs.shape != (n, 2):
+        raise ValueError("offsets must map each component to a (value, error) pair")
+    s, err = pairs[:, 0], pairs[:, 1]
+    if not np.all(np.isfinite(pairs)) or np.any(err < 0):
+        raise ValueError(f"offsets must hold finite values and non-negative errors, got {pairs}")
+    if cov is None:
+        c = np.diag(err**2)
+    else:
+        c = np.asarray(cov, dtype=float)
+        if c.shape != (n, n) or not np.all(np.isfinite(c)) or not np.allclose(c, c.T):
+            raise ValueError(f"cov must be a finite symmetric {n}x{n} matrix")
+        if np.linalg.eigvalsh(c).min() < -1e-12 * max(float(np.abs(c).max()), 1e-300):
+            raise ValueError("cov must be positive semi-definite")
+        if not np.allclose(np.diag(c), err**2, rtol=1e-6, atol=0.0):
+            raise ValueError("the diagonal of cov must equal the squared errors in offsets")
+    return s, c
+
+
+@dataclass(frozen=True)
+class YieldStress3D:
+    """Yield stress of spheres: the von Mises stress of three dimensions and all three
+    principal stresses.
+
+    Attributes
+    ----------
+    yield_stress : YieldStress
+        ``sigma_y`` (:func:`von_mises_3d`), ``sigma1`` (the largest) and ``sigma2`` (the
+        middle principal stress), with their standard errors.
+    sigma3, sigma3_err : float
+        The smallest principal stress and its standard error.
+    """
+
+    yield_stress: YieldStress
+    sigma3: float
+    sigma3_err: float
+
+
+def yield_stress_3d(
+    offsets: Mapping[str, tuple[float, float]], cov: ArrayLike | None = None
+) -> YieldStress3D:
+    """Yield stress of spheres from the offsets of the six components at vanishing rate.
+
+    As :func:`yield_stress`, with the components :data:`COMPONENTS_3D` (``cov`` 6x6 in
+    that order), the principal stresses of :func:`principal_stresses_3d` and the von
+    Mises stress of :func:`von_mises_3d`.  The error of a principal stress is
+    propagated with its gradient ``n n^T``; where two principal stresses coincide the
+    gradient is that of one eigenvector of the pair (the propagation is then only
+    approximate).
+
+    Raises
+    ------
+    ValueError
+        As :func:`yield_stress`.
+    """
+    s, c = _offsets_and_cov(offsets, cov, COMPONENTS_3D)
+    values, vectors = np.linalg.eigh(_tensor_3d(s))
+    errors = []
+    for k in range(3):
+        n = vectors[:, k]
+        grad = np.array([n[0] ** 2, n[1] ** 2, 2 * n[0] * n[1], n[2] ** 2, 2 * n[0] * n[2],
+                         2 * n[1] * n[2]])
+        errors.append(float(np.sqrt(max(grad @ c @ grad, 0.0))))
+    sigma_y = float(np.sqrt(max(s @ _M_VON_MISES_3D @ s, 0.0)))
+    ys = YieldStress(sigma_y=sigma_y, sigma_y_err=_propagate(c, s, _M_VON_MISES_3D),
+                     sigma1=float(values[2]), sigma1_err=errors[2],
+                     sigma2=float(values[1]), sigma2_err=errors[1])
+    return YieldStress3D(ys, float(values[0]), errors[0])
 
 
 def seed_average(
