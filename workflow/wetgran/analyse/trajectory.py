@@ -151,6 +151,8 @@ class Coordination(AnalysisBase):
         From :func:`load_dump` (needs the ``radius`` column).
     s_c
         Rupture distance ``eps / Fc``.
+    dimension
+        2 (disks, the default: the z coordinates are ignored) or 3 (spheres).
 
     Attributes
     ----------
@@ -162,10 +164,12 @@ class Coordination(AnalysisBase):
         comes from the pair style's counter).
     """
 
-    def __init__(self, universe: Universe, s_c: float, **kwargs: Any) -> None:
+    def __init__(self, universe: Universe, s_c: float, dimension: int = 2,
+                 **kwargs: Any) -> None:
         super().__init__(universe.trajectory, **kwargs)
         self._atoms = universe.atoms
         self._sc = float(s_c)
+        self._flat = dimension == 2
 
     def _prepare(self) -> None:
         self._contacts: list[float] = []
@@ -174,9 +178,10 @@ class Coordination(AnalysisBase):
     def _single_frame(self) -> None:
         radius = np.asarray(self._ts.data["radius"], dtype=float)
         pos = self._atoms.positions.astype(np.float64)
-        pos[:, 2] = 0.0
         box = self._ts.dimensions.copy()
-        box[2] = max(box[2], 10.0 * radius.max())
+        if self._flat:
+            pos[:, 2] = 0.0
+            box[2] = max(box[2], 10.0 * radius.max())
         pairs, dist = capped_distance(pos, pos, 2 * radius.max() + self._sc, box=box)
         keep = pairs[:, 0] < pairs[:, 1]
         pairs, dist = pairs[keep], dist[keep]

@@ -149,7 +149,7 @@ def _profiles(run: Any) -> dict[str, Any]:
                 continue
             u = load_dump(rs.dump)
             prof = VelocityProfile(u, rate=rs.rate, nbins=8).run()
-            coord = Coordination(u, s_c).run()
+            coord = Coordination(u, s_c, m.dimension).run()
             # the strain of each frame since the start of the rung (the sample at
             # the first step was dropped: it belongs to the previous rung)
             start = int(rs.data["step"][0]) - run.params.ladder.sample_every
