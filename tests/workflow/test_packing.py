@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR, LMP_TYPE_VECTOR
 
-from wetgran.decks import deck_path
+from wetgran.decks import deck_path, set_variables
 from wetgran.simulate.packing import (
     PHI_START,
     Packing,
@@ -292,3 +292,69 @@ def test_other_invalid_arguments(kwargs: dict[str, Any], match: str) -> None:
     args = {"phi": 0.8, "length": 20.0, **kwargs}
     with pytest.raises(ValueError, match=match):
         build_packing(**args)
+
+
+# ------------------------------------------------------------------ spheres (3D)
+
+PAIR_VOLUME = 4.0 / 3.0 * math.pi * (R_SMALL**3 + R_LARGE**3)  # one small plus one large
+
+
+@pytest.fixture(scope="module")
+def spheres(tmp_path_factory: pytest.TempPathFactory) -> tuple[Packing, Path]:
+    """A small packing of spheres: phi = 0.55 (a volume fraction), L = 5, density 2."""
+    workdir = tmp_path_factory.mktemp("spheres")
+    return build_packing(0.55, 5.0, seed=3, density=2.0, workdir=workdir, dimension=3), workdir
+
+
+def test_spheres_number_volume_fraction_and_overlap(spheres: tuple[Packing, Path]) -> None:
+    packing, _ = spheres
+    n = 2 * round(0.55 * 5.0**3 / PAIR_VOLUME)
+    assert packing.n == n == n_particles(0.55, 5.0, dimension=3)
+    assert packing.positions.shape == (n, 3)
+    assert math.isclose(packing.phi_realised, (n // 2) * PAIR_VOLUME / 5.0**3, rel_tol=1e-14)
+    assert abs(packing.phi_realised - 0.55) < PAIR_VOLUME / (2 * 5.0**3)
+    assert packing.max_overlap() < 0.05
+    assert np.all((packing.positions >= 0.0) & (packing.positions < 5.0))
+
+
+def test_spheres_masses_in_lammps(make_lmp: Callable[..., Any], tmp_path: Path,
+                                  spheres: tuple[Packing, Path]) -> None:
+    """LAMMPS reads m = 4/3 pi rho R^3 from both data files, in a cube with tilt 0."""
+    packing, workdir = spheres
+    want = 4.0 / 3.0 * math.pi * 2.0 * packing.radii**3
+    assert np.allclose(packing.masses, want, rtol=1e-15, atol=0.0)
+    for datafile in (packing.write_data(tmp_path / "spheres.data"), workdir / "compress.data"):
+        lmp = make_lmp()
+        for line in ("units lj", "dimension 3", "atom_style sphere", "boundary p p p",
+                     f"read_data {datafile}"):
+            lmp.command(line)
+        assert np.allclose(gathered(lmp, "rmass"), want, rtol=1e-13, atol=0.0)
+        boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
+        assert (xy, yz, xz) == (0.0, 0.0, 0.0) and lmp.extract_global("triclinic") == 1
+        assert [hi - lo for lo, hi in zip(boxlo, boxhi, strict=True)] == [5.0, 5.0, 5.0]
+
+
+def test_spheres_compress_deck(make_lmp: Callable[..., Any], tmp_path: Path,
+                               spheres: tuple[Packing, Path]) -> None:
+    """compress.lmp with dimension 3: a 3D run without enforce2d, to an L^3 cube."""
+    _, workdir = spheres
+    lmp = make_lmp()
+    set_variables(lmp, {"datafile": str(workdir / "loose.data"), "length": 5.0,
+                        "outfile": str(tmp_path / "out.data"), "dimension": 3,
+                        "relax_max": 100})
+    lmp.file(str(deck_path("compress.lmp")))
+    assert lmp.extract_setting("dimension") == 3
+    assert not lmp.has_id("fix", "plane")
+    boxlo, boxhi, *_ = lmp.extract_box()
+    assert np.allclose([hi - lo for lo, hi in zip(boxlo, boxhi, strict=True)], 5.0,
+                       rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize(("dimension", "phi", "match"), [
+    (3, 0.65, r"phi = 0.65 is outside \(0, 0.646\) for dimension = 3: .*not measured by "
+              r"wetgran.*phi=0.58"),
+    (4, 0.5, r"dimension = 4 is not one of 2, 3: .*dimension=2"),
+])
+def test_spheres_bad_input(dimension: int, phi: float, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        build_packing(phi, 5.0, seed=1, dimension=dimension)

@@ -248,6 +248,8 @@ def test_sections_are_frozen() -> None:
     (ModelParams, {"mean_diameter": 0.0}, r"mean_diameter = 0\.0 is outside \(0, inf\)"),
     (ModelParams, {"density": -1.0}, r"density = -1\.0 is outside \(0, inf\)"),
     (ModelParams, {"dimension": 4}, r"dimension = 4 is not one of 2, 3: the particles are disks"),
+    (ModelParams, {"dimension": 3, "friction": 0.3},
+     r"dimension = 3 does not take friction = 0\.3, .*spheres are frictionless"),
     (IntegrationParams, {"integrator": "gear5"},
      r"integrator = 'gear5' is not one of 'verlet', 'gear': .*Gear predictor-corrector "
      r"\(fix nve/gear\); choose e\.g\. --integrator gear$"),
@@ -465,3 +467,29 @@ def test_the_hertz_stiffness_matches_eq3_at_fc() -> None:
     assert granular_contact(ModelParams(friction=0.3, exponent=1.5)).kn == pytest.approx(300.0)
     with pytest.raises(ValueError, match="friction = 0 and restitution = 1"):
         granular_contact(ModelParams())
+
+
+@pytest.mark.parametrize(("phi", "ok"), [(0.58, True), (0.645, True), (0.646, False),
+                                         (0.7, False)])
+def test_spheres_pack_below_their_random_close_packing(phi: float, ok: bool) -> None:
+    """The volume fraction of spheres is bounded by 0.646 (a literature value)."""
+    kwargs = {"model": ModelParams(dimension=3), "system": SystemParams(phi=phi, length=8.0),
+              "ladder": preset("quick")}
+    if ok:
+        assert RunParams(**kwargs).system.phi == phi
+        return
+    with pytest.raises(ValueError, match=rf"phi = {phi} is outside \(0, 0\.646\) for "
+                                         r"dimension = 3: .*not measured by wetgran\); "
+                                         r"choose e\.g\. --phi 0\.58$"):
+        RunParams(**kwargs)
+
+
+def test_spheres_number_and_volume_fraction() -> None:
+    """N and the realised phi of a run of spheres are those of the volume fraction."""
+    run = RunParams(model=ModelParams(dimension=3), system=SystemParams(phi=0.58, length=8.0),
+                    ladder=preset("quick"))
+    r_s, r_l = 1.0 / 2.4, 1.4 / 2.4
+    pair = 4.0 / 3.0 * math.pi * (r_s**3 + r_l**3)
+    assert run.n_particles == 2 * round(0.58 * 8.0**3 / pair) == 524
+    assert math.isclose(run.realised_phi, 262 * pair / 8.0**3, rel_tol=1e-14)
+    assert run.run_id != dataclasses.replace(run, model=ModelParams()).run_id

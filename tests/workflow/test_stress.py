@@ -9,12 +9,17 @@ import numpy as np
 import pytest
 
 from wetgran.reduce.stress import (
+    COMPONENTS,
+    COMPONENTS_3D,
     YieldStress,
     principal_stresses,
+    principal_stresses_3d,
     seed_average,
     von_mises,
+    von_mises_3d,
     von_mises_from_components,
     yield_stress,
+    yield_stress_3d,
 )
 
 SQRT3 = math.sqrt(3.0)
@@ -211,3 +216,68 @@ def test_seed_average_floor_takes_the_larger_error() -> None:
     block = 0.5 * np.sqrt(3) / 3
     assert floored[0] == pytest.approx(block) and scatter[0] < block
     assert floored[1] == pytest.approx(scatter[1]) and scatter[1] > 0.01
+
+
+# ------------------------------------------------------------------ three dimensions
+
+
+@pytest.mark.parametrize(
+    ("tensor", "principal", "sigma_y"),
+    [
+        # by hand: diagonal, sigma_y^2 = ((3-2)^2 + (2-1)^2 + (1-3)^2) / 2 = 3
+        ((1.0, 2.0, 3.0, 0.0, 0.0, 0.0), (3.0, 2.0, 1.0), SQRT3),
+        # uniaxial tension: sigma_y = sigma
+        ((0.0, 0.0, 2.0, 0.0, 0.0, 0.0), (2.0, 0.0, 0.0), 2.0),
+        # pure shear in xz: principal +-tau, 0; sigma_y = sqrt(3) tau
+        ((0.0, 0.0, 0.0, 0.0, 1.5, 0.0), (1.5, 0.0, -1.5), SQRT3 * 1.5),
+        # hydrostatic: no deviatoric part
+        ((-1.0, -1.0, -1.0, 0.0, 0.0, 0.0), (-1.0, -1.0, -1.0), 0.0),
+        # xx = 2, yy = zz = 0, xy = 1: eigenvalues 1 +- sqrt(2) and 0;
+        # sigma_y^2 = 4 + 3 = 7 from the components
+        ((2.0, 0.0, 0.0, 1.0, 0.0, 0.0), (1.0 + math.sqrt(2.0), 0.0, 1.0 - math.sqrt(2.0)),
+         math.sqrt(7.0)),
+    ],
+)
+def test_von_mises_3d_hand_examples(tensor: tuple[float, ...], principal: tuple[float, ...],
+                                    sigma_y: float) -> None:
+    """``tensor`` is (Sxx, Syy, Szz, Sxy, Sxz, Syz)."""
+    got = principal_stresses_3d(*tensor)
+    assert np.allclose(got, principal, rtol=0.0, atol=1e-14)
+    assert math.isclose(von_mises_3d(*got), sigma_y, rel_tol=1e-14, abs_tol=1e-14)
+    xx, yy, zz, xy, xz, yz = tensor
+    offsets = dict(zip(COMPONENTS_3D, ((v, 0.0) for v in (xx, yy, xy, zz, xz, yz)),
+                       strict=True))
+    ys3 = yield_stress_3d(offsets)
+    assert math.isclose(ys3.yield_stress.sigma_y, sigma_y, rel_tol=1e-14, abs_tol=1e-14)
+    assert np.allclose((ys3.yield_stress.sigma1, ys3.yield_stress.sigma2, ys3.sigma3),
+                       principal, rtol=0.0, atol=1e-14)
+
+
+@pytest.mark.parametrize(("sxx", "syy", "sxy"), [(3.0, 1.0, SQRT3), (-0.4, -0.7, 0.2)])
+def test_plane_stress_is_the_3d_criterion_with_sigma3_zero(sxx: float, syy: float,
+                                                           sxy: float) -> None:
+    """Eq. 2 of the disks is the 3D von Mises stress with Szz = Sxz = Syz = 0, errors too."""
+    errs = (0.01, 0.02, 0.005)
+    ys2 = yield_stress({c: (v, e) for c, v, e in zip(COMPONENTS, (sxx, syy, sxy), errs,
+                                                      strict=True)})
+    ys3 = yield_stress_3d({**{c: (v, e) for c, v, e in zip(COMPONENTS, (sxx, syy, sxy), errs,
+                                                           strict=True)},
+                           "Szz": (0.0, 0.0), "Sxz": (0.0, 0.0), "Syz": (0.0, 0.0)})
+    s1, s2 = principal_stresses(sxx, syy, sxy)
+    assert math.isclose(von_mises_3d(s1, s2, 0.0), von_mises(s1, s2), rel_tol=1e-14)
+    assert math.isclose(ys3.yield_stress.sigma_y, ys2.sigma_y, rel_tol=1e-13)
+    assert math.isclose(ys3.yield_stress.sigma_y_err, ys2.sigma_y_err, rel_tol=1e-12)
+    # the principal stresses of the plane, sorted with the third (zero) one
+    assert np.allclose(sorted((ys3.yield_stress.sigma1, ys3.yield_stress.sigma2, ys3.sigma3)),
+                       sorted((ys2.sigma1, ys2.sigma2, 0.0)), rtol=0.0, atol=1e-13)
+
+
+def test_yield_stress_3d_errors_and_bad_input() -> None:
+    """The error of sigma_y is sqrt(3) err(Sxz) for a pure xz shear; missing components."""
+    zero = {c: (0.0, 0.0) for c in COMPONENTS_3D}
+    ys3 = yield_stress_3d({**zero, "Sxz": (1.0, 0.1)})
+    assert math.isclose(ys3.yield_stress.sigma_y_err, SQRT3 * 0.1, rel_tol=1e-13)
+    with pytest.raises(ValueError, match=r"missing the stress component\(s\) \['Szz'"):
+        yield_stress_3d({c: zero[c] for c in COMPONENTS})
+    with pytest.raises(ValueError, match=r"cov must be a finite symmetric 6x6 matrix"):
+        yield_stress_3d(zero, cov=np.zeros((3, 3)))
