@@ -42,6 +42,11 @@ def test_shear_deck_of_spheres(make_lmp: Callable[..., Any], tmp_path: Path) -> 
     assert [hi - lo for lo, hi in zip(boxlo, boxhi, strict=True)] == [5.0, 5.0, 5.0]
     assert (xy, yz, xz) == (0.0, 0.0, 0.0)
     assert lmp.extract_variable("stress_3d") == "v_Szz v_Sxz v_Syz"
+    lmp.command("variable pressure equal c_stress")  # the scalar: a third of the trace
+    lmp.command("velocity all create 1.0 4 loop geom")  # a stress that is not zero
+    lmp.command("run 0")
+    trace = sum(float(lmp.extract_variable(v)) for v in ("Sxx", "Syy", "Szz"))
+    assert math.isclose(trace / 3.0, float(lmp.extract_variable("pressure")), rel_tol=1e-12)
 
 
 def test_setup_variables_of_disks_have_no_dimension() -> None:

@@ -268,8 +268,11 @@ def test_plane_stress_is_the_3d_criterion_with_sigma3_zero(sxx: float, syy: floa
     assert math.isclose(ys3.yield_stress.sigma_y, ys2.sigma_y, rel_tol=1e-13)
     assert math.isclose(ys3.yield_stress.sigma_y_err, ys2.sigma_y_err, rel_tol=1e-12)
     # the principal stresses of the plane, sorted with the third (zero) one
-    assert np.allclose(sorted((ys3.yield_stress.sigma1, ys3.yield_stress.sigma2, ys3.sigma3)),
-                       sorted((ys2.sigma1, ys2.sigma2, 0.0)), rtol=0.0, atol=1e-13)
+    got = sorted([(ys3.yield_stress.sigma1, ys3.yield_stress.sigma1_err),
+                  (ys3.yield_stress.sigma2, ys3.yield_stress.sigma2_err),
+                  (ys3.sigma3, ys3.sigma3_err)])
+    want = sorted([(ys2.sigma1, ys2.sigma1_err), (ys2.sigma2, ys2.sigma2_err), (0.0, 0.0)])
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-13)
 
 
 def test_yield_stress_3d_errors_and_bad_input() -> None:
