@@ -17,8 +17,8 @@ are square roots of positive (semi-)definite quadratic forms,
 and :math:`\\sigma_{1,2} = (S_{xx} + S_{yy})/2 \\pm R`.  The gradients used for linear
 error propagation are therefore ``M s / sigma_y`` and ``N s / R``.
 
-Spheres
--------
+Stresses of spheres
+-------------------
 In three dimensions (``model.dimension = 3``) the stress tensor has six components,
 :data:`COMPONENTS_3D`; the principal stresses ``sigma1 >= sigma2 >= sigma3`` are the
 eigenvalues of the full symmetric 3x3 tensor (:func:`principal_stresses_3d`) and the

@@ -17,8 +17,8 @@ Units are those of the paper: the mean diameter ``D = R_s + R_l``, the mass
 per area ``rho`` (``m_i = pi rho R_i^2``) and the capillary force ``F_c``.
 The same seed gives the same packing, to the last bit, on one MPI rank.
 
-Spheres
--------
+Packings of spheres
+-------------------
 With ``dimension=3`` the same two steps make a packing of the 1:1 mixture of
 *spheres* in a cubic periodic box ``[0, L)^3``: ``phi`` is the volume fraction
 ``sum_i (4/3) pi R_i^3 / L^3`` (below :data:`~wetgran.constants.PHI_RCP_3D`),
