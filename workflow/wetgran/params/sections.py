@@ -89,20 +89,21 @@ class ModelParams(Section):
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
                               f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
                               "rupture)", example="1.0 (or --eps 0 for dry disks)")
-        if self.granular and self.dimension == 3:
-            raise field_error(field_of(ModelParams, "dimension"), "dimension", self.dimension,
-                              f"does not take friction = {self.friction!r}, restitution = "
-                              f"{self.restitution!r}",
-                              why="the granular contacts are implemented for disks only; "
-                                  "spheres are frictionless and elastic",
-                              example="2 (or --friction 0 --restitution 1)")
-        if self.granular and self.Fc == 0:
-            raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
-                              f"is zero with friction = {self.friction!r}, restitution = "
-                              f"{self.restitution!r}",
-                              why="the Hertz stiffness of the granular contacts is matched "
-                                  "to Eq. 3 at the force Fc, which must be positive",
-                              example="1.0")
+        if not self.granular:
+            return
+        contact = f"friction = {self.friction!r}, restitution = {self.restitution!r}"
+        refusals = (
+            ("dimension", self.dimension == 3, f"does not take {contact}",
+             "the granular contacts are implemented for disks only; spheres are "
+             "frictionless and elastic", "2 (or --friction 0 --restitution 1)"),
+            ("Fc", self.Fc == 0, f"is zero with {contact}",
+             "the Hertz stiffness of the granular contacts is matched to Eq. 3 at the force "
+             "Fc, which must be positive", "1.0"),
+        )
+        for name, refused, problem, why, example in refusals:
+            if refused:
+                raise field_error(field_of(ModelParams, name), name, getattr(self, name),
+                                  problem, why=why, example=example)
 
     @property
     def granular(self) -> bool:
