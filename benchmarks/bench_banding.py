@@ -64,9 +64,9 @@ CASES: dict[str, dict[str, Any]] = {
     "band45": {"phi": 0.45, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
     "band50": {"phi": 0.50, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
 }
-"""The calibration cases at L = 10 (seeds 1..N); at L = 20 :data:`SEEDS_L20` seeds."""
-SEEDS_L20 = {"dense": 12, "band45": 2, "band50": 2}
-"""Seeds per case at L = 20 (the other cases are not run there)."""
+"""The calibration cases at L = 10 (seeds 1..N); at L = 20 and 40 :data:`SEEDS_LARGE`."""
+SEEDS_LARGE = {20.0: {"dense": 12, "band45": 2, "band50": 2}, 40.0: {"dense": 6}}
+"""Seeds per case at L = 20 and 40 (the other cases are not run there)."""
 RESAMPLED = (4, 12)
 """Seeds of the points resampled from the seeds of a homogeneous case."""
 
@@ -79,7 +79,15 @@ def wetgran_cli() -> str:
 def case_command(name: str, length: float, out: Path, jobs: int) -> list[str]:
     """The ``wetgran measure`` command of one case."""
     case = CASES[name]
-    seeds = case["seeds"] if length <= 10 else SEEDS_L20[name]
+    if length <= 10:
+        seeds = case["seeds"]
+    else:
+        by_case = SEEDS_LARGE.get(float(length), {})
+        if name not in by_case:
+            known = ", ".join(f"{c} at L {L:g}" for L, cs in SEEDS_LARGE.items() for c in cs)
+            raise SystemExit(f"bench_banding: case {name} is not run at L = {length:g} "
+                             f"(above L = 10: {known}); choose another --cases")
+        seeds = by_case[name]
     cmd = [wetgran_cli(), "measure", "--phi", f"{case['phi']:g}", "--eps", f"{case['eps']:g}",
            "--length", f"{length:g}", "--seeds", str(seeds), "--preset", "quick",
            "--dump-frames", "20", "--jobs", str(jobs), "--out", str(out), "--quiet"]

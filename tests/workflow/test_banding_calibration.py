@@ -41,14 +41,16 @@ def test_the_summary_counts_the_cases(bench: dict[str, Any]) -> None:
     fp, det = cal["false_positive_rate"], cal["detection_rate"]
     assert cal["format"] == CALIBRATION_FORMAT and cal["benchmark"] == "benchmarks/bench_banding.py"
     assert (fp["k"], fp["n"], fp["lengths"], fp["points_banded"], fp["points"]) == \
-        (0, 264, [6.0, 10.0, 20.0], 0, 3)
-    assert fp["upper_95"] == pytest.approx(1 - 0.05 ** (1 / 264)) and fp["upper_95"] < 0.012
+        (3, 300, [6.0, 10.0, 20.0, 40.0], 0, 4)
+    # the 3 false seed-rates are all at L = 40 (3 of 36), none at L <= 20 (0 of 264)
+    assert [c["seed_rate_banded"] for c in fp["cases"]] == [0, 0, 0, 3]
+    assert 0.01 < fp["upper_95"] < 0.03
     assert (det["k"], det["n"], det["lengths"], det["points_banded"]) == (47, 72, [10.0, 20.0], 4)
     assert det["fraction"] == pytest.approx(47 / 72) and 0.5 < det["lower_95"] < 47 / 72
     assert {c["case"] for c in det["cases"]} == {"band45", "band50"}
     assert all(c["command"].startswith("wetgran measure --phi 0.8 --eps 0.01")
                for c in fp["cases"])
-    assert len(cal["commands"]) == 3 and all("bench_banding.py" in c for c in cal["commands"])
+    assert len(cal["commands"]) == 4 and all("bench_banding.py" in c for c in cal["commands"])
 
 
 @pytest.mark.parametrize(("k", "n", "upper", "lower"), [
