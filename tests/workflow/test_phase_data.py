@@ -130,7 +130,7 @@ def test_every_point_carries_banding_and_the_detector_record(
         exported: tuple[Path, dict[str, Any]]) -> None:
     path, doc = exported
     assert doc["banding_detector"] == detector_record()
-    assert doc["banding_detector"]["false_positive_rate"]["n"] == 264
+    assert doc["banding_detector"]["false_positive_rate"]["n"] == 300
     for p in doc["points"]:
         b = p["banding"]
         assert set(BANDING_FIELDS) <= set(b) and b["seeds"] == p["seeds"]
