@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -16,7 +17,9 @@ import pytest
 
 from tiny_setup import TINY_CLI
 from wetgran.measure import StatePoint, measure, sweep
+from wetgran.params import ModelParams
 from wetgran.reduce.stress import von_mises_from_components
+from wetgran.results import load_measurements, measurement_key
 from wetgran.storage import ResultsFile
 
 
@@ -75,6 +78,34 @@ def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
     assert calls == [2]  # seed 1 was already in the file
     assert ResultsFile(out).read_run(first.run_ids[0])["finished_utc"] == stamp
     assert second.run_ids[0] == first.run_ids[0]
+
+
+def test_two_scenes_at_one_point_keep_both_measurements(tmp_path: Path,
+                                                        tiny: dict[str, object]) -> None:
+    # the paper's disks and frictional disks at the same (phi, eps, L), one file: each
+    # measurement is stored under its own name and neither overwrites the other
+    out = tmp_path / "m.h5"
+    point = StatePoint(0.8, 0.01, 6.0)
+    model = tiny["model"]
+    assert isinstance(model, ModelParams)
+    paper = measure(point, out, seeds=(1,), **tiny)
+    rough = measure(point, out, seeds=(1,), **{**tiny, "model": replace(model, friction=0.5)})
+    assert (paper.key, rough.key) == ("phi0.8_eps0.01_L6", "phi0.8_eps0.01_L6_mu0.5")
+    stored = {m.key: m for m in load_measurements(out)}
+    assert set(stored) == {paper.key, rough.key}
+    assert stored[paper.key].run_ids == paper.run_ids != rough.run_ids
+    assert stored[rough.key].run_ids == rough.run_ids
+
+
+@pytest.mark.parametrize(("kwargs", "key"), [
+    ({}, "phi0.8_eps0.01_L20"),
+    ({"dimension": 3}, "phi0.8_eps0.01_L20_3d"),
+    ({"friction": 0.1}, "phi0.8_eps0.01_L20_mu0.1"),
+    ({"restitution": 0.9}, "phi0.8_eps0.01_L20_e0.9"),
+    ({"dimension": 3, "friction": 0.5, "restitution": 0.7}, "phi0.8_eps0.01_L20_3d_mu0.5_e0.7"),
+])
+def test_the_measurement_name_carries_the_scene(kwargs: dict[str, float], key: str) -> None:
+    assert measurement_key(0.8, 0.01, 20.0, **kwargs) == key
 
 
 def test_concurrent_sweeps_share_a_file(tmp_path: Path, tiny: dict[str, object],

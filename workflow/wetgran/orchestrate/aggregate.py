@@ -46,7 +46,14 @@ from ..reduce.stress import (
     yield_stress,
     yield_stress_3d,
 )
-from ..results.schema import CURVES, AboveOnset, ComponentFit, Measurement, StatePoint
+from ..results.schema import (
+    CURVES,
+    AboveOnset,
+    ComponentFit,
+    Measurement,
+    StatePoint,
+    measurement_key,
+)
 from ..simulate.series import Violation
 from ..storage import ResultsFile
 
@@ -120,8 +127,10 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
     stored = [results.read_run(p.run_id)["data"] for p in runs]
     failed = [{"seed": p.system.seed, "run_id": p.run_id, **s["failure"]}
               for p, s in zip(runs, stored, strict=True) if s.get("status") == "failed"]
+    key = _key(point, runs[0])
     if not failed:
-        return _aggregate_stable(point, runs, stored, n_boot=n_boot, rng_seed=rng_seed)
+        return replace(_aggregate_stable(point, runs, stored, n_boot=n_boot,
+                                         rng_seed=rng_seed), key=key)
     stable = [(p, s) for p, s in zip(runs, stored, strict=True) if s.get("status") != "failed"]
     if stable:
         m = _aggregate_stable(point, [p for p, _ in stable], [s for _, s in stable],
@@ -138,7 +147,14 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
         above_onset=(None if m.above_onset is None else
                      replace(m.above_onset, yield_stress=YieldStress(*(nan,) * 6))),
         flags=(*flags, *(f for f in m.flags if f != ABOVE_ONSET)),
-        extra={**m.extra, "failed_runs": failed})
+        extra={**m.extra, "failed_runs": failed}, key=key)
+
+
+def _key(point: StatePoint, run: RunParams) -> str:
+    """The measurement's name: the point's, qualified by the scene of its runs."""
+    m = run.model
+    return measurement_key(point.phi, point.eps, point.length, dimension=m.dimension,
+                           friction=m.friction, restitution=m.restitution)
 
 
 def _unmeasured(point: StatePoint, run: RunParams, data: dict[str, Any]) -> Measurement:

@@ -265,7 +265,7 @@ def sweep(
     measurements = []
     for pt, runs in plan.items():
         m = aggregate(pt, runs, results, n_boot=n_boot)
-        results.add_group(f"measurements/{pt.key}", m.to_tree(), overwrite=True)
+        results.add_group(f"measurements/{m.key}", m.to_tree(), overwrite=True)
         measurements.append(m)
     diagram = _phase_diagram(measurements)
     if diagram.eq6 or diagram.eq7 is not None:

@@ -127,7 +127,11 @@ def measure_command(params: Sequence[Mapping[str, Any]],
                               "has no option of 'wetgran measure'")
     from ..results.schema import measurement_key
 
-    key = measurement_key(base["system"]["phi"], base["model"]["eps"], base["system"]["length"])
+    model = base["model"]
+    key = measurement_key(base["system"]["phi"], model["eps"], base["system"]["length"],
+                          dimension=int(model.get("dimension", 2)),
+                          friction=float(model.get("friction", 0.0)),
+                          restitution=float(model.get("restitution", 1.0)))
     args += [option("out").flag, out or f"{key}.h5"]
     return shlex.join(args), None
 

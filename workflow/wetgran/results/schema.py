@@ -51,6 +51,7 @@ __all__ = [
     "eq7_basis",
     "json_safe",
     "measurement_key",
+    "scene_suffix",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -67,9 +68,23 @@ ABOVE_ONSET_GROUP = "above_onset"
 """Group of ``/measurements/<key>`` (and object of the JSON) of :class:`AboveOnset`."""
 
 
-def measurement_key(phi: float, eps: float, length: float) -> str:
-    """Name of a measurement in the results file."""
-    return f"phi{phi:g}_eps{eps:g}_L{length:g}"
+def scene_suffix(dimension: int = 2, friction: float = 0.0, restitution: float = 1.0) -> str:
+    """What a measurement's name adds for a scene other than the paper's (2D,
+    frictionless, elastic): ``_3d``, ``_mu<friction>``, ``_e<restitution>``, in this
+    order; empty for the paper's scene."""
+    return ((f"_{dimension:d}d" if dimension != 2 else "")
+            + (f"_mu{friction:g}" if friction != 0.0 else "")
+            + (f"_e{restitution:g}" if restitution != 1.0 else ""))
+
+
+def measurement_key(phi: float, eps: float, length: float, *, dimension: int = 2,
+                    friction: float = 0.0, restitution: float = 1.0) -> str:
+    """Name of a measurement in the results file: ``phi0.8_eps0.01_L20`` for the
+    paper's scene, with :func:`scene_suffix` for another (``phi0.6_eps0.05_L8_3d``,
+    ``phi0.8_eps0.01_L20_mu0.5``), so that measurements of different scenes at the same
+    point never overwrite each other."""
+    return (f"phi{phi:g}_eps{eps:g}_L{length:g}"
+            + scene_suffix(dimension, friction, restitution))
 
 
 @dataclass(frozen=True)

@@ -508,8 +508,8 @@ def _store(t: _Track, results: ResultsFile) -> None:
     res = _result(t, results)
     tree = res.measurement.to_tree()
     tree.update(res.errors_json())
-    results.add_group(f"measurements/{res.point.key}", tree, overwrite=True)
-    results.add_group(f"targets/{res.point.key}", res.to_tree(), overwrite=True)
+    results.add_group(f"measurements/{res.measurement.key}", tree, overwrite=True)
+    results.add_group(f"targets/{res.measurement.key}", res.to_tree(), overwrite=True)
 
 
 def measure_to_target(point: StatePoint | tuple[float, float], out: str | Path,
