@@ -31,7 +31,12 @@ from bench_pair import RESULTS as RESULTS_DIR
 from bench_pair import machine, portable_path
 
 from wetgran.calibration import calibrate
-from wetgran.calibration.reduction import describe_rows, relative_bias, usable
+from wetgran.calibration.reduction import (
+    describe_rows,
+    length_extrapolations,
+    relative_bias,
+    usable,
+)
 from wetgran.calibration.studies import (
     EXT_POINTS,
     GRID_DEFAULT,
@@ -144,6 +149,25 @@ def markdown(rows: Mapping[str, Mapping[str, Any] | None], source: str,
             ref = row("ref_quick", phi, eps)
             lines.append(f"* phi {phi:g}, eps {eps:g}: {sy(big)}, finite size "
                          f"{rel(ref, big)} (L 20 against L 40)")
+    series = fits.get("length_extrapolations", ())
+    if series:
+        lines += ["", "The reference at L = 20, 40 and 80 (quick ladder; N about 400, 1,500 and "
+                  "6,000 disks), extrapolated as sigma_y(L) = sigma_inf + slope / L "
+                  "(weighted; errors scaled by sqrt(chi2/dof) where above 1), and each "
+                  "length's bias against sigma_inf:", "",
+                  "| phi | eps | sigma_y (L 20) | sigma_y (L 40) | sigma_y (L 80) | sigma_inf | "
+                  "slope | chi2/dof | L 20 | L 40 | L 80 | L 40 against L 80 |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for f in series:
+            phi, eps = f["phi"], f["eps"]
+            sel = [row(prefix, phi, eps) for prefix in f["studies"]]
+            against = [f"{_pct(*f['bias_against_inf'][f'{length:g}'])}"
+                       for length in f["lengths"]]
+            chi2 = f"{f['chi2_dof']:.2f}" if f["chi2_dof"] is not None else "-"
+            lines.append(f"| {phi:g} | {eps:g} | {' | '.join(sy(r) for r in sel)} | "
+                         f"{f['sigma_inf']:.4f} +- {f['sigma_inf_err']:.4f} | "
+                         f"{f['slope']:.3f} +- {f['slope_err']:.3f} | {chi2} | "
+                         f"{' | '.join(against)} | {rel(sel[1], sel[2])} |")
     extra = [r for n, r in rows.items() if r and n.startswith("default_quick")
              and (r["phi"], r["eps"]) in POINTS]
     if extra:
@@ -306,7 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"bench_calibration: {exc}", file=sys.stderr)
         return 2
-    fits = {"b_fits": b_fits(cal.rows), "free_fits": free_fits(cal.rows)}
+    fits = {"b_fits": b_fits(cal.rows), "free_fits": free_fits(cal.rows),
+            "length_extrapolations": length_extrapolations(cal.rows)}
     args.results_out.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(cal.table(machine(), fits), args.results_out)
     if args.markdown_out is not None:

@@ -140,7 +140,7 @@ def test_calibrate_reduces_the_stored_table_and_reads_its_own_table_back(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(_stored(tmp_path)) == 0
     out = capsys.readouterr().out
-    assert "82 of 85 studies reduced" in out and "ref_quick_0.8_0.01" in out
+    assert "82 of 89 studies reduced" in out and "ref_quick_0.8_0.01" in out
     first = json.loads((tmp_path / "model.json").read_text())
     assert first["source"].startswith(f"wetgran calibrate --reduce-only --out none.h5  "
                                       f"--rows-from {TABLE.name} (")
@@ -513,3 +513,56 @@ def test_a_model_the_error_model_cannot_price_leaves_the_cost_unknown(
     code, out, _ = _dry_run(capsys, *args)
     assert ("CPU time unknown (the error model has no contact model of the integrator of "
             "default, stiff to price it)") in out
+
+
+# ------------------------------------------------------------ the finite-size extrapolation
+
+
+def test_the_extrapolation_in_one_over_l_recovers_a_line() -> None:
+    from wetgran.calibration.reduction import extrapolate_length
+
+    lengths = (20.0, 40.0, 80.0)
+    fit = extrapolate_length(lengths, [0.25 - 2.0 / L for L in lengths], [0.002] * 3)
+    assert fit.sigma_inf == pytest.approx(0.25, rel=1e-12)
+    assert fit.slope == pytest.approx(-2.0, rel=1e-10)
+    assert fit.chi2_dof == pytest.approx(0.0, abs=1e-12)
+    # the bias of each length against the extrapolation is the line's
+    for L in lengths:
+        assert fit.bias(L)[0] == pytest.approx((0.25 - 2.0 / L) / 0.25 - 1, rel=1e-10)
+
+
+def test_the_extrapolation_error_is_that_of_two_points() -> None:
+    # through two points the line is exact: sigma_inf = (y1 x2 - y2 x1) / (x2 - x1)
+    # with x = 1/L, its error the linear propagation of the two errors
+    from wetgran.calibration.reduction import extrapolate_length
+
+    (l1, y1, e1), (l2, y2, e2) = (20.0, 0.20, 0.003), (40.0, 0.23, 0.002)
+    fit = extrapolate_length([l1, l2], [y1, y2], [e1, e2])
+    x1, x2 = 1 / l1, 1 / l2
+    assert fit.sigma_inf == pytest.approx((y1 * x2 - y2 * x1) / (x2 - x1), rel=1e-12)
+    err = math.hypot(e1 * x2, e2 * x1) / abs(x2 - x1)
+    assert fit.sigma_inf_err == pytest.approx(err, rel=1e-10)
+    assert math.isnan(fit.chi2_dof)
+    # the bias of L 20 against infinity, by a finite difference of its two inputs
+    value, noise = fit.bias(l1)
+    assert value == pytest.approx(y1 / fit.sigma_inf - 1, rel=1e-10)
+    h = 1e-7
+
+    def bias_of(a: float, b: float) -> float:
+        return extrapolate_length([l1, l2], [a, b], [e1, e2]).bias(l1)[0]
+
+    grad = ((bias_of(y1 + h, y2) - value) / h, (bias_of(y1, y2 + h) - value) / h)
+    assert noise == pytest.approx(math.hypot(grad[0] * e1, grad[1] * e2), rel=1e-4)
+
+
+@pytest.mark.parametrize(("lengths", "errs", "match"), [
+    ((20.0, 20.0), (0.01, 0.01), r"lengths = \[20\.0, 20\.0\]: .* two or more distinct"),
+    ((20.0, 40.0), (0.01, 0.0), r"sigma_y_err = \[0\.01, 0\.0\]: .* positive error"),
+])
+def test_the_extrapolation_refuses_what_it_cannot_fit(lengths: tuple[float, ...],
+                                                       errs: tuple[float, ...],
+                                                       match: str) -> None:
+    from wetgran.calibration.reduction import extrapolate_length
+
+    with pytest.raises(ValueError, match=match):
+        extrapolate_length(lengths, [0.2] * len(lengths), errs)

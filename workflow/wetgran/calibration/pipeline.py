@@ -119,8 +119,10 @@ def run_study(s: Study, out: Path, jobs: int) -> None:
             raise RuntimeError(f"study {s.name}: '{' '.join(argv)}' ended with exit "
                                f"status {done.returncode} (its message is above)")
         return
+    # a study on several ranks per run keeps the cores of --jobs: jobs // ranks runs
     measure(s.point, out, seeds=tuple(range(1, s.seeds + 1)), ladder=s.ladder,
-            model=s.model.model_params(), integration=s.model.integration(), jobs=jobs)
+            model=s.model.model_params(), integration=s.model.integration(),
+            jobs=max(1, jobs // s.ranks), ranks_per_run=s.ranks)
 
 
 def stored_runs(out: Path, runs_from: Sequence[Path] = ()) -> Runs:

@@ -270,15 +270,124 @@ def model_bias_at(rows: Mapping[str, Mapping[str, Any] | None], mod: ContactMode
 def finite_size_at(rows: Mapping[str, Mapping[str, Any] | None], phi: float,
                    eps: float) -> list[dict[str, Any]]:
     """The finite-size entries at ``(phi, eps)``: each pair of :data:`FINITE_PAIRS` whose
-    rows are both usable, ``sigma_y(L 20) / sigma_y(L 40) - 1``."""
+    rows are both usable, ``sigma_y(L small) / sigma_y(L large) - 1`` (L 20 against
+    L 40, or L 40 against L 80)."""
     out = []
     for name, own, large in FINITE_PAIRS:
         small, big = rows.get(f"{own}_{phi:g}_{eps:g}"), rows.get(f"{large}_{phi:g}_{eps:g}")
         if usable(small) and usable(big):
             value, noise = relative_bias(small, big)
-            out.append({"phi": phi, "eps": eps, "length": LENGTH,
+            out.append({"phi": phi, "eps": eps, "length": small["length"],
                         "against": big["length"], "value": value, "noise": noise,
                         "seeds": big["seeds"], "model": name, "measured": True})
+    return out
+
+
+@dataclass(frozen=True)
+class LengthExtrapolation:
+    """``sigma_y(L) = sigma_inf + slope / L``, weighted least squares over the box lengths.
+
+    Attributes
+    ----------
+    lengths, sigma_y, sigma_y_err : tuple of float
+        The points fitted (box length, yield stress and its error).
+    sigma_inf, sigma_inf_err : float
+        The yield stress extrapolated to ``L -> inf`` and its error (from the fit's
+        covariance, scaled by ``sqrt(chi2/dof)`` where that is above 1).
+    slope, slope_err : float
+        The coefficient of ``1/L`` and its error (same scaling).
+    covariance : float
+        Covariance of ``sigma_inf`` and ``slope`` (same scaling).
+    chi2_dof : float
+        Chi-squared per degree of freedom (NaN with two lengths: the line goes through).
+    """
+
+    lengths: tuple[float, ...]
+    sigma_y: tuple[float, ...]
+    sigma_y_err: tuple[float, ...]
+    sigma_inf: float
+    sigma_inf_err: float
+    slope: float
+    slope_err: float
+    covariance: float
+    chi2_dof: float
+
+    def bias(self, length: float) -> tuple[float, float]:
+        """``sigma_y(length) / sigma_inf - 1`` of the fitted line, ``slope / (length
+        sigma_inf)``, and its error (linear propagation with the fit's covariance)."""
+        s0, b = self.sigma_inf, self.slope
+        grad = np.array([-b / (length * s0**2), 1.0 / (length * s0)])
+        cov = np.array([[self.sigma_inf_err**2, self.covariance],
+                        [self.covariance, self.slope_err**2]])
+        return b / (length * s0), float(math.sqrt(max(float(grad @ cov @ grad), 0.0)))
+
+    def to_json(self) -> dict[str, Any]:
+        """The fit as a JSON object (NaN as null)."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in {"lengths": list(self.lengths), "sigma_y": list(self.sigma_y),
+                             "sigma_y_err": list(self.sigma_y_err),
+                             "sigma_inf": self.sigma_inf, "sigma_inf_err": self.sigma_inf_err,
+                             "slope": self.slope, "slope_err": self.slope_err,
+                             "covariance": self.covariance,
+                             "chi2_dof": self.chi2_dof}.items()}
+
+
+def extrapolate_length(lengths: Sequence[float], sigma_y: Sequence[float],
+                       sigma_y_err: Sequence[float]) -> LengthExtrapolation:
+    """Fit ``sigma_y(L) = sigma_inf + slope / L`` (weights ``1/err^2``).
+
+    A periodic box of side ``L`` cuts off the correlations longer than ``L``; to first
+    order the measured stress is ``sigma_inf`` plus a term in ``1/L`` (the lowest
+    power the data can resolve from two or three lengths).
+
+    Raises
+    ------
+    ValueError
+        For fewer than two distinct lengths, or an error that is not positive.
+    """
+    x = 1.0 / np.asarray(lengths, dtype=float)
+    y, e = np.asarray(sigma_y, dtype=float), np.asarray(sigma_y_err, dtype=float)
+    if len(set(x.tolist())) < 2 or not (x.size == y.size == e.size):
+        raise ValueError(f"lengths = {list(lengths)}: the extrapolation in 1/L needs two or "
+                         "more distinct box lengths, each with sigma_y and its error")
+    if not np.all(np.isfinite(e) & (e > 0)) or not np.all(np.isfinite(y)):
+        raise ValueError(f"sigma_y_err = {list(sigma_y_err)}: every point needs a finite "
+                         "sigma_y and a positive error")
+    w = 1.0 / e**2
+    design = np.column_stack([np.ones_like(x), x])
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    coef = cov @ (design.T @ (w * y))
+    dof = x.size - 2
+    chi2 = float(np.sum(w * (y - design @ coef) ** 2))
+    chi2_dof = chi2 / dof if dof > 0 else math.nan
+    cov = cov * (chi2_dof if dof > 0 and chi2_dof > 1 else 1.0)
+    err = np.sqrt(np.diag(cov))
+    return LengthExtrapolation(tuple(float(v) for v in lengths), tuple(float(v) for v in y),
+                               tuple(float(v) for v in e), float(coef[0]), float(err[0]),
+                               float(coef[1]), float(err[1]), float(cov[0, 1]), chi2_dof)
+
+
+LENGTH_SERIES = (("ref_quick", "ref_L40", "ref_L80"),)
+"""The studies of one model at growing box lengths that :func:`length_extrapolations`
+fits (the reference at L = 20, 40, 80)."""
+
+
+def length_extrapolations(rows: Mapping[str, Mapping[str, Any] | None]
+                          ) -> list[dict[str, Any]]:
+    """:func:`extrapolate_length` at every point where a series of
+    :data:`LENGTH_SERIES` has a usable row at each of its lengths, with the bias of each
+    length against the extrapolation."""
+    out = []
+    for series in LENGTH_SERIES:
+        for phi, eps in calibrated_points():
+            sel = [rows.get(f"{prefix}_{phi:g}_{eps:g}") for prefix in series]
+            if not all(usable(r) for r in sel):
+                continue
+            fit = extrapolate_length([r["length"] for r in sel], [r["sigma_y"] for r in sel],
+                                     [r["sigma_y_err"] for r in sel])
+            out.append({"phi": phi, "eps": eps, "studies": list(series), **fit.to_json(),
+                        "bias_against_inf": {f"{length:g}": list(fit.bias(length))
+                                             for length in fit.lengths}})
     return out
 
 

@@ -103,6 +103,8 @@ class Study:
     ladder: LadderParams
     seeds: int
     length: float = LENGTH
+    ranks: int = 1
+    """MPI ranks of each run (how it is computed: not part of the run ids)."""
 
     @property
     def name(self) -> str:
@@ -208,6 +210,9 @@ def studies() -> list[Study]:
     for phi, eps in REF_LARGE_POINTS:
         out.append(Study("ref_L40", phi, eps, REFERENCE, QUICK, GRID_SEEDS["large"],
                          length=40.0))
+    for phi, eps in REF_XL_POINTS:
+        out.append(Study("ref_L80", phi, eps, REFERENCE, QUICK, GRID_SEEDS["large"],
+                         length=80.0, ranks=XL_RANKS))
     return out
 
 
@@ -227,14 +232,25 @@ eps 0.05 has it on the quick ladder, ``stiff_quick``.)"""
 EXT_LARGE_POINTS = ((0.74, 0.1),)
 """Where ``ref_ext_L40`` (the reference at L = 40 on :data:`EXT`, 3 seeds) measures the
 finite-size term: the soft model's L = 40 seed broke the overlap guard there."""
-REF_LARGE_POINTS = ((0.78, 0.1), (0.7, 0.1))
+REF_XL_POINTS = ((0.8, 0.01), (0.82, 0.01))
+"""Where ``ref_L80`` (the reference at L = 80, N about 6,000 disks, quick ladder, 3 seeds,
+on :data:`XL_RANKS` MPI ranks) measures the finite-size term of L = 40, with ``ref_L40``
+there: the two densest points at eps 0.01, where the finite-size term of L = 20 is the
+largest systematic."""
+XL_RANKS = 2
+"""MPI ranks of each L = 80 run (the run ids do not depend on them)."""
+REF_LARGE_POINTS = ((0.78, 0.1), (0.7, 0.1), *REF_XL_POINTS)
 """Where ``ref_L40`` (the reference at L = 40, quick ladder, 3 seeds) measures the
 finite-size term: a soft L = 20 seed broke the overlap guard at phi 0.78, and phi 0.7,
-eps 0.1 has no other model (``GRID_GEAR``)."""
+eps 0.1 has no other model (``GRID_GEAR``); and at :data:`REF_XL_POINTS`, the middle of
+the reference's L = 20, 40, 80."""
 FINITE_PAIRS = (("gear", "ref_ext", "ref_ext_L40"), ("gear", "ref_quick", "ref_L40"),
-                *((name, own, large) for name, (own, large) in MODEL_PREFIX.items()))
-"""The finite-size pairs (model, L 20 study, L 40 study), the reference's first: the
-planner uses the first entry at a point, and the published points are the reference's."""
+                *((name, own, large) for name, (own, large) in MODEL_PREFIX.items()),
+                ("gear", "ref_L40", "ref_L80"))
+"""The finite-size pairs (model, smaller-box study, larger-box study), the reference's
+first: the planner uses the first entry at a point and length, and the published points
+are the reference's.  The smaller box is L = 20 but in the last pair (L = 40 against
+L = 80)."""
 CONVERGED_PAIRS = (("stiff_quick", "ref_quick", "quick"), ("stiff_ext", "ref_ext", "extendable"))
 """The converged-model pairs (C 1000 study, reference study, ladder)."""
 
