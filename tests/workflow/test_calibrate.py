@@ -222,7 +222,7 @@ def test_the_default_model_out_is_not_the_shipped_model() -> None:
 # ----------------------------------------------------------- at one state point
 
 
-NEW = (0.75, 0.02)
+NEW = (0.79, 0.02)
 """A point of no calibration."""
 
 
@@ -261,7 +261,7 @@ def test_a_point_of_the_calibration_gives_the_entries_of_the_calibration() -> No
 
 def test_add_point_measures_the_terms_at_a_new_point_and_replaces_its_entries() -> None:
     shipped = json.loads(shipped_error_model().read_text())
-    doc, added = add_point(shipped, _point_rows(*NEW), *NEW, "wetgran calibrate --phi 0.75")
+    doc, added = add_point(shipped, _point_rows(*NEW), *NEW, "wetgran calibrate --phi 0.79")
     doc, _ = add_point(doc, _point_rows(*NEW), *NEW, "again")  # replaced, not doubled
     em = ErrorModel.from_dict(doc)
     default = next(m for m in em.models if m.name == "default")
@@ -318,7 +318,7 @@ def test_a_point_without_a_reference_sigma_y_adds_nothing() -> None:
     rows = _point_rows(*NEW)
     ref = f"ref_quick_{NEW[0]:g}_{NEW[1]:g}"
     rows[ref] = {**rows[ref], "sigma_y": None, "flags": ["no_plateau: Sxy"]}
-    with pytest.raises(ValueError, match=r"nothing to calibrate at phi 0\.75, eps 0\.02: the "
+    with pytest.raises(ValueError, match=r"nothing to calibrate at phi 0\.79, eps 0\.02: the "
                                          r"reference has no sigma_y there \(flags no_plateau"):
         add_point(json.loads(shipped_error_model().read_text()), rows, *NEW, "test")
 
@@ -334,12 +334,12 @@ def test_calibrate_point_starts_from_the_shipped_model_then_adds_to_its_file(
     mine = tmp_path / "mine.json"
     before = shipped_error_model().read_bytes()
     calibrate_point(*NEW, tmp_path / "runs.h5", mine, finite_size=True, reduce_only=True)
-    em, added = calibrate_point(0.76, 0.02, tmp_path / "runs.h5", mine, reduce_only=True)
+    em, added = calibrate_point(0.79, 0.03, tmp_path / "runs.h5", mine, reduce_only=True)
     assert added == ["model default", "model gear"]
     em = load_error_model(mine)
     default = next(m for m in em.models if m.name == "default")
     assert em.model_term(default, *NEW, 20.0).status == "measured"
-    assert em.model_term(default, 0.76, 0.02, 20.0).status == "measured"
+    assert em.model_term(default, 0.79, 0.03, 20.0).status == "measured"
     assert shipped_error_model().read_bytes() == before
 
 
@@ -385,7 +385,7 @@ GRID = ((0.7, 0.74, 0.78, 0.8, 0.82), (0.01, 0.05, 0.1))
 """The points of the shipped calibration's grid (phi by eps)."""
 MEASURED = [(phi, eps) for phi in GRID[0] for eps in GRID[1] if (phi, eps) != (0.74, 0.1)]
 """The grid points whose model and finite-size terms are both measured (phi 0.74, eps 0.1
-has an interpolated finite-size term)."""
+has an estimated finite-size term: next to the banding boundary, not interpolated)."""
 
 
 def _dry_run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -412,7 +412,7 @@ def _expected_cost(phi: float, eps: float, em: ErrorModel, finite_size: bool,
     return total
 
 
-@pytest.mark.parametrize("phi, eps", [(0.72, 0.02), (0.79, 0.07)])
+@pytest.mark.parametrize("phi, eps", [(0.72, 0.01), (0.79, 0.07)])
 def test_the_calibration_cost_is_the_sum_over_the_point_studies(
         phi: float, eps: float, capsys: pytest.CaptureFixture[str]) -> None:
     em = load_error_model()
@@ -449,15 +449,15 @@ def test_nothing_is_offered_where_the_terms_are_measured(
 
 def test_an_interpolated_point_offers_its_command(tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
+    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.01",
                             "--target-error", "0.1")
     assert code == 0
-    assert ("\n  wetgran calibrate --phi 0.72 --eps 0.02 --finite-size --converged "
+    assert ("\n  wetgran calibrate --phi 0.72 --eps 0.01 --finite-size --converged "
             "--save-error-model wetgran-error-model.json\n") in out
     # a file of the user's own: the command adds the point to it
     mine = tmp_path / "mine.json"
     mine.write_text(shipped_error_model().read_text())
-    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.02",
+    code, out, _ = _dry_run(capsys, "measure", "--phi", "0.72", "--eps", "0.01",
                             "--target-error", "0.1", "--error-model", str(mine))
     assert f"--finite-size --converged --save-error-model {mine}\n" in out
 
@@ -468,23 +468,26 @@ def test_a_refused_target_offers_the_calibration(capsys: pytest.CaptureFixture[s
     assert code == 2 and err.count("\n") == 1 and "is unreachable" in err
     doc = json.loads(out)
     assert doc["refused"] in err
-    assert doc["calibration"]["unmeasured"] == {"finite_size": "interpolated"}
+    # next to the banding boundary (the row eps 0.1 bands up to phi 0.74) the
+    # finite-size term, not measured at this grid point, is not interpolated
+    assert doc["calibration"]["unmeasured"] == {"finite_size": "estimated"}
     assert doc["calibration"]["cpu_seconds"] == pytest.approx(
         _expected_cost(0.74, 0.1, load_error_model(), finite_size=True, converged=False),
         rel=1e-12)
 
 
-@pytest.mark.parametrize("target, refused", [("0.1", [(0.72, 0.07)]),
-                                             ("0.3", [])])
+@pytest.mark.parametrize("target, refused", [("0.05", [(0.79, 0.07), (0.81, 0.02),
+                                                       (0.81, 0.07)]),
+                                             ("0.1", [])])
 def test_a_sweep_offers_the_calibration_of_every_point(
         target: str, refused: list[tuple[float, float]],
         capsys: pytest.CaptureFixture[str]) -> None:
     em = load_error_model()
-    args = ("sweep", "--phi", "0.72,0.79", "--eps", "0.02,0.07", "--target-error", target)
+    args = ("sweep", "--phi", "0.79,0.81", "--eps", "0.02,0.07", "--target-error", target)
     code, out, err = _dry_run(capsys, *args, "--json")
     assert code == (2 if refused else 0), err
     docs = json.loads(out)["plans"]
-    points = [(0.72, 0.02), (0.72, 0.07), (0.79, 0.02), (0.79, 0.07)]
+    points = [(0.79, 0.02), (0.79, 0.07), (0.81, 0.02), (0.81, 0.07)]
     for (phi, eps), d in zip(points, docs, strict=True):
         assert ("refused" in d) == ((phi, eps) in refused)
         cal = d["calibration"]
@@ -503,7 +506,7 @@ def test_a_model_the_error_model_cannot_price_leaves_the_cost_unknown(
     doc["models"] = [m for m in doc["models"] if m["integrator"] != "verlet"]
     mine = tmp_path / "mine.json"
     mine.write_text(json.dumps(doc))
-    args = ("measure", "--phi", "0.72", "--eps", "0.02", "--target-error", "0.1",
+    args = ("measure", "--phi", "0.72", "--eps", "0.01", "--target-error", "0.1",
             "--error-model", str(mine))
     code, out, _ = _dry_run(capsys, *args, "--json")
     assert code == 0

@@ -7,13 +7,24 @@ for the labels and the refusals at points between its grid.
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from pathlib import Path
 
 import pytest
 
 from wetgran.target import load_error_model, plan
-from wetgran.target.interpolation import MIN_POINTS, TermSurface
+from wetgran.target.interpolation import (
+    BANDING_MARGIN,
+    BANDS_OBSERVED,
+    MIN_POINTS,
+    TermSurface,
+    banding_limit,
+    phi_bands_observed,
+)
+
+PHASE_DIAGRAM = Path(__file__).resolve().parents[2] / "docs" / "data" / "phase_diagram.json"
 
 K = 2.0
 """The held-out term must lie within K standard deviations (of a new measurement) ..."""
@@ -77,6 +88,10 @@ def test_too_few_points_are_not_interpolated() -> None:
     ((0.83, 0.05), "outside the calibrated region"),
     ((0.78, 0.12), "outside the calibrated region"),
     ((0.69, 0.05), "next to the banding boundary"),
+    # the rows eps 0.05 and 0.1 band up to phi 0.74: no interpolation below 0.78 there,
+    # nor between eps 0.01 and 0.05 (the larger of the two rows' boundaries)
+    ((0.76, 0.1), "next to the banding boundary"),
+    ((0.77, 0.03), "next to the banding boundary"),
 ])
 def test_outside_the_calibrated_region_the_rule_is_conservative(point: tuple[float, float],
                                                                 why: str) -> None:
@@ -105,11 +120,41 @@ def test_calibrated_point_keeps_its_measured_terms() -> None:
 
 
 def test_refusal_names_the_interpolated_term_there() -> None:
-    """At phi 0.72, eps 0.1 the reference's own term, interpolated, is large (about 20 %):
-    the refusal names it, not the largest point of the plane."""
-    with pytest.raises(ValueError, match=r"model error 2\d % \(interpolated at phi 0\.72, "
+    """At phi 0.81, eps 0.1 the reference's own term, interpolated, is large (about 12 %,
+    between phi 0.8 and 0.82 at eps 0.1, +9 and +17 %): the refusal names it, not the
+    largest point of the plane."""
+    with pytest.raises(ValueError, match=r"model error 1\d % \(interpolated at phi 0\.81, "
                                          r"eps 0\.1 from the 15 calibrated points"):
+        plan((0.81, 0.1), 0.05)
+
+
+def test_next_to_the_banding_boundary_the_refusal_says_so() -> None:
+    """At phi 0.72, eps 0.1 the flow bands (the row eps 0.1 bands up to phi 0.74): the
+    refusal says the point is next to the banding boundary and counts the conservative
+    bound."""
+    with pytest.raises(ValueError, match=r"model error \d+ % \(.*estimated.*not interpolated: "
+                                         r"phi 0\.72 is next to the banding boundary \(shear "
+                                         r"bands at phi <= 0\.74 at eps 0\.1"):
         plan((0.72, 0.1), 0.05)
+
+
+@pytest.mark.parametrize(("eps", "phi"), [(0.01, 0.66), (0.005, 0.66), (0.03, 0.74),
+                                          (0.05, 0.74), (0.1, 0.74), (0.2, 0.74)])
+def test_the_banding_boundary_follows_the_rows(eps: float, phi: float) -> None:
+    assert phi_bands_observed(eps) == phi
+    assert banding_limit(eps) == pytest.approx(phi + BANDING_MARGIN)
+
+
+def test_the_banding_boundary_is_that_of_the_shipped_phase_diagram() -> None:
+    """Each row of :data:`BANDS_OBSERVED` is the densest point of its eps row in
+    ``docs/data/phase_diagram.json`` flagged ``shear_banding``, and every point at or
+    below it in the row is flagged."""
+    doc = json.loads(PHASE_DIAGRAM.read_text())
+    for eps, phi in BANDS_OBSERVED:
+        row = [p for p in doc["points"] if p["eps"] == eps and p["length"] == 20]
+        banded = [p["phi"] for p in row if "shear_banding" in p["flags"]]
+        assert max(banded) == phi
+        assert all("shear_banding" in p["flags"] for p in row if p["phi"] <= phi)
 
 
 @pytest.mark.parametrize("point", [(0.72, 0.1), (0.75, 0.05), (0.76, 0.03), (0.81, 0.07)])

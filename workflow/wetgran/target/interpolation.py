@@ -27,7 +27,7 @@ compares with the held-out measured term).  Both grow away from the data.
 
 The interpolation is used only inside :meth:`TermSurface.outside` = ``None``: the
 convex hull of the calibrated points in (phi, eps), above the neighbourhood of the
-banding boundary (:data:`PHI_BANDS_OBSERVED`, :data:`BANDING_MARGIN`).
+banding boundary (:data:`BANDS_OBSERVED`, :data:`BANDING_MARGIN`).
 """
 
 from __future__ import annotations
@@ -48,16 +48,17 @@ two length scales and the nugget are estimated from them)."""
 TERM_FLOOR = 1e-3
 """Terms below this (0.1 %) enter the logarithm as this (the shipped terms are all
 above 0.5 %); a term that is zero at every point is interpolated as zero."""
-PHI_BANDS_OBSERVED = 0.66
-"""The densest packing at which the flow is seen to split into shear bands: every point
-of the shipped phase diagram at phi <= 0.66 (L 20, eps 0.01, 0.05, 0.1) is flagged
-``shear_banding``, none at phi >= 0.70 (the paper's bound is
-:data:`wetgran.constants.PHI_SHEAR_BANDS`, 0.54)."""
+BANDS_OBSERVED = ((0.01, 0.66), (0.05, 0.74), (0.1, 0.74))
+"""``(eps, phi)``: the densest packing of each eps row of the shipped phase diagram
+(``docs/data/phase_diagram.json``, L 20) whose flow splits into shear bands (flagged
+``shear_banding``; the paper's bound is :data:`wetgran.constants.PHI_SHEAR_BANDS`, 0.54).
+At eps 0.01 every point at phi <= 0.66 bands and none denser; at eps 0.05 and 0.1 the
+rows up to phi 0.74 band as well."""
 BANDING_MARGIN = 0.04
-"""No term is interpolated below ``max(PHI_SHEAR_BANDS, PHI_BANDS_OBSERVED) +
-BANDING_MARGIN`` (phi 0.70): the neighbourhood of the banding boundary, one calibration
-row wide, where the terms grow (the reference's noise there is about 20 %) and a smooth
-surface is not to be trusted."""
+"""No term is interpolated below ``max(PHI_SHEAR_BANDS, phi_bands_observed(eps)) +
+BANDING_MARGIN``: the neighbourhood of the banding boundary, one calibration row wide,
+where the terms grow (the reference's noise there is about 20 %) and a smooth surface
+is not to be trusted."""
 LENGTHS_U = tuple(float(x) for x in np.geomspace(0.4, 4.0, 9))
 """Length scales in ``u = ln(phi / (phi_rcp - phi))`` the fit chooses from (the
 calibration rows are 0.4 to 0.7 apart)."""
@@ -73,9 +74,22 @@ def coordinates(phi: float, eps: float) -> tuple[float, float]:
     return math.log(phi / (PHI_RCP - phi)), math.sqrt(eps)
 
 
-def banding_limit() -> float:
-    """The packing below which no term is interpolated (the banding neighbourhood)."""
-    return max(PHI_SHEAR_BANDS, PHI_BANDS_OBSERVED) + BANDING_MARGIN
+def phi_bands_observed(eps: float) -> float:
+    """The densest banded packing of :data:`BANDS_OBSERVED` at ``eps``: the row's, and
+    between two rows the larger of the two (the boundary is known only on the rows);
+    beyond the rows, the nearest row's."""
+    rows = sorted(BANDS_OBSERVED)
+    below = [phi for e, phi in rows if e <= eps * (1 + 1e-9)]
+    above = [phi for e, phi in rows if e >= eps * (1 - 1e-9)]
+    near = [below[-1]] if below else []
+    near += [above[0]] if above else []
+    return max(near)
+
+
+def banding_limit(eps: float) -> float:
+    """The packing below which no term is interpolated at ``eps`` (the banding
+    neighbourhood)."""
+    return max(PHI_SHEAR_BANDS, phi_bands_observed(eps)) + BANDING_MARGIN
 
 
 @dataclass(frozen=True)
@@ -159,10 +173,11 @@ class TermSurface:
 
     def outside(self, phi: float, eps: float) -> str | None:
         """Why ``(phi, eps)`` is not in the calibrated region, or ``None`` when it is."""
-        limit = banding_limit()
+        limit = banding_limit(eps)
         if phi < limit - 1e-12:
             return (f"phi {phi:g} is next to the banding boundary (shear bands at phi <= "
-                    f"{PHI_BANDS_OBSERVED:g}; no interpolation below {limit:g})")
+                    f"{phi_bands_observed(eps):g} at eps {eps:g}; no interpolation below "
+                    f"{limit:g})")
         if not _in_hull(self.points, (phi, eps)):
             return (f"(phi {phi:g}, eps {eps:g}) is outside the calibrated region (the convex "
                     f"hull of the {len(self.points)} calibrated points: phi "

@@ -676,6 +676,12 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
                     for s in em.seed_scatter_at_point(phi, eps, length)
                     if math.isfinite(s["transient_strain"])]
     protocol_limit = PROTOCOL_SHARE * target
+    if systematics == "count":
+        # the ladder's protocol term must also fit the room the model and finite-size
+        # terms leave: a cheap ladder within its share can still push the three past the
+        # target (then the reference ladder, protocol zero, is the option)
+        room = target**2 - model_term.value**2 - fs.value**2
+        protocol_limit = min(protocol_limit, math.sqrt(room) if room > 0 else 0.0)
     if not strain_fixed and "transient_strain" not in fixed \
             and all(o.protocol.value > protocol_limit for o in options) \
             and not any(not o.adaptive and close(o.strain, em.reference_ladder[0])
