@@ -231,6 +231,20 @@ def test_resplit_is_pure_and_can_be_repeated(tmp_path: Path, published: dict[str
         _points(first)[KEY]["target"]["split"]
 
 
+def test_resplit_by_the_same_error_model_twice_changes_nothing(
+        tmp_path: Path, published: dict[str, Any]) -> None:
+    """Exporting twice with the same error model gives the same points: a re-evaluation
+    that leaves every term as the last one made with this model adds no level."""
+    model = _model_with(tmp_path, "none")
+    first = resplit(published, model)
+    again = resplit(first, model)
+    assert again["points"] == first["points"]
+    # a different model still re-evaluates, and keeps the one before
+    other = resplit(first, str(SHIPPED))
+    assert _points(other)[KEY]["target"]["resplit"]["before"]["resplit"] == \
+        _points(first)[KEY]["target"]["resplit"]
+
+
 # ---------------------------------------------------------------- --systematics count
 
 

@@ -220,6 +220,12 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
     values = {t: number(split[t]["value"]) for t in split}
     if not all(math.isfinite(values.get(t, math.nan)) for t in PRECISION_TERMS):
         return dict(entry), "its statistics or extrapolation term is null"
+    last = tgt.get("resplit")
+    if isinstance(last, Mapping) and split == before \
+            and (last.get("error_model") or {}).get("sha256") == info.get("sha256"):
+        # re-evaluated by this error model before, to the same terms: the entry as it is
+        # (exporting twice gives the same document)
+        return dict(entry), None
     counted = quadrature(*(values[t] for t in p.counted))
     systematic = quadrature(*(values[t] for t in SYSTEMATIC_TERMS))
     total = quadrature(*(values[t] for t in TERMS))
