@@ -698,9 +698,11 @@ def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
             ax.plot([m.phi for m in sub], [m.eps for m in sub], ls="none", **style)
     for m in points:
         if point_region(m) == "banded":
-            ax.annotate(_onset_text(m), (m.phi, m.eps), xytext=(0, 9),
+            # upright above the marker: the banded points of a row are one grid step
+            # (0.04 in phi) apart, too close for the labels side by side
+            ax.annotate(_onset_text(m), (m.phi, m.eps), xytext=(0, 8),
                         textcoords="offset points", ha="center", va="bottom",
-                        fontsize=5.5, color="indigo", gid=ONSET_GID)
+                        rotation=90, fontsize=6, color="indigo", gid=ONSET_GID)
     ax.axvline(PHI_RCP, color="0.3", ls=":", lw=1.2, label=f"φ_rcp = {PHI_RCP:g} (jamming)")
     ax.set_xlabel("packing fraction φ")
     ax.set_ylabel(r"capillary bridge energy $\varepsilon$ [$F_c\,D$]")
