@@ -1047,3 +1047,26 @@ def test_dry_run_with_ranks_per_run(em_file: Path, capsys: pytest.CaptureFixture
     assert cost["ranks_per_run"] == 2 and cost["jobs"] == 1
     assert cost["wall_seconds"] == pytest.approx(len(seeds) * cost["cpu_seconds_per_seed"] / 2,
                                                  rel=1e-12)
+
+
+# ----------------------------------------------- a larger box: model entries of the smaller
+
+
+def test_a_larger_box_takes_the_model_entries_of_the_smaller(em: ErrorModel) -> None:
+    """The model term is a property of the contacts: at L 12 the entries of L 6 stand,
+    measured, and the source says so; the finite-size term of L 12 is the bound of L 6
+    until an entry of L 12 (against a larger box) is calibrated, then it is measured."""
+    cheap = next(m for m in em.models if m.name == "cheap")
+    term = em.model_term(cheap, *POINT, 12.0)
+    assert term is not None and term.status == "measured"
+    assert term.value == pytest.approx(math.hypot(0.01, 0.01))
+    assert "L 6" in term.source and "independent of the box" in term.source
+    assert em.finite_size_term(*POINT, 12.0).status == "estimated"
+    data = copy.deepcopy(ERROR_MODEL)
+    data["finite_size"].append({"phi": 0.8, "eps": 0.01, "length": 12, "against": 24,
+                                "value": 0.002, "noise": 0.002})
+    fs = ErrorModel.from_dict(data).finite_size_term(*POINT, 12.0)
+    assert fs.status == "measured" and fs.value == pytest.approx(math.hypot(0.002, 0.002))
+    p = plan(POINT, 0.05, fixed={"length": 12.0}, error_model=ErrorModel.from_dict(data))
+    assert p.length == 12.0
+    assert {p.terms[t].status for t in ("model", "finite_size")} == {"measured"}

@@ -420,12 +420,14 @@ class ErrorModel:
         points = conv.get("points")
         if points:
             here = None
-            if phi is not None and eps is not None and length is not None:
-                here = next((e for e in points if e.at(phi, eps, length)), None)
+            box = None if length is None else box_of(points, length)
+            box = length if box is None else box
+            if phi is not None and eps is not None and box is not None:
+                here = next((e for e in points if e.at(phi, eps, box)), None)
             inter, why = (None, "")
             if here is None and phi is not None and eps is not None:
                 inter, why = self.interpolated(
-                    "model", [e for e in points if length is None or close(e.length, length)],
+                    "model", [e for e in points if box is None or close(e.length, box)],
                     phi, eps, "the reference against a converged model")
             ref_status = "estimated"
             if here is not None:
@@ -528,13 +530,18 @@ class ErrorModel:
         counting as a factor e); ``None`` if no model has that exponent.
         """
         if model.bias:
+            box = box_of(model.bias, length)
+            box = length if box is None else box
+            note = ("" if close(box, length) else
+                    f" (the model term taken as independent of the box: at L {length:g} "
+                    f"the entries of L {box:g})")
             for e in model.bias:
-                if e.at(phi, eps, length):
+                if e.at(phi, eps, box):
                     status, src = self._label(e.measured, f"model {model.name} measured at "
-                                              f"phi {phi:g}, eps {eps:g}, L {length:g}, "
-                                              f"{e.seeds} seeds")
+                                              f"phi {phi:g}, eps {eps:g}, L {box:g}, "
+                                              f"{e.seeds} seeds{note}")
                     return ErrorTerm("model", e.combined, status, src, e.value, e.noise)
-            here = [e for e in model.bias if close(e.length, length)]
+            here = [e for e in model.bias if close(e.length, box)]
             term, why = self.interpolated("model", here, phi, eps, f"model {model.name}")
             if term is not None:
                 return term
@@ -672,6 +679,20 @@ class ErrorModel:
                f"largest seed scatter of the error model (phi {s['phi']:g}, eps {s['eps']:g},"
                f" L {s['length']:g})")
         return value, f"{how}, scaled to strain {strain:g} per rate as 1/sqrt(strain)"
+
+
+def box_of(entries: Sequence[BiasEntry], length: float) -> float | None:
+    """The box length whose entries stand for ``length``: ``length`` itself if an entry
+    is there, else the nearest calibrated length below it, else ``None``.
+
+    The model term (a contact model against the reference, the reference against a
+    converged model) is a property of the contacts, taken as independent of the box:
+    a plan at L = 40 uses the model entries measured at L = 20.
+    """
+    below = sorted({e.length for e in entries if e.length <= length * (1 + 1e-9)})
+    if not below:
+        return None
+    return length if close(below[-1], length) else below[-1]
 
 
 def _bound_term(name: str, entries: Sequence[BiasEntry], rule: str,
