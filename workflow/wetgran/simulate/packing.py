@@ -160,15 +160,35 @@ class Packing:
 
         Uses minimum-image distances in the periodic box.
         """
+        _pairs, _distance, overlap = self.pair_overlaps()
+        if len(overlap) == 0:
+            return 0.0
+        return max(0.0, float(overlap.max()))
+
+    def pair_overlaps(self) -> tuple[NDArray[np.intp], NDArray[np.float64],
+                                     NDArray[np.float64]]:
+        """The pairs closer than ``2 R_large``, their distances and overlaps.
+
+        Uses minimum-image distances in the periodic box.
+
+        Returns
+        -------
+        pairs : ndarray of int, shape (m, 2)
+            Indices ``i < j`` of the pairs whose centres are closer than twice the
+            largest radius.
+        distance : ndarray of float, shape (m,)
+            Their centre distances ``r_ij``.
+        overlap : ndarray of float, shape (m,)
+            ``R_i + R_j - r_ij``: positive for the pairs in contact.
+        """
         pos = np.mod(self.positions, self.length)
         pos[pos >= self.length] = 0.0  # np.mod may round up to length
         tree = cKDTree(pos, boxsize=self.length)
         pairs = tree.query_pairs(2.0 * float(self.radii.max()), output_type="ndarray")
-        if len(pairs) == 0:
-            return 0.0
         d = _minimum_image(pos[pairs[:, 0]] - pos[pairs[:, 1]], self.length)
-        overlap = self.radii[pairs[:, 0]] + self.radii[pairs[:, 1]] - _norm(d)
-        return max(0.0, float(overlap.max()))
+        distance = _norm(d)
+        overlap = self.radii[pairs[:, 0]] + self.radii[pairs[:, 1]] - distance
+        return pairs, distance, overlap
 
     def write_data(self, path: str | Path) -> Path:
         """Write the packing as a LAMMPS data file for ``atom_style sphere`` in 2D.
@@ -264,7 +284,7 @@ def _write_data_3d(path: Path, positions: NDArray[np.float64], radii_: NDArray[n
 
 def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diameter: float,
               density: float, C: float, exponent: float, eps: float, Fc: float,
-              dimension: int = 2) -> None:
+              dimension: int = 2, allow_jammed: bool = False) -> None:
     """Check the arguments of :func:`build_packing` (see there)."""
     for name, value in (("phi", phi), ("length", length), ("size_ratio", size_ratio),
                         ("mean_diameter", mean_diameter), ("density", density), ("C", C),
@@ -276,12 +296,18 @@ def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diam
     if dimension not in (2, 3):
         raise ValueError(f"dimension = {dimension!r} is not one of 2, 3: the particles are "
                          "disks (2) or spheres (3); choose e.g. dimension=2")
-    if dimension == 3 and not 0.0 < phi < PHI_RCP_3D:
+    if allow_jammed:
+        if not 0.0 < phi < 1.0:
+            raise ValueError(f"phi = {phi!r} is outside (0, 1): even a packing allowed to "
+                             "jam needs a packing fraction between 0 and 1; choose e.g. "
+                             "phi=0.7")
+    elif dimension == 3 and not 0.0 < phi < PHI_RCP_3D:
         raise ValueError(f"phi = {phi!r} is outside (0, {PHI_RCP_3D}) for dimension = 3: the "
-                         "volume fraction must be positive and below random close packing "
-                         f"({PHI_RCP_3D}, a literature value, not measured by wetgran) of the "
-                         "bidisperse spheres; choose e.g. phi=0.58")
-    if dimension == 2 and not 0.0 < phi < PHI_RCP:
+                         "volume fraction must be positive and below the jamming fraction "
+                         f"({PHI_RCP_3D}, measured with this compression by "
+                         "benchmarks/bench_jamming.py) of the bidisperse spheres; choose e.g. "
+                         "phi=0.58")
+    elif dimension == 2 and not 0.0 < phi < PHI_RCP:
         raise ValueError(f"phi = {phi!r} is outside (0, {PHI_RCP}): the packing fraction must "
                          f"be positive and below random close packing ({PHI_RCP}) of the "
                          "bidisperse disks; choose e.g. phi=0.8")
@@ -408,6 +434,7 @@ def build_packing(
     workdir: str | Path | None = None,
     deck_vars: dict[str, Any] | None = None,
     dimension: int = 2,
+    allow_jammed: bool = False,
 ) -> Packing:
     """Build a relaxed random packing of the 1:1 bidisperse disk mixture.
 
@@ -443,7 +470,12 @@ def build_packing(
         Extra variables for ``compress.lmp`` (e.g. ``{"compress_steps": 4000}``).
     dimension
         2 (disks, the default) or 3: spheres in a cube, ``phi`` the volume fraction in
-        ``(0, 0.646)`` and ``density`` the mass per volume (module docstring).
+        ``(0, PHI_RCP_3D)`` (:data:`~wetgran.constants.PHI_RCP_3D`) and ``density`` the
+        mass per volume (module docstring).
+    allow_jammed
+        Lift the bound of random close packing: ``phi`` may be anywhere in ``(0, 1)``
+        and the packing may jam.  For the measurement of the jamming fraction
+        itself (:mod:`wetgran.simulate.jamming`); a run never sets it.
 
     Returns
     -------
@@ -466,7 +498,7 @@ def build_packing(
         disk is below ``ke_tol``.
     """
     _validate(phi, length, seed, size_ratio, mean_diameter, density, C, exponent, eps, Fc,
-              dimension)
+              dimension, allow_jammed)
     extra = {"dimension": 3} if dimension == 3 else {}
     args = (float(phi), float(length), int(seed), float(size_ratio), float(mean_diameter),
             float(density), float(C), float(exponent), {**extra, **(deck_vars or {})})
