@@ -50,8 +50,9 @@ BAD = [
       "--dt-rate", "0.01"], r"dt_rate = 0\.01 is not supported by 'wetgran deck'.*measure"),
     (["measure", "--phi", "0.58", "--eps", "0.01", "--dimension", "4"],
      r"dimension = 4 is not one of 2, 3: .*--dimension 3$"),
-    (["measure", "--phi", "0.7", "--eps", "0.01", "--dimension", "3"],
-     r"phi = 0\.7 is outside \(0, 0\.646\) for dimension = 3: .*--phi 0\.58$"),
+    (["measure", "--phi", "0.645", "--eps", "0.01", "--dimension", "3"],
+     r"phi = 0\.645 is outside \(0, 0\.64\) for dimension = 3: .*jamming fraction 0\.64 .*"
+     r"--phi 0\.58$"),
     (["measure", "--phi", "0.58", "--eps", "0.01", "--dimension", "3", "--target-error",
       "0.05"], r"--dimension is not supported with --target-error \(its error model is "
                r"calibrated on disks, dimension 2\): leave it out$"),

@@ -63,7 +63,7 @@ VALUES: dict[str, Any] = {
 setting of the target mode."""
 WITH = {"dt_exponent": {"dt_rate": 0.01}, "dimension": {"phi": 0.58}}
 """What an option needs beside it to have an effect (the exponent scales dt below dt_rate)
-or to be valid (spheres pack below 0.646)."""
+or to be valid (spheres pack below 0.64)."""
 POINT = {"phi": 0.8, "eps": 0.01}
 
 

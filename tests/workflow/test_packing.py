@@ -351,8 +351,9 @@ def test_spheres_compress_deck(make_lmp: Callable[..., Any], tmp_path: Path,
 
 
 @pytest.mark.parametrize(("dimension", "phi", "match"), [
-    (3, 0.65, r"phi = 0.65 is outside \(0, 0.646\) for dimension = 3: .*not measured by "
-              r"wetgran.*phi=0.58"),
+    (3, 0.645, r"phi = 0.645 is outside \(0, 0.64\) for dimension = 3: .*jamming fraction "
+               r"\(0.64, measured with this compression by benchmarks/bench_jamming.py\).*"
+               r"phi=0.58"),
     (4, 0.5, r"dimension = 4 is not one of 2, 3: .*dimension=2"),
 ])
 def test_spheres_bad_input(dimension: int, phi: float, match: str) -> None:

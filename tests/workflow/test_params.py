@@ -469,17 +469,18 @@ def test_the_hertz_stiffness_matches_eq3_at_fc() -> None:
         granular_contact(ModelParams())
 
 
-@pytest.mark.parametrize(("phi", "ok"), [(0.58, True), (0.645, True), (0.646, False),
-                                         (0.7, False)])
+@pytest.mark.parametrize(("phi", "ok"), [(0.58, True), (0.639, True), (0.64, False),
+                                         (0.646, False)])
 def test_spheres_pack_below_their_random_close_packing(phi: float, ok: bool) -> None:
-    """The volume fraction of spheres is bounded by 0.646 (a literature value)."""
+    """The volume fraction of spheres is bounded by 0.64 (measured by bench_jamming)."""
     kwargs = {"model": ModelParams(dimension=3), "system": SystemParams(phi=phi, length=8.0),
               "ladder": preset("quick")}
     if ok:
         assert RunParams(**kwargs).system.phi == phi
         return
-    with pytest.raises(ValueError, match=rf"phi = {phi} is outside \(0, 0\.646\) for "
-                                         r"dimension = 3: .*not measured by wetgran\); "
+    with pytest.raises(ValueError, match=rf"phi = {phi} is outside \(0, 0\.64\) for "
+                                         r"dimension = 3: .*jamming fraction 0\.64 .*"
+                                         r"by benchmarks/bench_jamming\.py\); "
                                          r"choose e\.g\. --phi 0\.58$"):
         RunParams(**kwargs)
 

@@ -161,7 +161,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("exponent", _MODEL, "force exponent n of Eq. 3a", section="model",
            field="exponent", fixable=3),
     Option("dimension", _MODEL, "spatial dimension: 2 (disks, default) or 3 (frictionless "
-           "spheres in an L x L x L box; phi is then the volume fraction, below 0.646)",
+           "spheres in an L x L x L box; phi is then the volume fraction, below 0.64)",
            kind="int", section="model", field="dimension", metavar="D", target="refuses",
            written="changed"),
     Option("friction", _MODEL, "Coulomb friction coefficient mu >= 0 of the contacts "

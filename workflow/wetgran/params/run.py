@@ -69,9 +69,9 @@ class RunParams:
             raise field_error(field_of(SystemParams, "phi"), "phi", self.system.phi,
                               f"is outside (0, {PHI_RCP_3D}) for dimension = 3",
                               why=f"the volume fraction of the spheres must be below the "
-                                  f"random close packing {PHI_RCP_3D} of the 1.4 bidisperse "
-                                  "sphere mixture (a literature value, not measured by "
-                                  "wetgran)",
+                                  f"jamming fraction {PHI_RCP_3D} of the 1.4 bidisperse "
+                                  "sphere mixture (measured with the packings' compression "
+                                  "by benchmarks/bench_jamming.py)",
                               example="0.58")
         length, cutoff = self.system.length, self.model.cutoff
         if length < 4 * cutoff:

@@ -139,7 +139,7 @@ class SystemParams(Section):
     phi : float
         Target packing fraction, in (0, 0.84); a :class:`UserWarning` is issued
         below 0.54 where shear bands make the yield stress history dependent.
-        With spheres (``model.dimension = 3``) the volume fraction, in (0, 0.646)
+        With spheres (``model.dimension = 3``) the volume fraction, in (0, 0.64)
         (:data:`~wetgran.constants.PHI_RCP_3D`, checked by
         :class:`~wetgran.params.RunParams`).
     length : float

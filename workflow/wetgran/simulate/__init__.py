@@ -5,6 +5,9 @@
     :class:`~wetgran.simulate.series.LadderRun`, :class:`~wetgran.simulate.series.Violation`).
 :mod:`~wetgran.simulate.packing`
     The initial packing of a state point (:func:`~wetgran.simulate.packing.build_packing`).
+:mod:`~wetgran.simulate.jamming`
+    The jamming fraction of the mixture, measured by the same compression
+    (:func:`~wetgran.simulate.jamming.measure_jamming`).
 :mod:`~wetgran.simulate.guard`
     The run guards: their bounds in the deck and their verdict.
 :mod:`~wetgran.simulate.run`
