@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR
 
 from wetgran.params import n_particles
 from wetgran.simulate.jamming import (
@@ -113,6 +117,26 @@ def test_residual_of_two_overlapping_grains(dimension: int) -> None:
                                                                   * length**dimension))
     assert got.contacts == 1.0
     assert got.mean_overlap == pytest.approx(delta)
+
+
+@pytest.mark.filterwarnings("ignore:the packing at phi = 0.72 is not relaxed")
+@pytest.mark.parametrize("dimension", [2, 3])
+def test_residual_pressure_is_that_of_lammps(dimension: int, make_lmp: Callable[..., Any],
+                                             tmp_path: Path) -> None:
+    """The virial of :func:`residual` is LAMMPS's virial pressure of the same packing."""
+    phi = 0.72 if dimension == 3 else 0.9
+    packing = build_packing(phi, box_length(phi, 150, dimension), 1, dimension=dimension,
+                            allow_jammed=True)
+    lmp = make_lmp()
+    for line in ("units lj", f"dimension {dimension}", "atom_style sphere",
+                 "boundary p p p", f"read_data {packing.write_data(tmp_path / 'p.data')}",
+                 "pair_style hertz/capillary exponent 0.5", "pair_coeff * * 300.0 0.0 0.0",
+                 "compute virial all pressure NULL virial",
+                 "thermo_style custom step c_virial", "run 0"):
+        lmp.command(line)
+    lammps = lmp.extract_compute("virial", LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR)
+    assert lammps > 1.0
+    assert residual(packing).pressure == pytest.approx(lammps, rel=1e-10)
 
 
 def test_box_length_holds_n_grains() -> None:

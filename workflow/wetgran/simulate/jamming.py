@@ -25,7 +25,8 @@ delta^n`` of Eqs. 3a, 3b), the number of contacts per grain ``z`` and the mean o
 Below jamming the grains separate and the pressure relaxes to exactly 0.  Near and above
 it the relaxation ends at ``relax_max`` (the stiff ``delta^(1/2)`` contacts keep a
 kinetic energy of order 1e-6 per grain), with a few isolated contacts just below the
-onset (``z < 1``, ``P`` of order 1e-2) and a contact network near isostaticity
+onset (``z`` mostly below 1, ``P`` at most a few tenths) and a contact network near
+isostaticity
 (``z`` near ``2 d``) above it.  A packing counts as *jammed* when ``z >= d``, half the
 isostatic ``2 d`` of frictionless grains, which falls in the gap between the two groups
 (in the benchmark's scans of 1000 grains: unjammed ``z <= 2.1``, jammed ``z >= 3.5`` for
