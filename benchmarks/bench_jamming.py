@@ -13,7 +13,7 @@ this only shows how much the number depends on it).
 
     nice .venv/bin/python benchmarks/bench_jamming.py
 
-About 7 minutes of CPU (4.5 with --no-rates).  Prints a table and writes
+About 6.5 minutes of CPU (4 with --no-rates).  Prints a table and writes
 benchmarks/results/bench_jamming.json (phi grid, per-seed pressures, fits,
 phi_J +- err, machine, versions, command).
 """
