@@ -248,8 +248,6 @@ def test_sections_are_frozen() -> None:
     (ModelParams, {"mean_diameter": 0.0}, r"mean_diameter = 0\.0 is outside \(0, inf\)"),
     (ModelParams, {"density": -1.0}, r"density = -1\.0 is outside \(0, inf\)"),
     (ModelParams, {"dimension": 4}, r"dimension = 4 is not one of 2, 3: the particles are disks"),
-    (ModelParams, {"dimension": 3, "friction": 0.3},
-     r"dimension = 3 does not take friction = 0\.3, .*spheres are frictionless"),
     (IntegrationParams, {"integrator": "gear5"},
      r"integrator = 'gear5' is not one of 'verlet', 'gear': .*Gear predictor-corrector "
      r"\(fix nve/gear\); choose e\.g\. --integrator gear$"),
@@ -444,14 +442,34 @@ def test_bad_contact_parameters_are_refused(contact: dict, match: str) -> None:
         ModelParams(**contact)
 
 
+@pytest.mark.parametrize("dimension", [2, 3])
 @pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8}])
-def test_gear_is_refused_with_granular_contacts(contact: dict) -> None:
+def test_gear_is_refused_with_granular_contacts(contact: dict, dimension: int) -> None:
     """fix nve/gear has no rotations: the run names the integrator, the value and the fix."""
+    model = ModelParams(dimension=dimension, **contact)
     with pytest.raises(ValueError, match=r"integrator = 'gear' does not take friction.*"
                                          r"fix nve/gear has no rotational.*--integrator verlet"):
-        make_run(model=ModelParams(**contact),
+        make_run(model=model, system=SystemParams(phi=0.58),
                  integration=IntegrationParams(integrator="gear"))
-    assert make_run(model=ModelParams(**contact)).integration.integrator == "verlet"
+    assert make_run(model=model, system=SystemParams(phi=0.58)).integration.integrator == \
+        "verlet"
+
+
+@pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8},
+                                     {"friction": 0.5, "restitution": 0.7}])
+def test_spheres_take_friction_and_restitution(contact: dict) -> None:
+    """Spheres have the granular contacts of disks, with the same coefficients (the
+    Hertz law is a force in both); the scene is part of the id."""
+    from wetgran.params import granular_contact
+
+    spheres = ModelParams(dimension=3, **contact)
+    assert spheres.granular
+    assert granular_contact(spheres) == granular_contact(ModelParams(**contact))
+    run = make_run(model=spheres, system=SystemParams(phi=0.58))
+    assert RunParams.from_dict(run.to_dict()) == run
+    others = {make_run(model=ModelParams(**contact), system=SystemParams(phi=0.58)).run_id,
+              make_run(model=ModelParams(dimension=3), system=SystemParams(phi=0.58)).run_id}
+    assert run.run_id not in others and len(others) == 2
 
 
 def test_the_hertz_stiffness_matches_eq3_at_fc() -> None:

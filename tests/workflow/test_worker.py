@@ -116,13 +116,15 @@ def test_worker_error_is_one_line(tmp_path: Path) -> None:
     assert "\n" not in str(exc.value)
 
 
-@pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8}])
+@pytest.mark.parametrize("contact", [{"friction": 0.3}, {"restitution": 0.8},
+                                     {"friction": 0.3, "dimension": 3}])
 def test_granular_contacts_on_many_ranks_are_refused(contact: dict[str, float],
                                                      tmp_path: Path) -> None:
     """Their dissipation is summed on each rank's own contacts: refused before any
-    run, one line naming the fix."""
+    run, one line naming the fix (disks and spheres alike)."""
+    phi = 0.58 if contact.get("dimension") == 3 else 0.8
     params = RunParams(model=ModelParams(C=300.0, **contact),
-                       system=SystemParams(phi=0.8, length=10.0, seed=1),
+                       system=SystemParams(phi=phi, length=10.0, seed=1),
                        integration=IntegrationParams(dt=1e-3), ladder=SHORT)
     with pytest.raises(ValueError, match=r"ranks_per_run = 2 with friction = .* measured on "
                                          r"one rank only; use --ranks-per-run 1"):

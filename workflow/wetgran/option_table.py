@@ -160,12 +160,13 @@ OPTIONS: tuple[Option, ...] = (
     Option("C", _MODEL, "hardness C of Eq. 3b", section="model", field="C", fixable=2),
     Option("exponent", _MODEL, "force exponent n of Eq. 3a", section="model",
            field="exponent", fixable=3),
-    Option("dimension", _MODEL, "spatial dimension: 2 (disks, default) or 3 (frictionless "
-           "spheres in an L x L x L box; phi is then the volume fraction, below 0.646)",
+    Option("dimension", _MODEL, "spatial dimension: 2 (disks, default) or 3 (spheres in an "
+           "L x L x L box; phi is then the volume fraction, below 0.646)",
            kind="int", section="model", field="dimension", metavar="D", target="refuses",
            written="changed"),
     Option("friction", _MODEL, "Coulomb friction coefficient mu >= 0 of the contacts "
-           "(default 0: frictionless; > 0: LAMMPS granular contacts, fix nve/sphere)",
+           "(default 0: frictionless; > 0: LAMMPS granular contacts, fix nve/sphere; disks "
+           "and spheres)",
            section="model", field="friction", metavar="MU", target="refuses",
            written="changed"),
     Option("restitution", _MODEL, "coefficient of restitution e in (0, 1] (default 1: "

@@ -12,13 +12,22 @@ tangential force and the normal damping:
   Eq. 3b is the same, the exponent is not (LAMMPS's normal models are linear,
   Hertz's 3/2, or Hertz's with adhesion).  :func:`hertz_stiffness` takes the
   :math:`k_n` that gives the same force ``Fc`` at the same overlap for a pair of
-  two disks of the mean diameter (:math:`R_{ij} = D/4`): at the overlap
+  two particles of the mean diameter (:math:`R_{ij} = D/4`): at the overlap
   :math:`\delta_c = (F_c / (C \sqrt{D/4}))^{1/n}`,
   :math:`k_n = C\,\delta_c^{\,n - 3/2}`.  At ``n = 3/2`` the two laws are the same;
   at the paper's ``n = 1/2`` the Hertz law is softer below ``Fc`` (its overlap grows
   as :math:`F^{2/3}`, not :math:`F^2`) and stiffer above, and a pair of other radii
   reaches ``Fc`` at an overlap :math:`(R_{ij}/(D/4))^{-1/3}\,\delta_c` instead of
   :math:`(R_{ij}/(D/4))^{-1}\,\delta_c`.
+
+  The mapping is the same for disks and spheres, because both laws are: the pair loop
+  of ``hertz/capillary`` computes Eq. 3 with the same :math:`R_{ij}` in two and three
+  dimensions, and ``granular hertz`` is :math:`F_n = k_n\,a\,\delta` with the contact
+  radius :math:`a = \sqrt{R_{ij}\delta}` in both, a force, not a force per length
+  (there is no line-contact form for disks).  Two spheres of the mean diameter
+  therefore feel ``Fc`` at the same :math:`\delta_c` as two disks, with the same
+  :math:`k_n` and :math:`k_t`; only the masses (per volume instead of per area) and
+  the moments of inertia differ.
 * tangential: ``linear_history`` with stiffness :math:`k_t = F_c / \delta_c` (the
   secant normal stiffness at ``Fc``, 2/3 of the tangent one, within Mindlin's ratio
   :math:`2(1-\nu)/(2-\nu)` of 2/3 to 1), no tangential damping, and the Coulomb
@@ -27,9 +36,11 @@ tangential force and the normal damping:
 * damping: ``coeff_restitution`` with the restitution ``e`` (a head-on collision
   rebounds with ``e`` times its approach speed); ``e = 1`` gives no damping force.
 
-The disks rotate (``fix nve/sphere disc``, moment of inertia :math:`m R^2 / 2`), the
-ghost atoms carry velocities (``comm_modify vel yes``), and the bridge cutoff
-``R_i + R_j + s_c`` of ``hertz/capillary`` sets the neighbour list of both styles.
+The particles rotate: disks with ``fix nve/sphere disc`` (moment of inertia
+:math:`m R^2 / 2`, about z alone), spheres with ``fix nve/sphere`` (:math:`2 m R^2 / 5`,
+about every axis); the ghost atoms carry velocities (``comm_modify vel yes``), and the
+bridge cutoff ``R_i + R_j + s_c`` of ``hertz/capillary`` sets the neighbour list of both
+styles.
 """
 
 import math
@@ -42,7 +53,7 @@ __all__ = ["GranularContact", "granular_contact", "hertz_stiffness", "matched_ov
 
 def matched_overlap(model: ModelParams) -> float:
     """The overlap :math:`\\delta_c` at which Eq. 3 gives the force ``Fc`` for two disks
-    of the mean diameter (module docstring)."""
+    (or spheres) of the mean diameter (module docstring)."""
     r_ref = model.mean_diameter / 4.0
     return (model.Fc / (model.C * math.sqrt(r_ref))) ** (1.0 / model.exponent)
 

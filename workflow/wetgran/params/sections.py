@@ -38,16 +38,16 @@ class ModelParams(Section):
         Mass per area ``rho``; disk masses are ``pi rho R_i^2``.  In three dimensions
         the mass per volume: sphere masses are ``(4/3) pi rho R_i^3``.
     dimension : int
-        Spatial dimension: 2 (disks, the paper's model) or 3 (spheres, frictionless
-        only).  The time unit is LAMMPS's ``tau = sqrt(M D / F_c)`` of the mass unit
-        ``M``, the length ``D`` and the force ``F_c`` in both: with ``density = 1``,
+        Spatial dimension: 2 (disks, the paper's model) or 3 (spheres).  The time
+        unit is LAMMPS's ``tau = sqrt(M D / F_c)`` of the mass unit ``M``, the length
+        ``D`` and the force ``F_c`` in both: with ``density = 1``,
         ``M = rho D^2`` and ``tau = sqrt(rho D^3 / F_c)`` in 2D, ``M = rho D^3`` and
         ``tau = sqrt(rho D^4 / F_c)`` in 3D (a particle of the mean diameter has mass
         ``pi/4`` and ``pi/6`` of ``M``).  The field is part of the run id at every
         value, so the ids of the two-dimensional runs are those they always had.
     friction : float
         Coulomb friction coefficient mu of the contacts (0: frictionless, the paper's
-        model).
+        model), of disks and spheres alike.
     restitution : float
         Normal coefficient of restitution e of a collision, in (0, 1] (1: elastic, the
         paper's model).
@@ -79,7 +79,7 @@ class ModelParams(Section):
                            why="the particles are disks (2) or spheres (3)")
     friction: float = param(0.0, lo=0.0, lo_open=False, example="0.3",
                             why="the Coulomb friction coefficient mu must be non-negative "
-                                "(0: frictionless disks)")
+                                "(0: frictionless contacts)")
     restitution: float = param(1.0, lo=0.0, hi=1.0, hi_open=False, example="0.9",
                                why="the coefficient of restitution e must lie in (0, 1] "
                                    "(1: elastic collisions)")
@@ -89,21 +89,13 @@ class ModelParams(Section):
             raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
                               f"is zero while eps = {self.eps!r} > 0 (the bridge would never "
                               "rupture)", example="1.0 (or --eps 0 for dry disks)")
-        if not self.granular:
-            return
-        contact = f"friction = {self.friction!r}, restitution = {self.restitution!r}"
-        refusals = (
-            ("dimension", self.dimension == 3, f"does not take {contact}",
-             "the granular contacts are implemented for disks only; spheres are "
-             "frictionless and elastic", "2 (or --friction 0 --restitution 1)"),
-            ("Fc", self.Fc == 0, f"is zero with {contact}",
-             "the Hertz stiffness of the granular contacts is matched to Eq. 3 at the force "
-             "Fc, which must be positive", "1.0"),
-        )
-        for name, refused, problem, why, example in refusals:
-            if refused:
-                raise field_error(field_of(ModelParams, name), name, getattr(self, name),
-                                  problem, why=why, example=example)
+        if self.granular and self.Fc == 0:
+            raise field_error(field_of(ModelParams, "Fc"), "Fc", self.Fc,
+                              f"is zero with friction = {self.friction!r}, restitution = "
+                              f"{self.restitution!r}",
+                              why="the Hertz stiffness of the granular contacts is matched "
+                                  "to Eq. 3 at the force Fc, which must be positive",
+                              example="1.0")
 
     @property
     def granular(self) -> bool:

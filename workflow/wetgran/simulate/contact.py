@@ -19,22 +19,29 @@ velocities :math:`\omega_i, \omega_j` and lever arms :math:`d = R - \delta/2`:
   :math:`F_d = F_n - k_n\sqrt{R_{ij}\delta}\,\delta + F_c`, dissipates
   :math:`P_d = -F_d\,(v \cdot n)`;
 * friction: the tangential force :math:`F_t` on ``i`` (``-F_t`` on ``j``) does the work
-  :math:`F_t \cdot v + \tau_i\omega_i + \tau_j\omega_j` with the torques
-  :math:`\tau = -d\,(n \times F_t)_z` of both disks; :math:`P_t` is minus that.  Its
+  :math:`F_t \cdot v + \tau_i \cdot \omega_i + \tau_j \cdot \omega_j` with the torques
+  :math:`\tau = -d\,(n \times F_t)` of both particles; :math:`P_t` is minus that.  Its
   integral is the energy dissipated by sliding plus the change of the energy
   :math:`\sum |F_t|^2 / (2 k_t)` stored in the tangential springs.
 
+Disks (``dimension`` 2) take the in-plane components of the vectors and rotate about
+z alone, so :math:`n \times F_t` and :math:`\omega` are their z components; spheres
+(``dimension`` 3) take all three components of every vector, :math:`n \times F_t` the
+cross product of three dimensions, so a sphere spinning about any axis is counted.
+
 Each call records the sums over the contacts, the elastic Hertz energy
 :math:`\sum \tfrac{2}{5} k_n \sqrt{R_{ij}}\,\delta^{5/2}` (the ``granular`` style adds
-none to ``pe``) and the rotational kinetic energy :math:`\sum m R^2 \omega^2 / 4`, as
-the columns :data:`CONTACT_COLUMNS` of the step.  The callback runs after the forces
-are computed, when velocity Verlet holds the velocities half a step behind the
-positions; it advances them by the half-kick still to come (``fix nve/sphere disc``:
-:math:`\omega` by :math:`\tau\,dt / (m R^2)`), so that the powers are those of
-the step, the mean of the half steps before and after it (a power taken half a step
-early overcounts the work of the springs by :math:`dt\,F^2 / (2 m)`).  The
-energy balance (:mod:`wetgran.analyse.balance`) integrates the powers over a rung as
-it integrates the shear power.
+none to ``pe``) and the rotational kinetic energy :math:`\sum I \omega^2 / 2` with the
+moment of inertia :math:`I = m R^2 / 2` of a disk and :math:`I = 2 m R^2 / 5` of a
+sphere (:data:`INERTIA`), as the columns :data:`CONTACT_COLUMNS` of the step.  The
+callback runs after the forces are computed, when velocity Verlet holds the velocities
+half a step behind the positions; it advances them by the half-kick still to come
+(``fix nve/sphere disc`` for disks, ``fix nve/sphere`` for spheres: :math:`\omega` by
+:math:`\tau\,dt / (2 I)`), so that the powers are those of the step, the mean of the
+half steps before and after it (a power taken half a step early overcounts the work of
+the springs by :math:`dt\,F^2 / (2 m)`).  The energy balance
+(:mod:`wetgran.analyse.balance`) integrates the powers over a rung as it integrates the
+shear power.
 """
 
 from __future__ import annotations
@@ -46,11 +53,15 @@ import numpy as np
 
 from ..params import ModelParams, granular_contact
 
-__all__ = ["CONTACT_COLUMNS", "ContactPower", "contact_sums"]
+__all__ = ["CONTACT_COLUMNS", "INERTIA", "ContactPower", "contact_sums"]
 
 CONTACT_COLUMNS = ("friction_power", "damping_power", "normal_energy", "tangential_energy",
                    "rotational_ke")
 """The columns :class:`ContactPower` adds to the samples of a granular run (whole box)."""
+
+INERTIA = {2: 0.5, 3: 0.4}
+"""The moment of inertia in units of ``m R^2`` by dimension: disks (``fix nve/sphere
+disc``) and spheres (``fix nve/sphere``)."""
 
 _LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
 
@@ -74,10 +85,15 @@ def contact_sums(model: ModelParams, rate: float, pairs: np.ndarray, ids: np.nda
         ``id``, ``x``, ``v``, ``omega``, ``radius``, ``rmass`` of the atoms.
     """
     c = granular_contact(model)
+    k = model.dimension
     tag = np.asarray(atoms["id"], dtype=np.int64)
-    x, v, omega = atoms["x"][:, :2], atoms["v"][:, :2], atoms["omega"][:, 2]
+    # disks: the in-plane vectors and the z component of omega (as a column); spheres:
+    # all three components of each
+    x, v = atoms["x"][:, :k], atoms["v"][:, :k]
+    omega = atoms["omega"][:, 2:] if k == 2 else atoms["omega"]
     radius, mass = atoms["radius"], atoms["rmass"]
-    out = {"rotational_ke": float(np.sum(0.25 * mass * radius**2 * omega**2)),
+    rotational = 0.5 * INERTIA[k] * mass * radius**2 * np.sum(omega**2, axis=1)
+    out = {"rotational_ke": float(np.sum(rotational)),
            "friction_power": 0.0, "damping_power": 0.0, "normal_energy": 0.0,
            "tangential_energy": 0.0}
     if pairs.size == 0:
@@ -85,11 +101,11 @@ def contact_sums(model: ModelParams, rate: float, pairs: np.ndarray, ids: np.nda
     index = np.full(int(tag.max()) + 1, -1, dtype=np.int64)
     index[tag] = np.arange(tag.size)
     i, j = index[ids[:, 0].astype(np.int64)], index[ids[:, 1].astype(np.int64)]
-    dist, dx = pairs[:, 0], pairs[:, 7:9]
+    dist, dx = pairs[:, 0], pairs[:, 7:7 + k]
     delta = radius[i] + radius[j] - dist
     touch = delta > 0.0
     i, j, dist, dx, delta = i[touch], j[touch], dist[touch], dx[touch], delta[touch]
-    f_normal, f_t = pairs[touch, 1:3], pairs[touch, 4:6]
+    f_normal, f_t = pairs[touch, 1:1 + k], pairs[touch, 4:4 + k]
     n = dx / dist[:, None]
     shift_y = (x[i, 1] - dx[:, 1]) - x[j, 1]        # image of j: 0 or +-L_y
     vrel = v[i] - v[j]
@@ -99,9 +115,10 @@ def contact_sums(model: ModelParams, rate: float, pairs: np.ndarray, ids: np.nda
     elastic = c.kn * np.sqrt(r_pair * delta) * delta
     bridge = model.Fc if model.eps > 0.0 else 0.0
     f_damp = np.sum(f_normal * n, axis=1) - elastic + bridge
-    cross = n[:, 0] * f_t[:, 1] - n[:, 1] * f_t[:, 0]
-    torque_work = -cross * ((radius[i] - 0.5 * delta) * omega[i]
-                            + (radius[j] - 0.5 * delta) * omega[j])
+    # n x F_t: its z component for disks (a column), the vector for spheres
+    cross = (n[:, :1] * f_t[:, 1:] - n[:, 1:] * f_t[:, :1]) if k == 2 else np.cross(n, f_t)
+    torque_work = -np.sum(cross * ((radius[i] - 0.5 * delta)[:, None] * omega[i]
+                                   + (radius[j] - 0.5 * delta)[:, None] * omega[j]), axis=1)
     out["damping_power"] = float(-np.sum(f_damp * vn))
     out["friction_power"] = float(-np.sum(np.sum(f_t * vrel, axis=1) + torque_work))
     out["normal_energy"] = float(np.sum(0.4 * c.kn * np.sqrt(r_pair) * delta**2.5))
@@ -153,7 +170,7 @@ class ContactPower:
             mass = atoms["rmass"][:, None]
             atoms["v"] = atoms["v"] + half * atoms["f"] / mass
             atoms["omega"] = atoms["omega"] + half * atoms["torque"] / (
-                0.5 * mass * atoms["radius"][:, None] ** 2)
+                INERTIA[self._model.dimension] * mass * atoms["radius"][:, None] ** 2)
             pairs, ids = self._local("contact_pairs", 10), self._local("contact_ids", 2)
             self.rows[int(step)] = contact_sums(self._model, self.rate, pairs, ids, atoms)
         except Exception as exc:  # LAMMPS ignores a callback's exception: keep it
