@@ -1,7 +1,9 @@
-"""Tests of wetgran.simulate.run with spheres: the 3D shear deck and a short real ladder."""
+"""Tests of wetgran.simulate.run with spheres: the 3D shear deck and short real ladders,
+frictionless and with friction and restitution."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -67,3 +69,29 @@ def test_short_sphere_ladder_stress_and_balance(summary: LadderSummary) -> None:
     assert np.all(summary.mean["Sxy"] < 0.0)  # pressure sign: the shear stress is negative
     for b in summary.balance:
         assert math.isfinite(b.ratio) and abs(b.ratio - 1.0) < 0.05, b
+
+
+FRICTIONAL_SPHERES = dataclasses.replace(
+    SPHERES, model=dataclasses.replace(SPHERES.model, friction=0.3, restitution=0.8))
+
+
+def test_short_frictional_sphere_ladder_balances_with_the_measured_dissipation(
+        tmp_path: Path) -> None:
+    """Spheres with friction 0.3 and restitution 0.8: the shear power balances the
+    rupture dissipation, the friction and damping dissipation measured per contact and
+    the change of the energies (Hertz and rotational ones included) within 2 %.
+
+    Friction takes most of the work and damping a few per cent of it, so leaving a
+    measured term out, or taking the contacts' vectors in the plane only, moves the
+    ratio by more than 2 %; the integration error at dt = 1e-3 is a few 0.1 % (the
+    ratios are 1.003 and 1.0003, with errors 0.005 and 0.0013).  The torques' share
+    of the friction work sums over the box to the change of the rotational energy, so
+    the balance does not see it; the two-sphere tests of ``test_contact.py`` do."""
+    run = run_ladder(FRICTIONAL_SPHERES, tmp_path)
+    assert run.failure is None
+    summary = LadderAnalysis(run).run()
+    assert len(summary.balance) == len(FRICTIONAL_SPHERES.ladder.rates)
+    for b in summary.balance:
+        assert b.contacts and b.missing == ()
+        assert b.friction > 0.5 * b.work and b.damping > 0.01 * b.work, b
+        assert abs(b.ratio - 1.0) < 0.02, b
