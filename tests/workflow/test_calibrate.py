@@ -412,7 +412,7 @@ def _expected_cost(phi: float, eps: float, em: ErrorModel, finite_size: bool,
     return total
 
 
-@pytest.mark.parametrize("phi, eps", [(0.72, 0.01), (0.79, 0.07)])
+@pytest.mark.parametrize("phi, eps", [(0.72, 0.01), (0.79, 0.04)])
 def test_the_calibration_cost_is_the_sum_over_the_point_studies(
         phi: float, eps: float, capsys: pytest.CaptureFixture[str]) -> None:
     em = load_error_model()
@@ -476,18 +476,18 @@ def test_a_refused_target_offers_the_calibration(capsys: pytest.CaptureFixture[s
         rel=1e-12)
 
 
-@pytest.mark.parametrize("target, refused", [("0.05", [(0.79, 0.07), (0.81, 0.02),
-                                                       (0.81, 0.07)]),
+@pytest.mark.parametrize("target, refused", [("0.05", [(0.79, 0.04), (0.81, 0.02),
+                                                       (0.81, 0.04)]),
                                              ("0.1", [])])
 def test_a_sweep_offers_the_calibration_of_every_point(
         target: str, refused: list[tuple[float, float]],
         capsys: pytest.CaptureFixture[str]) -> None:
     em = load_error_model()
-    args = ("sweep", "--phi", "0.79,0.81", "--eps", "0.02,0.07", "--target-error", target)
+    args = ("sweep", "--phi", "0.79,0.81", "--eps", "0.02,0.04", "--target-error", target)
     code, out, err = _dry_run(capsys, *args, "--json")
     assert code == (2 if refused else 0), err
     docs = json.loads(out)["plans"]
-    points = [(0.79, 0.02), (0.79, 0.07), (0.81, 0.02), (0.81, 0.07)]
+    points = [(0.79, 0.02), (0.79, 0.04), (0.81, 0.02), (0.81, 0.04)]
     for (phi, eps), d in zip(points, docs, strict=True):
         assert ("refused" in d) == ((phi, eps) in refused)
         cal = d["calibration"]

@@ -86,11 +86,12 @@ def test_too_few_points_are_not_interpolated() -> None:
 
 @pytest.mark.parametrize(("point", "why"), [
     ((0.83, 0.05), "outside the calibrated region"),
-    ((0.78, 0.12), "outside the calibrated region"),
+    ((0.82, 0.12), "outside the calibrated region"),
     ((0.69, 0.05), "next to the banding boundary"),
-    # the rows eps 0.05 and 0.1 band up to phi 0.74: no interpolation below 0.78 there,
-    # nor between eps 0.01 and 0.05 (the larger of the two rows' boundaries)
+    # the rows eps 0.05 and 0.1 band up to phi 0.74 and 0.78: no interpolation below
+    # 0.78 and 0.82 there, nor between the rows (the larger of the two boundaries)
     ((0.76, 0.1), "next to the banding boundary"),
+    ((0.81, 0.07), "next to the banding boundary"),
     ((0.77, 0.03), "next to the banding boundary"),
 ])
 def test_outside_the_calibrated_region_the_rule_is_conservative(point: tuple[float, float],
@@ -120,26 +121,27 @@ def test_calibrated_point_keeps_its_measured_terms() -> None:
 
 
 def test_refusal_names_the_interpolated_term_there() -> None:
-    """At phi 0.81, eps 0.1 the reference's own term, interpolated, is large (about 12 %,
-    between phi 0.8 and 0.82 at eps 0.1, +9 and +17 %): the refusal names it, not the
+    """At phi 0.81, eps 0.04 the finite-size term of L 20, interpolated, is large (about
+    6 %, next to the measured 13 % of phi 0.82, eps 0.01): the refusal names it, not the
     largest point of the plane."""
-    with pytest.raises(ValueError, match=r"model error 1\d % \(interpolated at phi 0\.81, "
-                                         r"eps 0\.1 from the 15 calibrated points"):
-        plan((0.81, 0.1), 0.05)
+    with pytest.raises(ValueError, match=r"finite-size error [5-9]\.\d % \(interpolated at phi "
+                                         r"0\.81, eps 0\.04 from the 14 calibrated points"):
+        plan((0.81, 0.04), 0.05)
 
 
 def test_next_to_the_banding_boundary_the_refusal_says_so() -> None:
-    """At phi 0.72, eps 0.1 the flow bands (the row eps 0.1 bands up to phi 0.74): the
+    """At phi 0.72, eps 0.1 the flow bands (the row eps 0.1 bands up to phi 0.78): the
     refusal says the point is next to the banding boundary and counts the conservative
     bound."""
     with pytest.raises(ValueError, match=r"model error \d+ % \(.*estimated.*not interpolated: "
                                          r"phi 0\.72 is next to the banding boundary \(shear "
-                                         r"bands at phi <= 0\.74 at eps 0\.1"):
+                                         r"bands at phi <= 0\.78 at eps 0\.1"):
         plan((0.72, 0.1), 0.05)
 
 
 @pytest.mark.parametrize(("eps", "phi"), [(0.01, 0.66), (0.005, 0.66), (0.03, 0.74),
-                                          (0.05, 0.74), (0.1, 0.74), (0.2, 0.74)])
+                                          (0.05, 0.74), (0.07, 0.78), (0.1, 0.78),
+                                          (0.2, 0.78)])
 def test_the_banding_boundary_follows_the_rows(eps: float, phi: float) -> None:
     assert phi_bands_observed(eps) == phi
     assert banding_limit(eps) == pytest.approx(phi + BANDING_MARGIN)

@@ -77,10 +77,13 @@ ONSET_GID = "onset"
 
 
 def _set_label(symbol: str, values: Iterable[float]) -> str:
-    """``"L = 20"`` for one distinct value, ``"L ∈ {20, 40}"`` for several."""
+    """``"L = 20"`` for one distinct value, ``"L ∈ {20, 40}"`` for several, ``"φ 0.45 ...
+    0.82 (12 values)"`` for more than four (a title the figure's width holds)."""
     distinct = sorted({float(v) for v in values})
     if len(distinct) == 1:
         return f"{symbol} = {distinct[0]:g}"
+    if len(distinct) > 4:
+        return f"{symbol} {distinct[0]:g} ... {distinct[-1]:g} ({len(distinct)} values)"
     return f"{symbol} ∈ {{{', '.join(f'{v:g}' for v in distinct)}}}"
 
 

@@ -48,12 +48,12 @@ two length scales and the nugget are estimated from them)."""
 TERM_FLOOR = 1e-3
 """Terms below this (0.1 %) enter the logarithm as this (the shipped terms are all
 above 0.5 %); a term that is zero at every point is interpolated as zero."""
-BANDS_OBSERVED = ((0.01, 0.66), (0.05, 0.74), (0.1, 0.74))
+BANDS_OBSERVED = ((0.01, 0.66), (0.05, 0.74), (0.1, 0.78))
 """``(eps, phi)``: the densest packing of each eps row of the shipped phase diagram
 (``docs/data/phase_diagram.json``, L 20) whose flow splits into shear bands (flagged
 ``shear_banding``; the paper's bound is :data:`wetgran.constants.PHI_SHEAR_BANDS`, 0.54).
-At eps 0.01 every point at phi <= 0.66 bands and none denser; at eps 0.05 and 0.1 the
-rows up to phi 0.74 band as well."""
+At eps 0.01 every point at phi <= 0.66 bands and none denser; at eps 0.05 the row bands
+up to phi 0.74, at eps 0.1 up to phi 0.78."""
 BANDING_MARGIN = 0.04
 """No term is interpolated below ``max(PHI_SHEAR_BANDS, phi_bands_observed(eps)) +
 BANDING_MARGIN``: the neighbourhood of the banding boundary, one calibration row wide,
