@@ -145,8 +145,12 @@ def test_shipped_model_reproduces_every_stored_term(source: Path, model: str, tm
             assert (p[name] is None and q[name] is None) or _rel(p[name], q[name]), (key, name)
         if "resplit" in u:
             redone += 1
-            assert u["split_before"] == t["split"]
-            assert "unchanged" in u["resplit"]["sigma_y_err"]
+            last = (t.get("resplit") or {}).get("error_model", {}).get("sha256")
+            if last == u["resplit"]["error_model"]["sha256"]:
+                assert u == t  # re-evaluated by this model before: left as it is
+            else:
+                assert u["split_before"] == t["split"]
+                assert "unchanged" in u["resplit"]["sigma_y_err"]
     assert redone == len(evaluable) == sum(p["sigma_y"] is not None for p in old.values())
     em = doc["error_model"]
     assert em["path"] == (document_path(SHIPPED) if model != "package"

@@ -34,7 +34,8 @@ WITHIN = 0.75
 
 def _surfaces() -> dict[str, TermSurface]:
     em = load_error_model()
-    sets = {"converged": em.reference["converged"]["points"], "finite_size": em.finite_size}
+    sets = {"converged": em.reference["converged"]["points"],
+            "finite_size": em.finite_size_entries(20.0)}
     out = {}
     for name, entries in sets.items():
         surface = TermSurface.fit([(e.phi, e.eps) for e in entries],
@@ -116,8 +117,9 @@ def test_between_calibrated_points_the_terms_are_interpolated() -> None:
 def test_calibrated_point_keeps_its_measured_terms() -> None:
     p = plan((0.8, 0.01), 0.05)
     assert {p.terms[t].status for t in ("model", "finite_size", "protocol")} == {"measured"}
-    assert p.terms["finite_size"].value == pytest.approx(math.hypot(-0.02472200569635974,
-                                                                    0.009394944731315477))
+    # the reference's own L 20 against L 40 (3 seeds at L 40), ahead of the soft model's
+    assert p.terms["finite_size"].value == pytest.approx(math.hypot(-0.03815076080521462,
+                                                                    0.010426788551163949))
 
 
 def test_refusal_names_the_interpolated_term_there() -> None:

@@ -563,6 +563,17 @@ class ErrorModel:
                            f"the nearest calibrated model {nearest.name} "
                            f"({nearest.describe()})")
 
+    def finite_size_entries(self, length: float) -> list[BiasEntry]:
+        """The finite-size entries of box ``length``, one per point: the first at each
+        ``(phi, eps)`` (the reference's, where several models were measured there), as
+        the planner uses them."""
+        out: list[BiasEntry] = []
+        for e in self.finite_size:
+            if close(e.length, length) and not any(close(e.phi, o.phi) and close(e.eps, o.eps)
+                                                   for o in out):
+                out.append(e)
+        return out
+
     def finite_size_term(self, phi: float, eps: float, length: float) -> ErrorTerm | None:
         """The finite-size error of box ``length`` at a point, or ``None`` if unknown.
 
@@ -579,7 +590,7 @@ class ErrorModel:
                                           f"measured at phi {phi:g}, eps {eps:g}")
                 return ErrorTerm("finite_size", e.combined, status, src, e.value, e.noise)
         nearest = max(e.length for e in below)
-        group = [e for e in below if close(e.length, nearest)]
+        group = self.finite_size_entries(nearest)
         why = ""
         if close(nearest, length):
             term, why = self.interpolated("finite_size", group, phi, eps,
