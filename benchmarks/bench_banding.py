@@ -4,7 +4,10 @@ of clear bands.
 Real runs of the quick ladder with per-frame velocity profiles (``--dump-frames 20``):
 
 - a homogeneous flow: the dense point phi = 0.80, eps = 0.01 at every rate (16 seeds
-  at L = 6 and 10, 12 at L = 20);
+  at L = 6 and 10, 12 at L = 20, 6 at L = 40);
+- in large boxes, the dense points phi = 0.80 and 0.82 at eps = 0.01 of the reference
+  model (Gear, C = 300, dt = 0.001; 3 seeds at L = 40 and 80, 2 MPI ranks per run at
+  L = 80): the runs of the error model's finite-size study;
 - the two fastest rates (0.05 and 0.0302 /tau) of phi = 0.62, eps = 0.05 (4 seeds,
   L = 10), where the flow was expected to be fluid and homogeneous (reported apart);
 - clear bands: phi = 0.45 and 0.50 at eps = 0.05 (blocks moving as solids; 4 seeds
@@ -24,8 +27,9 @@ binomial rule (:func:`wetgran.analyse.banding.point_banding`), and counted:
         [--work benchmarks/work] [--jobs 2] [--analyse-only]
 
 Writes benchmarks/results/bench_banding.json (one entry per length: a run at L = 20
-keeps the L = 10 entry) with the command, machine and versions, and its summary into
-the package data workflow/wetgran/data/banding_calibration.json
+keeps the L = 10 entry; give all of a length's cases in one run) with the command,
+machine and versions, and its summary into the package data
+workflow/wetgran/data/banding_calibration.json
 (:func:`wetgran.analyse.banding_calibration.calibration_summary`), which the
 phase-diagram export carries as its ``banding_detector`` record.
 """
@@ -57,16 +61,29 @@ from wetgran.analyse.banding_calibration import CALIBRATION_RESOURCE, calibratio
 from wetgran.params import RunParams
 from wetgran.storage import ResultsFile
 
+REFERENCE = ("--integrator", "gear", "--C", "300", "--dt", "0.001")
+"""The reference model's settings (those of the error model's calibration studies)."""
 CASES: dict[str, dict[str, Any]] = {
     "dense": {"phi": 0.80, "eps": 0.01, "seeds": 16, "kind": "homogeneous", "rates": None},
+    "ref80": {"phi": 0.80, "eps": 0.01, "seeds": 3, "kind": "homogeneous", "rates": None,
+              "model": REFERENCE},
+    "ref82": {"phi": 0.82, "eps": 0.01, "seeds": 3, "kind": "homogeneous", "rates": None,
+              "model": REFERENCE},
     "fast62": {"phi": 0.62, "eps": 0.05, "seeds": 4, "kind": "fast",
                "rates": "0.05,0.0302"},
     "band45": {"phi": 0.45, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
     "band50": {"phi": 0.50, "eps": 0.05, "seeds": 4, "kind": "banded", "rates": None},
 }
-"""The calibration cases at L = 10 (seeds 1..N); at L = 20 and 40 :data:`SEEDS_LARGE`."""
-SEEDS_LARGE = {20.0: {"dense": 12, "band45": 2, "band50": 2}, 40.0: {"dense": 6}}
-"""Seeds per case at L = 20 and 40 (the other cases are not run there)."""
+"""The calibration cases at L = 10 (seeds 1..N); above it :data:`SEEDS_LARGE`.  The
+``ref`` cases are the dense points of the reference model at L = 40 and 80: the runs of
+the finite-size calibration study (``wetgran calibrate``), which a copy of its results
+file serves (a case reads only the runs of its own point and length)."""
+SEEDS_LARGE = {20.0: {"dense": 12, "band45": 2, "band50": 2},
+               40.0: {"dense": 6, "ref80": 3, "ref82": 3},
+               80.0: {"ref80": 3, "ref82": 3}}
+"""Seeds per case above L = 10 (the other cases are not run there)."""
+RANKS_LARGE = {80.0: 2}
+"""MPI ranks per run where one rank is too slow (``--ranks-per-run``; one run at a time)."""
 RESAMPLED = (4, 12)
 """Seeds of the points resampled from the seeds of a homogeneous case."""
 
@@ -88,9 +105,13 @@ def case_command(name: str, length: float, out: Path, jobs: int) -> list[str]:
             raise SystemExit(f"bench_banding: case {name} is not run at L = {length:g} "
                              f"(above L = 10: {known}); choose another --cases")
         seeds = by_case[name]
+    ranks = RANKS_LARGE.get(float(length), 1)
     cmd = [wetgran_cli(), "measure", "--phi", f"{case['phi']:g}", "--eps", f"{case['eps']:g}",
-           "--length", f"{length:g}", "--seeds", str(seeds), "--preset", "quick",
-           "--dump-frames", "20", "--jobs", str(jobs), "--out", str(out), "--quiet"]
+           "--length", f"{length:g}", *case.get("model", ()), "--seeds", str(seeds),
+           "--preset", "quick", "--dump-frames", "20"]
+    if ranks > 1:
+        cmd += ["--ranks-per-run", str(ranks)]
+    cmd += ["--jobs", str(jobs if ranks == 1 else 1), "--out", str(out), "--quiet"]
     if case["rates"]:
         cmd += ["--rates", case["rates"]]
     return cmd
@@ -121,12 +142,18 @@ def resampled_points(seed_banded: np.ndarray, n: int, rng: np.random.Generator,
             "fraction_banded": banded / draws}
 
 
-def analyse_case(path: Path, kind: str) -> dict[str, Any]:
-    """The per-seed-rate and per-point verdicts of the runs stored in ``path``."""
+def analyse_case(path: Path, kind: str, phi: float, eps: float,
+                 length: float) -> dict[str, Any]:
+    """The per-seed-rate and per-point verdicts of the runs of the point ``(phi, eps)``
+    at ``length`` stored in ``path``."""
     rf = ResultsFile(path)
     meta = rf.run_metadata()
-    runs = sorted((RunParams.from_dict(m["params"]) for m in meta.values()),
+    runs = sorted((p for p in (RunParams.from_dict(m["params"]) for m in meta.values())
+                   if math.isclose(p.system.phi, phi) and math.isclose(p.model.eps, eps)
+                   and math.isclose(p.system.length, length)),
                   key=lambda p: p.system.seed)
+    if not runs:
+        return {"runs": 0}
     stored = [rf.read_run(p.run_id)["data"] for p in runs]
     stored = [s for s in stored if s.get("status") != "failed"]
     if not stored:
@@ -190,7 +217,10 @@ def main() -> None:
             subprocess.run(cmd, check=True)
         if not path.exists():
             continue
-        res = analyse_case(path, CASES[name]["kind"])
+        case = CASES[name]
+        res = analyse_case(path, case["kind"], case["phi"], case["eps"], args.length)
+        if not res["runs"]:
+            continue
         res["command"] = " ".join(["wetgran", *cmd[1:]]).replace(str(path), path.name)
         cases[name] = res
         print(f"{name:8s} L={args.length:g} {res['kind']:12s} seed-rate banded "

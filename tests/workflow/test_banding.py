@@ -253,8 +253,8 @@ def test_the_stored_object_round_trips(tmp_path: Path) -> None:
     assert list(back.to_tree()["width"]) == obj["width"]
 
 
-def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
-                                                       tmp_path: Path) -> None:
+def test_a_real_run_stores_a_consistent_banding_object(
+        tiny: dict[str, object], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from wetgran.orchestrate.measure import measure
     from wetgran.results.schema import Measurement, StatePoint
     from wetgran.storage import ResultsFile
@@ -291,3 +291,64 @@ def test_a_real_run_stores_a_consistent_banding_object(tiny: dict[str, object],
     assert stored.banding is not None
     assert json.dumps(stored.banding.to_json()) == json.dumps(b.to_json())
     assert Measurement.from_json(m.to_json()).banding.to_json() == b.to_json()
+    # the box takes the null rate of its size: a calibration of L = 6 with a larger one
+    # raises the count that makes the point band, through the real aggregation
+    from wetgran.analyse import banding_calibration
+    from wetgran.orchestrate.aggregate import aggregate
+    from wetgran.params import RunParams
+
+    cal = banding_calibration.load_calibration()
+    table = [{**e, "null_rate": 0.6} if e["length"] == 6.0 else e
+             for e in cal["false_positive_by_length"]]
+    monkeypatch.setattr(banding_calibration, "load_calibration",
+                        lambda: {**cal, "false_positive_by_length": table})
+    runs = [RunParams.from_dict(rf.run_metadata()[r]["params"]) for r in m.run_ids]
+    again = aggregate(point, runs, rf).banding
+    assert again is not None and again.null_rate == 0.6 and again.critical == (None,) * 3
+    assert not again.banded and again.seeds_banded == b.seeds_banded
+    # where both seeds band (enough for the base null rate) the box's rate leaves the
+    # rates undecided, and the measurement says so by a flag per rate
+    from dataclasses import replace
+
+    from wetgran.flags import banding_undecided
+    from wetgran.orchestrate import aggregate as aggregate_module
+
+    real = aggregate_module.point_banding
+    monkeypatch.setattr(aggregate_module, "point_banding", lambda *a, **k: replace(
+        real(*a, **k), seed_banded=np.ones((2, 3), dtype=bool)))
+    m2 = aggregate(point, runs, rf)
+    assert m2.banding is not None and m2.banding.unresolved_rates == tuple(m.rates)
+    assert [f for f in m2.flags if f.startswith("banding_undecided")] == \
+        [banding_undecided(r) for r in m.rates]
+    assert "shear_banding" not in m2.flags
+
+
+def test_a_null_rate_of_one_decides_no_count() -> None:
+    rng = np.random.default_rng(11)
+    stored = [_run(rng, plug_at=(4, 5)) for _ in range(12)]
+    b = point_banding(RATES, range(1, 13), stored, transient_strain=0.5, null_rate=1.0)
+    assert b.seeds_banded[4] == 12 and b.critical == (None,) * 6
+    assert not b.banded and b.onset_rate is None and RATES[4] in b.undecided_rates
+
+
+@pytest.mark.parametrize("null_rate", [0.0, 1.5, -0.1])
+def test_a_null_rate_outside_0_1_is_refused(null_rate: float) -> None:
+    with pytest.raises(ValueError, match=rf"null_rate = {null_rate} is outside \(0, 1\]"):
+        point_banding(RATES, (1,), [{}], transient_strain=0.5, null_rate=null_rate)
+
+
+def test_rates_that_the_box_leaves_undecided() -> None:
+    rng = np.random.default_rng(11)
+    stored = [_run(rng, plug_at=(4, 5) if i < 5 else ()) for i in range(12)]
+    base = point_banding(RATES, range(1, 13), stored, transient_strain=0.5, null_rate=0.05)
+    assert base.banded and base.unresolved_rates == ()
+    wide = point_banding(RATES, range(1, 13), stored, transient_strain=0.5, null_rate=0.4)
+    assert wide.critical == (10,) * 6 and not wide.banded
+    assert wide.unresolved_rates == (RATES[4], RATES[5])
+    # a count below the base one is not flagged: 3 of 12 at the base rate do not band
+    few = [_run(rng, plug_at=(4,) if i < 3 else ()) for i in range(12)]
+    assert point_banding(RATES, range(1, 13), few, transient_strain=0.5,
+                         null_rate=0.4).unresolved_rates == ()
+    from wetgran.flags import banding_undecided
+
+    assert banding_undecided(0.004) == "banding_undecided@0.004"

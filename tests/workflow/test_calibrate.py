@@ -75,7 +75,7 @@ def test_the_stored_table_reduces_to_the_shipped_error_model() -> None:
     cal = reduce_rows(Runs([]), table_rows(TABLE), "bench_calibration.json")
     shipped = json.loads(shipped_error_model().read_text())
     assert _without(cal.model, PROVENANCE) == _without(shipped, PROVENANCE)
-    assert sum(r is not None for r in cal.rows.values()) == 85
+    assert sum(r is not None for r in cal.rows.values()) == 86
 
 
 def test_error_model_of_small_rows() -> None:
@@ -140,7 +140,7 @@ def test_calibrate_reduces_the_stored_table_and_reads_its_own_table_back(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(_stored(tmp_path)) == 0
     out = capsys.readouterr().out
-    assert "85 of 89 studies reduced" in out and "ref_quick_0.8_0.01" in out
+    assert "86 of 89 studies reduced" in out and "ref_quick_0.8_0.01" in out
     first = json.loads((tmp_path / "model.json").read_text())
     assert first["source"].startswith(f"wetgran calibrate --reduce-only --out none.h5  "
                                       f"--rows-from {TABLE.name} (")

@@ -130,7 +130,11 @@ def test_every_point_carries_banding_and_the_detector_record(
         exported: tuple[Path, dict[str, Any]]) -> None:
     path, doc = exported
     assert doc["banding_detector"] == detector_record()
-    assert doc["banding_detector"]["false_positive_rate"]["n"] == 300
+    assert doc["banding_detector"]["false_positive_rate"]["n"] == 372
+    # with the null rate of every calibrated box, the base one up to L = 20
+    sizes = doc["banding_detector"]["false_positive_by_length"]
+    assert [e["length"] for e in sizes] == [6.0, 10.0, 20.0, 40.0, 80.0]
+    assert [e["null_rate"] for e in sizes][:3] == [0.05] * 3
     for p in doc["points"]:
         b = p["banding"]
         assert set(BANDING_FIELDS) <= set(b) and b["seeds"] == p["seeds"]

@@ -1070,3 +1070,20 @@ def test_a_larger_box_takes_the_model_entries_of_the_smaller(em: ErrorModel) -> 
     p = plan(POINT, 0.05, fixed={"length": 12.0}, error_model=ErrorModel.from_dict(data))
     assert p.length == 12.0
     assert {p.terms[t].status for t in ("model", "finite_size")} == {"measured"}
+
+
+def test_a_target_out_of_reach_in_the_default_box_moves_to_a_measured_larger_one() -> None:
+    em = load_error_model()
+    # +-2 % at (0.8, 0.01): L 20's finite-size term alone is about 4 %, L 40's (against
+    # L 80) is measured at about 1 %: the plan takes L 40
+    p = plan((0.8, 0.01), 0.02, error_model=em)
+    assert p.length == 40 and p.terms["finite_size"].status == "measured"
+    assert p.terms["finite_size"].value < 0.02 < em.finite_size_term(0.8, 0.01, 20).value
+    # a box that reaches the target keeps it: +-5 % stays at L 20
+    assert plan((0.8, 0.01), 0.05, error_model=em).length == 20
+    # where the larger box's term is only estimated, the target is refused as before
+    with pytest.raises(ValueError, match=r"target_error = 0\.1 is unreachable: the model "
+                                         r"error 9\.\d % \(measured\)"):
+        plan((0.8, 0.1), 0.1, error_model=em)
+    with pytest.raises(ValueError, match=r"unreachable: .*finite-size error 4 % \(measured\)"):
+        plan((0.8, 0.01), 0.02, error_model=em, fixed={"length": 20})

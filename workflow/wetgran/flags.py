@@ -13,9 +13,11 @@ functions here make exactly the texts that earlier versions wrote, and recognise
     The flow split into shear bands (:data:`SHEAR_BANDING`); the yield stress of such
     a point was fitted on the rates above its banding onset (:data:`ABOVE_ONSET`); a
     packing fraction below :data:`wetgran.constants.PHI_SHEAR_BANDS` (:data:`LOW_PHI`).
-``not_stationary@<rate>``, ``energy_imbalance@<rate>``
-    A rate whose stationary window drifts (:func:`not_stationary`), or whose energy
-    balance is off (:func:`energy_imbalance`).
+``not_stationary@<rate>``, ``energy_imbalance@<rate>``, ``banding_undecided@<rate>``
+    A rate whose stationary window drifts (:func:`not_stationary`), whose energy
+    balance is off (:func:`energy_imbalance`), or where more seeds band than a
+    homogeneous flow of a small box would let band, in a box whose own null rate is too
+    large for the banding test to decide (:func:`banding_undecided`).
 ``unstable: <reason> at step <N>``
     A run stopped by a run guard (:func:`unstable`).
 ``target_not_met: <why>``
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 __all__ = [
     "ABOVE_ONSET",
+    "BANDING_UNDECIDED",
     "BOOTSTRAP_FAILED",
     "ENERGY_IMBALANCE",
     "FEW_POINTS",
@@ -39,6 +42,7 @@ __all__ = [
     "TURNOVER",
     "UNSTABLE",
     "at_rate",
+    "banding_undecided",
     "energy_imbalance",
     "is_no_plateau",
     "is_target_not_met",
@@ -69,6 +73,8 @@ LOW_PHI = "low_phi"
 """The packing fraction is below :data:`wetgran.constants.PHI_SHEAR_BANDS`."""
 NOT_STATIONARY = "not_stationary"
 """Kind of :func:`not_stationary`."""
+BANDING_UNDECIDED = "banding_undecided"
+"""Kind of :func:`banding_undecided`."""
 ENERGY_IMBALANCE = "energy_imbalance"
 """Kind of :func:`energy_imbalance`."""
 UNSTABLE = "unstable"
@@ -90,6 +96,13 @@ def at_rate(kind: str, rate: float) -> str:
 def not_stationary(rate: float) -> str:
     """``"not_stationary@<rate>"``: the stationary window of this rate drifts."""
     return at_rate(NOT_STATIONARY, rate)
+
+
+def banding_undecided(rate: float) -> str:
+    """``"banding_undecided@<rate>"``: seeds band at this rate, as many as would make a
+    small box's point band, but the box's own null rate lets no count decide
+    (:attr:`wetgran.analyse.banding.Banding.unresolved_rates`)."""
+    return at_rate(BANDING_UNDECIDED, rate)
 
 
 def energy_imbalance(rate: float) -> str:

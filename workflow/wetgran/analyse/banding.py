@@ -44,7 +44,10 @@ profile inside the box, which a free straight line would fit.
 (:func:`wetgran.analyse.banding.profile_test`): it bands when ``p < alpha`` and its
 deviation exceeds the slow fluctuation of a homogeneous flow.  The rate at which a
 seed of a homogeneous flow bands so was measured (``benchmarks/bench_banding.py``);
-:data:`NULL_RATE` bounds it.
+:data:`NULL_RATE` bounds it in boxes up to L = 20.  In larger boxes the slow
+fluctuation of a homogeneous profile is larger than the floor allows for, and more
+seeds band by chance; each box therefore takes the null rate measured at its size
+(:func:`wetgran.analyse.banding_calibration.null_rate_at`, at least :data:`NULL_RATE`).
 
 Under homogeneous flow the number of banded seeds out of ``n`` tested is then at most
 binomial ``(n, null_rate)``; the point **bands at a rate** when that count ``k`` is
@@ -364,9 +367,11 @@ def profile_test(y: ArrayLike, vx_frames: ArrayLike, count_frames: ArrayLike, ra
 POINT_ALPHA = 0.05
 """Largest probability that a homogeneous point bands at some rate by chance."""
 NULL_RATE = ALPHA
-"""Probability that one seed of a homogeneous flow bands at one rate: ``ALPHA``, above
-the rate measured by ``benchmarks/bench_banding.py`` (0 of 264 seed-rates of phi = 0.8,
-eps = 0.01 at L = 6, 10 and 20; below 0.012 at 95 % confidence)."""
+"""Probability that one seed of a homogeneous flow bands at one rate in a box up to
+L = 20: ``ALPHA``, above the rate measured by ``benchmarks/bench_banding.py`` (0 of 264
+seed-rates of phi = 0.8, eps = 0.01 at L = 6, 10 and 20; below 0.012 at 95 %
+confidence).  The base of the null rate of every box
+(:func:`wetgran.analyse.banding_calibration.null_rate_at`)."""
 BINOMIAL_RULE = "binomial"
 """Rule of the per-seed test and the binomial count."""
 OLD_RULE = (f"old: max_deviation > {BANDING_THRESHOLD:g} of rate*L_y in any seed "
@@ -516,6 +521,23 @@ class Banding:
                                           strict=True) if c is None and k > 0)
 
     @property
+    def unresolved_rates(self) -> tuple[float, ...]:
+        """Rates at which the point does not band, though as many seeds band as would
+        make it band at the base null rate :data:`NULL_RATE`: the box's own null rate
+        (:attr:`null_rate`, measured at its size) is too large for that count.  Empty
+        where the null rate is the base one."""
+        if not math.isfinite(self.null_rate) or self.null_rate <= NULL_RATE:
+            return ()
+        level = self.point_alpha / len(self.rates) if self.rates else self.point_alpha
+        out = []
+        for r, k, n, at in zip(self.rates, self.seeds_banded, self.seeds_tested,
+                               self.banded_at, strict=True):
+            base = critical_count(n, NULL_RATE, level)
+            if not at and base is not None and k >= base:
+                out.append(r)
+        return tuple(out)
+
+    @property
     def onset_rate(self) -> float | None:
         """The highest rate at which the point bands, None when none."""
         rates = [r for r, b in zip(self.rates, self.banded_at, strict=True) if b]
@@ -631,12 +653,16 @@ def point_banding(rates: Sequence[float], seeds: Sequence[int],
         Strain dropped at the start of each rung.
     alpha, null_rate, point_alpha
         Level of the per-seed test, the probability that a seed of a homogeneous flow
-        bands at a rate, and the bound of the point's false-positive rate.
+        bands at a rate (that of the box,
+        :func:`wetgran.analyse.banding_calibration.null_rate_at`; 1 when no count
+        decides), and the bound of the point's false-positive rate.
     """
-    for name, value in (("point_alpha", point_alpha), ("null_rate", null_rate)):
-        if not 0.0 < value < 1.0:
-            raise ValueError(f"{name} = {value} is outside (0, 1): give a probability "
-                             "such as 0.05")
+    if not 0.0 < point_alpha < 1.0:
+        raise ValueError(f"point_alpha = {point_alpha} is outside (0, 1): give a "
+                         "probability such as 0.05")
+    if not 0.0 < null_rate <= 1.0:
+        raise ValueError(f"null_rate = {null_rate} is outside (0, 1]: give a probability "
+                         "such as 0.05 (1: no count of banded seeds decides)")
     n_rates, n_seeds = len(rates), len(stored)
     tests = [seed_tests(s, rates, transient_strain, alpha) for s in stored]
     stat = np.full((n_seeds, n_rates), np.nan)

@@ -16,6 +16,26 @@ Rates are pooled over the box sizes: ``k`` banded seed-rates of ``n`` tested, wi
 one-sided 95 % Clopper-Pearson bounds (:func:`upper_bound`, :func:`lower_bound`): the
 upper one of the false-positive rate (the number the null rate must exceed), the
 lower one of the detection rate.
+
+**The null rate by box size.**  The slow fluctuation of a homogeneous profile decays
+more slowly than ``1 / sqrt(N)`` in large boxes (at L = 80, 6 of 24 seed-rates of the
+dense points band, 4 of 4 at the slowest rate), so one null rate does not bound the
+false positives at every size.  The summary therefore also holds, per calibrated box
+length, the homogeneous cases' false positives (``false_positive_by_length``) and the
+**null rate** of that length: the largest of
+
+- :data:`wetgran.analyse.banding.NULL_RATE` (``alpha``, the rate the test is built for),
+- the upper 95 % bound of the length's false-positive rate, pooled over its rates, and
+- the largest fraction of seeds that band at any one rate of the length (false
+  positives that gather at one rate are not bounded by the pooled rate).
+
+:func:`null_rate_at` gives the null rate of a box: that of the smallest calibrated
+length at or above it (false positives grow with the box, so the next larger length
+bounds them), or of the largest calibrated length beyond it (``extrapolated``).  A
+null rate of 1 means no count of banded seeds is improbable there: the point cannot
+band at that size (its rates are undecided), and the data say which seeds band.
+The rates were measured in 2D; a 3D box takes the base rate ``NULL_RATE``
+(``calibrated`` False).
 """
 
 from __future__ import annotations
@@ -24,6 +44,7 @@ import importlib.resources
 import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from scipy.stats import beta
@@ -38,17 +59,19 @@ __all__ = [
     "CALIBRATION_VERSION",
     "CONFIDENCE",
     "SETTINGS",
+    "NullRate",
     "calibration_summary",
     "detector_record",
     "load_calibration",
     "lower_bound",
+    "null_rate_at",
     "upper_bound",
 ]
 
 CALIBRATION_FORMAT = "wetgran-banding-calibration"
 """``format`` of the calibration summary."""
-CALIBRATION_VERSION = 1
-"""``version`` of its layout."""
+CALIBRATION_VERSION = 2
+"""``version`` of its layout (2: ``false_positive_by_length``)."""
 CALIBRATION_RESOURCE = "banding_calibration.json"
 """Its name in the package data folder ``wetgran/data``."""
 BENCHMARK = "benchmarks/bench_banding.py"
@@ -99,6 +122,34 @@ def _rate(bench: Mapping[str, Any], kind: str) -> dict[str, Any]:
             "lengths": sorted({c["length"] for c in cases}), "cases": cases}
 
 
+def _by_length(bench: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Per box length, the homogeneous cases' false positives and the length's null rate
+    (module docstring), smallest length first."""
+    out = []
+    for name, entry in sorted(bench["lengths"].items(), key=lambda item: _length(item[0])):
+        homog = [(case, c) for case, c in entry["cases"].items() if c["kind"] == "homogeneous"]
+        if not homog:
+            continue
+        k = sum(int(c["seed_rate_banded"]) for _, c in homog)
+        n = sum(int(c["seed_rate_tests"]) for _, c in homog)
+        per_rate: dict[float, list[int]] = {}
+        for _, c in homog:
+            for row in c["per_rate"]:
+                counts = per_rate.setdefault(round(float(row["rate"]), 12), [0, 0])
+                counts[0] += int(row["seeds_banded"])
+                counts[1] += int(row["seeds"])
+        rates = [{"rate": r, "seeds_banded": kb, "seeds": nb}
+                 for r, (kb, nb) in sorted(per_rate.items(), reverse=True)]
+        worst = max((r["seeds_banded"] / r["seeds"] for r in rates if r["seeds"]), default=0.0)
+        upper = upper_bound(k, n)
+        out.append({"length": _length(name), "k": k, "n": n,
+                    "fraction": k / n if n else None, "upper_95": upper,
+                    "largest_rate_fraction": worst, "per_rate": rates,
+                    "null_rate": max(NULL_RATE, upper if upper is not None else 1.0, worst),
+                    "cases": [case for case, _ in homog]})
+    return out
+
+
 def calibration_summary(bench: Mapping[str, Any]) -> dict[str, Any]:
     """The package-data summary of the benchmark's results ``bench`` (module docstring).
 
@@ -125,6 +176,7 @@ def calibration_summary(bench: Mapping[str, Any]) -> dict[str, Any]:
             "commands": [entry["command"] for _, entry in ordered],
             "confidence": CONFIDENCE, **first,
             "false_positive_rate": _rate(bench, "homogeneous"),
+            "false_positive_by_length": _by_length(bench),
             "detection_rate": _rate(bench, "banded")}
 
 
@@ -147,13 +199,62 @@ def load_calibration() -> dict[str, Any]:
     return doc
 
 
+@dataclass(frozen=True)
+class NullRate:
+    """The null rate of a box (:func:`null_rate_at`).
+
+    Attributes
+    ----------
+    value : float
+        Probability that a seed of a homogeneous flow bands at a rate, in ``(0, 1]``.
+    length : float or None
+        The calibrated box length it comes from (None when not calibrated).
+    calibrated : bool
+        Whether the calibration covers this box (False in 3D).
+    extrapolated : bool
+        Whether the box is larger than every calibrated length.
+    """
+
+    value: float
+    length: float | None
+    calibrated: bool = True
+    extrapolated: bool = False
+
+
+def null_rate_at(length: float, dimension: int = 2,
+                 calibration: Mapping[str, Any] | None = None) -> NullRate:
+    """The null rate of a box of side ``length`` (module docstring).
+
+    Parameters
+    ----------
+    length
+        Box length in mean diameters.
+    dimension
+        2 or 3; the calibration is 2D, a 3D box gets the base rate ``NULL_RATE``.
+    calibration
+        The summary (default the package's, :func:`load_calibration`).
+    """
+    if dimension != 2:
+        return NullRate(NULL_RATE, None, calibrated=False)
+    cal = load_calibration() if calibration is None else calibration
+    table = sorted(cal.get("false_positive_by_length") or (), key=lambda e: e["length"])
+    if not table:
+        return NullRate(NULL_RATE, None, calibrated=False)
+    for entry in table:
+        if float(length) <= float(entry["length"]) * (1.0 + 1e-9):
+            return NullRate(float(entry["null_rate"]), float(entry["length"]))
+    last = table[-1]
+    return NullRate(float(last["null_rate"]), float(last["length"]), extrapolated=True)
+
+
 def detector_record(calibration: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The ``banding_detector`` object of the phase-diagram export.
 
     The settings of :mod:`wetgran.analyse.banding` (``statistic``, ``alpha``,
     ``amplitude_scale``, ``null_rate``, ``point_alpha``, ``width_share``) and the
-    ``false_positive_rate`` and ``detection_rate`` of ``calibration`` (default the
-    package's, :func:`load_calibration`), each with how it was measured (``k`` of ``n``
+    ``false_positive_rate``, ``false_positive_by_length`` (with each length's null
+    rate) and ``detection_rate`` of ``calibration`` (default the package's,
+    :func:`load_calibration`), each with how it was measured (``k`` of ``n``
     seed-rates, the bounds, the box lengths, the cases and their commands);
     ``calibration`` names the summary and ``calibration_applies`` says whether it was
     measured with the settings given here.
@@ -169,4 +270,6 @@ def detector_record(calibration: Mapping[str, Any] | None = None) -> dict[str, A
                             "confidence": cal["confidence"]},
             "calibration_applies": all(cal.get(k) == v for k, v in settings.items()),
             "false_positive_rate": dict(cal["false_positive_rate"]),
+            "false_positive_by_length": [dict(e) for e in
+                                         cal.get("false_positive_by_length") or ()],
             "detection_rate": dict(cal["detection_rate"])}

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..analyse.balance import NO_SERIES, combine_seeds, energy_balance
 from ..analyse.banding import point_banding
+from ..analyse.banding_calibration import null_rate_at
 from ..analyse.ladder import BALANCE_KEYS, CONTACT_KEYS, DRIFT_LIMIT
 from ..constants import PHI_SHEAR_BANDS
 from ..flags import (
@@ -30,6 +31,7 @@ from ..flags import (
     NO_PLATEAU,
     SHEAR_BANDING,
     TURNOVER,
+    banding_undecided,
     energy_imbalance,
     not_stationary,
     of_component,
@@ -188,7 +190,9 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     ys, principal_3d = _yield(offsets, comps)
     no_plateau = [c for c in comps if NO_PLATEAU in fits[c].flags]
     banding = point_banding(rates, [p.system.seed for p in runs], stored,
-                            runs[0].ladder.transient_strain)
+                            runs[0].ladder.transient_strain,
+                            null_rate=null_rate_at(runs[0].system.length,
+                                                   runs[0].model.dimension).value)
     banded = banding.banded
     above = (above_onset(rates, banding.onset_rate, curves, per_seed, per_seed_err,
                          n_boot=n_boot, rng_seed=rng_seed, names=comps) if banded else None)
@@ -221,6 +225,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
     energy = combine_seeds(rates, [b[0] for b in balances], [b[1] for b in balances],
                            [b[2] for b in balances])
     flags += [energy_imbalance(b.rate) for b in energy if b.flagged]
+    flags += [banding_undecided(r) for r in banding.unresolved_rates]
     if banded:
         flags.append(SHEAR_BANDING)
         if above is not None and math.isfinite(above.yield_stress.sigma_y):

@@ -585,11 +585,11 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     length = float(fixed.get("length", em.default_length))
     fs_limit = FINITE_SIZE_SHARE * target
     fs = em.finite_size_term(phi, eps, length)
-    if "length" not in fixed and (fs is None or fs.value > fs_limit):
-        # a larger calibrated box whose finite-size term fits its share
-        for cand in sorted({e.length for e in em.finite_size}):
+    if "length" not in fixed and fs is None:
+        # below every calibrated box: the smallest calibrated one
+        for cand in sorted({e.length for e in em.finite_size if e.length > length}):
             term = em.finite_size_term(phi, eps, cand)
-            if cand > length and term is not None and term.value <= fs_limit:
+            if term is not None:
                 length, fs = cand, term
                 break
     if fs is None:
@@ -601,6 +601,20 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
 
     contact, model_term = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, length,
                                           MODEL_SHARE * target)
+    if systematics == "count" and "length" not in fixed and \
+            quadrature(model_term.value, fs.value) >= target:
+        # unreachable in this box: the smallest larger box that reaches it with its
+        # finite-size term measured or interpolated there, not estimated (a larger box
+        # costs more per seed, so a box that reaches the target is kept)
+        for cand in sorted({e.length for e in em.finite_size if e.length > length}):
+            term = em.finite_size_term(phi, eps, cand)
+            if term is None or term.status == "estimated":
+                continue
+            c2, m2 = _cheapest_model(_contact_candidates(em, fixed), em, phi, eps, cand,
+                                     MODEL_SHARE * target)
+            if quadrature(m2.value, term.value) < target:
+                length, fs, contact, model_term = cand, term, c2, m2
+                break
     if systematics == "count":
         _check_reachable(target, model_term, fs, fixed, at=(phi, eps, length, contact))
 
