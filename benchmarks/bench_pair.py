@@ -40,9 +40,16 @@ Other, in per cent of the loop time).  Repeats are interleaved over the
 variants and newton settings, and the median is reported.  Finally (``--part
 mpi``) the 2-rank MPI speed-up of ``hertz/capillary`` at the largest size.
 
+``--part 3d`` measures the same way, in its own file ``bench_pair_3d.json``, sheared
+packings of spheres (phi = 0.58, N = 524 and 30 462): the frictionless styles above,
+and wetgran's frictional scene, ``hybrid/overlay granular hertz/capillary`` with
+mu = 0.3, against ``granular`` alone (``pair_scene_3d.py``; about 10 minutes,
+``--quick`` about a minute).
+
 Run from the project root (about 5-8 minutes; ``--quick``: about a minute)::
 
     nice .venv/bin/python benchmarks/bench_pair.py [--quick] [--repeats 3]
+    nice .venv/bin/python benchmarks/bench_pair.py --part 3d [--quick]
 
 No assertions: it prints a table and writes ``benchmarks/results/bench_pair.json``
 (the numbers of ``docs/validation/performance.md``).
@@ -67,8 +74,19 @@ from pathlib import Path
 from typing import Any
 
 import lammps
+from pair_scene_3d import (
+    BRIDGE_COST,
+    EARLY,
+    EARLY_TOLERANCE,
+    FRICTIONLESS_3D,
+    GOALS,
+    SAME_TRAJECTORY_3D,
+    friction_styles,
+    print_scenes,
+)
 
 from wetgran.engine import lammps_version, mpi_library, plugin_path
+from wetgran.params import ModelParams, granular_contact
 from wetgran.simulate.packing import build_packing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,7 +150,7 @@ class Size:
     Attributes
     ----------
     length : float
-        Box side (N ~ length^2 at phi = 0.8).
+        Box side (N ~ length^2 at phi = 0.8 in 2D, ~ length^3 at phi = 0.58 in 3D).
     warmup : int
         Untimed steps before the timed run.
     steps : int
@@ -149,6 +167,30 @@ class Size:
 
 FULL = (Size(20.0, 2000, 20000, 0.5), Size(160.0, 200, 1000, 0.2))
 QUICK = (Size(20.0, 500, 5000, 0.2), Size(40.0, 200, 1500, 0.2))
+
+# ------------------------------------------------------------------ 3D (--part 3d)
+
+PHI_3D = 0.58
+"""Volume fraction of the sphere packings of ``--part 3d``."""
+
+FULL_3D = (Size(8.0, 1000, 10000, 0.5), Size(31.0, 100, 500, 0.2))
+QUICK_3D = (Size(8.0, 200, 2000, 0.2), Size(12.0, 100, 1000, 0.2))
+
+MODEL_3D = ModelParams(C=HARDNESS, exponent=1.5, Fc=1.0, eps=0.01, friction=0.3, dimension=3)
+"""The model of ``hertz/capillary`` (:data:`STYLES`) with friction mu = 0.3, in 3D."""
+
+FRICTION = granular_contact(MODEL_3D)
+"""The granular contacts wetgran runs for it (:func:`wetgran.params.granular_contact`):
+``kn = C`` (exponent 3/2), ``kt = Fc / delta_c``, restitution 1 (no damping)."""
+
+FRICTION_STYLES = friction_styles(FRICTION, MODEL_3D.Fc, MODEL_3D.eps)
+"""Pair commands of the frictional variants (:func:`pair_scene_3d.friction_styles`)."""
+
+VARIANTS_3D = {**{name: VARIANTS[name] for name in FRICTIONLESS_3D},
+               **{name: (name, "nve/sphere", True) for name in FRICTION_STYLES}}
+"""Measured variants of ``--part 3d``, as :data:`VARIANTS`: the frictionless ones of the
+2D table, then the frictional ones, which rotate (``fix nve/sphere``, as wetgran's
+granular runs of spheres)."""
 
 
 @dataclass
@@ -169,6 +211,9 @@ class Measurement:
         Neighbour list builds during the timed run.
     ke_final : float
         Kinetic energy at the end (same trajectory check).
+    ke_early : float
+        Kinetic energy at the first thermo output of the warm-up after its start: after
+        ``early`` steps (17 digits) in a deck with ``early`` set, else at its end.
     contacts_per_atom, bridges_per_atom : float
         Mean contacts (``compute contact/atom``) and, for hertz/capillary,
         bridges per particle at the end.
@@ -182,6 +227,7 @@ class Measurement:
     sections: dict[str, float] = field(default_factory=dict)
     neighbor_builds: int = 0
     ke_final: float = float("nan")
+    ke_early: float = float("nan")
     contacts_per_atom: float = float("nan")
     bridges_per_atom: float = float("nan")
 
@@ -199,39 +245,47 @@ class Measurement:
 # ------------------------------------------------------------------ decks
 
 
-def header(datafile: Path, newton: str = "off", ghost_velocities: bool = True) -> list[str]:
-    """Common set-up: 2D spheres read from ``datafile`` (relative to the work directory)."""
+def header(datafile: Path, newton: str = "off", ghost_velocities: bool = True,
+           dimension: int = 2) -> list[str]:
+    """Common set-up: spheres read from ``datafile`` (relative to the work directory),
+    in the plane (``dimension`` 2, disks) or in 3D."""
     return [
-        "units lj", "dimension 2", "atom_style sphere", "boundary p p p",
+        "units lj", f"dimension {dimension}", "atom_style sphere", "boundary p p p",
         f"newton {newton}", f"comm_modify vel {'yes' if ghost_velocities else 'no'}",
         f"read_data {datafile.name}",
     ]
 
 
 def pair_lines(style: str, cutoff: float) -> list[str]:
-    """The pair commands of ``style``; ``cutoff`` is that of the floor."""
-    return [line.format(cutoff=cutoff) for line in STYLES[style]]
+    """The pair commands of ``style`` (of :data:`STYLES` or :data:`FRICTION_STYLES`);
+    ``cutoff`` is that of the floor."""
+    return [line.format(cutoff=cutoff) for line in (STYLES | FRICTION_STYLES)[style]]
 
 
-def dynamics(integrator: str = "nve") -> list[str]:
+def plane(dimension: int) -> list[str]:
+    """``fix enforce2d`` in 2D, nothing in 3D."""
+    return ["fix plane all enforce2d"] if dimension == 2 else []
+
+
+def dynamics(integrator: str = "nve", dimension: int = 2) -> list[str]:
     """Integrator (``fix integrate all <integrator>``) and Lees-Edwards shear."""
     return [
         f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes",
         f"timestep {DT}", f"fix integrate all {integrator}",
         f"fix 1 all deform 1 xy erate {RATE} remap v flip yes",
-        "fix plane all enforce2d", "thermo_modify norm no",
+        *plane(dimension), "thermo_modify norm no",
     ]
 
 
-def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
+def preshear_deck(datafile: Path, outfile: Path, size: Size, dimension: int = 2) -> str:
     """Shear the relaxed packing with bridges so that contacts and bridges exist."""
     steps = round(size.preshear_strain / (PRESHEAR_RATE * DT))
-    lines = header(datafile) + STYLES["hertz/capillary"] + [
+    lines = header(datafile, dimension=dimension) + STYLES["hertz/capillary"] + [
         f"neighbor {SKIN} bin", "neigh_modify every 1 delay 0 check yes", f"timestep {DT}",
         # streaming profile of the shear flow, then Lees-Edwards shear
         f"velocity all ramp vx 0.0 $({PRESHEAR_RATE}*ly) y $(ylo) $(yhi) sum yes units box",
         "fix integrate all nve", f"fix 1 all deform 1 xy erate {PRESHEAR_RATE} remap v flip yes",
-        "fix plane all enforce2d",
+        *plane(dimension),
         "thermo_modify norm no", f"thermo {steps}", f"run {steps}",
         # back to the benchmark rate: rescale the streaming profile
         f"velocity all ramp vx 0.0 $({RATE - PRESHEAR_RATE}*ly) y $(ylo) $(yhi) sum yes "
@@ -242,19 +296,25 @@ def preshear_deck(datafile: Path, outfile: Path, size: Size) -> str:
 
 
 def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve",
-               newton: str = "off", cutoff: float = 0.0, ghost_velocities: bool = True) -> str:
+               newton: str = "off", cutoff: float = 0.0, ghost_velocities: bool = True,
+               dimension: int = 2, early: int = 0) -> str:
     """Warm-up, timed run, then contact (and bridge) counts in a ``run 0``.
 
-    ``cutoff`` is the cutoff of the floor style (unused by the others).
+    ``cutoff`` is the cutoff of the floor style (unused by the others).  ``early > 0``
+    prints the kinetic energy to 17 digits every ``early`` steps of the warm-up (for the
+    check of identical trajectories: ``ke_early`` of :class:`Measurement`).
     """
-    lines = (header(datafile, newton, ghost_velocities) + pair_lines(style, cutoff)
-             + dynamics(integrator)) + [
-        "thermo_style custom step atoms ke", "thermo_modify norm no", f"thermo {size.steps}",
-        f"run {size.warmup}", f"run {size.steps}",
+    warmup = ([f"thermo {early}", "thermo_modify format float %.17g", f"run {size.warmup}",
+               f"thermo {size.steps}"] if early
+              else [f"thermo {size.steps}", f"run {size.warmup}"])
+    lines = (header(datafile, newton, ghost_velocities, dimension) + pair_lines(style, cutoff)
+             + dynamics(integrator, dimension)) + [
+        "thermo_style custom step atoms ke", "thermo_modify norm no", *warmup,
+        f"run {size.steps}",
         "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",
         "variable z equal c_cnsum/atoms",
     ]
-    if style.startswith("hertz/capillary"):
+    if any("hertz/capillary" in line for line in pair_lines(style, cutoff)):
         lines += ["compute bridges all pair hertz/capillary",
                   "variable zb equal 2.0*c_bridges[1]/atoms",
                   "thermo_style custom step atoms ke v_z v_zb"]
@@ -319,12 +379,16 @@ def parse(log: str, style: str) -> Measurement:
         sections[match.group(1)] = float(cells[1])  # avg time over ranks
     cpu = CPU.search(block)
     builds = BUILDS.search(block)
-    row = _last_thermo_row(log[timed.end():after.start()])
+    rows = _thermo_rows(log[timed.end():after.start()])
+    row = rows[-1] if rows else None
+    warmup = _thermo_rows(log[:loops[0].start()])
     m = Measurement(
         atoms=int(timed.group(4)), steps=int(timed.group(3)), procs=int(timed.group(2)),
         loop_time=float(timed.group(1)), cpu_share=float(cpu.group(1)) / 100 if cpu else 1.0,
         sections=sections, neighbor_builds=int(builds.group(1)) if builds else 0,
     )
+    if len(warmup) > 1:  # step 0, the first output, ..., the end of the warm-up
+        m.ke_early = warmup[1][2]
     if row:
         m.ke_final = row[2]
         if len(row) > 3:
@@ -334,16 +398,16 @@ def parse(log: str, style: str) -> Measurement:
     return m
 
 
-def _last_thermo_row(text: str) -> list[float] | None:
-    """Numeric columns of the last thermo line (``step atoms ke ...``) in ``text``."""
-    rows = [ln.split() for ln in text.splitlines()
-            if re.match(r"^\s*\d+\s+\d+\s+[-+0-9.eE]+", ln)]
-    if not rows:
-        return None
-    try:
-        return [float(v) for v in rows[-1]]
-    except ValueError:
-        return None
+def _thermo_rows(text: str) -> list[list[float]]:
+    """Numeric columns of the thermo lines (``step atoms ke ...``) in ``text``."""
+    rows = []
+    for line in text.splitlines():
+        if re.match(r"^\s*\d+\s+\d+\s+[-+0-9.eE]+", line):
+            try:
+                rows.append([float(v) for v in line.split()])
+            except ValueError:
+                continue
+    return rows
 
 
 def machine() -> dict[str, Any]:
@@ -433,20 +497,23 @@ FLOOR_CUTOFF: dict[float, float] = {}
 """Cutoff of the floor per box length: 2 R_max of the packing, set by :func:`prepare`."""
 
 
-def prepare(size: Size, workdir: Path) -> tuple[Path, int]:
-    """Build the packing of ``size`` and pre-shear it; return the data file and N.
+def prepare(size: Size, workdir: Path, dimension: int = 2) -> tuple[Path, int]:
+    """Build the packing of ``size`` (at :data:`PHI` in 2D, :data:`PHI_3D` in 3D) and
+    pre-shear it; return the data file and N.
 
     Also records the floor's cutoff in :data:`FLOOR_CUTOFF`.
     """
     t0 = time.perf_counter()
-    packing = build_packing(PHI, size.length, SEED)
+    phi = PHI if dimension == 2 else PHI_3D
+    packing = build_packing(phi, size.length, SEED, dimension=dimension)
     FLOOR_CUTOFF[size.length] = 2.0 * float(packing.radii.max())
-    relaxed = packing.write_data(workdir / f"relaxed_L{size.length:g}.data")
-    sheared = workdir / f"sheared_L{size.length:g}.data"
+    tag = f"L{size.length:g}" if dimension == 2 else f"3d_L{size.length:g}"
+    relaxed = packing.write_data(workdir / f"relaxed_{tag}.data")
+    sheared = workdir / f"sheared_{tag}.data"
     procs = min(2, os.cpu_count() or 1)
-    run_lammps(preshear_deck(relaxed, sheared, size), workdir, f"preshear_L{size.length:g}",
+    run_lammps(preshear_deck(relaxed, sheared, size, dimension), workdir, f"preshear_{tag}",
                procs=procs)
-    print(f"# L = {size.length:g}: N = {packing.n}, packing + pre-shear (strain "
+    print(f"# {dimension}D, L = {size.length:g}: N = {packing.n}, packing + pre-shear (strain "
           f"{size.preshear_strain:g} at rate {PRESHEAR_RATE:g}) in "
           f"{time.perf_counter() - t0:.1f} s", flush=True)
     return sheared, packing.n
@@ -473,17 +540,22 @@ def measure(deck: str, workdir: Path, name: str, procs: int, style: str,
 
 
 def bench_styles(size: Size, sheared: Path, repeats: int, workdir: Path, min_cpu_share: float,
-                 retries: int) -> dict[str, dict[str, list[Measurement]]]:
-    """Time every variant under every newton setting ``repeats`` times (interleaved)."""
+                 retries: int, dimension: int = 2) -> dict[str, dict[str, list[Measurement]]]:
+    """Time every variant (of :data:`VARIANTS`, in 3D of :data:`VARIANTS_3D`) under every
+    newton setting ``repeats`` times (interleaved)."""
+    variants = VARIANTS if dimension == 2 else VARIANTS_3D
+    early = 0 if dimension == 2 else EARLY
     results: dict[str, dict[str, list[Measurement]]] = {
-        newton: {variant: [] for variant in VARIANTS} for newton in NEWTONS}
+        newton: {variant: [] for variant in variants} for newton in NEWTONS}
     cutoff = FLOOR_CUTOFF[size.length]
     for rep in range(repeats):
         for newton in NEWTONS:
-            for variant, (style, integrator, vel) in VARIANTS.items():
+            for variant, (style, integrator, vel) in variants.items():
                 tag = variant.replace("/", "_").replace(" ", "_")
-                name = f"L{size.length:g}_newton{newton}_{tag}_{rep}"
-                deck = bench_deck(sheared, style, size, integrator, newton, cutoff, vel)
+                prefix = "" if dimension == 2 else "3d_"
+                name = f"{prefix}L{size.length:g}_newton{newton}_{tag}_{rep}"
+                deck = bench_deck(sheared, style, size, integrator, newton, cutoff, vel,
+                                  dimension, early)
                 results[newton][variant] += measure(deck, workdir, name, 1, variant,
                                                     min_cpu_share, retries)
     return results
@@ -619,9 +691,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--statistic", choices=("median", "best"), default="median",
                         help="per variant, the median of the repeats (default) or the "
                              "fastest repeat (for a VM with noisy neighbours)")
-    parser.add_argument("--part", choices=("all", "styles", "mpi"), default="all",
+    parser.add_argument("--part", choices=("all", "styles", "mpi", "3d"), default="all",
                         help="measure only the style table or only the MPI speed-up; the "
-                             "result is merged into an existing --out file")
+                             "result is merged into an existing --out file; 3d: the 3D "
+                             "and frictional scenes (pair_scene_3d.py), in their own file")
     parser.add_argument("--min-cpu-share", type=float, default=0.9,
                         help="a run that got less of the CPU (machine busy) is repeated "
                              "(default 0.9)")
@@ -630,12 +703,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--retry-budget", type=float, default=150.0,
                         help="seconds after the start after which no run is repeated "
                              "(default 150, keeps the benchmark near 5 minutes)")
-    parser.add_argument("--out", type=Path, default=RESULTS / "bench_pair.json",
-                        help="JSON output (default benchmarks/results/bench_pair.json)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="JSON output (default benchmarks/results/bench_pair.json, "
+                             "with --part 3d bench_pair_3d.json)")
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep decks and logs in this directory")
     args = parser.parse_args(argv)
-    sizes = QUICK if args.quick else FULL
+    dimension = 3 if args.part == "3d" else 2
+    if args.out is None:
+        args.out = RESULTS / ("bench_pair.json" if dimension == 2 else "bench_pair_3d.json")
+    sizes = (QUICK if args.quick else FULL) if dimension == 2 else (
+        QUICK_3D if args.quick else FULL_3D)
     start = time.perf_counter()
     RETRY_DEADLINE[0] = start + args.retry_budget
     info = machine()
@@ -654,12 +732,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         sheared = {}
         for size in sizes if args.part != "mpi" else sizes[-1:]:
-            sheared[size] = prepare(size, workdir)[0]
-        if args.part in ("all", "styles"):
+            sheared[size] = prepare(size, workdir, dimension)[0]
+        if args.part in ("all", "styles", "3d"):
             table: dict[str, dict[str, Any]] = {newton: {} for newton in NEWTONS}
             for size in sizes:
                 res = bench_styles(size, sheared[size], args.repeats, workdir,
-                                   args.min_cpu_share, args.retries)
+                                   args.min_cpu_share, args.retries, dimension)
                 for newton in NEWTONS:
                     table[newton][f"L={size.length:g}"] = {
                         variant: summarise(ms, args.min_cpu_share, args.statistic)
@@ -680,7 +758,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         tmp_ctx.cleanup()
 
-    if "results" in result:
+    if "results" in result and dimension == 3:
+        result["verdicts"] = print_scenes(result["results"])
+    elif "results" in result:
         print_styles(result["results"])
     if "mpi" in result:
         print_mpi(result["mpi"])
@@ -697,6 +777,13 @@ def main(argv: list[str] | None = None) -> int:
                      "min_cpu_share": args.min_cpu_share, "retries": args.retries,
                      "retry_budget_s": args.retry_budget},
     })
+    if dimension == 3:
+        result["settings"].update({
+            "dimension": 3, "phi": PHI_3D, "variants": VARIANTS_3D, "floor": None,
+            "styles": {style: pair_lines(style, 0.0) for style, _, _ in VARIANTS_3D.values()},
+            "model": asdict(MODEL_3D), "friction": asdict(FRICTION), "early": EARLY,
+            "same_trajectory": SAME_TRAJECTORY_3D, "early_tolerance": EARLY_TOLERANCE,
+            "bridge_cost": BRIDGE_COST, "goals": GOALS})
     write_result(args.out, result)
     return 0
 
