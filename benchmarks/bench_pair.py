@@ -43,8 +43,8 @@ mpi``) the 2-rank MPI speed-up of ``hertz/capillary`` at the largest size.
 ``--part 3d`` measures the same way, in its own file ``bench_pair_3d.json``, sheared
 packings of spheres (phi = 0.58, N = 524 and 30 462): the frictionless styles above,
 and wetgran's frictional scene, ``hybrid/overlay granular hertz/capillary`` with
-mu = 0.3, against ``granular`` alone (``pair_scene_3d.py``; about 10 minutes,
-``--quick`` about a minute).
+mu = 0.3, against ``granular`` alone (``pair_scene_3d.py``; about 5 minutes, 8 with
+``--repeats 5``, ``--quick`` under a minute).
 
 Run from the project root (about 5-8 minutes; ``--quick``: about a minute)::
 
