@@ -23,7 +23,10 @@ measurements: by the sweep (``/phase_diagram`` of a results file), the report an
 phase-diagram document.  Which measurements count is decided once, by
 :func:`counts_in_scaling`: a finite, positive yield stress with a finite, positive
 error, ``0 < phi < phi_rcp``, ``eps > 0`` and no :data:`wetgran.flags.SHEAR_BANDING`
-flag (other flags do not exclude a point that has a number).
+flag (other flags do not exclude a point that has a number).  Its points are of one
+scene (:func:`wetgran.scene.one_scene` of their names: points of several are refused),
+and ``phi_rcp`` is that scene's (:attr:`wetgran.scene.Scene.phi_rcp`: 0.84 for disks,
+0.640 for spheres).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from scipy import optimize
 
 from ..constants import PHI_RCP
 from ..flags import SHEAR_BANDING
+from ..scene import PAPER_SCENE, Scene, one_scene
 from .offsets import FloatArray, p_value
 
 __all__ = [
@@ -50,7 +54,9 @@ __all__ = [
     "ScalingFit",
     "ScalingPoint",
     "counts_in_scaling",
+    "eq6_or_nan",
     "eq6_scaling",
+    "eq7_basis",
     "fit_eps_exponent",
     "fit_eq6",
     "fit_eq7",
@@ -152,6 +158,20 @@ def eq6_scaling(phi: ArrayLike, phi_rcp: float = PHI_RCP) -> FloatArray | float:
     p = _check_phi(phi, phi_rcp)
     out = (p / (phi_rcp - p)) ** (2.0 / 3.0) * p**2
     return float(out) if out.ndim == 0 else out
+
+
+def eq6_or_nan(phi: float, phi_rcp: float = PHI_RCP) -> float:
+    """``eq6_scaling(phi, phi_rcp)``, NaN outside its domain ``0 < phi < phi_rcp``."""
+    try:
+        return float(eq6_scaling(phi, phi_rcp))
+    except ValueError:
+        return math.nan
+
+
+def eq7_basis(phi: float, eps: float, phi_rcp: float = PHI_RCP) -> float:
+    """``eps**(1/2) * eq6_scaling(phi, phi_rcp)``; NaN outside ``0 < phi < phi_rcp``,
+    ``eps > 0``."""
+    return math.sqrt(eps) * eq6_or_nan(phi, phi_rcp) if eps > 0 else math.nan
 
 
 def _points(name: str, a: ArrayLike, n: int | None = None, positive: bool = False) -> FloatArray:
@@ -468,15 +488,18 @@ class ScalingPoint:
     flags: tuple[str, ...] = ()
 
 
-def counts_in_scaling(point: ScalingPoint, phi_rcp: float = PHI_RCP) -> bool:
+def counts_in_scaling(point: ScalingPoint, phi_rcp: float | None = None) -> bool:
     """Whether ``point`` enters the fits of :func:`fit_phase_diagram` (the one rule).
 
     A point counts if its yield stress is finite and positive, its error finite and
     positive (a weight of the least squares), ``0 < phi < phi_rcp`` and ``eps > 0`` (the
     domain of Eqs. 6 and 7), and it is not flagged
     :data:`~wetgran.flags.SHEAR_BANDING` (a banded flow has no homogeneous yield
-    stress).  Other flags do not exclude a point that has a number.
+    stress).  Other flags do not exclude a point that has a number.  ``phi_rcp``
+    defaults to that of the scene of the point's name (:meth:`wetgran.scene.Scene.of_key`).
     """
+    if phi_rcp is None:
+        phi_rcp = Scene.of_key(point.key).phi_rcp
     return (math.isfinite(point.sigma_y) and point.sigma_y > 0
             and math.isfinite(point.sigma_y_err) and point.sigma_y_err > 0
             and 0.0 < point.phi < phi_rcp and point.eps > 0
@@ -519,6 +542,10 @@ class PhaseDiagramFits:
     not_fitted : Mapping[str, str]
         Why a fit that was attempted is missing, by name (``"eq7"``, ``"eq6@0.01"``,
         ``"eps_exponent@0.8"``, ``"free_exponents"``, ...).
+    scene : wetgran.scene.Scene
+        The scene of the points.
+    phi_rcp : float
+        The ``phi_rcp`` of the fits (the scene's unless given).
     """
 
     points: tuple[ScalingPoint, ...]
@@ -529,6 +556,8 @@ class PhaseDiagramFits:
     free_exponents: GroupFit | None
     free_exponents_phi_rcp: GroupFit | None
     not_fitted: Mapping[str, str]
+    scene: Scene = PAPER_SCENE
+    phi_rcp: float = PHI_RCP
 
 
 def _groups(points: Sequence[ScalingPoint], attr: str) -> dict[float, list[ScalingPoint]]:
@@ -542,16 +571,18 @@ def _distinct(points: Sequence[ScalingPoint], attr: str) -> int:
     return len({value_key(getattr(p, attr)) for p in points})
 
 
-def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, *,
+def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float | None = None, *,
                       free_exponents: bool = True) -> PhaseDiagramFits:
     """Fit Eqs. 6 and 7 to the points that count (:func:`counts_in_scaling`).
 
     Parameters
     ----------
     points : sequence of ScalingPoint
-        The measurements; the order is kept within each fit.
+        The measurements, of one scene (that of their names,
+        :meth:`wetgran.scene.Scene.of_key`); the order is kept within each fit.
     phi_rcp : float, optional
-        Random close packing of Eqs. 6 and 7 (also the start of the free fit).
+        Random close packing of Eqs. 6 and 7 (also the start of the free fit); default
+        the scene's (:attr:`wetgran.scene.Scene.phi_rcp`).
     free_exponents : bool, optional
         Also fit Eq. 7 with free exponents, with ``phi_rcp`` fixed and free.
 
@@ -560,8 +591,16 @@ def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, 
     PhaseDiagramFits
         A fit that the points do not allow is missing; one that was attempted and
         failed is named with its reason in ``not_fitted``.
+
+    Raises
+    ------
+    ValueError
+        If the points are of more than one scene (:func:`wetgran.scene.one_scene`).
     """
-    usable = [p for p in points if counts_in_scaling(p, phi_rcp)]
+    scene = one_scene((p.key for p in points), "the phase-diagram fit",
+                      "fit the measurements of each scene on their own")
+    rcp = scene.phi_rcp if phi_rcp is None else phi_rcp
+    usable = [p for p in points if counts_in_scaling(p, rcp)]
     notes: dict[str, str] = {}
 
     def attempt(name: str, sel: Sequence[ScalingPoint],
@@ -577,14 +616,14 @@ def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, 
 
     eq7 = None
     if len(usable) >= 2:
-        eq7 = attempt("eq7", usable, lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, phi_rcp))
+        eq7 = attempt("eq7", usable, lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, rcp))
     else:
         notes["eq7"] = f"needs at least 2 points with a yield stress, got {len(usable)}"
     eq6: dict[float, GroupFit] = {}
     for e_key, sel in _groups(usable, "eps").items():
         if _distinct(sel, "phi") >= 2:
             fit = attempt(f"eq6@{e_key:g}", sel,
-                          lambda ph, ep, s, e: fit_eq6(ph, s, e, phi_rcp))
+                          lambda ph, ep, s, e: fit_eq6(ph, s, e, rcp))
             if fit is not None:
                 eq6[e_key] = fit
     at_phi: dict[float, GroupFit] = {}
@@ -592,7 +631,7 @@ def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, 
     for p_key, sel in _groups(usable, "phi").items():
         if _distinct(sel, "eps") >= 2:
             fit = attempt(f"eq7@{p_key:g}", sel,
-                          lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, phi_rcp))
+                          lambda ph, ep, s, e: fit_eq7(ph, ep, s, e, rcp))
             if fit is not None:
                 at_phi[p_key] = fit
         if _distinct(sel, "eps") >= 3:
@@ -607,8 +646,8 @@ def fit_phase_diagram(points: Sequence[ScalingPoint], phi_rcp: float = PHI_RCP, 
                 notes[name] = "no point with a yield stress"
                 continue
             free[name] = attempt(name, usable, lambda ph, ep, s, e, free_rcp=free_rcp:
-                                 fit_eq7_free(ph, ep, s, e, phi_rcp, free_phi_rcp=free_rcp))
+                                 fit_eq7_free(ph, ep, s, e, rcp, free_phi_rcp=free_rcp))
     return PhaseDiagramFits(tuple(usable), eq7, MappingProxyType(eq6),
                             MappingProxyType(at_phi), MappingProxyType(exponent),
                             free["free_exponents"], free["free_exponents_phi_rcp"],
-                            MappingProxyType(notes))
+                            MappingProxyType(notes), scene, rcp)

@@ -29,10 +29,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..analyse.balance import RateBalance, combine_seeds
 from ..analyse.banding import Banding
+from ..constants import PHI_RCP
 from ..flags import of_component
 from ..reduce.offsets import MODELS, OffsetFit
-from ..reduce.scaling import ScalingFit, eq6_scaling
+from ..reduce.scaling import ScalingFit, eq6_or_nan, eq7_basis
 from ..reduce.stress import COMPONENTS, YieldStress
+from ..scene import Scene, scene_suffix
 from ..storage import MEASUREMENTS, ResultsFileError
 
 __all__ = [
@@ -68,21 +70,13 @@ ABOVE_ONSET_GROUP = "above_onset"
 """Group of ``/measurements/<key>`` (and object of the JSON) of :class:`AboveOnset`."""
 
 
-def scene_suffix(dimension: int = 2, friction: float = 0.0, restitution: float = 1.0) -> str:
-    """What a measurement's name adds for a scene other than the paper's (2D,
-    frictionless, elastic): ``_3d``, ``_mu<friction>``, ``_e<restitution>``, in this
-    order; empty for the paper's scene."""
-    return ((f"_{dimension:d}d" if dimension != 2 else "")
-            + (f"_mu{friction:g}" if friction != 0.0 else "")
-            + (f"_e{restitution:g}" if restitution != 1.0 else ""))
-
-
 def measurement_key(phi: float, eps: float, length: float, *, dimension: int = 2,
                     friction: float = 0.0, restitution: float = 1.0) -> str:
     """Name of a measurement in the results file: ``phi0.8_eps0.01_L20`` for the
-    paper's scene, with :func:`scene_suffix` for another (``phi0.6_eps0.05_L8_3d``,
-    ``phi0.8_eps0.01_L20_mu0.5``), so that measurements of different scenes at the same
-    point never overwrite each other."""
+    paper's scene, with :func:`~wetgran.scene.scene_suffix` for another
+    (``phi0.6_eps0.05_L8_3d``, ``phi0.8_eps0.01_L20_mu0.5``), so that measurements of
+    different scenes at the same point never overwrite each other; the scene is read
+    back by :meth:`wetgran.scene.Scene.of_key`."""
     return (f"phi{phi:g}_eps{eps:g}_L{length:g}"
             + scene_suffix(dimension, friction, restitution))
 
@@ -110,19 +104,6 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     return obj
-
-
-def eq6_or_nan(phi: float) -> float:
-    """``eq6_scaling(phi)``, NaN outside its domain ``0 < phi < phi_rcp``."""
-    try:
-        return float(eq6_scaling(phi))
-    except ValueError:
-        return math.nan
-
-
-def eq7_basis(phi: float, eps: float) -> float:
-    """``eps**(1/2) * eq6_scaling(phi)``; NaN outside ``0 < phi < phi_rcp``, ``eps > 0``."""
-    return math.sqrt(eps) * eq6_or_nan(phi) if eps > 0 else math.nan
 
 
 # ------------------------------------------------------------------ reading helpers
@@ -523,9 +504,15 @@ class Measurement:
         return self.flags + tuple(f for f in extra if f not in self.flags)
 
     @property
+    def scene(self) -> Scene:
+        """The scene its name carries (:meth:`wetgran.scene.Scene.of_key` of :attr:`key`)."""
+        return Scene.of_key(self.key)
+
+    @property
     def eq7_basis(self) -> float:
-        """``eps**(1/2) * eq6_scaling(phi)``; NaN outside ``0 < phi < 0.84``, ``eps > 0``."""
-        return eq7_basis(self.phi, self.eps)
+        """``eps**(1/2) * eq6_scaling(phi)`` with the ``phi_rcp`` of its :attr:`scene`;
+        NaN outside ``0 < phi < phi_rcp``, ``eps > 0``."""
+        return eq7_basis(self.phi, self.eps, self.scene.phi_rcp)
 
     @property
     def has_error(self) -> bool:
@@ -737,6 +724,10 @@ class PhaseDiagram:
         Eq. 7 prefactor, its error and the chi-square of the fit (NaN if absent).
     K : Mapping[float, tuple[float, float]]
         Eq. 6 prefactor ``(K, K_err)`` by ``eps``.
+    phi_rcp : float
+        The ``phi_rcp`` the fits were made with, the scene's
+        (:attr:`wetgran.scene.Scene.phi_rcp`).  Stored as ``phi_rcp`` when it is not
+        the paper's 0.84; a group without it was fitted with 0.84.
     """
 
     measurements: tuple[Measurement, ...] = ()
@@ -746,6 +737,7 @@ class PhaseDiagram:
     B_err: float = _NAN
     chi2: float = _NAN
     K: Mapping[float, tuple[float, float]] = field(default_factory=dict)
+    phi_rcp: float = PHI_RCP
 
     def __post_init__(self) -> None:
         if self.eq7 is not None:
@@ -772,6 +764,8 @@ class PhaseDiagram:
         if self.eq7 is not None or not all(math.isnan(v) for v in (self.B, self.B_err,
                                                                     self.chi2)):
             tree.update(eq7_B=self.B, eq7_B_err=self.B_err, eq7_chi2=self.chi2)
+        if self.phi_rcp != PHI_RCP:
+            tree["phi_rcp"] = self.phi_rcp
         return tree
 
     @classmethod
@@ -781,7 +775,7 @@ class PhaseDiagram:
         k = {float(g["eps"]): (_float(g, "K"), _float(g, "K_err"))
              for g in eq6.values() if isinstance(g, Mapping) and "eps" in g}
         return cls(B=_float(tree, "eq7_B"), B_err=_float(tree, "eq7_B_err"),
-                   chi2=_float(tree, "eq7_chi2"), K=k)
+                   chi2=_float(tree, "eq7_chi2"), K=k, phi_rcp=_float(tree, "phi_rcp", PHI_RCP))
 
 
 @dataclass(frozen=True)
