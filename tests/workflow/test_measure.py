@@ -16,10 +16,13 @@ import numpy as np
 import pytest
 
 from tiny_setup import TINY_CLI
+from wetgran.constants import PHI_RCP, PHI_RCP_3D
 from wetgran.measure import StatePoint, measure, sweep
 from wetgran.params import ModelParams
+from wetgran.reduce.scaling import fit_eq6, fit_eq7
 from wetgran.reduce.stress import von_mises_from_components
 from wetgran.results import load_measurements, measurement_key
+from wetgran.results.schema import PhaseDiagram
 from wetgran.storage import ResultsFile
 
 
@@ -180,6 +183,27 @@ def test_sweep_fits_phase_diagram(tmp_path: Path, tiny: dict[str, object]) -> No
     assert diagram.eq7.prefactor > 0
     with h5py.File(tmp_path / "s.h5", "r") as f:
         assert f["phase_diagram"].attrs["eq7_B"] == pytest.approx(diagram.eq7.prefactor)
+
+
+def test_a_sweep_of_spheres_fits_with_their_phi_rcp(spheres: tuple[Path, PhaseDiagram]) -> None:
+    """Eqs. 6 and 7 of a sweep of spheres take their 0.640, not the disks' 0.84, and
+    store it in ``/phase_diagram`` (a sweep of disks stores none: its layout stays)."""
+    path, diagram = spheres
+    ms = diagram.measurements
+    assert [m.key for m in ms] == [f"{p.key}_3d" for p in (m.point for m in ms)]
+    args = ([m.phi for m in ms], [m.eps for m in ms], [m.sigma_y for m in ms],
+            [m.sigma_y_err for m in ms])
+    assert diagram.phi_rcp == PHI_RCP_3D
+    assert diagram.eq7 is not None and diagram.eq7 == fit_eq7(*args, PHI_RCP_3D)
+    assert diagram.B != pytest.approx(fit_eq7(*args, PHI_RCP).prefactor, rel=0.05)
+    at = [i for i, m in enumerate(ms) if m.eps == 0.02]
+    assert diagram.eq6[0.02] == fit_eq6(*([a[i] for i in at] for a in (args[0], *args[2:])),
+                                        PHI_RCP_3D)
+    with h5py.File(path, "r") as f:
+        stored = dict(f["phase_diagram"].attrs)
+    assert stored["phi_rcp"] == PHI_RCP_3D and stored["eq7_B"] == diagram.B
+    assert PhaseDiagram.from_tree({"eq6": {}, **stored}).phi_rcp == PHI_RCP_3D
+    assert "phi_rcp" not in PhaseDiagram(phi_rcp=PHI_RCP).to_tree()
 
 
 def test_runs_on_a_dask_cluster(tmp_path: Path, tiny: dict[str, object]) -> None:

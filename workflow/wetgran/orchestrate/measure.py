@@ -247,6 +247,11 @@ def sweep(
 ) -> PhaseDiagram:
     """Measure every state point; fit Eqs. 6 and 7 when the points allow it.
 
+    The fits take the ``phi_rcp`` of the scene of ``model``
+    (:attr:`wetgran.scene.Scene.phi_rcp`: 0.84 for disks, 0.640 for spheres, whatever
+    the friction), recorded in ``/phase_diagram`` (as ``phi_rcp`` where it is not the
+    paper's 0.84).
+
     All runs of all points share one pool of ``jobs`` workers; every run is
     written to ``out`` when it finishes, so an interrupted sweep resumes.
     Every run is checked against the run guards ``guard`` (default bounds);
@@ -279,11 +284,13 @@ def measure(point: StatePoint, out: str | Path, **kwargs: Any) -> Measurement:
 
 
 def _phase_diagram(measurements: Sequence[Measurement]) -> PhaseDiagram:
-    """Eqs. 6 and 7 of :func:`wetgran.reduce.scaling.fit_phase_diagram` over ``measurements``."""
+    """Eqs. 6 and 7 of :func:`wetgran.reduce.scaling.fit_phase_diagram` over ``measurements``,
+    with the ``phi_rcp`` of their scene (one model, so one scene: that of their names)."""
     fits = fit_phase_diagram(
-        [ScalingPoint(m.point.key, m.point.phi, m.point.eps, m.yield_stress.sigma_y,
+        [ScalingPoint(m.key, m.point.phi, m.point.eps, m.yield_stress.sigma_y,
                       m.yield_stress.sigma_y_err, m.flags) for m in measurements],
         free_exponents=False)
     return PhaseDiagram(measurements=tuple(measurements),
                         eq6={eps: g.fit for eps, g in fits.eq6.items()},
-                        eq7=fits.eq7.fit if fits.eq7 is not None else None)
+                        eq7=fits.eq7.fit if fits.eq7 is not None else None,
+                        phi_rcp=fits.phi_rcp)
