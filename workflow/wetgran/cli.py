@@ -304,8 +304,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .phase_data import export_phase_diagram
+    from .scene import Scene
 
-    doc = export_phase_diagram(args.files, args.out, error_model=args.error_model)
+    scene = None if args.scene is None else Scene.of_name(args.scene)
+    doc = export_phase_diagram(args.files, args.out, error_model=args.error_model, scene=scene)
     for r in doc.get("replaced", []):
         print(f"wetgran export: note: {r['key']} of '{r['source']}' replaced by the one in "
               f"'{r['by']}'", file=sys.stderr)

@@ -215,6 +215,11 @@ def _export_parser(sub: Any) -> None:
                         "target point with this error model ('package': the one shipped "
                         "with wetgran); statistics and extrapolation stay as measured "
                         "(default: nothing is re-evaluated)")
+    p.add_argument("--scene", default=None, metavar="NAME",
+                   help="export the measurements of this scene alone: 2d (the paper's "
+                        "disks), or the end of their names after the box length, e.g. 3d, "
+                        "mu0.5, 3d_mu0.5_e0.9 (default: all, which must be of one scene: "
+                        "one document per scene)")
 
 
 CALIBRATION_RUNS = "wetgran-calibration.h5"

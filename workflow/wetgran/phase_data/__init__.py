@@ -23,8 +23,11 @@ in the same directory, fsync, rename):
 ``versions``
     The distinct sets of versions (LAMMPS, plugin, wetgran, ...) of the runs, each
     with its number of runs; ``points[i].runs[j].versions`` indexes this list.
-``phi_rcp``, ``units``
-    The random close packing of Eqs. 6--7 and the units of the numbers.
+``phi_rcp``, ``scene``, ``units``
+    The random close packing of Eqs. 6--7 of the document's scene (the scene's
+    :attr:`~wetgran.scene.Scene.phi_rcp`: 0.84 for disks, 0.640 for spheres), the scene
+    (``dimension``, ``friction``, ``restitution``; that of the points' names, one per
+    document: measurements of several scenes are refused) and the units of the numbers.
 ``banding_detector``
     The shear-banding detector the points were judged with
     (:func:`wetgran.analyse.banding_calibration.detector_record`): its ``statistic``,

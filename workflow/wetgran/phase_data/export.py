@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..analyse.banding_calibration import detector_record
-from ..constants import PHI_RCP
 from ..flags import SHEAR_BANDING as FLAG_SHEAR_BANDING
 from ..results.schema import CURVES, Measurement
+from ..scene import Scene, one_scene
 from ..storage import MEASUREMENTS, ResultsFile, ResultsFileError
 from ..versions import versions as current_versions
 from .commands import measure_command, target_command, target_fields
@@ -213,8 +213,8 @@ def _is_phase_json(path: Path) -> bool:
 
 
 def build_document(sources: Iterable[str | os.PathLike[str]], *,
-                   error_model: ErrorModel | str | os.PathLike[str] | None = None
-                   ) -> dict[str, Any]:
+                   error_model: ErrorModel | str | os.PathLike[str] | None = None,
+                   scene: Scene | None = None) -> dict[str, Any]:
     """The phase-diagram document of results files and exported documents (module docstring).
 
     Parameters
@@ -231,15 +231,23 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         model, finite-size and protocol terms replace those of every target point
         (:func:`resplit`): a :class:`wetgran.target.ErrorModel`, a path, or
         :data:`PACKAGE_ERROR_MODEL` (``"package"``) for the one shipped in the package.
+    scene
+        ``None`` (default): every measurement of the sources, which must be of one
+        scene.  Otherwise the measurements of this scene alone (the others are left
+        out): how a results file that holds several scenes is exported, one document
+        per scene.
 
     Raises
     ------
     ResultsFileError
         If a file is missing, foreign, or a measurement lacks a required entry.
     ValueError
-        If no file holds a measurement, two results files (or two JSON documents) hold
-        the same state point, or a target point cannot be re-planned with
-        ``error_model``.
+        If no file holds a measurement (of ``scene``), two results files (or two JSON
+        documents) hold the same state point, the measurements are of more than one
+        scene and ``scene`` is None (one document holds the map of one scene, with its
+        ``phi_rcp``; fitting each scene apart would make ``phi_rcp`` and ``fits``
+        mappings by scene, another layout for every reader: :func:`wetgran.scene.one_scene`),
+        or a target point cannot be re-planned with ``error_model``.
     """
     paths = [Path(s) for s in sources]
     if not paths:
@@ -338,7 +346,17 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
     if not points:
         raise ValueError(f"no measurements in {', '.join(str(p) for p in paths)}: a sweep "
                          "writes them when all of its runs are finished")
+    if scene is not None:
+        found = sorted({Scene.of_key(k).name for k in points})
+        points = {k: p for k, p in points.items() if Scene.of_key(k) == scene}
+        replaced = [r for r in replaced if Scene.of_key(r["key"]) == scene]
+        if not points:
+            raise ValueError(f"no measurements of scene {scene.name} in "
+                             f"{', '.join(str(p) for p in paths)}: its scenes are "
+                             f"{', '.join(found)}; give one of them with --scene")
     ordered = sorted(points.values(), key=lambda p: (p["phi"], p["eps"], p["length"], p["key"]))
+    scene = one_scene((str(p["key"]) for p in ordered), "the export",
+                      "export one scene per document with --scene NAME")
     doc = {
         "format": FORMAT, "format_version": FORMAT_VERSION,
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -346,30 +364,31 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         "sources": described,
         "versions": [{"versions": v, "n_runs": n}
                      for v, n in zip(version_sets, version_counts, strict=True)],
-        "phi_rcp": PHI_RCP, "units": UNITS, "banding_detector": detector_record(),
+        "phi_rcp": scene.phi_rcp, "scene": scene.to_json(), "units": UNITS,
+        "banding_detector": detector_record(),
     }
     if documents:
         doc["replaced"] = replaced
     if error_model is not None:
         ordered, doc["error_model"] = resplit_points(ordered, error_model)
-    doc.update(points=ordered, fits=scaling_fits(ordered))
+    doc.update(points=ordered, fits=scaling_fits(ordered, scene.phi_rcp))
     return clean(doc)
 
 
 def export_phase_diagram(sources: Iterable[str | os.PathLike[str]],
                          out: str | os.PathLike[str], *,
-                         error_model: ErrorModel | str | os.PathLike[str] | None = None
-                         ) -> dict[str, Any]:
+                         error_model: ErrorModel | str | os.PathLike[str] | None = None,
+                         scene: Scene | None = None) -> dict[str, Any]:
     """Export the measurements of ``sources`` to the JSON file ``out`` (atomically).
 
-    ``sources`` and ``error_model`` as for :func:`build_document`.
+    ``sources``, ``error_model`` and ``scene`` as for :func:`build_document`.
 
     Returns
     -------
     dict
         The document written.
     """
-    doc = build_document(sources, error_model=error_model)
+    doc = build_document(sources, error_model=error_model, scene=scene)
     target = Path(out)
     if not target.parent.is_dir():
         raise ResultsFileError(f"cannot write '{target}': directory '{target.parent}' does not "

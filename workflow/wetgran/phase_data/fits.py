@@ -52,7 +52,7 @@ def _fits_json(fits: Mapping[float, GroupFit]) -> dict[str, Any]:
 
 
 def scaling_fits(points: Sequence[Mapping[str, Any]],
-                 phi_rcp: float = PHI_RCP) -> dict[str, Any]:
+                 phi_rcp: float | None = None) -> dict[str, Any]:
     """Eq. 6 per ``eps``, Eq. 7 (``B``), ``eps`` exponents per ``phi`` and the free fits.
 
     The fits are those of :func:`wetgran.reduce.scaling.fit_phase_diagram`, over the
@@ -62,9 +62,10 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
     ----------
     points
         Mappings with ``key, phi, eps, sigma_y, sigma_y_err`` and ``flags`` (NaN or
-        None: no number).
+        None: no number), of one scene (that of their ``key``).
     phi_rcp
-        Random close packing of Eqs. 6 and 7 (also the start of the free fit).
+        Random close packing of Eqs. 6 and 7 (also the start of the free fit); default
+        that of the points' scene (:attr:`wetgran.scene.Scene.phi_rcp`).
 
     Returns
     -------
@@ -75,6 +76,11 @@ def scaling_fits(points: Sequence[Mapping[str, Any]],
         "errors_scaled", "error_scale", "chi2", "dof", "reduced_chi2", "p_value",
         "correlation", "points"}``; a fit that is not possible is null, with its
         reason in ``not_fitted``.
+
+    Raises
+    ------
+    ValueError
+        If the points are of more than one scene.
     """
     fits = fit_phase_diagram([_point(p) for p in points], phi_rcp)
 

@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 
 from ..analyse.banding import Banding
+from ..constants import PHI_RCP
 from ..results.schema import AboveOnset, Measurement, PhaseDiagram, RunInfo
+from ..scene import PAPER_SCENE, Scene, one_scene
 from ..storage import ResultsFileError
 from .common import FORMAT, FORMAT_VERSION, number
 
@@ -47,6 +49,10 @@ class PhaseJSON:
     phase_diagram : wetgran.results.schema.PhaseDiagram or None
         Eq. 7 ``B`` and Eq. 6 ``K`` of ``fits`` (None if Eq. 7 was not fitted).
     runs : list[wetgran.results.schema.RunInfo]
+    scene : wetgran.scene.Scene or None
+        The scene of its points (that of their names; the document's ``scene`` must
+        agree where it has one); None if they are of several (a document exported
+        before the export refused that: it loads, but the report refuses it).
     """
 
     path: Path
@@ -54,6 +60,7 @@ class PhaseJSON:
     measurements: list[Measurement]
     phase_diagram: PhaseDiagram | None
     runs: list[RunInfo]
+    scene: Scene | None = PAPER_SCENE
 
 
 def tree_of(entry: Mapping[str, Any]) -> dict[str, Any]:
@@ -148,11 +155,17 @@ def read_document(source: Path) -> dict[str, Any]:
 def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
     """Read a document written by :func:`export_phase_diagram`.
 
+    Its scene is that of its points' names (:meth:`wetgran.scene.Scene.of_key`); a
+    document exported before the ``scene`` entry existed is read the same way, so one
+    of the paper's points is of the paper's scene (2D, frictionless, elastic), and a
+    document without ``phi_rcp`` was fitted with 0.84.
+
     Raises
     ------
     ResultsFileError
         If the file is missing, not JSON, not a wetgran phase-diagram document, of a
-        newer format version, or a point lacks a required entry.
+        newer format version, a point lacks a required entry, or the document's
+        ``scene`` is not that of its points.
     """
     source = Path(path)
     doc = read_document(source)
@@ -172,6 +185,15 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
                     if isinstance(r.get("versions"), int) and r["versions"] < len(sets) else {},
                     str(r.get("finished_utc", "")), int(r.get("ranks", 1)))
             for p in points for r in p.get("runs", [])]
+    try:
+        scene: Scene | None = one_scene((m.key for m in measurements), "", "")
+    except ValueError:  # exported before a document was kept to one scene
+        scene = None
+    stored = doc.get("scene")
+    if isinstance(stored, Mapping) and scene is not None and Scene.from_json(stored) != scene:
+        raise ResultsFileError(f"phase-diagram file '{source}' records the scene "
+                               f"{Scene.from_json(stored).label}, but its points are of "
+                               f"{scene.label}: rerun 'wetgran export'")
     fits = doc.get("fits") or {}
     pd = None
     eq7 = fits.get("eq7")
@@ -180,6 +202,6 @@ def load_phase_json(path: str | os.PathLike[str]) -> PhaseJSON:
              for e, f in (fits.get("eq6") or {}).items()}
         pd = PhaseDiagram(B=number(eq7["params"]["prefactor"]),
                           B_err=number(eq7["errors"]["prefactor"]), chi2=number(eq7.get("chi2")),
-                          K=k)
+                          K=k, phi_rcp=float(doc.get("phi_rcp", PHI_RCP)))
     ms = sorted(measurements, key=lambda m: (m.phi, m.eps, m.length, m.key))
-    return PhaseJSON(source, doc, ms, pd, runs)
+    return PhaseJSON(source, doc, ms, pd, runs, scene)
