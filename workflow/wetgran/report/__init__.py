@@ -80,6 +80,7 @@ from ..results.schema import (
     PhaseDiagram,
     RunInfo,
 )
+from ..scene import one_scene
 from ..storage import ResultsFile
 from .common import Prefactor, eq7_prediction, format_pm, scaling
 from .figures import (
@@ -191,9 +192,14 @@ def make_report(path: str | Path, outdir: str | Path,
         If the file is missing, not a wetgran results file, or a measurement lacks a
         required entry.
     ValueError
-        If the file has no measurements.
+        If the file has no measurements, or measurements of more than one scene
+        (:func:`wetgran.scene.one_scene`: a report is of one scene, with its
+        ``phi_rcp``).
     """
     source, ms, pd, runs = _read_source(path)
+    one_scene((m.key for m in ms), f"'{path}'",
+              "export each scene to a document of its own ('wetgran export FILE --scene "
+              "NAME --out NAME.json') and report that")
     sc = scaling(ms, pd)
     # per-run velocity profiles live in the HDF5 file only (the JSON export has no runs)
     rf = None if Path(path).suffix.lower() == ".json" else ResultsFile(path)
@@ -222,7 +228,7 @@ def make_report(path: str | Path, outdir: str | Path,
     if len(ms) >= 2:
         figures.append(plot_collapse(ms, sc, out / "fig5_collapse.png"))
     if _spans_phase_plane(ms):
-        figures.append(plot_phase_map(ms, out / "fig_phase_diagram.png"))
+        figures.append(plot_phase_map(ms, out / "fig_phase_diagram.png", sc.scene.phi_rcp))
     if profiles is not None:
         rp = ResultsFile(profiles)
         for m in load_measurements(profiles):
@@ -232,5 +238,5 @@ def make_report(path: str | Path, outdir: str | Path,
                     m, per_rate, out / f"fig_rate_profiles_{_slug(m.key)}.png"))
     markdown = out / "report.md"
     markdown.write_text(markdown_text(source, ms, pd, sc, runs, figures, out)
-                        + free_exponent_section(ms), encoding="utf-8")
+                        + free_exponent_section(ms, sc.scene), encoding="utf-8")
     return ReportResult(figures, markdown)

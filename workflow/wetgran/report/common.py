@@ -11,9 +11,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..constants import PAPER_B, PAPER_B_ERR
-from ..reduce.scaling import ScalingFit, ScalingPoint, fit_phase_diagram
-from ..results.schema import Measurement, PhaseDiagram, eq6_or_nan, eq7_basis
+from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
+from ..reduce.scaling import ScalingFit, ScalingPoint, eq6_or_nan, eq7_basis, fit_phase_diagram
+from ..results.schema import Measurement, PhaseDiagram
+from ..scene import PAPER_SCENE, Scene
 
 __all__ = [
     "FITTED",
@@ -82,8 +83,8 @@ def is_flagged(m: Measurement) -> bool:
 
 
 def eq7_prediction(phi: float, eps: float, B: float = PAPER_B,
-                   B_err: float = PAPER_B_ERR) -> tuple[float, float]:
-    """Yield stress predicted by Eq. 7, ``B eps**(1/2) (phi/(0.84 - phi))**(2/3) phi**2``.
+                   B_err: float = PAPER_B_ERR, phi_rcp: float = PHI_RCP) -> tuple[float, float]:
+    """Yield stress predicted by Eq. 7, ``B eps**(1/2) (phi/(phi_rcp - phi))**(2/3) phi**2``.
 
     Parameters
     ----------
@@ -91,14 +92,16 @@ def eq7_prediction(phi: float, eps: float, B: float = PAPER_B,
         Packing fraction and capillary bridge energy.
     B, B_err : float, optional
         Prefactor and its error (default the paper's ``9.1 +- 1.1``).
+    phi_rcp : float, optional
+        Random close packing of the scene (default the paper's 0.84).
 
     Returns
     -------
     prediction, error : float
-        The error is that of ``B`` alone; both are NaN unless ``0 < phi < 0.84`` and
+        The error is that of ``B`` alone; both are NaN unless ``0 < phi < phi_rcp`` and
         ``eps > 0``.
     """
-    basis = eq7_basis(phi, eps)
+    basis = eq7_basis(phi, eps, phi_rcp)
     return B * basis, B_err * basis
 
 
@@ -172,6 +175,7 @@ class Scaling:
     exponent: dict[float, Prefactor]  # sigma_y = C eps^a by phi (>= 3 eps)
     B: Prefactor | None  # used in Fig. 5 (phase diagram, else fitted)
     B_refit: Prefactor | None  # always fitted here
+    scene: Scene = PAPER_SCENE  # of the measurements; its phi_rcp is that of the fits
 
 
 def scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> Scaling:
@@ -180,20 +184,29 @@ def scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> Scaling:
     Parameters
     ----------
     ms : sequence of Measurement
-        The measurements of the report.
+        The measurements of the report, of one scene (that of their names).
     pd : PhaseDiagram or None
         The stored phase-diagram fit (``/phase_diagram`` or the JSON export), if any;
-        its ``K`` and ``B`` take precedence over those fitted here.
+        its ``K`` and ``B`` take precedence over those fitted here if it was fitted
+        with the ``phi_rcp`` of the measurements' scene (a group fitted with another,
+        e.g. the 0.84 of disks for spheres before the scene's was used, is not taken).
 
     Returns
     -------
     Scaling
+
+    Raises
+    ------
+    ValueError
+        If the measurements are of more than one scene.
     """
     by_eps = {e: g for e, g in group_by(ms, "eps").items() if len({m.phi for m in g}) >= 2}
     by_phi = {p: g for p, g in group_by(ms, "phi").items()
               if len({m.eps for m in g if m.eps > 0}) >= 2}
     fits = fit_phase_diagram([ScalingPoint(m.key, m.phi, m.eps, m.sigma_y, m.sigma_y_err,
                                            m.flags) for m in ms], free_exponents=False)
+    if pd is not None and pd.phi_rcp != fits.phi_rcp:
+        pd = None
     K: dict[float, Prefactor] = {}
     for eps in group_by(ms, "eps"):
         stored = pd.K_for(eps) if pd is not None else None
@@ -203,7 +216,7 @@ def scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> Scaling:
             K[eps] = _prefactor(fits.eq6[eps].fit)
     C: dict[float, Prefactor] = {}
     for phi, g in fits.eq7_at_phi.items():
-        f = eq6_or_nan(phi)
+        f = eq6_or_nan(phi, fits.phi_rcp)
         C[phi] = Prefactor(g.fit.prefactor * f, g.fit.prefactor_err * f, FITTED, g.fit.chi2,
                            g.fit.dof)
     exponent = {phi: Prefactor(g.fit.params["exponent"], g.fit.param_errors["exponent"],
@@ -213,4 +226,4 @@ def scaling(ms: Sequence[Measurement], pd: PhaseDiagram | None) -> Scaling:
     B = refit
     if pd is not None and math.isfinite(pd.B):
         B = Prefactor(pd.B, pd.B_err, FROM_FILE, pd.chi2)
-    return Scaling(by_eps, by_phi, K, C, exponent, B, refit)
+    return Scaling(by_eps, by_phi, K, C, exponent, B, refit, fits.scene)

@@ -24,9 +24,9 @@ from ..analyse.balance import BALANCE_TOLERANCE
 from ..analyse.banding import FRAME_COUNT, FRAME_STRAIN, FRAME_VX, band_width, mean_profile
 from ..constants import PAPER_B, PAPER_B_ERR, PHI_RCP
 from ..flags import SHEAR_BANDING
-from ..reduce.scaling import eq6_scaling
+from ..reduce.scaling import eq6_or_nan, eq6_scaling
 from ..reduce.stress import COMPONENTS, YieldStress, yield_stress
-from ..results.schema import ComponentFit, FloatArray, Measurement, eq6_or_nan
+from ..results.schema import ComponentFit, FloatArray, Measurement
 from ..storage import ResultsFile
 from .common import Scaling, format_pm, group_by, is_flagged
 
@@ -466,30 +466,34 @@ def plot_sigma_phi(sc: Scaling, path: Path) -> Path:
     """``sigma_y(phi)`` per ``eps`` with the Eq. 6 fits (paper, Fig. 3 with inset)."""
     fig, (ax, ax_r) = _figure(2)
     ms = [m for g in sc.by_eps.values() for m in g]
+    rcp = sc.scene.phi_rcp
+
+    def eq6(m: Measurement) -> float:
+        return eq6_or_nan(m.phi, rcp)
+
     _scatter_groups(ax, sc.by_eps, "phi", lambda m: m.sigma_y, lambda m: m.sigma_y_err,
                     lambda e: f"ε = {e:g}")
-    finite = {e: [m for m in g if math.isfinite(eq6_or_nan(m.phi))] for e, g in sc.by_eps.items()}
-    _scatter_groups(ax_r, finite, "phi", lambda m: m.sigma_y / eq6_or_nan(m.phi),
-                    lambda m: m.sigma_y_err / eq6_or_nan(m.phi), lambda e: f"ε = {e:g}")
+    finite = {e: [m for m in g if math.isfinite(eq6(m))] for e, g in sc.by_eps.items()}
+    _scatter_groups(ax_r, finite, "phi", lambda m: m.sigma_y / eq6(m),
+                    lambda m: m.sigma_y_err / eq6(m), lambda e: f"ε = {e:g}")
     shown = [e for e, g in sc.by_eps.items() if any(math.isfinite(m.sigma_y) for m in g)]
     _above_onset(ax, sc.by_eps, "phi", lambda m: 1.0, lambda e: f"ε = {e:g}", shown)
-    _above_onset(ax_r, finite, "phi", lambda m: 1.0 / eq6_or_nan(m.phi),
-                 lambda e: f"ε = {e:g}", shown)
-    phis = [m.phi for m in ms if math.isfinite(eq6_or_nan(m.phi))]
+    _above_onset(ax_r, finite, "phi", lambda m: 1.0 / eq6(m), lambda e: f"ε = {e:g}", shown)
+    phis = [m.phi for m in ms if math.isfinite(eq6(m))]
     if phis:
-        lo, hi = max(0.01, min(phis) - 0.03), max(phis) + 0.6 * (PHI_RCP - max(phis))
+        lo, hi = max(0.01, min(phis) - 0.03), max(phis) + 0.6 * (rcp - max(phis))
         grid = np.linspace(lo, hi, 200)
         for i, eps in enumerate(sc.by_eps):
             k = sc.K.get(eps)
             if k is None:
                 continue
             _, color = _style(i)
-            ax.plot(grid, k.value * np.asarray(eq6_scaling(grid)), "-", color=color, lw=1.2,
+            ax.plot(grid, k.value * np.asarray(eq6_scaling(grid, rcp)), "-", color=color, lw=1.2,
                     label=f"Eq. 6, K = {format_pm(k.value, k.error)}")
             ax_r.axhline(k.value, color=color, lw=1.0)
             if math.isfinite(k.error):
                 ax_r.axhspan(k.value - k.error, k.value + k.error, color=color, alpha=0.12, lw=0)
-    ax.axvline(PHI_RCP, color="0.5", ls=":", lw=1.0, label=f"φ_rcp = {PHI_RCP:g}")
+    ax.axvline(rcp, color="0.5", ls=":", lw=1.0, label=f"φ_rcp = {rcp:g}")
     ax.set_xlabel("packing fraction φ")
     ax.set_ylabel(rf"yield stress $\sigma_y$ {STRESS_UNIT}")
     ax.legend(fontsize="small")
@@ -651,7 +655,7 @@ def _draw_regions(ax: Axes, points: Sequence[Measurement]) -> None:
                   rasterized=True)
 
 
-def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
+def plot_phase_map(ms: Sequence[Measurement], path: Path, phi_rcp: float = PHI_RCP) -> Path:
     """The jamming phase diagram: its regions and ``sigma_y`` over the ``(phi, eps)`` plane.
 
     The plane is shaded by three regions (:data:`REGIONS`, :func:`point_region`): a
@@ -663,13 +667,14 @@ def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
     plane (no extrapolation beyond their hull; shear-banded points are left out) and
     drawn as filled contours with a logarithmic colour scale (values in the JSON
     export and the report table); every measured point is marked, those without a
-    number or with flags distinctly, and ``phi_rcp`` is drawn as a vertical line.
+    number or with flags distinctly, and ``phi_rcp`` (that of their scene, default the
+    paper's 0.84) is drawn as a vertical line.
     """
     fig, (ax,) = _figure(1, width=6.4, height=5.8)
     points = [m for m in ms if m.eps > 0]
     phis = [m.phi for m in points]
     epss = [m.eps for m in points]
-    ax.set_xlim(min(phis) - 0.02, max(max(phis), PHI_RCP) + 0.02)
+    ax.set_xlim(min(phis) - 0.02, max(max(phis), phi_rcp) + 0.02)
     ax.set_yscale("log")
     ax.set_ylim(min(epss) / 1.3, max(epss) * 1.3)
     _draw_regions(ax, points)
@@ -706,7 +711,7 @@ def plot_phase_map(ms: Sequence[Measurement], path: Path) -> Path:
             ax.annotate(_onset_text(m), (m.phi, m.eps), xytext=(0, 8),
                         textcoords="offset points", ha="center", va="bottom",
                         rotation=90, fontsize=6, color="indigo", gid=ONSET_GID)
-    ax.axvline(PHI_RCP, color="0.3", ls=":", lw=1.2, label=f"φ_rcp = {PHI_RCP:g} (jamming)")
+    ax.axvline(phi_rcp, color="0.3", ls=":", lw=1.2, label=f"φ_rcp = {phi_rcp:g} (jamming)")
     ax.set_xlabel("packing fraction φ")
     ax.set_ylabel(r"capillary bridge energy $\varepsilon$ [$F_c\,D$]")
     handles, labels = ax.get_legend_handles_labels()

@@ -18,6 +18,7 @@ from ..flags import SHEAR_BANDING
 from ..phase_data import scaling_fits
 from ..reduce.stress import COMPONENTS
 from ..results.schema import Measurement, PhaseDiagram, RunInfo
+from ..scene import PAPER_SCENE, Scene
 from .common import Prefactor, Scaling, eq7_prediction, format_pm, is_flagged
 
 __all__ = ["free_exponent_section", "markdown_text"]
@@ -55,7 +56,7 @@ def _measurement_rows(ms: Sequence[Measurement]) -> list[list[str]]:
 def _eq7_rows(ms: Sequence[Measurement]) -> list[list[str]]:
     rows = []
     for m in ms:
-        pred, pred_err = eq7_prediction(m.phi, m.eps)
+        pred, pred_err = eq7_prediction(m.phi, m.eps, phi_rcp=m.scene.phi_rcp)
         delta = m.sigma_y - pred
         z_meas = delta / m.sigma_y_err if m.has_error else math.nan
         z_total = delta / math.hypot(m.sigma_y_err if m.has_error else 0.0, pred_err)
@@ -137,9 +138,9 @@ def _energy_lines(ms: Sequence[Measurement]) -> list[str]:
     return lines
 
 
-def _prefactor_text(p: Prefactor | None) -> str:
+def _prefactor_text(p: Prefactor | None, phi_rcp: float) -> str:
     if p is None:
-        return (f"n/a (no measurement with 0 < φ < {PHI_RCP:g}, ε > 0 and a positive σ_y "
+        return (f"n/a (no measurement with 0 < φ < {phi_rcp:g}, ε > 0 and a positive σ_y "
                 "error)")
     return f"{format_pm(p.value, p.error)} ({p.source}; {p.chi2_text()})"
 
@@ -189,7 +190,8 @@ def _notes(ms: Sequence[Measurement], runs: Sequence[RunInfo]) -> list[str]:
                 notes.append(f"{m.key}: {comp} fit curve not drawn ({fit.problem}).")
         if not math.isfinite(m.eq7_basis):
             notes.append(f"{m.key}: outside the domain of Eqs. 6/7 (needs 0 < φ < "
-                         f"{PHI_RCP:g} and ε > 0); left out of the scaling fits and Fig. 5.")
+                         f"{m.scene.phi_rcp:g} and ε > 0); left out of the scaling fits and "
+                         "Fig. 5.")
         elif not m.has_error:
             notes.append(f"{m.key}: σ_y has no positive error; left out of the scaling fits.")
         missing = [r for r in m.run_ids if r not in stored]
@@ -229,17 +231,22 @@ def markdown_text(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | No
     str
         The text, ending with a newline.
     """
+    rcp = sc.scene.phi_rcp
     lines = [f"# wetgran report: {source.name}", "",
              f"Source: `{source}` — {len(ms)} measurement(s), {len(runs)} run(s). "
-             "Stresses in F_c/D, shear rates in τ⁻¹.", "",
-             "## Measurements", ""]
+             "Stresses in F_c/D, shear rates in τ⁻¹.", ""]
+    if sc.scene != PAPER_SCENE:
+        lines += [f"Scene: {sc.scene.label} (the paper's: dimension 2, friction 0, "
+                  f"restitution 1); Eqs. 6 and 7 with φ_rcp = {rcp:g}. The paper's B and "
+                  "exponents are those of its frictionless disks.", ""]
+    lines += ["## Measurements", ""]
     lines += _table(["key", "φ", "ε", "L", "seeds", "σ_y", "σ₁", "σ₂", "S_xx(0)", "S_yy(0)",
                      "S_xy(0)", "model (xx / yy / xy)", "flags"], _measurement_rows(ms))
     lines += ["", "σ_y: von Mises yield stress (Eq. 2) of the offsets; σ₁ ≥ σ₂: principal "
               "stresses (Eq. 1); S(0): offsets extrapolated to γ̇ → 0 with the model given.",
               "", "## Shear banding", "", *_banding_lines(ms),
               "", "## Comparison with Eq. 7", "",
-              f"Eq. 7: σ_y ≃ B ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ² with φ_rcp = {PHI_RCP:g} and the "
+              f"Eq. 7: σ_y ≃ B ε^(1/2) (φ/(φ_rcp − φ))^(2/3) φ² with φ_rcp = {rcp:g} and the "
               f"paper's B = {format_pm(PAPER_B, PAPER_B_ERR)}. Δ = σ_y − prediction; "
               "Δ/err(σ_y) uses the measurement's standard error alone, Δ/err(total) = "
               "Δ/√(err(σ_y)² + err(prediction)²) also the paper's uncertainty of B; "
@@ -248,20 +255,25 @@ def markdown_text(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | No
                      "σ_y / Eq. 7", "Δ/err(σ_y)", "Δ/err(total)", "B_meas"], _eq7_rows(ms))
     lines += [""]
     b = sc.B
-    lines.append(f"- B used in Fig. 5: {_prefactor_text(b)}")
+    lines.append(f"- B used in Fig. 5: {_prefactor_text(b, rcp)}")
     if b is not None:
         z = (b.value - PAPER_B) / math.hypot(b.error if math.isfinite(b.error) else 0.0,
                                              PAPER_B_ERR)
         lines.append(f"- deviation from the paper: (B − {PAPER_B:g})/√(err(B)² + "
                      f"{PAPER_B_ERR:g}²) = {_num(z, '+.2f')}")
     if pd is not None and sc.B_refit is not None:
-        lines.append(f"- B refitted here from the measurements: {_prefactor_text(sc.B_refit)}")
+        lines.append(f"- B refitted here from the measurements: "
+                     f"{_prefactor_text(sc.B_refit, rcp)}")
     lines += ["", "## Energy balance", ""]
     lines += _energy_lines(ms)
     lines += ["", "## Phase diagram", ""]
     if pd is None:
         lines.append("No `/phase_diagram` group in the file (written by 'wetgran sweep'); the "
                      "prefactors below are fitted here with wetgran.fitting.")
+    elif pd.phi_rcp != rcp:
+        lines.append(f"The `/phase_diagram` group was fitted with φ_rcp = {pd.phi_rcp:g}, not "
+                     f"this scene's {rcp:g}: it is not used; the prefactors below are fitted "
+                     "here.")
     else:
         lines.append(f"From `/phase_diagram`: Eq. 7 B = {format_pm(pd.B, pd.B_err)}, "
                      f"χ² = {_num(pd.chi2, '.2f')}.")
@@ -295,11 +307,12 @@ def markdown_text(source: Path, ms: Sequence[Measurement], pd: PhaseDiagram | No
     return "\n".join(lines) + "\n"
 
 
-def free_exponent_section(ms: Sequence[Measurement]) -> str:
-    """Markdown: B of Eq. 7 and the fits of Eq. 7 with free exponents (and free phi_rcp)."""
+def free_exponent_section(ms: Sequence[Measurement], scene: Scene = PAPER_SCENE) -> str:
+    """Markdown: B of Eq. 7 and the fits of Eq. 7 with free exponents (and free phi_rcp),
+    with the ``phi_rcp`` of ``scene``, the scene of ``ms``."""
     fits = scaling_fits([{"key": m.key, "phi": m.phi, "eps": m.eps, "sigma_y": m.sigma_y,
                           "sigma_y_err": m.sigma_y_err, "flags": list(m.all_flags)}
-                         for m in ms])
+                         for m in ms], scene.phi_rcp)
     lines = ["", "## Eq. 7 with free exponents", "",
              "σ_y = B ε^a (φ/(φ_rcp − φ))^b φ², one weighted nonlinear fit over all points "
              "with a yield stress (flagged ones included, shear-banded ones left out); "
@@ -325,7 +338,7 @@ def free_exponent_section(ms: Sequence[Measurement]) -> str:
             return _num((params[p] - ref) / errs[p], "+.2f") if p in params else "—"
 
         rows.append([label, cell("prefactor"), cell("eps_exponent"), cell("phi_exponent"),
-                     cell("phi_rcp") if "phi_rcp" in params else f"{PHI_RCP:g} (fixed)",
+                     cell("phi_rcp") if "phi_rcp" in params else f"{scene.phi_rcp:g} (fixed)",
                      f"{_num(fit['chi2'], '.2f')} / {fit['dof']}", _num(fit["error_scale"], ".2f"),
                      z("eps_exponent", 0.5), z("phi_exponent", 2.0 / 3.0),
                      f"{len(fit['points'])} points"])
