@@ -36,14 +36,13 @@ def spheres_doc(spheres: tuple[Path, PhaseDiagram],
 
 def test_the_papers_document_is_exported_as_published() -> None:
     """Re-exported as it was made (with the package's error model), the published
-    document comes back to the last bit: every point, number and fit; only the time,
-    the sources and the new ``scene`` record differ."""
+    document comes back to the last bit: every point, number, fit and its scene; only
+    the time and the sources differ."""
     published = json.loads(PUBLISHED.read_text())
     doc = build_document([PUBLISHED], error_model="package")
-    assert doc["scene"] == PAPER and doc["phi_rcp"] == PHI_RCP == 0.84
-    assert "scene" not in published
+    assert doc["scene"] == published["scene"] == PAPER and doc["phi_rcp"] == PHI_RCP == 0.84
     for d in (doc, published):
-        for name in ("created_utc", "sources", "scene"):
+        for name in ("created_utc", "sources"):
             d.pop(name, None)
     assert json.dumps(doc, sort_keys=True) == json.dumps(published, sort_keys=True)
 
@@ -111,10 +110,14 @@ def test_an_export_of_a_scene_it_does_not_hold_is_refused(name: str, message: st
     assert re.search(message, lines[0])
 
 
-def test_a_document_without_a_scene_is_of_the_papers() -> None:
-    """A document exported before ``scene`` existed (the published one) loads as the
-    paper's disks, its fits at 0.84."""
-    loaded = load_phase_json(PUBLISHED)
+def test_a_document_without_a_scene_is_of_the_papers(tmp_path: Path) -> None:
+    """A document exported before ``scene`` existed (the published one without it)
+    loads as the paper's disks, its fits at 0.84."""
+    old = json.loads(PUBLISHED.read_text())
+    del old["scene"]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    loaded = load_phase_json(path)
     assert "scene" not in loaded.document and loaded.scene == PAPER_SCENE
     assert loaded.phase_diagram is not None and loaded.phase_diagram.phi_rcp == PHI_RCP
 
