@@ -389,3 +389,19 @@ def test_time_step_per_rate_through_lammps(tmp_path: Path) -> None:
     assert [integ.dt_at(rs.rate) for rs in run.series] == pytest.approx([1e-3, 1e-3, 4e-4])
     summary = LadderAnalysis(run).run()
     assert abs(summary.balance[-1].ratio - 1.0) < 0.05
+
+
+@pytest.mark.parametrize(("dimension", "flagged"), [(2, True), (3, False)])
+def test_the_low_phi_flag_is_the_papers_bound_for_disks(dimension: int, flagged: bool,
+                                                        tmp_path: Path) -> None:
+    """phi 0.5 is below the paper's 0.54 for disks; spheres have no such bound."""
+    import warnings
+
+    from tiny_setup import TINY_INTEGRATION, TINY_LADDER, TINY_MODEL
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = measure(StatePoint(0.5, 0.05, 5.0), tmp_path / "low.h5", seeds=(1,),
+                    ladder=TINY_LADDER, model=replace(TINY_MODEL, dimension=dimension),
+                    integration=TINY_INTEGRATION, n_boot=20)
+    assert ("low_phi" in m.flags) is flagged

@@ -70,7 +70,9 @@ TURNOVER = "turnover"
 monotonically and significantly over the slowest rates of a point that does not band
 (:func:`wetgran.reduce.stress.turnover`) and whose fit of it has no plateau."""
 LOW_PHI = "low_phi"
-"""The packing fraction is below :data:`wetgran.constants.PHI_SHEAR_BANDS`."""
+"""The packing fraction of disks (dimension 2) is below
+:data:`wetgran.constants.PHI_SHEAR_BANDS`, the paper's bound; spheres have no such
+bound, and their bands are found by the banding test alone."""
 NOT_STATIONARY = "not_stationary"
 """Kind of :func:`not_stationary`."""
 BANDING_UNDECIDED = "banding_undecided"

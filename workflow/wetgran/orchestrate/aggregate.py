@@ -213,7 +213,7 @@ def _aggregate_stable(point: StatePoint, runs: Sequence[RunParams],
         ys = YieldStress(nan, nan, nan, nan, nan, nan)
         principal_3d = {k: nan for k in principal_3d}
 
-    if point.phi < PHI_SHEAR_BANDS:
+    if runs[0].model.dimension == 2 and point.phi < PHI_SHEAR_BANDS:  # the paper's disks
         flags.append(LOW_PHI)
     for s in stored:
         drift = np.asarray(s["summary"].get("drift", np.zeros(rates.size)))

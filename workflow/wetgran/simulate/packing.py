@@ -311,7 +311,7 @@ def _validate(phi: float, length: float, seed: int, size_ratio: float, mean_diam
         raise ValueError(f"phi = {phi!r} is outside (0, {PHI_RCP}): the packing fraction must "
                          f"be positive and below random close packing ({PHI_RCP}) of the "
                          "bidisperse disks; choose e.g. phi=0.8")
-    if phi < PHI_SHEAR_BANDS:
+    if dimension == 2 and phi < PHI_SHEAR_BANDS:
         warnings.warn(f"phi = {phi!r} is below {PHI_SHEAR_BANDS}: sheared disks may condense "
                       "into counter-moving shear bands, so the yield stress is history "
                       "dependent (paper, Fig. 3)", UserWarning, stacklevel=3)
