@@ -301,11 +301,14 @@ def test_run_rejects_wrong_section_type() -> None:
 
 
 def test_low_phi_warns_about_shear_bands() -> None:
-    with pytest.warns(UserWarning, match=r"phi = 0\.5 is below 0\.54: .*shear bands"):
-        SystemParams(phi=0.5)
+    with pytest.warns(UserWarning, match=r"phi = 0\.5 is below 0\.54: the disks .*shear bands"):
+        make_run(system=SystemParams(phi=0.5))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        SystemParams(phi=0.54)
+        make_run(system=SystemParams(phi=0.54))
+        # the paper's bound is for disks: spheres at 0.5 do not warn
+        make_run(system=SystemParams(phi=0.5, length=8.0),
+                 model=ModelParams(dimension=3))
 
 
 # -------------------------------------------------------------------- geometry

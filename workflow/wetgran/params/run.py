@@ -1,11 +1,12 @@
 """All parameters of one run: the sections bundled, their coupling rules and the run id."""
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Self
 
-from ..constants import PHI_RCP_3D
+from ..constants import PHI_RCP_3D, PHI_SHEAR_BANDS
 from .fields import Section, field_error, field_of
 from .geometry import n_particles, realised_phi
 from .ids import stable_id
@@ -73,6 +74,10 @@ class RunParams:
                                   "sphere mixture (measured with the packings' compression "
                                   "by benchmarks/bench_jamming.py)",
                               example="0.58")
+        if self.model.dimension == 2 and self.system.phi < PHI_SHEAR_BANDS:
+            warnings.warn(f"phi = {self.system.phi!r} is below {PHI_SHEAR_BANDS}: the disks "
+                          "may condense into counter-moving shear bands, which makes the "
+                          "yield stress history dependent", UserWarning, stacklevel=4)
         length, cutoff = self.system.length, self.model.cutoff
         if length < 4 * cutoff:
             raise field_error(field_of(SystemParams, "length"), "length", length,

@@ -1,10 +1,9 @@
 """The sections of a run: the contact model, the system, the integration, the run guards."""
 
-import warnings
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from ..constants import PHI_RCP, PHI_SHEAR_BANDS
+from ..constants import PHI_RCP
 from .fields import Section, field_error, field_of, param
 from .geometry import interaction_cutoff, radii
 
@@ -149,11 +148,6 @@ class SystemParams(Section):
     seed: int = param(1, lo=1, hi=_LAMMPS_MAX_SEED, lo_open=False, hi_open=False,
                       example="1", why="LAMMPS random seeds must lie in 1..900000000")
 
-    def _validate_relations(self) -> None:
-        if self.phi < PHI_SHEAR_BANDS:
-            warnings.warn(f"phi = {self.phi!r} is below {PHI_SHEAR_BANDS}: the disks may "
-                          "condense into counter-moving shear bands, which makes the yield "
-                          "stress history dependent", UserWarning, stacklevel=5)
 
 
 @dataclass(frozen=True)
