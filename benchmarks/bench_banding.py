@@ -55,6 +55,7 @@ from wetgran.analyse.banding import (
     STATISTIC,
     critical_count,
     point_banding,
+    rate_level,
     seed_tests,
 )
 from wetgran.analyse.banding_calibration import CALIBRATION_RESOURCE, calibration_summary
@@ -132,7 +133,7 @@ def resampled_points(seed_banded: np.ndarray, n: int, rng: np.random.Generator,
     seeds, n_rates = seed_banded.shape
     if seeds < n:
         return {"seeds": n, "draws": 0}
-    level = POINT_ALPHA / n_rates
+    level = rate_level(POINT_ALPHA, n_rates)
     critical = critical_count(n, NULL_RATE, level)
     banded = 0
     for _ in range(draws):

@@ -32,6 +32,7 @@ from wetgran.analyse.banding import (
     critical_count,
     point_banding,
     profile_test,
+    rate_level,
 )
 from wetgran.storage import read_tree, write_tree
 
@@ -352,3 +353,8 @@ def test_rates_that_the_box_leaves_undecided() -> None:
     from wetgran.flags import banding_undecided
 
     assert banding_undecided(0.004) == "banding_undecided@0.004"
+
+
+@pytest.mark.parametrize(("n_rates", "level"), [(6, 0.05 / 6), (1, 0.05), (0, 0.05)])
+def test_the_level_of_one_rate_is_the_union_bound(n_rates: int, level: float) -> None:
+    assert rate_level(0.05, n_rates) == pytest.approx(level)

@@ -116,6 +116,7 @@ __all__ = [
     "mean_profile",
     "point_banding",
     "profile_test",
+    "rate_level",
     "seed_tests",
 ]
 
@@ -383,6 +384,12 @@ OLD_STATISTIC = "max_deviation"
 """Statistic of :data:`OLD_RULE`."""
 
 
+def rate_level(point_alpha: float, n_rates: int) -> float:
+    """The level of the count at one rate, ``point_alpha / n_rates`` (the union bound over
+    the rates; ``point_alpha`` for an empty ladder)."""
+    return point_alpha / n_rates if n_rates else point_alpha
+
+
 def critical_count(n: int, null_rate: float, level: float) -> int | None:
     """Fewest banded seeds out of ``n`` with ``P(X >= k | n, null_rate) <= level``, or None."""
     for k in range(1, n + 1):
@@ -528,7 +535,7 @@ class Banding:
         where the null rate is the base one."""
         if not math.isfinite(self.null_rate) or self.null_rate <= NULL_RATE:
             return ()
-        level = self.point_alpha / len(self.rates) if self.rates else self.point_alpha
+        level = rate_level(self.point_alpha, len(self.rates))
         out = []
         for r, k, n, at in zip(self.rates, self.seeds_banded, self.seeds_tested,
                                self.banded_at, strict=True):
@@ -692,7 +699,7 @@ def point_banding(rates: Sequence[float], seeds: Sequence[int],
                 stat[i, j], p_value[i, j], banded[i, j] = t.statistic, t.p_value, t.banded
                 amplitude[i, j] = t.amplitude
     tested = tuple(int(v) for v in np.sum(np.isfinite(p_value), axis=0))
-    level = point_alpha / n_rates if n_rates else point_alpha
+    level = rate_level(point_alpha, n_rates)
     critical = tuple(critical_count(n, null_rate, level) for n in tested)
     return Banding(tuple(float(r) for r in rates), tuple(int(s) for s in seeds), stat,
                    p_value, banded, tested, critical,
