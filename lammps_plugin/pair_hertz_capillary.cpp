@@ -27,6 +27,7 @@ using Wetgran::Exponent;
 
 static constexpr const char *STORE_ID = "HERTZ_CAPILLARY_BRIDGES";
 static constexpr const char *FLIP_ID = "HERTZ_CAPILLARY_FLIP_REMAP";
+static constexpr const char *PAIR_STYLE = "hertz/capillary";
 
 /* ---------------------------------------------------------------------- */
 
@@ -70,7 +71,7 @@ PairHertzCapillary::~PairHertzCapillary()
     memory->destroy(scrit);
     memory->destroy(cut);
   }
-  if (store && modify->get_fix_by_id(STORE_ID)) modify->delete_fix(STORE_ID);
+  if (store && !store_id.empty() && modify->get_fix_by_id(store_id)) modify->delete_fix(store_id);
   if (modify->get_fix_by_id(FLIP_ID)) modify->delete_fix(FLIP_ID);
 }
 
@@ -197,6 +198,35 @@ void PairHertzCapillary::check_coefficients(double c, double fc, double eps,
                where, shown(2, eps));
 }
 
+/* ----------------------------------------------------------------------
+   which hertz/capillary this is: 1 for a plain pair style or the first
+   hertz/capillary of a pair style hybrid, k for its k-th one
+------------------------------------------------------------------------- */
+
+int PairHertzCapillary::instance_index() const
+{
+  if (force->pair == this) return 1;
+  // Force::pair_match() returns the only match for any nsub: stop at a repeat
+  Pair *previous = nullptr;
+  for (int k = 1;; k++) {
+    Pair *p = force->pair_match(PAIR_STYLE, 1, k);
+    if (p == nullptr || p == previous) break;
+    if (p == this) return k;
+    previous = p;
+  }
+  return 1;
+}
+
+/* ----------------------------------------------------------------------
+   ID of the bridge store of instance k: the first keeps the plain ID (read
+   back by restart files), the k-th appends _k
+------------------------------------------------------------------------- */
+
+std::string PairHertzCapillary::store_name(int k)
+{
+  return k <= 1 ? std::string(STORE_ID) : fmt::format("{}_{}", STORE_ID, k);
+}
+
 /* ---------------------------------------------------------------------- */
 
 void PairHertzCapillary::init_style()
@@ -220,11 +250,14 @@ void PairHertzCapillary::init_style()
   else
     neighbor->add_request(this, NeighConst::REQ_NEWTON_OFF);
 
+  // one bridge store per instance: a second hertz/capillary of a pair style
+  // hybrid keeps its own bridges, never the first one's
   if (!store) {
-    store = dynamic_cast<FixBridgeStore *>(modify->get_fix_by_id(STORE_ID));
+    store_id = store_name(instance_index());
+    store = dynamic_cast<FixBridgeStore *>(modify->get_fix_by_id(store_id));
     if (!store)
       store = dynamic_cast<FixBridgeStore *>(
-          modify->add_fix(fmt::format("{} all {}", STORE_ID, FixBridgeStore::STYLE)));
+          modify->add_fix(fmt::format("{} all {}", store_id, FixBridgeStore::STYLE)));
     if (!store) error->all(FLERR, "Pair style hertz/capillary could not create its bridge store");
   }
 

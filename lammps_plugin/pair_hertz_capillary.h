@@ -61,6 +61,9 @@ class PairHertzCapillary : public Pair {
   bool check_radius_every_step;    // fix adapt may change radii during the run
 
   class FixBridgeStore *store;    // the bridges and their history
+  std::string store_id;           // its fix ID, one per instance (store_name)
+  int instance_index() const;
+  static std::string store_name(int);
 
   // newton on: a half list with each pair once; the store sends the bridge
   // events of ghost atoms to their owners

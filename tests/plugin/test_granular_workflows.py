@@ -418,6 +418,46 @@ def test_bridges_only_under_hybrid_overlay_equal_the_full_style(tmp_path: Path) 
     assert_same(composed, full, "hybrid/overlay with C = 0 vs the full style")
 
 
+def test_two_instances_keep_their_own_bridges(tmp_path: Path) -> None:
+    """Two ``hertz/capillary`` of one ``pair_style hybrid`` each keep their own bridges.
+
+    The second one is weighted 0 (``hybrid/scaled``) and ruptures at 2 s_c: the run
+    must be the run of the first style alone (counts exactly; energies to round-off,
+    as ``hybrid/scaled`` sums the forces in another order), and the
+    second one's bridges form with the first's (on the same contacts) but live longer.
+    Sharing one bridge store, as the plugin did before, mixes the two rupture rules.
+    """
+    scene = Scene(per_type=120)
+    common = ["neighbor 0.2 bin", "neigh_modify delay 0 every 1 check yes"]
+    single = ["pair_style hertz/capillary", f"pair_coeff * * 1e5 {g.FC} {g.EPS}", *common]
+    scaled = ["pair_style hybrid/scaled 1.0 hertz/capillary 0.0 hertz/capillary",
+              f"pair_coeff * * hertz/capillary 1 1e5 {g.FC} {g.EPS}",
+              f"pair_coeff * * hertz/capillary 2 1e5 {g.FC} {2 * g.EPS}", *common]
+    traces = {}
+    for name, contact in (("single", single), ("scaled", scaled)):
+        workdir = tmp_path / name
+        workdir.mkdir()
+        watch = g.observe(workdir, "pour")
+        if name == "scaled":
+            watch = [line.replace("pair hertz/capillary", "pair hertz/capillary 1")
+                     for line in watch]
+            watch += ["compute cap2 all pair hertz/capillary 2",
+                      "fix trace2 all ave/time 1 1 1 v_natoms c_ke c_erot c_cap2[1] "
+                      "c_cap2[2] c_cap2[3] c_cap2[4] c_cap2[5] "
+                      f"file {workdir / 'second.trace'} format \" %.17g\""]
+        run([[*g.box(scene), *contact, *g.fixes(scene), *g.pour(scene), *watch,
+              "run 1500"]], workdir)
+        traces[name] = g.read_trace(workdir / "pour.trace")
+    second = g.read_trace(tmp_path / "scaled" / "second.trace")
+    assert traces["single"]["ruptured"][-1] > 0, "no rupture: the case is not reached"
+    assert_same(traces["scaled"], traces["single"], "first of two instances vs alone")
+    assert_invariant(second, "second instance")
+    np.testing.assert_array_equal(second["formed"][1:] > 0, traces["single"]["formed"][1:] > 0)
+    assert np.all(second["ruptured"] <= traces["single"]["ruptured"])
+    assert second["bridges"][-1] > traces["single"]["bridges"][-1], (
+        "the second instance's longer bridges are not its own")
+
+
 @pytest.mark.parametrize("scene", [pytest.param(Scene(dimension=2, friction=True), id="2d"),
                                    pytest.param(Scene(dimension=3, friction=True), id="3d")])
 def test_frictional_wet_grains(tmp_path: Path, scene: Scene) -> None:
