@@ -91,6 +91,9 @@ class Study:
         Box length of the base setting.
     grains : str
         What the grains are, for the tables (empty for the paper's disks).
+    key : str
+        The ``--scene`` name of a second study of the same grains at another state
+        point (empty: the scene's own name); it also ends the file names.
     """
 
     scene: Scene
@@ -98,32 +101,38 @@ class Study:
     eps: float
     length: float
     grains: str = ""
+    key: str = ""
 
     @property
     def name(self) -> str:
         """The ``--scene`` name."""
-        return self.scene.name
+        return self.key or self.scene.name
+
+    @property
+    def suffix(self) -> str:
+        """What ends the study's file names (none for the paper's disks)."""
+        return f"_{self.key}" if self.key else self.scene.suffix
 
     @property
     def results(self) -> Path:
         """The finished settings (JSON)."""
-        return RESULTS_DIR / f"bench_accuracy{self.scene.suffix}.json"
+        return RESULTS_DIR / f"bench_accuracy{self.suffix}.json"
 
     @property
     def runs(self) -> Path:
         """The results file of the runs (not in git)."""
-        return HERE / f"accuracy_runs{self.scene.suffix}.h5"
+        return HERE / f"accuracy_runs{self.suffix}.h5"
 
     @property
     def doc(self) -> Path:
         """The generated tables (not a docs page: ``docs/validation/accuracy.md`` cites
         them)."""
-        return RESULTS_DIR / f"bench_accuracy{self.scene.suffix}.md"
+        return RESULTS_DIR / f"bench_accuracy{self.suffix}.md"
 
     @property
     def figure(self) -> Path:
         """The Pareto figure."""
-        return FIGURES / f"accuracy_pareto{self.scene.suffix}.png"
+        return FIGURES / f"accuracy_pareto{self.suffix}.png"
 
     @property
     def page(self) -> str:
@@ -339,10 +348,17 @@ STUDIES = {
     "3d": Study(Scene(dimension=3), 0.58, 0.05, 6.0, grains="frictionless spheres"),
     "mu0.5": Study(Scene(friction=0.5), PHI, EPS, 10.0,
                    grains="disks with Coulomb friction mu = 0.5"),
+    "3d_phi0.62": Study(Scene(dimension=3), 0.62, 0.05, 6.0,
+                        grains="frictionless spheres", key="3d_phi0.62"),
+    "mu0.1": Study(Scene(friction=0.1), 0.74, EPS, 10.0,
+                   grains="disks with Coulomb friction mu = 0.1"),
 }
-"""The studies, by ``--scene`` name."""
+"""The studies, by ``--scene`` name: ``3d`` sits at the spheres' banding boundary and
+``mu0.5`` above the frictional disks' jamming; ``3d_phi0.62`` and ``mu0.1`` are the
+same grains (mu 0.1 for mu 0.5) at a point away from both."""
 
-_SETTINGS = {"2d": _settings_2d, "3d": _settings_3d, "mu0.5": _settings_mu}
+_SETTINGS = {"2d": _settings_2d, "3d": _settings_3d, "mu0.5": _settings_mu,
+             "3d_phi0.62": _settings_3d, "mu0.1": _settings_mu}
 
 
 def settings(scene: str = "2d") -> list[Setting]:
@@ -728,8 +744,9 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", default=None, help="run only these settings")
     ap.add_argument("--report", action="store_true", help="write the tables only, no runs")
     ap.add_argument("--scene", choices=sorted(STUDIES), default="2d",
-                    help="the grains: 2d (the paper's disks, default), 3d (frictionless "
-                         "spheres), mu0.5 (disks with friction 0.5)")
+                    help="the grains: 2d (the paper's disks, default), 3d and 3d_phi0.62 "
+                         "(frictionless spheres at phi 0.58 and 0.62), mu0.5 and mu0.1 "
+                         "(disks with friction 0.5 at phi 0.8 and 0.1 at phi 0.74)")
     args = ap.parse_args()
     study = STUDIES[args.scene]
     results = load_results(study)

@@ -23,6 +23,10 @@ from wetgran.params import ModelParams
     ("3d", "_3d", "nice -n 10 .venv/bin/python benchmarks/bench_accuracy.py --scene 3d"),
     ("mu0.5", "_mu0.5",
      "nice -n 10 .venv/bin/python benchmarks/bench_accuracy.py --scene mu0.5"),
+    ("3d_phi0.62", "_3d_phi0.62",
+     "nice -n 10 .venv/bin/python benchmarks/bench_accuracy.py --scene 3d_phi0.62"),
+    ("mu0.1", "_mu0.1",
+     "nice -n 10 .venv/bin/python benchmarks/bench_accuracy.py --scene mu0.1"),
 ])
 def test_files_of_a_study(name: str, suffix: str, command: str) -> None:
     """Each scene has its own files; the paper's disks keep the names they always had."""
@@ -38,7 +42,8 @@ def test_files_of_a_study(name: str, suffix: str, command: str) -> None:
 
 
 @pytest.mark.parametrize(("name", "dimension", "friction", "length", "n"), [
-    ("2d", 2, 0.0, 10.0, 100), ("3d", 3, 0.0, 6.0, 220), ("mu0.5", 2, 0.5, 10.0, 100)])
+    ("2d", 2, 0.0, 10.0, 100), ("3d", 3, 0.0, 6.0, 220), ("mu0.5", 2, 0.5, 10.0, 100),
+    ("3d_phi0.62", 3, 0.0, 6.0, 236), ("mu0.1", 2, 0.1, 10.0, 92)])
 def test_model_and_box_of_a_study(name: str, dimension: int, friction: float, length: float,
                                   n: int) -> None:
     study = acc.STUDIES[name]
@@ -135,6 +140,7 @@ def test_percent_size(x: float, text: str) -> None:
 
 @pytest.mark.parametrize(("name", "page"), [("2d", "docs/validation/accuracy.md"),
                                             ("3d", "docs/validation/accuracy_scenes.md"),
-                                            ("mu0.5", "docs/validation/accuracy_scenes.md")])
+                                            ("mu0.5", "docs/validation/accuracy_scenes.md"),
+                                            ("mu0.1", "docs/validation/accuracy_scenes.md")])
 def test_page_of_a_study(name: str, page: str) -> None:
     assert acc.STUDIES[name].page == page
