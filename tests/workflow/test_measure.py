@@ -16,9 +16,12 @@ import numpy as np
 import pytest
 
 from tiny_setup import TINY_CLI
+from wetgran.analyse.balance import ENERGY_ACCOUNTING
+from wetgran.analyse.ladder import ACCOUNTING_KEY
 from wetgran.constants import PHI_RCP, PHI_RCP_3D
 from wetgran.measure import StatePoint, measure, sweep
-from wetgran.params import ModelParams
+from wetgran.orchestrate.aggregate import series_balances
+from wetgran.params import ModelParams, RunParams
 from wetgran.reduce.scaling import fit_eq6, fit_eq7
 from wetgran.reduce.stress import von_mises_from_components
 from wetgran.results import load_measurements, measurement_key
@@ -81,6 +84,40 @@ def test_rerun_skips_finished_runs(tmp_path: Path, tiny: dict[str, object],
     assert calls == [2]  # seed 1 was already in the file
     assert ResultsFile(out).read_run(first.run_ids[0])["finished_utc"] == stamp
     assert second.run_ids[0] == first.run_ids[0]
+
+
+def test_frictional_balance_of_an_older_accounting_is_recomputed(
+        tmp_path: Path, tiny: dict[str, object]) -> None:
+    """A frictional run stores its balance with the accounting's version, and that
+    balance is the one its stored series give; a run stored with an older accounting
+    (no version) is balanced again from its series when it is aggregated, while a
+    current one is read as stored."""
+    out = tmp_path / "m.h5"
+    point = StatePoint(0.74, 0.01, 6.0)  # below the frictional jamming of mu = 0.1
+    model = tiny["model"]
+    assert isinstance(model, ModelParams)
+    kwargs = {**tiny, "model": replace(model, friction=0.1)}
+    first = measure(point, out, seeds=(1,), **kwargs)
+    run_id = first.run_ids[0]
+    stored = ResultsFile(out).read_run(run_id)
+    assert stored["data"].get("status") != "failed", stored["data"].get("failure")
+    summary = stored["data"]["summary"]
+    assert summary[ACCOUNTING_KEY] == ENERGY_ACCOUNTING
+    params = RunParams.from_dict(stored["params"])
+    again = [b.ratio for b in series_balances(stored["data"], params)]
+    np.testing.assert_allclose(summary["energy_ratio"], again, rtol=1e-12)
+    ratios = [b.ratio for b in first.energy_balance]
+
+    def tamper(drop_version: bool) -> list[float]:
+        with h5py.File(out, "r+") as f:
+            g = f[f"runs/{run_id}/summary"]
+            g["energy_ratio"][...] = 2.0 * np.asarray(again)
+            if drop_version and ACCOUNTING_KEY in g.attrs:
+                del g.attrs[ACCOUNTING_KEY]
+        return [b.ratio for b in measure(point, out, seeds=(1,), **kwargs).energy_balance]
+
+    np.testing.assert_allclose(tamper(drop_version=False), 2.0 * np.asarray(ratios))
+    np.testing.assert_allclose(tamper(drop_version=True), ratios, rtol=1e-12)
 
 
 def test_two_scenes_at_one_point_keep_both_measurements(tmp_path: Path,

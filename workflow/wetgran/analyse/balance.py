@@ -86,6 +86,7 @@ from .timeseries import MIN_SAMPLES, block_average
 __all__ = [
     "BALANCE_SIGMAS",
     "BALANCE_TOLERANCE",
+    "ENERGY_ACCOUNTING",
     "NO_DELTA_U",
     "NO_DISSIPATED",
     "NO_SERIES",
@@ -101,6 +102,12 @@ BALANCE_TOLERANCE: float = 0.05
 """Largest ``|R - 1|`` beyond :data:`BALANCE_SIGMAS` errors before a rate is flagged."""
 BALANCE_SIGMAS: float = 2.0
 """Number of standard errors of R added to :data:`BALANCE_TOLERANCE`."""
+ENERGY_ACCOUNTING: int = 2
+"""Version of the accounting of the granular contacts' terms in :func:`energy_balance`.
+Version 2 counts the tangential springs' energy once, in ``Delta U``; version 1 left it
+out of ``Delta U`` while subtracting it from the friction's work.  A stored run of an
+older version is balanced again from its series when it is aggregated
+(:func:`wetgran.orchestrate.aggregate.current_balance`)."""
 
 NO_DELTA_U = "delta_u"
 """Entry of :attr:`EnergyBalance.missing`: no ``pe``/``ke`` columns, ``Delta U`` left out."""

@@ -13,6 +13,7 @@ coordination, measures the rupture rate and the energy balance
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,12 +22,12 @@ import numpy as np
 from ..decks import STRESS_3D_COLUMNS
 from ..params import RunParams
 from ..simulate.series import LadderRun, RateSeries
-from .balance import EnergyBalance, energy_balance
+from .balance import ENERGY_ACCOUNTING, EnergyBalance, energy_balance
 from .timeseries import MIN_SAMPLES, StationaryAverages, StationaryResult, block_average
 
-__all__ = ["AVERAGED", "AVERAGED_3D", "BALANCE_KEYS", "CONTACT_KEYS", "DRIFT_LIMIT",
-           "LadderAnalysis", "LadderSummary", "StationaryWindow", "averaged", "drift_z",
-           "rung_converged", "rung_errors", "stationary_window"]
+__all__ = ["ACCOUNTING_KEY", "AVERAGED", "AVERAGED_3D", "BALANCE_KEYS", "CONTACT_KEYS",
+           "DRIFT_LIMIT", "LadderAnalysis", "LadderSummary", "StationaryWindow", "averaged",
+           "balance_tree", "drift_z", "rung_converged", "rung_errors", "stationary_window"]
 
 BALANCE_KEYS = {"ratio": "energy_ratio", "error": "energy_ratio_err", "work": "energy_work",
                 "dissipated": "energy_dissipated", "delta_u": "energy_delta_u",
@@ -37,6 +38,11 @@ group; ``energy_missing`` holds the missing terms (comma-separated, empty if non
 CONTACT_KEYS = {"friction": "energy_friction", "damping": "energy_damping"}
 """The friction and damping dissipation of a run with granular contacts and their
 arrays in the ``summary/`` group (only in such a run's summary)."""
+
+ACCOUNTING_KEY = "energy_accounting"
+"""The ``summary/`` entry of a run with granular contacts that names the version of the
+contact terms' accounting its balance was computed with
+(:data:`~wetgran.analyse.balance.ENERGY_ACCOUNTING`; a summary without it is of version 1)."""
 
 AVERAGED = ("Sxx", "Syy", "Sxy", "T_G", "z_bridge")
 """Quantities averaged at every rate (``z_bridge``: bridges per particle, times 2)."""
@@ -117,14 +123,22 @@ class LadderSummary:
             tree[f"{name}_err"] = self.error[name]
             tree[f"{name}_tau"] = self.tau_int[name]
         if self.balance:
-            for name, key in BALANCE_KEYS.items():
-                tree[key] = np.array([getattr(b, name) for b in self.balance])
-            if any(b.contacts for b in self.balance):
-                for name, key in CONTACT_KEYS.items():
-                    tree[key] = np.array([getattr(b, name) for b in self.balance])
-            missing = sorted({m for b in self.balance for m in b.missing})
-            tree["energy_missing"] = ",".join(missing)
+            tree.update(balance_tree(self.balance))
         return tree
+
+
+def balance_tree(balance: Sequence[EnergyBalance]) -> dict[str, Any]:
+    """The ``summary/`` entries of the energy balance of every rate: :data:`BALANCE_KEYS`,
+    with granular contacts :data:`CONTACT_KEYS` and :data:`ACCOUNTING_KEY`, and
+    ``energy_missing``."""
+    tree: dict[str, Any] = {key: np.array([getattr(b, name) for b in balance])
+                            for name, key in BALANCE_KEYS.items()}
+    if any(b.contacts for b in balance):
+        for name, key in CONTACT_KEYS.items():
+            tree[key] = np.array([getattr(b, name) for b in balance])
+        tree[ACCOUNTING_KEY] = ENERGY_ACCOUNTING
+    tree["energy_missing"] = ",".join(sorted({m for b in balance for m in b.missing}))
+    return tree
 
 
 @dataclass(frozen=True)

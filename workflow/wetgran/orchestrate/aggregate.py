@@ -19,10 +19,22 @@ from typing import Any
 
 import numpy as np
 
-from ..analyse.balance import NO_SERIES, combine_seeds, energy_balance
+from ..analyse.balance import (
+    ENERGY_ACCOUNTING,
+    NO_SERIES,
+    EnergyBalance,
+    combine_seeds,
+    energy_balance,
+)
 from ..analyse.banding import point_banding
 from ..analyse.banding_calibration import null_rate_at
-from ..analyse.ladder import BALANCE_KEYS, CONTACT_KEYS, DRIFT_LIMIT
+from ..analyse.ladder import (
+    ACCOUNTING_KEY,
+    BALANCE_KEYS,
+    CONTACT_KEYS,
+    DRIFT_LIMIT,
+    balance_tree,
+)
 from ..constants import PHI_SHEAR_BANDS
 from ..flags import (
     ABOVE_ONSET,
@@ -60,7 +72,7 @@ from ..simulate.series import Violation
 from ..storage import ResultsFile
 
 __all__ = ["MIN_RATES_ABOVE_ONSET", "above_onset", "aggregate", "component_offsets",
-           "dissipation_powers", "run_balance"]
+           "current_balance", "dissipation_powers", "run_balance", "series_balances"]
 
 MIN_RATES_ABOVE_ONSET = 3
 """Fewest rates above the banding onset for :func:`above_onset` to fit offsets."""
@@ -84,19 +96,41 @@ def run_balance(data: dict[str, Any], params: RunParams) -> tuple[np.ndarray, np
     if "series" not in data:  # nothing to compute it from
         nan = np.full(len(params.ladder.rates), np.nan)
         return nan, nan.copy(), (NO_SERIES,)
-    ratios, errors, missing_terms = [], [], set()
+    balances = series_balances(data, params)
+    return (np.array([b.ratio for b in balances]), np.array([b.error for b in balances]),
+            tuple(sorted({m for b in balances for m in b.missing})))
+
+
+def series_balances(data: Mapping[str, Any], params: RunParams) -> list[EnergyBalance]:
+    """The energy balance of every rate of a stored run, computed from its stored series
+    over the windows of its summary (``start_index`` of each rate's series)."""
+    out = []
     for key in sorted(data["series"]):
         group = data["series"][key]
         sample_dt = params.ladder.sample_interval(params.integration.dt_at(float(group["rate"])))
         start = int(group["start_index"])
         window = {k: v[start:] for k, v in group.items() if isinstance(v, np.ndarray)}
-        b = energy_balance(window, rate=float(group["rate"]),
-                           area=params.system.length**params.model.dimension,
-                           sample_dt=sample_dt, eps=params.model.eps)
-        ratios.append(b.ratio)
-        errors.append(b.error)
-        missing_terms.update(b.missing)
-    return np.array(ratios), np.array(errors), tuple(sorted(missing_terms))
+        out.append(energy_balance(window, rate=float(group["rate"]),
+                                  area=params.system.length**params.model.dimension,
+                                  sample_dt=sample_dt, eps=params.model.eps))
+    return out
+
+
+def current_balance(data: dict[str, Any], params: RunParams) -> dict[str, Any]:
+    """A stored run whose summary holds its energy balance in the current accounting.
+
+    A run with granular contacts whose summary is of an older accounting
+    (:data:`~wetgran.analyse.ladder.ACCOUNTING_KEY` below
+    :data:`~wetgran.analyse.balance.ENERGY_ACCOUNTING`) is balanced again from its stored
+    series (:func:`series_balances`), and the balance entries of its summary are
+    replaced; every other run is returned as it is.  Nothing is written to the file.
+    """
+    summary = data.get("summary", {})
+    stale = (CONTACT_KEYS["friction"] in summary and "series" in data
+             and int(summary.get(ACCOUNTING_KEY, 1)) < ENERGY_ACCOUNTING)
+    if not stale:
+        return data
+    return {**data, "summary": {**summary, **balance_tree(series_balances(data, params))}}
 
 
 def dissipation_powers(summaries: Sequence[Mapping[str, Any]]) -> dict[str, list[float]]:
@@ -126,7 +160,7 @@ def aggregate(point: StatePoint, runs: Sequence[RunParams], results: ResultsFile
     flag ``unstable: <reason> at step <N>`` per failed run and their details in
     ``extra["failed_runs"]``.
     """
-    stored = [results.read_run(p.run_id)["data"] for p in runs]
+    stored = [current_balance(results.read_run(p.run_id)["data"], p) for p in runs]
     failed = [{"seed": p.system.seed, "run_id": p.run_id, **s["failure"]}
               for p, s in zip(runs, stored, strict=True) if s.get("status") == "failed"]
     key = _key(point, runs[0])
