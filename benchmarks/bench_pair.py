@@ -75,12 +75,13 @@ from typing import Any
 
 import lammps
 from pair_scene_3d import (
-    BRIDGE_COST,
     EARLY,
     EARLY_TOLERANCE,
     FRICTIONLESS_3D,
     GOALS,
     SAME_TRAJECTORY_3D,
+    SCENE_COST,
+    SHADOW,
     friction_styles,
     print_scenes,
 )
@@ -314,8 +315,10 @@ def bench_deck(datafile: Path, style: str, size: Size, integrator: str = "nve",
         "compute cn all contact/atom", "compute cnsum all reduce sum c_cn",
         "variable z equal c_cnsum/atoms",
     ]
-    if any("hertz/capillary" in line for line in pair_lines(style, cutoff)):
-        lines += ["compute bridges all pair hertz/capillary",
+    pair = pair_lines(style, cutoff)
+    if any("hertz/capillary" in line for line in pair):
+        first = " 1" if pair[0].count("hertz/capillary") > 1 else ""  # of two instances
+        lines += [f"compute bridges all pair hertz/capillary{first}",
                   "variable zb equal 2.0*c_bridges[1]/atoms",
                   "thermo_style custom step atoms ke v_z v_zb"]
     else:
@@ -783,7 +786,7 @@ def main(argv: list[str] | None = None) -> int:
             "styles": {style: pair_lines(style, 0.0) for style, _, _ in VARIANTS_3D.values()},
             "model": asdict(MODEL_3D), "friction": asdict(FRICTION), "early": EARLY,
             "same_trajectory": SAME_TRAJECTORY_3D, "early_tolerance": EARLY_TOLERANCE,
-            "bridge_cost": BRIDGE_COST, "goals": GOALS})
+            "scene_cost": SCENE_COST, "shadow": SHADOW, "goals": GOALS})
     write_result(args.out, result)
     return 0
 

@@ -13,7 +13,12 @@ and off) on sheared packings of spheres, with the variants of ``bench_pair.VARIA
   bridges from ``hertz/capillary`` with C = 0 and the contacts from ``granular`` with
   ``linear_history`` friction (:func:`friction_styles`), against ``granular`` alone
   with the same contacts, and against ``hybrid/overlay`` without bridges (eps = 0),
-  all with ``fix nve/sphere``.
+  all with ``fix nve/sphere``;
+* the bridges' own cost on the wet trajectory: the wet scene under
+  ``hybrid/scaled 1.0 granular 1.0 hertz/capillary``, and the same with a second,
+  identical ``hertz/capillary`` weighted 0 (its own bridge store, no force: the same
+  trajectory), whose extra time is that of one ``hertz/capillary`` in the scene
+  (:func:`bridge_cost_percent`).
 
 This module holds what is particular to that part: the frictional pair commands, and
 the table (:func:`print_scenes`) with the ratios, the cost of the bridges, the checks
@@ -26,8 +31,9 @@ from typing import Any
 
 from wetgran.params import GranularContact
 
-__all__ = ["BRIDGE_COST", "EARLY", "EARLY_TOLERANCE", "FRICTIONLESS_3D", "GOALS",
-           "REFERENCE_3D", "SAME_TRAJECTORY_3D", "friction_styles", "print_scenes"]
+__all__ = ["EARLY", "EARLY_TOLERANCE", "FRICTIONLESS_3D", "GOALS", "REFERENCE_3D",
+           "SAME_TRAJECTORY_3D", "SCENE_COST", "SHADOW", "bridge_cost_percent",
+           "friction_styles", "print_scenes"]
 
 REFERENCE_3D = "gran/hertz/history"
 """The reference of the ratios."""
@@ -39,11 +45,17 @@ the frictional ones (:func:`friction_styles`, with ``fix nve/sphere``)."""
 
 SAME_TRAJECTORY_3D = (("hertz/capillary", "hertz/capillary vel no"),
                       ("hertz/capillary dry", REFERENCE_3D, "granular"),
-                      ("hybrid/overlay dry", "granular friction"))
+                      ("hybrid/overlay dry", "granular friction"),
+                      ("hybrid/overlay", "hybrid/scaled", "hybrid/scaled shadow"))
 """Groups of variants that compute the same forces, so the same trajectory."""
 
-BRIDGE_COST = ("hybrid/overlay", "granular friction")
-"""The frictional wet scene and the same contacts without bridges: the cost of bridges."""
+SCENE_COST = ("hybrid/overlay", "granular friction")
+"""The frictional wet scene and the same contacts without bridges: what the wet scene
+costs over the dry one (a different trajectory: the bridges hold the contacts)."""
+
+SHADOW = ("hybrid/scaled shadow", "hybrid/scaled")
+"""The wet scene with a second ``hertz/capillary`` weighted 0, and without it: the
+difference is the time of one ``hertz/capillary`` on the wet trajectory."""
 
 HYBRID_COST = ("hybrid/overlay dry", "granular friction")
 """``hybrid/overlay`` without bridges and ``granular`` alone: the cost of the overlay."""
@@ -59,7 +71,7 @@ force shows at once."""
 GOALS = {"ratio": 1.3, "bridge_cost_percent": 25.0}
 """Design goals: ``hertz/capillary`` at >= 1.3 x the CPU-time throughput of
 ``gran/hertz/history``; the bridges adding <= 25 % to the CPU time per step of
-``granular`` with friction."""
+``granular`` with friction, on the same (wet) trajectory (:func:`bridge_cost_percent`)."""
 
 
 def friction_styles(contact: GranularContact, fc: float, eps: float) -> dict[str, list[str]]:
@@ -74,13 +86,22 @@ def friction_styles(contact: GranularContact, fc: float, eps: float) -> dict[str
     """
     granular = (f"hertz {contact.kn!r} {contact.restitution!r} tangential linear_history "
                 f"{contact.kt!r} 0.0 {contact.friction!r} damping coeff_restitution")
-    overlay = "pair_style hybrid/overlay granular hertz/capillary exponent 1.5"
+    bridges = "hertz/capillary exponent 1.5"
+    overlay = f"pair_style hybrid/overlay granular {bridges}"
+    scaled = f"pair_style hybrid/scaled 1.0 granular 1.0 {bridges}"
+    wet = f"0.0 {fc!r} {eps!r}"
     return {
-        "hybrid/overlay": [overlay, f"pair_coeff * * hertz/capillary 0.0 {fc!r} {eps!r}",
+        "hybrid/overlay": [overlay, f"pair_coeff * * hertz/capillary {wet}",
                            f"pair_coeff * * granular {granular}"],
         "hybrid/overlay dry": [overlay, "pair_coeff * * hertz/capillary 0.0 0.0 0.0",
                                f"pair_coeff * * granular {granular}"],
         "granular friction": ["pair_style granular", f"pair_coeff * * {granular}"],
+        "hybrid/scaled": [scaled, f"pair_coeff * * hertz/capillary {wet}",
+                          f"pair_coeff * * granular {granular}"],
+        "hybrid/scaled shadow": [f"{scaled} 0.0 {bridges}",
+                                 f"pair_coeff * * hertz/capillary 1 {wet}",
+                                 f"pair_coeff * * hertz/capillary 2 {wet}",
+                                 f"pair_coeff * * granular {granular}"],
     }
 
 
@@ -118,20 +139,33 @@ def cost_percent(variants: dict[str, dict[str, Any]], pair: tuple[str, str]) -> 
     return 100.0 * (dry / wet - 1.0)
 
 
+def bridge_cost_percent(variants: dict[str, dict[str, Any]]) -> float:
+    """Per cent that the bridges add to ``granular`` on the wet scene's own trajectory.
+
+    The time of one ``hertz/capillary`` in the scene is the CPU time per atom-step of
+    ``hybrid/scaled shadow`` less that of ``hybrid/scaled`` (:data:`SHADOW`); the
+    contacts' time is that of the wet scene (``hybrid/overlay``) less it.
+    """
+    shadow, scaled = (1.0 / variants[name]["cpu_throughput"] for name in SHADOW)
+    bridges = shadow - scaled
+    return 100.0 * bridges / (1.0 / variants["hybrid/overlay"]["cpu_throughput"] - bridges)
+
+
 def print_scenes(table: dict[str, dict[str, dict[str, Any]]]) -> dict[str, Any]:
     """Print the 3D table; add to ``table`` the ratios and checks; return the verdicts.
 
     Per newton setting and size, every variant gets ``cpu_ratio`` (CPU-time throughput
     over that of :data:`REFERENCE_3D`) and ``ns_per_atom_step``; the size gets
-    ``_bridge_cost_percent`` (:data:`BRIDGE_COST`), ``_hybrid_cost_percent``
-    (:data:`HYBRID_COST`) and ``_same_trajectory`` (:func:`same_trajectory`).  The
+    ``_bridge_cost_percent`` (:func:`bridge_cost_percent`), ``_scene_cost_percent``
+    (:data:`SCENE_COST`), ``_hybrid_cost_percent`` (:data:`HYBRID_COST`) and
+    ``_same_trajectory`` (:func:`same_trajectory`).  The
     returned verdicts say whether each goal of :data:`GOALS` holds at every size and
     newton setting, and whether every check of identical trajectories passed.
     """
     print(f"\n{'newton':<6} {'size':<6} {'N':>6} {'variant':<24} {'CPU Mat-st/s':>12} "
           f"{'/gran':>6} {'CPU':>5} {'ns/at-st':>8} {'Pair%':>6} {'Neigh%':>6} "
           f"{'Modif%':>6} {'z':>5} {'z_b':>5}")
-    ratios, costs, checks = [], [], []
+    ratios, costs, scenes, checks = [], [], [], []
     for newton, sizes in table.items():
         for size_key, variants in sizes.items():
             ref = variants[REFERENCE_3D]["cpu_throughput"]
@@ -147,15 +181,18 @@ def print_scenes(table: dict[str, dict[str, dict[str, Any]]]) -> dict[str, Any]:
                       f"{s['percent']['Modify']:>6.1f} {s['contacts_per_atom']:>5.2f} "
                       f"{s['bridges_per_atom']:>5.2f}"
                       f"{'  (contended)' if s.get('contended') else ''}")
-            variants["_bridge_cost_percent"] = cost_percent(variants, BRIDGE_COST)
+            variants["_bridge_cost_percent"] = bridge_cost_percent(variants)
+            variants["_scene_cost_percent"] = cost_percent(variants, SCENE_COST)
             variants["_hybrid_cost_percent"] = cost_percent(variants, HYBRID_COST)
             variants["_same_trajectory"] = same_trajectory(variants)
             ratios += [variants[v]["cpu_ratio"] for v in ("hertz/capillary",
                                                           "hertz/capillary vel no")]
             costs.append(variants["_bridge_cost_percent"])
+            scenes.append(variants["_scene_cost_percent"])
             print(f"{newton:<6} {size_key:<6} bridges add {costs[-1]:.1f} % to granular "
-                  f"with friction (hybrid/overlay without bridges: "
-                  f"{variants['_hybrid_cost_percent']:.1f} %)")
+                  f"with friction on the wet trajectory; the wet scene costs "
+                  f"{scenes[-1]:.1f} % more than the dry one (hybrid/overlay without "
+                  f"bridges: {variants['_hybrid_cost_percent']:.1f} %)")
             for check in variants["_same_trajectory"]:
                 checks.append(check["agree"])
                 print(f"{newton:<6} {size_key:<6} {' = '.join(check['variants'])}: KE at step "
@@ -167,6 +204,7 @@ def print_scenes(table: dict[str, dict[str, dict[str, Any]]]) -> dict[str, Any]:
         "ratio_min": min(ratios), "ratio_met": min(ratios) >= GOALS["ratio"],
         "bridge_cost_max_percent": max(costs),
         "bridge_cost_met": max(costs) <= GOALS["bridge_cost_percent"],
+        "scene_cost_max_percent": max(scenes),
         "same_trajectories": all(checks),
     }
     print(f"goal hertz/capillary >= {GOALS['ratio']} x {REFERENCE_3D}: "
