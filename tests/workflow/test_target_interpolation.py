@@ -14,17 +14,20 @@ from pathlib import Path
 
 import pytest
 
-from wetgran.target import load_error_model, plan
+from wetgran.target import ErrorModel, ErrorTerm, Unreachable, load_error_model, plan
 from wetgran.target.interpolation import (
     BANDING_MARGIN,
     BANDS_OBSERVED,
     MIN_POINTS,
     TermSurface,
     banding_limit,
+    enclosing_cell,
     phi_bands_observed,
 )
 
 PHASE_DIAGRAM = Path(__file__).resolve().parents[2] / "docs" / "data" / "phase_diagram.json"
+SHIPPED = Path(__file__).resolve().parents[2] / "workflow" / "wetgran" / "data" \
+    / "error_model.json"
 
 K = 2.0
 """The held-out term must lie within K standard deviations (of a new measurement) ..."""
@@ -176,3 +179,176 @@ def test_a_target_above_the_named_floor_is_planned(point: tuple[float, float]) -
     target = 0.05 if floor is None else floor + 0.01
     p = plan(point, target)
     assert p.predicted_systematic < target
+
+
+# The conservative bound next to the banding boundary, inside the calibrated hull: the
+# calibrated points around the point, computed here from the file itself.
+
+def _rows(doc: dict, term: str) -> list[dict]:
+    """The entries of ``term`` at L 20 as the file gives them (the first at each point)."""
+    rows = {"converged": doc["reference"]["converged"]["points"],
+            "finite_size": doc["finite_size"],
+            "default": next(m["bias"] for m in doc["models"] if m["name"] == "default"),
+            "protocol": doc["ladder_bias"]}[term]
+    out: list[dict] = []
+    for r in rows:
+        if r["length"] == 20 and not any((o["phi"], o["eps"]) == (r["phi"], r["eps"])
+                                         for o in out):
+            out.append(r)
+    return out
+
+
+def _bound(row: dict) -> float:
+    return abs(row["value"]) + abs(row["noise"])
+
+
+def _cell(rows: list[dict], phi: float, eps: float) -> list[dict]:
+    """The rows at the calibrated phi and eps nearest below and above (phi, eps)."""
+    def near(values: set[float], x: float) -> set[float]:
+        if any(math.isclose(v, x) for v in values):
+            return {v for v in values if math.isclose(v, x)}
+        return {max(v for v in values if v < x), min(v for v in values if v > x)}
+
+    phis = near({r["phi"] for r in rows}, phi)
+    epss = near({r["eps"] for r in rows}, eps)
+    return [r for r in rows if r["phi"] in phis and r["eps"] in epss]
+
+
+def _every_term_on(doc: dict, rows: list[dict]) -> ErrorModel:
+    """The shipped model with ``rows`` (phi, eps, value, noise) as the entries of every
+    term: the reference's, the default model's, the finite size's and a strain-1 ladder's."""
+    doc = json.loads(json.dumps(doc))
+    pts = [{k: r[k] for k in ("phi", "eps", "value", "noise")} | {"length": 20.0, "seeds": 8}
+           for r in rows]
+    doc["reference"]["converged"]["points"] = pts
+    next(m for m in doc["models"] if m["name"] == "default")["bias"] = pts
+    doc["finite_size"] = [p | {"against": 40.0} for p in pts]
+    doc["ladder_bias"] = [p | {"strain_per_rate": 1.0, "transient_strain": 0.25} for p in pts]
+    return ErrorModel.from_dict(doc)
+
+
+DOC = json.loads(SHIPPED.read_text())
+EM = load_error_model()
+PROBE = ErrorTerm("model", 0.0, "measured", "")
+NEAR_BANDING = [(0.76, 0.03), (0.74, 0.02), (0.77, 0.07), (0.75, 0.05), (0.8, 0.08)]
+
+
+def _terms(em: ErrorModel, phi: float, eps: float) -> dict[str, ErrorTerm]:
+    default = next(m for m in em.models if m.name == "default")
+    return {"converged": em.with_reference(PROBE, phi, eps, 20.0),
+            "finite_size": em.finite_size_term(phi, eps, 20.0),
+            "default": em.model_term(default, phi, eps, 20.0),
+            "protocol": em.protocol_term(1.0, 0.25, phi, eps, 20.0)}
+
+
+@pytest.mark.parametrize(("points", "at", "cell"), [
+    ([(0.7, 0.01), (0.7, 0.1), (0.8, 0.01), (0.8, 0.1)], (0.76, 0.03), {0, 1, 2, 3}),
+    ([(0.7, 0.01), (0.7, 0.1), (0.8, 0.01), (0.8, 0.1)], (0.7, 0.03), {0, 1}),
+    ([(0.7, 0.01), (0.7, 0.1), (0.8, 0.01), (0.8, 0.1)], (0.8, 0.1), {3}),
+    ([(0.7, 0.01), (0.75, 0.05), (0.8, 0.01), (0.8, 0.1)], (0.76, 0.03), {1, 2}),
+    ([(0.7, 0.01), (0.7, 0.1), (0.8, 0.01), (0.8, 0.1)], (0.83, 0.05), set()),
+    ([(0.7, 0.01), (0.7, 0.1), (0.8, 0.01), (0.8, 0.1)], (0.75, 0.005), set()),
+])
+def test_the_enclosing_cell_is_the_calibrated_values_around(
+        points: list[tuple[float, float]], at: tuple[float, float], cell: set[int]) -> None:
+    """The nearest calibrated phi and eps below and above (an equal value is both),
+    crossed; a corner that is not a calibrated point is left out."""
+    assert set(enclosing_cell(points, *at)) == cell
+
+
+@pytest.mark.parametrize("point", NEAR_BANDING)
+@pytest.mark.parametrize("term", ["converged", "finite_size"])
+def test_next_to_the_banding_boundary_the_bound_is_that_of_the_points_around(
+        point: tuple[float, float], term: str) -> None:
+    """Inside the calibrated hull next to the banding boundary the shipped model's term
+    is the largest |bias| + noise of the calibrated points around the point, below that
+    of the whole plane, and its source says so and why."""
+    rows = _rows(DOC, term)
+    cell = _cell(rows, *point)
+    assert cell
+    region = SURFACES[term].region(*point)
+    assert region is not None and region.near_banding
+    t = _terms(EM, *point)[term]
+    assert t.status == "estimated"
+    assert t.value == pytest.approx(max(_bound(r) for r in cell), rel=1e-12)
+    # the whole plane's: 32.75 % (the reference's, at phi 0.7, eps 0.05)
+    assert t.value < max(_bound(r) for r in rows) <= 0.3276
+    source = t.source if term == "finite_size" else t.where
+    assert f"the {len(cell)} calibrated point(s) around" in source
+    assert "next to the banding boundary" in source
+
+
+@pytest.mark.parametrize("term", ["converged", "default", "finite_size", "protocol"])
+def test_every_term_takes_the_bound_of_the_points_around(term: str) -> None:
+    """The model term of a contact model, the finite-size and the protocol term (with 15
+    entries each here: those of the reference's) take the same local bound as the
+    reference's own term."""
+    rows = _rows(DOC, "converged")
+    em = _every_term_on(DOC, rows)
+    t = _terms(em, 0.76, 0.03)[term]
+    assert t.status == "estimated"
+    assert t.value == pytest.approx(max(_bound(r) for r in _cell(rows, 0.76, 0.03)), rel=1e-12)
+    assert "around" in t.source
+
+
+@pytest.mark.parametrize(("point", "status"), [
+    ((0.8, 0.01), "measured"), ((0.82, 0.05), "measured"), ((0.74, 0.05), "measured"),
+    ((0.79, 0.01), "interpolated"), ((0.81, 0.04), "interpolated"),
+    ((0.78, 0.03), "interpolated"),
+])
+@pytest.mark.parametrize("term", ["converged", "finite_size"])
+def test_a_calibrated_or_interpolated_point_keeps_its_term(
+        point: tuple[float, float], status: str, term: str) -> None:
+    """Measured at a grid point, interpolated inside the region: as before."""
+    t = _terms(EM, *point)[term]
+    assert t.status == status
+    row = next((r for r in _rows(DOC, term) if (r["phi"], r["eps"]) == point), None)
+    expected = (math.hypot(row["value"], row["noise"]) if row is not None
+                else SURFACES[term].predict(*point).value)
+    assert t.value == pytest.approx(expected, rel=1e-12)
+    assert "around" not in t.source
+
+
+def _without(point: tuple[float, float]) -> ErrorModel:
+    """The shipped model without the reference's point ``point``: its hull is cut there."""
+    doc = json.loads(SHIPPED.read_text())
+    conv = doc["reference"]["converged"]
+    conv["points"] = [r for r in conv["points"] if (r["phi"], r["eps"]) != point]
+    return ErrorModel.from_dict(doc)
+
+
+@pytest.mark.parametrize(("em", "point", "points"), [
+    (EM, (0.83, 0.05), 15), (EM, (0.82, 0.12), 15), (EM, (0.69, 0.05), 15),
+    (EM, (0.75, 0.005), 15),
+    # without phi 0.82, eps 0.1 the hull is cut: phi 0.81, eps 0.09 is outside it, next
+    # to the banding boundary, with calibrated points around it (their bound 11 %)
+    (_without((0.82, 0.1)), (0.81, 0.09), 14),
+])
+def test_outside_the_hull_the_bound_is_that_of_the_whole_plane(
+        em: ErrorModel, point: tuple[float, float], points: int) -> None:
+    t = em.with_reference(PROBE, *point, 20.0)
+    assert t.status == "estimated"
+    assert t.value == pytest.approx(max(e.bound for e in em.reference["converged"]["points"]),
+                                    rel=1e-12)
+    assert f"the largest |bias| + noise over its {points} calibrated point(s)" in t.source
+    assert "around" not in t.source
+
+
+@pytest.mark.parametrize("point", NEAR_BANDING)
+def test_the_refusal_next_to_the_banding_boundary_names_a_point_around(
+        point: tuple[float, float]) -> None:
+    """The refusal names the reference's term of the points around the point, and the
+    largest of them, not the worst point of the plane (phi 0.7, eps 0.05)."""
+    with pytest.raises(Unreachable, match=r"the model error \d+ % \(the reference against a "
+                                          r"converged model, estimated: the largest \|bias\| "
+                                          r"\+ noise of the \d calibrated point\(s\) around "
+                                          r"it") as exc:
+        plan(point, 0.05)
+    m = re.search(r"around it \(phi [0-9.-]+, eps [0-9.-]+\), at phi ([0-9.]+), eps ([0-9.]+)",
+                  str(exc.value))
+    assert m, str(exc.value)
+    cell = _cell(_rows(DOC, "converged"), *point)
+    worst = max(cell, key=_bound)
+    assert (float(m.group(1)), float(m.group(2))) == (worst["phi"], worst["eps"])
+    assert (worst["phi"], worst["eps"]) != (0.7, 0.05)
+    assert "next to the banding boundary" in str(exc.value)

@@ -21,6 +21,15 @@ from ..params import IntegrationParams, ModelParams, preset
 from ..reduce.offsets import MIN_POINTS
 from ..scene import PAPER_SCENE, Scene
 from .interpolation import TermSurface
+from .terms import (
+    BiasEntry,
+    ErrorTerm,
+    NotInterpolated,
+    bound_term,
+    close,
+    local_bound,
+    quadrature,
+)
 
 ERROR_MODEL_FORMAT = "wetgran-error-model"
 ERROR_MODEL_VERSION = 1
@@ -37,102 +46,9 @@ SYSTEMATIC_TERMS = ("model", "finite_size", "protocol")
 """The systematic terms (contact model, box and ladder against the reference)."""
 
 
-def close(a: float, b: float) -> bool:
-    """Whether two settings or coordinates are the same number (relative 1e-9,
-    absolute 1e-12)."""
-    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
-
-
-def quadrature(*terms: float) -> float:
-    """Independent relative errors added in quadrature: ``sqrt(sum(t**2))``."""
-    return math.sqrt(sum(t * t for t in terms))
-
-
 def _round3(x: float) -> float:
     """Round to 3 significant digits (stable rates, hence stable run ids)."""
     return float(f"{x:.3g}")
-
-
-@dataclass(frozen=True)
-class ErrorTerm:
-    """One relative error term of sigma_y and where its number comes from.
-
-    Attributes
-    ----------
-    name : str
-        One of :data:`TERMS`.
-    value : float
-        The relative error (fraction of sigma_y) counted in the total.
-    bias, noise : float
-        The measured (or estimated) bias and the noise of that number (NaN for
-        statistics and extrapolation).
-    status : str
-        ``"measured"`` (at this point; for statistics and extrapolation: by this
-        measurement), ``"interpolated"`` (between the calibrated points of the term,
-        inside its calibrated region: :mod:`wetgran.target.interpolation`),
-        ``"estimated"`` (by a conservative rule from other points or models; rule in
-        ``source``), or ``"predicted"`` (a planner's prediction before any run).
-    source : str
-        Where the number comes from, or the rule that estimated it.
-    where : str
-        A short form of ``source`` for a refusal (empty: the status says it).
-    """
-
-    name: str
-    value: float
-    status: str
-    source: str
-    bias: float = math.nan
-    noise: float = math.nan
-    where: str = ""
-
-    @property
-    def measured(self) -> bool:
-        """Whether the number was measured (not estimated or predicted)."""
-        return self.status == "measured"
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-compatible form (NaN as ``None``)."""
-        out: dict[str, Any] = {"value": self.value, "status": self.status,
-                               "measured": self.measured, "source": self.source}
-        if math.isfinite(self.bias):
-            out.update(bias=self.bias, noise=self.noise)
-        return out
-
-
-@dataclass(frozen=True)
-class BiasEntry:
-    """A bias measured at one state point (relative, fraction of sigma_y)."""
-
-    phi: float
-    eps: float
-    length: float
-    value: float
-    noise: float
-    seeds: int = 0
-    against: float = math.nan
-    measured: bool = True
-    strain_per_rate: float = math.nan
-    transient_strain: float = math.nan
-
-    def at(self, phi: float, eps: float, length: float) -> bool:
-        """Whether the entry was measured at ``(phi, eps, length)``."""
-        return close(self.phi, phi) and close(self.eps, eps) and close(self.length, length)
-
-    def on_ladder(self, strain: float, transient: float) -> bool:
-        """Whether the entry (of ``ladder_bias``) was measured on this strain per rate and
-        transient."""
-        return close(self.strain_per_rate, strain) and close(self.transient_strain, transient)
-
-    @property
-    def combined(self) -> float:
-        """``sqrt(value^2 + noise^2)``: the bias together with the noise of its measurement."""
-        return quadrature(self.value, self.noise)
-
-    @property
-    def bound(self) -> float:
-        """``|value| + noise``: the conservative estimate used away from this point."""
-        return abs(self.value) + self.noise
 
 
 @dataclass(frozen=True)
@@ -441,8 +357,10 @@ class ErrorModel:
         ``converged`` is either one number (``value``, ``noise``, ``measured``: the older
         schema, the same everywhere) or a list of ``points`` (bias entries, as a model's
         ``bias``): measured at a calibrated ``(phi, eps, length)``
-        (``sqrt(term^2 + value^2 + noise^2)``), elsewhere the largest ``|value| + noise``
-        over the points, *estimated*.  The folded term is *estimated* unless both parts
+        (``sqrt(term^2 + value^2 + noise^2)``), interpolated inside their calibrated
+        region, elsewhere the largest ``|value| + noise`` over the points (over those
+        around the point, :func:`~wetgran.target.terms.local_bound`, inside their convex
+        hull next to the banding boundary), *estimated*.  The folded term is *estimated* unless both parts
         are measured at this point.
 
         The planner compares the candidate models on the folded term, the one the
@@ -458,7 +376,7 @@ class ErrorModel:
             box = length if box is None else box
             if phi is not None and eps is not None and box is not None:
                 here = next((e for e in points if e.at(phi, eps, box)), None)
-            inter, why = (None, "")
+            inter, why = None, NotInterpolated()
             if here is None and phi is not None and eps is not None:
                 inter, why = self.interpolated(
                     "model", [e for e in points if box is None or close(e.length, box)],
@@ -473,12 +391,15 @@ class ErrorModel:
                 value, noise, ref_measured = inter.value, 0.0, False
                 how = inter.source
                 ref_status = "interpolated"
+            elif why.local is not None:
+                value, noise, ref_measured = why.local.value, 0.0, False
+                how = why.local.where
             else:
                 worst = max(points, key=lambda e: e.bound)
                 value, noise, ref_measured = worst.bound, 0.0, False
                 how = (f"estimated: the largest |bias| + noise over its {len(points)} "
                        f"calibrated point(s), at phi {worst.phi:g}, eps {worst.eps:g}"
-                       + (f"; {why}" if why else ""))
+                       + (f"; {why.text}" if why.text else ""))
             extra = (f"; with the reference against a converged model, {100 * value:+.2g} "
                      f"+- {100 * noise:.2g} % ({how})")
             if inter is not None:
@@ -518,25 +439,32 @@ class ErrorModel:
             "not measured"
 
     def interpolated(self, name: str, entries: Sequence[BiasEntry], phi: float, eps: float,
-                     what: str) -> tuple[ErrorTerm | None, str]:
+                     what: str) -> tuple[ErrorTerm | None, NotInterpolated]:
         """``name`` interpolated at ``(phi, eps)`` from ``entries`` (one box, one ladder),
-        or ``None`` and why not (empty when ``entries`` cannot be interpolated anywhere).
+        or ``None`` and why not (:class:`NotInterpolated`; its text is empty when
+        ``entries`` cannot be interpolated anywhere).
 
         Inside the calibrated region of the entries (:meth:`TermSurface.outside`) the
         term is ``exp(mean + latent)`` of :class:`~wetgran.target.interpolation.TermSurface`
         fitted to their ``sqrt(bias^2 + noise^2)``, *interpolated*; entries with a
         placeholder number, or fewer than
         :data:`~wetgran.target.interpolation.MIN_POINTS` of them, are not interpolated.
+        Inside their convex hull but next to the banding boundary, where the term is
+        not interpolated, the conservative bound is that of the calibrated points around
+        the point (:attr:`NotInterpolated.local`).
         """
         if not self.measured or any(not e.measured for e in entries):
-            return None, ""
+            return None, NotInterpolated()
         surface = TermSurface.fit([(e.phi, e.eps) for e in entries],
                                   [e.combined for e in entries])
         if surface is None:
-            return None, ""
-        why = surface.outside(phi, eps)
-        if why is not None:
-            return None, f"not interpolated: {why}"
+            return None, NotInterpolated()
+        region = surface.region(phi, eps)
+        if region is not None:
+            why = f"not interpolated: {region.why}"
+            local = local_bound(name, entries, phi, eps, what, why) \
+                if region.near_banding else None
+            return None, NotInterpolated(why, local)
         n = len(surface.points)
         at = f"at phi {phi:g}, eps {eps:g}"
         if surface.zero:
@@ -551,14 +479,16 @@ class ErrorModel:
             f"of ln sqrt(bias^2 + noise^2) in ln(phi/(phi_rcp - phi)) and eps^(1/2)), "
             f"{100 * pred.term:.3g} % x/ {factor:.2f}, counted one standard deviation "
             f"above", where=f"interpolated {at} from the {n} calibrated points of {what}: "
-                            f"{100 * pred.term:.2g} % x/ {factor:.2f}"), ""
+                            f"{100 * pred.term:.2g} % x/ {factor:.2f}"), NotInterpolated()
 
     def model_term(self, model: ContactModel, phi: float, eps: float,
                    length: float) -> ErrorTerm | None:
         """The model error of ``model`` at a point, or ``None`` when it cannot be estimated.
 
-        Measured at a calibrated point (``sqrt(bias^2 + noise^2)``); elsewhere the
-        largest ``|bias| + noise`` over the model's points; for a model without
+        Measured at a calibrated point (``sqrt(bias^2 + noise^2)``); interpolated inside
+        their calibrated region (:meth:`interpolated`); elsewhere the largest ``|bias| +
+        noise`` over the model's points (inside their convex hull next to the banding
+        boundary: over those around the point); for a model without
         points (fixed by the user) the same bound of the nearest calibrated model
         with the same exponent (distance ``|log dt| + |log C|``, another integrator
         counting as a factor e); ``None`` if no model has that exponent.
@@ -579,9 +509,10 @@ class ErrorModel:
             term, why = self.interpolated("model", here, phi, eps, f"model {model.name}")
             if term is not None:
                 return term
-            return _bound_term("model", model.bias,
-                               f"largest |bias| + noise of model {model.name} over its "
-                               f"{len(model.bias)} calibrated point(s)", why)
+            return why.local or bound_term("model", model.bias,
+                                           f"largest |bias| + noise of model {model.name} "
+                                           f"over its {len(model.bias)} calibrated point(s)",
+                                           why.text)
         near = [m for m in self.models
                 if m.bias and m.stable and close(m.exponent, model.exponent)]
         if not near:
@@ -592,10 +523,10 @@ class ErrorModel:
                     + (m.integrator != model.integrator) + abs(m.dt_rate - model.dt_rate))
 
         nearest = min(near, key=distance)
-        return _bound_term("model", nearest.bias,
-                           f"{model.describe()} is not calibrated; largest |bias| + noise of "
-                           f"the nearest calibrated model {nearest.name} "
-                           f"({nearest.describe()})")
+        return bound_term("model", nearest.bias,
+                          f"{model.describe()} is not calibrated; largest |bias| + noise of "
+                          f"the nearest calibrated model {nearest.name} "
+                          f"({nearest.describe()})")
 
     def finite_size_entries(self, length: float) -> list[BiasEntry]:
         """The finite-size entries of box ``length``, one per point: the first at each
@@ -611,8 +542,10 @@ class ErrorModel:
     def finite_size_term(self, phi: float, eps: float, length: float) -> ErrorTerm | None:
         """The finite-size error of box ``length`` at a point, or ``None`` if unknown.
 
-        Measured at a calibrated ``(phi, eps, length)``; at a calibrated length, the
-        largest ``|bias| + noise`` over its points; else that of the nearest
+        Measured at a calibrated ``(phi, eps, length)``; at a calibrated length,
+        interpolated inside the calibrated region of its points (:meth:`interpolated`),
+        else the largest ``|bias| + noise`` over its points (inside their convex hull next
+        to the banding boundary: over those around the point); else that of the nearest
         calibrated length below ``length``; ``None`` below every calibrated length.
         """
         below = [e for e in self.finite_size if e.length <= length * (1 + 1e-9)]
@@ -625,7 +558,7 @@ class ErrorModel:
                 return ErrorTerm("finite_size", e.combined, status, src, e.value, e.noise)
         nearest = max(e.length for e in below)
         group = self.finite_size_entries(nearest)
-        why = ""
+        why = NotInterpolated()
         if close(nearest, length):
             term, why = self.interpolated("finite_size", group, phi, eps,
                                           f"the finite-size bias of L {length:g}")
@@ -633,8 +566,9 @@ class ErrorModel:
                 return term
         rule = ("at this length" if close(nearest, length)
                 else f"at the nearest calibrated length below, L {nearest:g}")
-        return _bound_term("finite_size", group, f"largest |bias| + noise over the "
-                           f"{len(group)} calibrated point(s) {rule}", why)
+        return why.local or bound_term("finite_size", group, f"largest |bias| + noise over "
+                                       f"the {len(group)} calibrated point(s) {rule}",
+                                       why.text)
 
     def protocol_term(self, strain: float, transient: float, phi: float, eps: float,
                       length: float, adaptive: bool = False) -> ErrorTerm:
@@ -642,8 +576,10 @@ class ErrorModel:
 
         Zero on the reference ladder (:attr:`reference_ladder`, by definition: the model
         biases are measured on it); measured where ``ladder_bias`` has an entry of this
-        ladder at the point (``sqrt(bias^2 + noise^2)``); elsewhere the largest
-        ``|bias| + noise`` over the ladder's calibrated points; a ladder without any
+        ladder at the point (``sqrt(bias^2 + noise^2)``); interpolated inside the
+        calibrated region of the ladder's points (:meth:`interpolated`); elsewhere the
+        largest ``|bias| + noise`` over them (inside their convex hull next to the banding
+        boundary: over those around the point); a ladder without any
         entry takes the term of the calibrated ladder (the reference included) of the
         nearest strain (``|ln strain ratio|``; on a tie the shorter strain, then the
         nearer transient).  ``adaptive`` rungs (at least ``strain``, extended while
@@ -676,14 +612,15 @@ class ErrorModel:
             term, why = self.interpolated("protocol", here, phi, eps, f"the {what}")
             if term is not None:
                 return term
-            return _bound_term("protocol", mine, f"largest |bias| + noise of the {what} over "
-                               f"its {len(mine)} calibrated point(s)", why)
+            return why.local or bound_term("protocol", mine, f"largest |bias| + noise of the "
+                                           f"{what} over its {len(mine)} calibrated point(s)",
+                                           why.text)
         ladders = {(e.strain_per_rate, e.transient_strain) for e in self.ladder_bias} | {ref}
         s, t = min(ladders, key=lambda lt: (round(abs(math.log(lt[0] / strain)), 9), lt[0],
                                             abs(lt[1] - transient)))
         near = self.protocol_term(s, t, phi, eps, length) if (s, t) == ref else \
-            _bound_term("protocol", [e for e in self.ladder_bias if e.on_ladder(s, t)],
-                        f"largest |bias| + noise of the ladder strain {s:g}, transient {t:g}")
+            bound_term("protocol", [e for e in self.ladder_bias if e.on_ladder(s, t)],
+                       f"largest |bias| + noise of the ladder strain {s:g}, transient {t:g}")
         return replace(near, status="estimated",
                        source=f"estimated: the {what} is not calibrated; the term of the "
                               f"nearest calibrated strain, {s:g} (transient {t:g}): "
@@ -740,22 +677,6 @@ def box_of(entries: Sequence[BiasEntry], length: float) -> float | None:
     if not below:
         return None
     return length if close(below[-1], length) else below[-1]
-
-
-def _bound_term(name: str, entries: Sequence[BiasEntry], rule: str,
-                why: str = "") -> ErrorTerm:
-    """The *estimated* term ``max(|bias| + noise)`` over ``entries``, with its rule and, if
-    given, why it was not interpolated."""
-    worst = max(entries, key=lambda e: e.bound)
-    against = f", against L {worst.against:g}" if math.isfinite(worst.against) else ""
-    placeholder = "" if worst.measured else " (placeholder number, not measured)"
-    largest = f"at phi {worst.phi:g}, eps {worst.eps:g}, L {worst.length:g}{against}"
-    reason = f"; {why}" if why else ""
-    return ErrorTerm(name, worst.bound, "estimated",
-                     f"estimated: {rule} (largest {largest}){placeholder}{reason}",
-                     worst.value, worst.noise,
-                     where=f"estimated: the largest |bias| + noise of its {len(entries)} "
-                           f"calibrated point(s), {largest}{reason}")
 
 
 def _scene(obj: Any) -> Scene:

@@ -28,6 +28,9 @@ compares with the held-out measured term).  Both grow away from the data.
 The interpolation is used only inside :meth:`TermSurface.outside` = ``None``: the
 convex hull of the calibrated points in (phi, eps), above the neighbourhood of the
 banding boundary (:data:`BANDS_OBSERVED`, :data:`BANDING_MARGIN`).
+:meth:`TermSurface.region` says why a point is not in it (:class:`Outside`: next to the
+banding boundary, inside the hull or not), and :func:`enclosing_cell` gives the
+calibrated points around a point, for the conservative bound there.
 """
 
 from __future__ import annotations
@@ -90,6 +93,53 @@ def banding_limit(eps: float) -> float:
     """The packing below which no term is interpolated at ``eps`` (the banding
     neighbourhood)."""
     return max(PHI_SHEAR_BANDS, phi_bands_observed(eps)) + BANDING_MARGIN
+
+
+def enclosing_cell(points: Sequence[tuple[float, float]], phi: float,
+                   eps: float) -> tuple[int, ...]:
+    """The indices of the ``points`` at the corners of the cell of the calibration grid
+    around ``(phi, eps)``.
+
+    The cell is the calibrated phi values nearest below and above ``phi`` (a calibrated
+    value equal to ``phi`` is both) crossed with the calibrated eps values nearest below
+    and above ``eps``; only the corners that are among ``points`` are given (a corner
+    without a point is left out), none where ``(phi, eps)`` is beyond the calibrated
+    values.
+    """
+    def around(values: set[float], x: float) -> tuple[float, ...]:
+        same = [v for v in values if math.isclose(v, x, rel_tol=1e-9, abs_tol=1e-12)]
+        below = same or [v for v in values if v < x]
+        above = same or [v for v in values if v > x]
+        return (max(below), min(above)) if below and above else ()
+
+    phis = around({p for p, _ in points}, phi)
+    epss = around({e for _, e in points}, eps)
+    return tuple(i for i, (p, e) in enumerate(points) if p in phis and e in epss)
+
+
+@dataclass(frozen=True)
+class Outside:
+    """Why a point is not in the calibrated region of a :class:`TermSurface`.
+
+    Attributes
+    ----------
+    why : str
+        The reason, as a term's source says it.
+    banding : bool
+        Whether the point is next to the banding boundary (below :func:`banding_limit`).
+    in_hull : bool
+        Whether the point is inside the convex hull of the calibrated points.
+    """
+
+    why: str
+    banding: bool
+    in_hull: bool
+
+    @property
+    def near_banding(self) -> bool:
+        """Whether only the banding neighbourhood keeps the point out: inside the hull,
+        next to the banding boundary."""
+        return self.banding and self.in_hull
 
 
 @dataclass(frozen=True)
@@ -173,17 +223,25 @@ class TermSurface:
 
     def outside(self, phi: float, eps: float) -> str | None:
         """Why ``(phi, eps)`` is not in the calibrated region, or ``None`` when it is."""
+        region = self.region(phi, eps)
+        return None if region is None else region.why
+
+    def region(self, phi: float, eps: float) -> Outside | None:
+        """Why ``(phi, eps)`` is not in the calibrated region (:class:`Outside`: next to
+        the banding boundary first, else outside the convex hull), or ``None`` when it is."""
         limit = banding_limit(eps)
+        in_hull = _in_hull(self.points, (phi, eps))
         if phi < limit - 1e-12:
-            return (f"phi {phi:g} is next to the banding boundary (shear bands at phi <= "
-                    f"{phi_bands_observed(eps):g} at eps {eps:g}; no interpolation below "
-                    f"{limit:g})")
-        if not _in_hull(self.points, (phi, eps)):
-            return (f"(phi {phi:g}, eps {eps:g}) is outside the calibrated region (the convex "
-                    f"hull of the {len(self.points)} calibrated points: phi "
-                    f"{min(p for p, _ in self.points):g}-{max(p for p, _ in self.points):g}, "
-                    f"eps {min(e for _, e in self.points):g}-"
-                    f"{max(e for _, e in self.points):g})")
+            return Outside(f"phi {phi:g} is next to the banding boundary (shear bands at phi "
+                           f"<= {phi_bands_observed(eps):g} at eps {eps:g}; no interpolation "
+                           f"below {limit:g})", True, in_hull)
+        if not in_hull:
+            return Outside(f"(phi {phi:g}, eps {eps:g}) is outside the calibrated region (the "
+                           f"convex hull of the {len(self.points)} calibrated points: phi "
+                           f"{min(p for p, _ in self.points):g}-"
+                           f"{max(p for p, _ in self.points):g}, eps "
+                           f"{min(e for _, e in self.points):g}-"
+                           f"{max(e for _, e in self.points):g})", False, False)
         return None
 
     def predict(self, phi: float, eps: float) -> Prediction:
