@@ -22,11 +22,13 @@ The total relative error of sigma_y is the quadrature sum of five terms
 
 * **model**: the bias of the contact model (integrator, dt, C, n) against the
   error model's reference, combined with the noise of that bias,
-  ``sqrt(bias^2 + noise^2)``, where it was measured at this point; elsewhere it
-  is *estimated* as the largest ``|bias| + noise`` over the model's calibrated
-  points (:meth:`ErrorModel.model_term`); the reference's own distance from a
-  converged model (``reference.converged``) is added in quadrature
-  (:meth:`ErrorModel.with_reference`);
+  ``sqrt(bias^2 + noise^2)``, where it was measured at this point; between its
+  calibrated points *interpolated* (:mod:`wetgran.target.interpolation`); elsewhere
+  it is *estimated* as the largest ``|bias| + noise`` over the model's calibrated
+  points, next to the banding boundary over those around the point
+  (:meth:`ErrorModel.model_term`, :func:`wetgran.target.terms.local_bound`); the
+  reference's own distance from a converged model (``reference.converged``) is
+  added in quadrature (:meth:`ErrorModel.with_reference`);
 * **finite size**: the bias of box length L against a larger box, the same rule
   (:meth:`ErrorModel.finite_size_term`); at a length without an entry, the
   nearest calibrated length below it (the finite-size bias shrinks with L);

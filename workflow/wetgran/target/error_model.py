@@ -360,8 +360,8 @@ class ErrorModel:
         (``sqrt(term^2 + value^2 + noise^2)``), interpolated inside their calibrated
         region, elsewhere the largest ``|value| + noise`` over the points (over those
         around the point, :func:`~wetgran.target.terms.local_bound`, inside their convex
-        hull next to the banding boundary), *estimated*.  The folded term is *estimated* unless both parts
-        are measured at this point.
+        hull next to the banding boundary), *estimated*.  The folded term is
+        *estimated* unless both parts are measured at this point.
 
         The planner compares the candidate models on the folded term, the one the
         target is checked against.
