@@ -16,7 +16,7 @@ from wetgran.calibration import (
     Runs,
     calibrate,
     error_model,
-    pipeline,
+    is_shipped,
     point,
     reduce_rows,
     shipped_error_model,
@@ -35,9 +35,19 @@ from wetgran.cli import main
 from wetgran.params import n_particles
 from wetgran.scene import Scene
 from wetgran.target import ErrorModel, load_error_model, plan
+from wetgran.target import shipped as shipped_module
+from wetgran.target.shipped import shipped_scenes
 
 TABLE = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "bench_calibration.json"
 """The stored table of the calibration that the shipped error model was reduced from."""
+SPHERES = Scene(3)
+FRICTION = Scene(2, 0.5)
+POINT_3D = (0.58, 0.05)
+
+
+def _shipped_bytes() -> dict[str, bytes]:
+    """The content of every shipped error model, by scene name."""
+    return {s.name: shipped_error_model(s).read_bytes() for s in shipped_scenes()}
 PROVENANCE = ("source",)
 """Keys of the error model that name how and when it was reduced, not what it holds."""
 
@@ -191,12 +201,14 @@ def test_the_shipped_model_is_refused_unless_named(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """The API refuses the shipped file without ``allow_shipped`` (before anything is
     reduced); ``wetgran calibrate --model-out`` naming it writes it."""
-    shipped = tmp_path / "shipped.json"
+    data = tmp_path / "data"
+    data.mkdir()
+    monkeypatch.setattr(shipped_module, "data_dir", lambda: data)
+    shipped = data / "error_model.json"
     shipped.write_text("the shipped model\n")
-    monkeypatch.setattr(pipeline, "shipped_error_model", lambda: shipped)
-    with pytest.raises(ValueError, match=r"'.*shipped\.json' is the error model shipped with "
-                                         r"wetgran, which is written only when named with "
-                                         r"--model-out"):
+    with pytest.raises(ValueError, match=r"'.*error_model\.json' is the error model shipped "
+                                         r"with wetgran, which is written only when named "
+                                         r"with --model-out"):
         calibrate(tmp_path / "none.h5", shipped, reduce_only=True, rows_from=TABLE)
     with pytest.raises(ValueError, match="shipped with wetgran"):
         write_error_model({"format": "x"}, shipped)
@@ -205,6 +217,34 @@ def test_the_shipped_model_is_refused_unless_named(tmp_path: Path,
     argv[argv.index("--model-out") + 1] = str(shipped)
     assert main(argv) == 0
     assert load_error_model(shipped).measured
+
+
+@pytest.mark.parametrize("name", ["error_model_3d.json", "error_model_mu0.1.json"],
+                         ids=["3d", "mu0.1 (none shipped yet)"])
+def test_the_model_out_never_writes_the_shipped_model_of_another_scene(
+        name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The calibration studies make a model of the disks: ``--model-out`` naming the file
+    of another scene in the package data (shipped, or to be) is refused in one line, exit
+    2, the file as it was."""
+    data = tmp_path / "data"
+    data.mkdir()
+    monkeypatch.setattr(shipped_module, "data_dir", lambda: data)
+    if name == "error_model_3d.json":
+        (data / name).write_text("the shipped spheres\n")
+    argv = _stored(tmp_path)
+    argv[argv.index("--model-out") + 1] = str(data / name)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    scene = name.removeprefix("error_model_").removesuffix(".json")
+    assert re.search(rf"'.*{re.escape(name)}' is the error model shipped with wetgran, of "
+                     rf"scene {re.escape(scene)}, which the calibration of the paper's disks "
+                     r"never writes: write another file", err), err
+    assert sorted(p.name for p in data.iterdir()) == (
+        [name] if name == "error_model_3d.json" else [])
+    assert name != "error_model_3d.json" or (data / name).read_text() == "the shipped spheres\n"
+    assert not (tmp_path / "table.json").exists()
 
 
 def test_help(capsys: pytest.CaptureFixture[str]) -> None:
@@ -216,8 +256,8 @@ def test_help(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_the_default_model_out_is_not_the_shipped_model() -> None:
-    assert not pipeline.is_shipped(Path("wetgran-error-model.json"))
-    assert pipeline.is_shipped(shipped_error_model())
+    assert not is_shipped(Path("wetgran-error-model.json"))
+    assert is_shipped(shipped_error_model())
 
 
 # ----------------------------------------------------------- at one state point
@@ -354,7 +394,12 @@ POINT_BAD = [
     (["--phi", "0.9", "--eps", "0.02", "--save-error-model", "m.json"],
      r"phi = 0\.9 is outside \(0, 0\.84\)"),
     (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "SHIPPED"],
-     r"--save-error-model '.*error_model\.json' is the error model shipped with wetgran, "
+     r"--save-error-model '.*error_model\.json' is an error model shipped with wetgran, "
+     r"which a calibration at one point never changes: name another FILE \(a new one starts "
+     r"from the shipped model of its scene\)$"),
+    (["--dimension", "3", "--phi", "0.62", "--eps", "0.05", "--save-error-model",
+      "SHIPPED_3D"],
+     r"--save-error-model '.*error_model_3d\.json' is an error model shipped with wetgran, "
      r"which a calibration at one point never changes"),
     (["--phi", "0.75", "--eps", "0.02", "--save-error-model", "m.json"],
      r"nothing to calibrate at phi 0\.75, eps 0\.02: .*\(its runs are not stored\)"),
@@ -369,15 +414,17 @@ def test_bad_input_at_a_point_is_one_line_and_exit_2(
         capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.json").write_text("{not json")
-    before = shipped_error_model().read_bytes()
-    args = [str(shipped_error_model()) if a == "SHIPPED" else a for a in args]
+    before = _shipped_bytes()
+    files = {"SHIPPED": str(shipped_error_model()),
+             "SHIPPED_3D": str(shipped_error_model(SPHERES))}
+    args = [files.get(a, a) for a in args]
     # --reduce-only: a check that failed to refuse would reduce, never run
     assert main(["calibrate", *args, "--reduce-only"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert re.search(message, err), err
     assert not (tmp_path / "m.json").exists()
-    assert shipped_error_model().read_bytes() == before
+    assert _shipped_bytes() == before
 
 
 # ------------------------------------- the cost of calibrating a point, in the dry run
@@ -574,10 +621,6 @@ def test_the_extrapolation_refuses_what_it_cannot_fit(lengths: tuple[float, ...]
 
 # ------------------------------------------------- the calibration of another scene
 
-SPHERES = Scene(3)
-FRICTION = Scene(2, 0.5)
-POINT_3D = (0.58, 0.05)
-
 
 def _scene_rows(phi: float, eps: float, scene: Scene) -> dict[str, dict[str, Any]]:
     """Rows of the point studies of ``scene``: the reference 0.1 +- 1 %, default +3 %,
@@ -613,10 +656,12 @@ def test_the_point_studies_of_a_scene_are_of_its_reference_and_box(
 @pytest.mark.parametrize("scene", [SPHERES, FRICTION], ids=lambda s: s.name)
 def test_a_new_file_of_a_scene_starts_empty_and_the_target_mode_plans_with_it(
         scene: Scene, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A new file of another scene holds nothing of the shipped disks: its scene, its
-    reference, the entries of its point (models, finite size, converged, the reference's
-    seed scatter) and the reference ladder as the planner's first rungs; the target mode
-    plans with it in that scene."""
+    """A new file of a scene wetgran ships no model of (here the package data holds
+    none) holds nothing of the shipped disks: its scene, its reference, the entries of
+    its point (models, finite size, converged, the reference's seed scatter) and the
+    reference ladder as the planner's first rungs; the target mode plans with it in that
+    scene."""
+    monkeypatch.setattr(shipped_module, "data_dir", lambda: tmp_path / "no-data")
     phi = 0.58 if scene.dimension == 3 else 0.8
     monkeypatch.setattr(point, "reduce_study",
                         lambda s, runs: _scene_rows(phi, 0.05, scene)[s.name])
@@ -651,6 +696,40 @@ def test_a_new_file_of_a_scene_starts_empty_and_the_target_mode_plans_with_it(
     assert p.terms["model"].status == p.terms["finite_size"].status == "measured"
 
 
+def _at(entries: Any) -> set[tuple[float, float, float]]:
+    """The points (phi, eps, length) of error-model entries."""
+    return {(e["phi"], e["eps"], e["length"]) for e in entries}
+
+
+def test_a_new_file_of_spheres_starts_from_their_shipped_model(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A new file of spheres is a copy of ``wetgran/data/error_model_3d.json`` with the
+    point added: every shipped entry is in it (the model terms at phi 0.62, the finite
+    size at 0.62/0.05, the seed scatter, its ``source``), the new point's beside them;
+    the shipped file is unchanged."""
+    monkeypatch.setattr(point, "reduce_study",
+                        lambda s, runs: _scene_rows(*POINT_3D, SPHERES)[s.name])
+    before = _shipped_bytes()
+    base = json.loads(shipped_error_model(SPHERES).read_text())
+    mine = tmp_path / "mine.json"
+    em, _ = calibrate_point(*POINT_3D, tmp_path / "runs.h5", mine, finite_size=True,
+                            reduce_only=True, scene=SPHERES)
+    doc = json.loads(mine.read_text())
+    new = (*POINT_3D, 8.0)
+    assert doc["source"].startswith(base["source"] + "; wetgran calibrate --dimension 3 ")
+    assert doc["reference"] == base["reference"] and doc["ladder"] == base["ladder"]
+    models = {m["name"]: m for m in doc["models"]}
+    assert set(models) == {m["name"] for m in base["models"]}
+    for m in base["models"]:
+        assert _at(models[m["name"]]["bias"]) == _at(m["bias"]) | {new}
+    assert _at(doc["finite_size"]) == _at(base["finite_size"]) | {new}
+    assert _at(doc["seed_scatter"]) == _at(base["seed_scatter"]) | {new}
+    default = next(m for m in em.models if m.name == "default")
+    for at in ((0.62, 0.01), (0.62, 0.05), (0.62, 0.1), POINT_3D):
+        assert em.model_term(default, *at, 8.0).status == "measured"
+    assert _shipped_bytes() == before
+
+
 @pytest.mark.parametrize(("file_scene", "point_scene"),
                          [(None, SPHERES), (SPHERES, None), (SPHERES, FRICTION)],
                          ids=["3d point, 2d file", "2d point, 3d file", "mu0.5 point, 3d file"])
@@ -678,8 +757,10 @@ def test_a_point_of_another_scene_is_refused_before_any_run(
 def test_calibrate_takes_the_scene_and_refuses_a_file_of_another(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]) -> None:
-    """``wetgran calibrate --dimension 3`` adds spheres to a new file (one line naming its
-    scene), and refuses a file of disks with one line, exit 2."""
+    """``wetgran calibrate --dimension 3`` adds spheres to a new file, a copy of the
+    shipped spheres' model (one line naming its scene, its models, its finite-size
+    entries: the shipped one and the point's), and refuses a file of disks with one
+    line, exit 2."""
     monkeypatch.setattr(point, "reduce_study",
                         lambda s, runs: _scene_rows(*POINT_3D, SPHERES)[s.name])
     monkeypatch.chdir(tmp_path)
@@ -687,7 +768,9 @@ def test_calibrate_takes_the_scene_and_refuses_a_file_of_another(
               "--finite-size", "--converged", "--reduce-only", "--save-error-model"]
     assert main([*common, "s.json"]) == 0
     out = capsys.readouterr().out
-    assert "error model: s.json (scene 3d, 2 models, 1 finite-size entries)" in out
+    shipped = load_error_model(scene=SPHERES)
+    assert (f"error model: s.json (scene 3d, {len(shipped.models)} models, "
+            f"{len(shipped.finite_size) + 1} finite-size entries)") in out
     (tmp_path / "d.json").write_bytes(shipped_error_model().read_bytes())
     assert main([*common, "d.json"]) == 2
     err = capsys.readouterr().err

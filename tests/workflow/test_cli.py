@@ -53,11 +53,12 @@ BAD = [
     (["measure", "--phi", "0.645", "--eps", "0.01", "--dimension", "3"],
      r"phi = 0\.645 is outside \(0, 0\.64\) for dimension = 3: .*jamming fraction 0\.64 .*"
      r"--phi 0\.58$"),
-    (["measure", "--phi", "0.58", "--eps", "0.01", "--dimension", "3", "--target-error",
-      "0.05"], r"scene 3d \(dimension 3, friction 0, restitution 1\) is not the scene of the "
-               r"error model wetgran/data/error_model\.json, 2d .*: the target mode needs an "
-               r"error model of scene 3d; run 'wetgran calibrate --dimension 3 --phi P --eps E "
-               r"--save-error-model FILE' at your points, then give --error-model FILE$"),
+    (["measure", "--phi", "0.58", "--eps", "0.01", "--dimension", "3", "--friction", "0.5",
+      "--target-error", "0.05"],
+     r"no error model of scene 3d_mu0\.5 \(dimension 3, friction 0\.5, restitution 1\) is "
+     r"shipped with wetgran \(it ships those of scenes 2d, 3d[^)]*\): the target mode needs "
+     r"an error model of scene 3d_mu0\.5; run 'wetgran calibrate --dimension 3 --friction 0\.5 "
+     r"--phi P --eps E --save-error-model FILE' at your points, then give --error-model FILE$"),
 ]
 
 

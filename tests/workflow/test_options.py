@@ -239,23 +239,34 @@ def test_target_option_to_plan_to_command_and_back(given: dict[str, Any],
     assert plan_from((POINT["phi"], POINT["eps"]), inputs, error_model).to_dict() == p.to_dict()
 
 
-@pytest.mark.parametrize(("given", "refused"), [({"friction": 0.3}, "mu0.3"),
-                                                ({"restitution": 0.9}, "e0.9"),
-                                                ({"dimension": 3, "phi": 0.58}, "3d"),
-                                                ({"friction": 0.0, "restitution": 1.0}, "")])
+@pytest.mark.parametrize(("given", "refused", "shipped"),
+                         [({"friction": 0.3}, "mu0.3", False),
+                          ({"restitution": 0.9}, "e0.9", False),
+                          ({"dimension": 3, "phi": 0.62}, "3d", True),
+                          ({"friction": 0.0, "restitution": 1.0}, "", True)])
 def test_the_shipped_model_refuses_another_scene(given: dict[str, Any], refused: str,
-                                                 error_model: Any) -> None:
-    """The target mode takes the options of a scene; the shipped error model is of the
-    paper's disks, so it plans their defaults only and refuses another scene, naming it
-    and the calibration that makes its error model."""
+                                                 shipped: bool, error_model: Any) -> None:
+    """The target mode takes the options of a scene; the shipped error model of the
+    paper's disks plans their defaults only and refuses another scene, naming it and the
+    fix: the shipped model of that scene (spheres), else the calibration that makes one.
+    Without a model given, the scene's shipped one plans, or the scene is refused as one
+    wetgran ships none of."""
     from wetgran.options import target_mode
 
     opts = {**POINT, "target_error": 0.05, **given}
     assert target_mode(opts)
     if refused:
+        fix = (rf"leave out --error-model \(wetgran ships an error model of scene {refused}\)"
+               if shipped else r"run 'wetgran calibrate --(friction|restitution) ")
         with pytest.raises(ValueError, match=rf"scene {refused} \(.*\) is not the scene of "
-                                             r"the error model .*; run 'wetgran calibrate "
-                                             r"--(friction|restitution|dimension) "):
+                                             rf"the error model .*; {fix}"):
             target_plans(opts, [opts["phi"]], [opts["eps"]], error_model)
     else:
         assert target_plans(opts, [opts["phi"]], [opts["eps"]], error_model)
+    if shipped:
+        (p,) = target_plans(opts, [opts["phi"]], [opts["eps"]])
+        assert p.error_model_path == f"wetgran/data/error_model{'_' * bool(refused)}{refused}.json"
+    else:
+        with pytest.raises(ValueError, match=rf"^no error model of scene {refused} \(.*\) is "
+                                             r"shipped with wetgran"):
+            target_plans(opts, [opts["phi"]], [opts["eps"]])

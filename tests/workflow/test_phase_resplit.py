@@ -30,6 +30,7 @@ from wetgran.phase_data import (
     unmeasured_banding,
 )
 from wetgran.phase_data.common import document_path
+from wetgran.scene import Scene
 from wetgran.storage import ResultsFile
 from wetgran.target import TERMS, load_error_model
 
@@ -78,8 +79,8 @@ def _frozen_package_model(request: pytest.FixtureRequest, monkeypatch: pytest.Mo
 
     real = target.load_error_model
 
-    def frozen(path: str | Path | None = None) -> Any:
-        return real(SHIPPED if path is None else path)
+    def frozen(path: str | Path | None = None, scene: Scene | None = None) -> Any:
+        return real(SHIPPED if path is None else path, scene)
 
     monkeypatch.setattr(target, "load_error_model", frozen)
 

@@ -16,10 +16,12 @@ from typing import Any
 import pytest
 
 from wetgran.cli import main
+from wetgran.options import plan_from
 from wetgran.params import n_particles
-from wetgran.phase_data import target_command
+from wetgran.phase_data import plan_inputs_of, target_command
 from wetgran.scene import PAPER_SCENE, Scene
 from wetgran.target import ErrorModel, load_error_model, plan
+from wetgran.target.shipped import shipped_error_model
 
 SPHERES = Scene(3)
 FRICTION = Scene(2, 0.5)
@@ -114,12 +116,14 @@ def test_a_gear_model_in_a_granular_scene_is_refused() -> None:
 
 
 @pytest.mark.parametrize(("em_scene", "asked", "fix"), [
-    (PAPER_SCENE, SPHERES, r"run 'wetgran calibrate --dimension 3 --phi P --eps E "
-                           r"--save-error-model FILE' at your points, then give "
-                           r"--error-model FILE$"),
-    (PAPER_SCENE, FRICTION, r"run 'wetgran calibrate --friction 0\.5 --phi P --eps E "),
-    (SPHERES, PAPER_SCENE, r"leave out --error-model \(the shipped model is of the paper's "
-                           r"disks\)"),
+    (PAPER_SCENE, SPHERES, r"leave out --error-model \(wetgran ships an error model of "
+                           r"scene 3d\) or give a file that 'wetgran calibrate --dimension 3 "
+                           r"--phi P --eps E --save-error-model FILE' wrote$"),
+    (PAPER_SCENE, FRICTION, r"run 'wetgran calibrate --friction 0\.5 --phi P --eps E "
+                            r"--save-error-model FILE' at your points, then give "
+                            r"--error-model FILE$"),
+    (SPHERES, PAPER_SCENE, r"leave out --error-model \(wetgran ships an error model of "
+                           r"scene 2d\)"),
     (SPHERES, Scene(3, 0.5), r"run 'wetgran calibrate --dimension 3 --friction 0\.5 "
                              r"--phi P"),
 ], ids=["2d model, 3d", "2d model, mu0.5", "3d model, 2d", "3d model, 3d_mu0.5"])
@@ -214,6 +218,22 @@ def test_the_command_of_a_target_point_of_spheres_names_the_scene() -> None:
     assert argv[argv.index("--error-model") + 1] == "em3d.json"
 
 
+def test_the_command_of_a_point_planned_from_the_shipped_spheres_names_no_file() -> None:
+    """A target point of spheres planned from their shipped model reruns with the scene's
+    options and no --error-model (the rerun reads the shipped model of its scene); its
+    planner inputs name none and plan it again from that model."""
+    p = plan((0.62, 0.05), 0.1, error_model=load_error_model(scene=SPHERES), scene=SPHERES)
+    record = {**p.to_dict(), "max_cpu_hours": None, "predicted_cost": p.to_dict()["cost"]}
+    assert record["error_model"] == "wetgran/data/error_model_3d.json"
+    command, note = target_command(record, 0.62, 0.05)
+    assert note is None and command is not None
+    argv = shlex.split(command)
+    assert argv[argv.index("--dimension") + 1] == "3" and "--error-model" not in argv
+    inputs = plan_inputs_of(record)
+    assert inputs is not None and inputs["error_model"] is None
+    assert plan_from((0.62, 0.05), inputs, scene=SPHERES).to_dict() == p.to_dict()
+
+
 # ---------------------------------------------------------------------- the dry run
 
 
@@ -229,22 +249,52 @@ def test_the_dry_run_of_spheres_plans_with_their_error_model(
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--dimension", "3", "--phi", "0.58"], r"scene 3d .* is not the scene of the error model "
-                                            r"wetgran/data/error_model\.json, 2d"),
+    (["--dimension", "3", "--phi", "0.58", "--error-model", "SHIPPED"],
+     r"scene 3d .* is not the scene of the error model .*error_model\.json, 2d"),
+    (["--friction", "0.5", "--phi", "0.8"],
+     r"^wetgran measure: error: no error model of scene mu0\.5 \(dimension 2, friction 0\.5, "
+     r"restitution 1\) is shipped with wetgran \(it ships those of scenes 2d, 3d[^)]*\): the "
+     r"target mode needs an error model of scene mu0\.5; run 'wetgran calibrate --friction "
+     r"0\.5 --phi P --eps E --save-error-model FILE' at your points, then give "
+     r"--error-model FILE$"),
     (["--phi", "0.8", "--error-model", "EM3D"], r"scene 2d .* is not the scene of the error "
                                                 r"model .*em\.json, 3d"),
     (["--friction", "0.5", "--phi", "0.8", "--error-model", "EM3D"],
      r"scene mu0\.5 .* is not the scene of the error model .*em\.json, 3d"),
-], ids=["3d, shipped model", "2d, 3d model", "mu0.5, 3d model"])
+], ids=["3d, disks' model", "mu0.5, none shipped", "2d, 3d model", "mu0.5, 3d model"])
 def test_the_dry_run_refuses_another_scene_in_one_line(
         args: list[str], message: str, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     path = _write(tmp_path, _error_model())
-    args = [str(path) if a == "EM3D" else a for a in args]
+    files = {"EM3D": str(path), "SHIPPED": str(shipped_error_model())}
+    args = [files.get(a, a) for a in args]
     code = main(["measure", *args, "--eps", "0.05", "--target-error", "0.05", "--dry-run"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert re.search(message, err), err
+
+
+@pytest.mark.parametrize("args", [[], ["--error-model", "SHIPPED_3D"]],
+                         ids=["shipped", "named"])
+def test_the_dry_run_of_spheres_plans_from_their_shipped_model(
+        args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """Without --error-model, spheres plan from ``wetgran/data/error_model_3d.json``: at
+    its calibrated point (phi 0.62, eps 0.05, L 8) the model and finite-size terms are
+    measured, as with the file named."""
+    files = {"SHIPPED_3D": str(shipped_error_model(SPHERES))}
+    code = main(["measure", "--dimension", "3", "--phi", "0.62", "--eps", "0.05", "--length",
+                 "8", "--target-error", "0.05", "--dry-run", "--json",
+                 *(files.get(a, a) for a in args)])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    doc = json.loads(out)
+    assert Scene.from_json(doc["scene"]) == SPHERES
+    assert doc["error_model"] == (files["SHIPPED_3D"] if args
+                                  else "wetgran/data/error_model_3d.json")
+    for term, source in (("model", "model default measured at phi 0.62, eps 0.05, L 8"),
+                         ("finite_size", "L 8 against L 16 measured at phi 0.62, eps 0.05")):
+        assert doc["predicted"][term]["status"] == "measured"
+        assert doc["predicted"][term]["source"].startswith(source)
 
 
 def test_the_dry_run_of_spheres_offers_the_calibration_of_their_scene(

@@ -34,6 +34,7 @@ from .options import (
     model_params,
     plan_inputs,
     run_params,
+    scene_of,
     target_mode,
     target_plans,
 )
@@ -138,7 +139,7 @@ def _dry_run(opts: dict[str, Any], command: str, phis: Sequence[float],
     from .target import Unreachable, load_error_model
 
     file = plan_inputs(opts)["error_model"]
-    em = load_error_model(file)
+    em = load_error_model(file, scene_of(opts))
     points: list[tuple[Any, Any]] = []  # (plan or refusal, calibration or None), in order
     for phi in phis:
         for eps in epss:

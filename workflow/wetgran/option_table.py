@@ -208,7 +208,7 @@ OPTIONS: tuple[Option, ...] = (
            "error split and the cost, and exit without running", kind="switch",
            target="needs"),
     Option("error_model", TARGET_GROUP, "target mode: error model file (default: the one "
-           "shipped with wetgran)", kind="path", metavar="JSON", target="needs"),
+           "shipped with wetgran for the scene)", kind="path", metavar="JSON", target="needs"),
     Option("min_seeds", TARGET_GROUP, "target mode: the first round runs at least N >= 3 "
            "seeds; more may be added (not with --seeds, which fixes the number)", kind="int",
            metavar="N", target="needs"),

@@ -215,8 +215,8 @@ def _export_parser(sub: Any) -> None:
     p.add_argument("--error-model", default=None, metavar="JSON",
                    help="re-evaluate the model, finite-size and protocol errors of every "
                         "target point with this error model ('package': the one shipped "
-                        "with wetgran); statistics and extrapolation stay as measured "
-                        "(default: nothing is re-evaluated)")
+                        "with wetgran for the scene); statistics and extrapolation stay as "
+                        "measured (default: nothing is re-evaluated)")
     p.add_argument("--scene", default=None, metavar="NAME",
                    help="export the measurements of this scene alone: 2d (the paper's "
                         "disks), or the end of their names after the box length, e.g. 3d, "
@@ -253,20 +253,21 @@ def _calibrate_parser(sub: Any) -> None:
                         "whose runs are in no runs file are taken from it")
     p.add_argument("--model-out", type=Path, default=None, metavar="FILE",
                    help=f"error model to write (default {CALIBRATED_MODEL}; the shipped "
-                        "wetgran/data/error_model.json only when named here); use it with "
+                        "wetgran/data/error_model.json only when named here, the shipped "
+                        "model of another scene never); use it with "
                         "'wetgran measure --target-error ... --error-model FILE'")
     p.add_argument("--results-out", type=Path, default=None, metavar="TABLE",
                    help="also write the table of the reduction (every study's sigma_y, error, "
                         "seeds, flags, CPU time), which --rows-from reads back")
     point = p.add_argument_group(
         "at one state point", "calibrate the model (and finite-size) term at your own point "
-        "and add it to your error model FILE (a new FILE starts from the shipped model, or "
-        "empty for another scene); --out, --jobs and --reduce-only apply, the options above "
-        "do not")
+        "and add it to your error model FILE (a new FILE starts from the model shipped for "
+        "its scene, or empty where wetgran ships none); --out, --jobs and --reduce-only "
+        "apply, the options above do not")
     point.add_argument("--phi", type=float, default=None, help="packing fraction of the point")
     point.add_argument("--eps", type=float, default=None, help="capillary energy of the point")
     point.add_argument("--save-error-model", type=Path, default=None, metavar="FILE",
-                       help="the error model to add the point to (never the shipped one); "
+                       help="the error model to add the point to (never a shipped one); "
                             "use it with 'wetgran measure --target-error ... --error-model "
                             "FILE'")
     point.add_argument("--models", nargs="+", default=None, metavar="NAME",
@@ -279,8 +280,9 @@ def _calibrate_parser(sub: Any) -> None:
                        help="also the reference's own distance from a converged contact "
                             "model: Verlet C 1000 dt 0.0005 against the reference (8 seeds)")
     point.add_argument("--dimension", type=int, default=None, metavar="D",
-                       help="the scene: 3 for spheres (default 2, disks); a new FILE of a "
-                            "scene other than the paper's starts empty, of that scene")
+                       help="the scene: 3 for spheres (default 2, disks); a new FILE "
+                            "starts from the model shipped for the scene, or empty, of that "
+                            "scene, where wetgran ships none")
     point.add_argument("--friction", type=float, default=None, metavar="MU",
                        help="the scene: Coulomb friction of the contacts (default 0); the "
                             "reference of granular contacts is Verlet dt 0.0005 C 300")
@@ -425,7 +427,8 @@ def scene_of(opts: Mapping[str, Any]) -> Scene:
 PLAN_INPUTS = ("target", "fixed", "jobs", "max_cpu_hours", "min_seeds", "systematics",
                "error_model")
 """The inputs of :func:`wetgran.target.plan` besides the state point, as
-:func:`plan_inputs` gives them (``error_model``: the file, None for the shipped one)."""
+:func:`plan_inputs` gives them (``error_model``: the file, None for the one shipped for
+the scene)."""
 
 
 def plan_inputs(opts: Mapping[str, Any]) -> dict[str, Any]:
@@ -447,13 +450,15 @@ def plan_from(point: tuple[float, float], inputs: Mapping[str, Any],
     inputs (:func:`plan_inputs`, or those stored with an exported target point).
 
     ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
-    the file ``inputs`` names; ``scene``, if given, must be the error model's
-    (:meth:`wetgran.target.ErrorModel.require_scene`), else the plan is of the error
-    model's scene.
+    the file ``inputs`` names (``None``: the one shipped for ``scene``,
+    :func:`wetgran.target.load_error_model`); ``scene``, if given, must be the error
+    model's (:meth:`wetgran.target.ErrorModel.require_scene`), else the plan is of the
+    error model's scene.
     """
     from .target import load_error_model, plan
 
-    em = error_model if error_model is not None else load_error_model(inputs["error_model"])
+    em = (error_model if error_model is not None
+          else load_error_model(inputs["error_model"], scene))
     fixed = dict(inputs["fixed"])
     if "rates" in fixed:
         fixed["rates"] = tuple(float(r) for r in fixed["rates"])
@@ -472,13 +477,15 @@ def target_plans(opts: dict[str, Any], phis: Sequence[float],
     the scene of ``opts`` (:func:`scene_of`), which must be the error model's.
 
     ``error_model`` (a :class:`wetgran.target.ErrorModel`), if given, is used instead of
-    the one ``opts`` names."""
+    the one ``opts`` names (without ``--error-model``: the one shipped for the scene,
+    :func:`wetgran.target.load_error_model`)."""
     from .target import load_error_model
 
     inputs = plan_inputs(opts)
-    em = error_model if error_model is not None else load_error_model(inputs["error_model"])
-    ranks = int(opts.get("ranks_per_run", 1))
     scene = scene_of(opts)
+    em = (error_model if error_model is not None
+          else load_error_model(inputs["error_model"], scene))
+    ranks = int(opts.get("ranks_per_run", 1))
     return [replace(plan_from((phi, eps), inputs, em, scene), ranks_per_run=ranks)
             for phi in phis for eps in epss]
 

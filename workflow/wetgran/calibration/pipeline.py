@@ -6,12 +6,13 @@
 calibration continues where it stopped), reduces the stored runs
 (:func:`wetgran.calibration.reduction.reduce_rows`) and writes the error model and,
 if asked, the table of the reduction, both atomically.  The error model shipped with
-the package (:func:`shipped_error_model`) is written only when it is named explicitly.
+the package for the paper's scene (:func:`wetgran.target.shipped.shipped_error_model`)
+is written only when it is named explicitly, and that of another scene never
+(:func:`check_model_out`).
 """
 
 from __future__ import annotations
 
-import importlib.resources
 import subprocess
 import sys
 from collections.abc import Mapping, Sequence
@@ -20,35 +21,34 @@ from typing import Any
 
 from ..orchestrate.measure import measure
 from ..phase_data import write_json_atomic
+from ..scene import PAPER_SCENE
 from ..storage import ResultsFile
+from ..target.shipped import shipped_scene
 from .reduction import COMMAND, Calibration, Runs, reduce_rows, table_rows
 from .studies import RecordStudy, Study, studies
 
 
-def shipped_error_model() -> Path:
-    """The error model shipped with the package, ``wetgran/data/error_model.json`` (the
-    file :func:`wetgran.target.load_error_model` reads by default)."""
-    return Path(str(importlib.resources.files("wetgran") / "data" / "error_model.json"))
-
-
-def is_shipped(path: str | Path) -> bool:
-    """Whether ``path`` is the error model shipped with the package."""
-    return Path(path).resolve() == shipped_error_model().resolve()
-
-
 def check_model_out(path: str | Path, *, allow_shipped: bool = False) -> None:
-    """Refuse to write the shipped error model unless ``allow_shipped``.
+    """Refuse to write a shipped error model: that of another scene than the paper's
+    always (the calibration studies make a model of the paper's disks), the paper's
+    (:func:`wetgran.target.shipped.shipped_error_model`) unless ``allow_shipped``.
 
     Raises
     ------
     ValueError
-        If ``path`` is the shipped error model and ``allow_shipped`` is false.
+        If ``path`` is a shipped error model (:func:`wetgran.target.shipped.is_shipped`)
+        of another scene than the paper's, or the paper's and ``allow_shipped`` is false.
     """
-    if is_shipped(path) and not allow_shipped:
-        raise ValueError(f"'{path}' is the error model shipped with wetgran, which is "
-                         "written only when named with --model-out: name it there to "
-                         "replace it, or write another file and pass it to 'wetgran measure "
-                         "--target-error ... --error-model FILE'")
+    scene = shipped_scene(path)
+    if scene is None or (scene == PAPER_SCENE and allow_shipped):
+        return
+    written = ("which is written only when named with --model-out: name it there to "
+               "replace it, or write" if scene == PAPER_SCENE else
+               f"of scene {scene.name}, which the calibration of the paper's disks never "
+               "writes: write")
+    raise ValueError(f"'{path}' is the error model shipped with wetgran, {written} another "
+                     "file and pass it to 'wetgran measure --target-error ... --error-model "
+                     "FILE'")
 
 
 def write_error_model(model: Mapping[str, Any], path: str | Path, *,
@@ -58,8 +58,8 @@ def write_error_model(model: Mapping[str, Any], path: str | Path, *,
     Raises
     ------
     ValueError
-        If ``path`` is the shipped error model and ``allow_shipped`` is false
-        (:func:`check_model_out`), or the model holds NaN.
+        If ``path`` is a shipped error model :func:`check_model_out` refuses, or the
+        model holds NaN.
     OSError
         If the directory does not exist or is not writable.
     """

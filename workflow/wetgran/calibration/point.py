@@ -8,13 +8,13 @@ points), with ``finite_size`` the reference at L = 40 and with ``converged`` the
 converged model's stand-in (Verlet C 1000, dt 0.0005); it reduces them with the
 rules of the full calibration (:func:`wetgran.calibration.reduction.model_bias_at`,
 :func:`~wetgran.calibration.reduction.finite_size_at`) and adds the entries to the
-error model ``FILE`` (:func:`add_point`; a new file starts from the shipped model),
-which ``wetgran measure --target-error ... --error-model FILE`` reads.  The shipped
-model itself is never changed.  In a scene other than the paper's (``--dimension 3``,
-``--friction``, ``--restitution``) the studies are of that scene, against its reference
-(:func:`wetgran.calibration.studies.scene_reference`), in its box
-(:func:`~wetgran.calibration.studies.scene_length`, or ``--length``), and a new file
-starts empty, of that scene (:func:`new_scene_model`).
+error model ``FILE`` (:func:`add_point`; a new file starts from the model shipped for
+its scene), which ``wetgran measure --target-error ... --error-model FILE`` reads.  A
+shipped model itself is never changed.  In a scene other than the paper's
+(``--dimension 3``, ``--friction``, ``--restitution``) the studies are of that scene,
+against its reference (:func:`wetgran.calibration.studies.scene_reference`), in its box
+(:func:`~wetgran.calibration.studies.scene_length`, or ``--length``), and a new file of
+a scene wetgran ships no model of starts empty, of that scene (:func:`new_scene_model`).
 
 Where a target plan's model or finite-size term is not measured, :func:`calibration_offer`
 prices this calibration (the planner's cost of a seed, :func:`wetgran.target.seed_cost`,
@@ -45,7 +45,8 @@ from ..target import (
     seed_cost,
 )
 from ..target.error_model import close
-from .pipeline import is_shipped, run_study, shipped_error_model, write_error_model
+from ..target.shipped import is_shipped, shipped_error_model
+from .pipeline import run_study, write_error_model
 from .reduction import (
     BY_MODEL,
     Runs,
@@ -122,17 +123,18 @@ def _same(a: Mapping[str, Any], b: Mapping[str, Any], keys: Sequence[str]) -> bo
 
 
 def new_scene_model(scene: Scene, length: float) -> dict[str, Any]:
-    """The start of an error model of a scene other than the paper's: its ``scene``, its
-    reference (:func:`~wetgran.calibration.studies.scene_reference` in the box
-    ``length``, quick ladder) and the planner's ladder rule, with no entry yet
-    (:func:`add_point` adds them; the target mode reads the file once a point is in).
+    """The start of an error model of a scene wetgran ships no model of (a scene other
+    than the paper's): its ``scene``, its reference
+    (:func:`~wetgran.calibration.studies.scene_reference` in the box ``length``, quick
+    ladder) and the planner's ladder rule, with no entry yet (:func:`add_point` adds
+    them; the target mode reads the file once a point is in).
 
-    Nothing is taken from the shipped model, whose entries are of disks: the seed
-    scatter is the reference's at each calibrated point, and the planner's first rungs
-    are those of the reference ladder (strain 2 per rate, transient 0.5), whose
-    protocol term is zero by definition (no other ladder is calibrated in the scene);
-    ``block_factor`` keeps the rule's default 1, below the disks' measured 1.7 (a
-    rung extends sooner).
+    Nothing is taken from the shipped model of the disks, whose entries are not the
+    scene's: the seed scatter is the reference's at each calibrated point, and the
+    planner's first rungs are those of the reference ladder (strain 2 per rate,
+    transient 0.5), whose protocol term is zero by definition (no other ladder is
+    calibrated in the scene); ``block_factor`` keeps the rule's default 1, below the
+    disks' measured 1.7 (a rung extends sooner).
     """
     ref = scene_reference(scene)
     strain, transient = QUICK.strain_per_rate[0], QUICK.transient_strain
@@ -156,8 +158,8 @@ def _check_scene(doc: Mapping[str, Any], scene: Scene, name: str) -> None:
     if have != scene:
         raise ValueError(f"the error model {name} is of scene {have.name} ({have.label}): a "
                          f"point of scene {scene.name} ({scene.label}) cannot be added to it; "
-                         "give another --save-error-model FILE (a new one starts empty, of "
-                         f"scene {scene.name})")
+                         "give another --save-error-model FILE (a new one starts from the "
+                         f"model shipped for scene {scene.name}, or empty where there is none)")
 
 
 def _model_entry(doc: dict[str, Any], mod: ContactModel,
@@ -270,8 +272,9 @@ def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int 
                     ) -> tuple[ErrorModel, list[str]]:
     """Run the :func:`point_studies` not stored in ``out`` (unless ``reduce_only``),
     reduce them and add their entries to the error model ``save`` (:func:`add_point`),
-    written atomically.  A ``save`` that does not exist starts from the shipped model in
-    the paper's scene, and from :func:`new_scene_model` in another ``scene``.
+    written atomically.  A ``save`` that does not exist starts from the model shipped for
+    ``scene`` (:func:`wetgran.target.shipped.shipped_error_model`), and from
+    :func:`new_scene_model` in a scene wetgran ships none of.
 
     Returns
     -------
@@ -281,18 +284,19 @@ def calibrate_point(phi: float, eps: float, out: Path, save: Path, *, jobs: int 
     Raises
     ------
     ValueError
-        For bad input (:func:`point_studies`), a ``save`` that is the shipped model, a
+        For bad input (:func:`point_studies`), a ``save`` that is a shipped model, a
         ``save`` that is not an error model or is of another scene, or nothing to add
         (:func:`add_point`).
     """
     if is_shipped(save):
-        raise ValueError(f"--save-error-model '{save}' is the error model shipped with "
+        raise ValueError(f"--save-error-model '{save}' is an error model shipped with "
                          "wetgran, which a calibration at one point never changes: name "
-                         "another FILE (a new one starts from the shipped model)")
+                         "another FILE (a new one starts from the shipped model of its scene)")
     studies = point_studies(phi, eps, models, finite_size, converged, scene, length)
     box = studies[0].length
-    if save.exists() or scene == PAPER_SCENE:
-        base_path = save if save.exists() else shipped_error_model()
+    shipped = shipped_error_model(scene)
+    if save.exists() or shipped.is_file():
+        base_path = save if save.exists() else shipped
         load_error_model(base_path)  # a bad file is refused before any run
         base = json.loads(base_path.read_text())
         _check_scene(base, scene, f"'{save}'")  # before any run
@@ -458,8 +462,8 @@ def calibration_offer(at: Planned, error_model: ErrorModel, file: str | Path | N
     Each study's
     cost is the planner's (:func:`wetgran.target.seed_cost`) with the cost per atom-step
     of :func:`cost_per_atom_step`, summed over its seeds.  The command adds the
-    point to the ``file`` ``error_model`` was read from (``None``: the shipped model)
-    unless it is the shipped one, else to ``new_file``; its studies are of the error
+    point to the ``file`` ``error_model`` was read from (``None``: the shipped model of
+    its scene) unless it is a shipped one, else to ``new_file``; its studies are of the error
     model's scene, in its reference box
     (:attr:`~wetgran.target.ErrorModel.default_length`).
     """

@@ -138,7 +138,8 @@ def measure_command(params: Sequence[Mapping[str, Any]],
 
 
 SHIPPED_ERROR_MODEL = "wetgran/data/error_model.json"
-"""How a target record names the error model shipped in the package."""
+"""How a target record names the error model shipped for the paper's scene (that of any
+scene: :func:`wetgran.target.shipped.shipped_name`)."""
 
 
 def target_command(record: Mapping[str, Any], phi: float, eps: float,
@@ -150,7 +151,8 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
     ``--target-error``, every fixed setting as given, ``--first-seed``,
     ``--min-seeds``, ``--systematics``, ``--max-cpu-hours``, ``--dump-frames``,
     the error model
-    (``--error-model`` unless it is the one shipped with this wetgran version) and,
+    (``--error-model`` unless it is one shipped with this wetgran version, which the
+    command then reads for the scene of its options) and,
     for a scene other than the paper's (the record's ``scene``), the options of the
     scene (:attr:`wetgran.scene.Scene.flags`).
 
@@ -169,6 +171,7 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
         The command, or None and the reason it cannot be written.
     """
     from ..results.schema import measurement_key
+    from ..target.shipped import names_shipped
 
     if "fixed_values" not in record:
         return None, ("the target record predates fixed_values (the values of the fixed "
@@ -185,7 +188,7 @@ def target_command(record: Mapping[str, Any], phi: float, eps: float,
              "max_cpu_hours": record.get("max_cpu_hours"),
              # the shear-banding flag (a stop) depends on the frames
              "dump_frames": record.get("dump_frames"),
-             "error_model": None if model_file == SHIPPED_ERROR_MODEL else model_file}
+             "error_model": None if names_shipped(model_file) else model_file}
     args = ["wetgran", "measure"]
     for key, value in given.items():
         if value is not None:
@@ -202,9 +205,11 @@ def plan_inputs_of(record: Mapping[str, Any]) -> dict[str, Any] | None:
     from its record; None for a record that does not hold them all (one before
     ``fixed_values``, or one whose error model was passed as an object, not a file).
 
-    ``error_model`` is the file the record names, None for the one shipped with the
-    wetgran version that measured it (as in :func:`target_command`).
+    ``error_model`` is the file the record names, None for one shipped with the wetgran
+    version that measured it (that of the record's scene, as in :func:`target_command`).
     """
+    from ..target.shipped import names_shipped
+
     model_file = str(record.get("error_model") or "")
     if "fixed_values" not in record or not model_file:
         return None
@@ -213,7 +218,7 @@ def plan_inputs_of(record: Mapping[str, Any]) -> dict[str, Any] | None:
             "max_cpu_hours": record.get("max_cpu_hours"),
             "min_seeds": record["settings"].get("min_seeds"),
             "systematics": str(record.get("systematics", "count")),
-            "error_model": None if model_file == SHIPPED_ERROR_MODEL else model_file}
+            "error_model": None if names_shipped(model_file) else model_file}
 
 
 def target_fields(record: Mapping[str, Any]) -> dict[str, Any]:

@@ -281,7 +281,8 @@ def build_document(sources: Iterable[str | os.PathLike[str]], *,
         ``None`` (default): nothing is re-evaluated.  Otherwise the error model whose
         model, finite-size and protocol terms replace those of every target point
         (:func:`resplit`): a :class:`wetgran.target.ErrorModel`, a path, or
-        :data:`PACKAGE_ERROR_MODEL` (``"package"``) for the one shipped in the package.
+        :data:`PACKAGE_ERROR_MODEL` (``"package"``) for the one shipped in the package for
+        the document's scene.
     scene
         ``None`` (default): every measurement of the sources, which must be of one
         scene.  Otherwise the measurements of this scene alone (the others are left

@@ -16,8 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..flags import is_no_plateau, is_target_not_met, target_not_met
 from ..options import PLAN_INPUTS, plan_from, plan_inputs, target_options
-from ..scene import Scene
-from .commands import SHIPPED_ERROR_MODEL
+from ..scene import PAPER_SCENE, Scene, one_scene
 from .common import clean, document_path, number
 from .fits import scaling_fits
 
@@ -40,8 +39,8 @@ __all__ = [
 # --------------------------------------------------------------------------------------
 
 PACKAGE_ERROR_MODEL = "package"
-"""The name that selects the error model shipped in the package (``--error-model package``;
-a file of that name is given as ``./package``)."""
+"""The name that selects the error model shipped in the package for the document's scene
+(``--error-model package``; a file of that name is given as ``./package``)."""
 SPLIT_KEYS = ("value", "status", "measured", "source")
 """The fields of each term of an exported ``target.split``."""
 _TERM_SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent", "length")
@@ -49,35 +48,40 @@ _TERM_SETTINGS = ("integrator", "dt", "C", "exponent", "dt_rate", "dt_exponent",
 transient and adaptivity, which the protocol term depends on)."""
 
 
-def error_model_record(error_model: ErrorModel | str | os.PathLike[str]
-                       ) -> tuple[ErrorModel, dict[str, Any]]:
+def error_model_record(error_model: ErrorModel | str | os.PathLike[str],
+                       scene: Scene = PAPER_SCENE) -> tuple[ErrorModel, dict[str, Any]]:
     """The error model and how a document names it: ``{"path", "sha256", "source"}``.
 
     Parameters
     ----------
     error_model
-        A path, :data:`PACKAGE_ERROR_MODEL` (the one shipped in the package, named
-        ``wetgran/data/error_model.json`` as in the target records), or a
+        A path, :data:`PACKAGE_ERROR_MODEL` (the one shipped in the package for
+        ``scene``, named as in the target records:
+        :func:`wetgran.target.shipped.shipped_name`), or a
         :class:`wetgran.target.ErrorModel` (its ``sha256`` is then null: the object has
         no file).
+    scene
+        The scene of the document: which shipped model :data:`PACKAGE_ERROR_MODEL`
+        selects.
 
     Raises
     ------
     ValueError
-        If the file cannot be read or is not a valid error model (one line).
+        If the file cannot be read or is not a valid error model, or wetgran ships no
+        error model of ``scene`` (one line).
     """
     import hashlib
-    import importlib.resources
 
     from ..target import ErrorModel, load_error_model
+    from ..target.shipped import shipped_error_model, shipped_name
 
     if isinstance(error_model, ErrorModel):
         return error_model, {"path": error_model.path or None, "sha256": None,
                              "source": error_model.source}
     if str(error_model) == PACKAGE_ERROR_MODEL:
-        em = load_error_model(None)
-        data = (importlib.resources.files("wetgran") / "data" / "error_model.json").read_bytes()
-        name = SHIPPED_ERROR_MODEL
+        em = load_error_model(None, scene)
+        data = shipped_error_model(scene).read_bytes()
+        name = shipped_name(scene)
     else:
         em = load_error_model(error_model)  # the readable one-line errors
         data, name = Path(error_model).read_bytes(), document_path(error_model)
@@ -187,7 +191,7 @@ def replan(entry: Mapping[str, Any], error_model: ErrorModel) -> Plan:
         return p
     # a setting chosen by the planner: it must be the one chosen for the measurement
     try:
-        original = load_error_model(own)
+        original = load_error_model(own, scene)
     except ValueError as exc:
         raise ValueError(f"point {key}: {its} leave{verb_s} settings to the planner, and its "
                          f"own error model is needed to check them: {exc}") from None
@@ -270,8 +274,11 @@ def _resplit_point(entry: Mapping[str, Any], em: ErrorModel, info: Mapping[str, 
 def resplit_points(points: Sequence[Mapping[str, Any]],
                     error_model: ErrorModel | str | os.PathLike[str]
                     ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """The points with re-evaluated systematic terms and the document's ``error_model``."""
-    em, info = error_model_record(error_model)
+    """The points (of one scene) with re-evaluated systematic terms and the document's
+    ``error_model``."""
+    scene = one_scene((str(p["key"]) for p in points), "the document",
+                      "re-evaluate one scene per document")
+    em, info = error_model_record(error_model, scene)
     out, skipped, changed = [], {}, []
     for entry in points:
         new, why = _resplit_point(entry, em, info)

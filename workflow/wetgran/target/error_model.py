@@ -1,7 +1,8 @@
 """The error model of the target mode: its file, the systematic terms and their estimate.
 
 :class:`ErrorModel` is the measured error model of the speed-against-accuracy study
-(package data ``wetgran/data/error_model.json``, schema in
+(package data ``wetgran/data/error_model.json`` for the paper's disks, one file per
+other calibrated scene: :mod:`wetgran.target.shipped`; schema in
 ``docs/reference/error_model.md``), read and validated by :func:`load_error_model`; it
 estimates the model, finite-size and protocol terms (:class:`ErrorTerm`) at a point,
 and predicts the seed scatter the planner (:mod:`wetgran.target.planner`) needs.
@@ -9,7 +10,6 @@ and predicts the seed scatter the planner (:mod:`wetgran.target.planner`) needs.
 
 from __future__ import annotations
 
-import importlib.resources
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -21,6 +21,7 @@ from ..params import IntegrationParams, ModelParams, preset
 from ..reduce.offsets import MIN_POINTS
 from ..scene import PAPER_SCENE, Scene
 from .interpolation import TermSurface
+from .shipped import calibrate_command, not_shipped, shipped_error_model, shipped_name
 from .terms import (
     BiasEntry,
     ErrorTerm,
@@ -323,12 +324,10 @@ class ErrorModel:
         """
         if scene == self.scene:
             return
-        calibrate = " ".join(filter(None, ("wetgran calibrate", scene.flags,
-                                           "--phi P --eps E --save-error-model FILE")))
-        fix = (f"run '{calibrate}' at your points, then give --error-model FILE"
-               if scene != PAPER_SCENE else
-               f"leave out --error-model (the shipped model is of the paper's disks) or give "
-               f"a file that '{calibrate}' wrote")
+        calibrate = calibrate_command(scene)
+        fix = (f"leave out --error-model (wetgran ships an error model of scene {scene.name}) "
+               f"or give a file that '{calibrate}' wrote" if shipped_error_model(scene).is_file()
+               else f"run '{calibrate}' at your points, then give --error-model FILE")
         raise ValueError(f"scene {scene.name} ({scene.label}) is not the scene of the error "
                          f"model {self.path or '(dict)'}, {self.scene.name} ({self.scene.label}): "
                          f"the target mode needs an error model of scene {scene.name}; {fix}")
@@ -688,17 +687,26 @@ def _scene(obj: Any) -> Scene:
     return Scene.from_json(obj)
 
 
-def load_error_model(path: str | Path | None = None) -> ErrorModel:
-    """Read the error model (default: the one shipped in the package).
+def load_error_model(path: str | Path | None = None, scene: Scene | None = None
+                     ) -> ErrorModel:
+    """Read the error model ``path``; without one, the error model shipped for ``scene``
+    (default the paper's): :func:`wetgran.target.shipped.shipped_error_model`.
+
+    A given ``path`` is read whatever its scene (the planner checks it against the scene
+    of the runs: :meth:`ErrorModel.require_scene`).
 
     Raises
     ------
     ValueError
-        If the file cannot be read or is not a valid error model.
+        If the file cannot be read or is not a valid error model, or no ``path`` is given
+        and wetgran ships no error model of ``scene`` (:func:`~wetgran.target.shipped.not_shipped`).
     """
     if path is None:
-        resource = importlib.resources.files("wetgran") / "data" / "error_model.json"
-        text, name = resource.read_text(), "wetgran/data/error_model.json"
+        scene = PAPER_SCENE if scene is None else scene
+        file = shipped_error_model(scene)
+        if not file.is_file():
+            raise ValueError(not_shipped(scene))
+        text, name = file.read_text(), shipped_name(scene)
     else:
         try:
             text, name = Path(path).read_text(), str(path)
@@ -709,4 +717,3 @@ def load_error_model(path: str | Path | None = None) -> ErrorModel:
     except json.JSONDecodeError as exc:
         raise ValueError(f"error model '{name}' is not valid JSON: {exc}") from None
     return ErrorModel.from_dict(data, path=name)
-

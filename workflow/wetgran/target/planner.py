@@ -493,7 +493,8 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
         number of seeds, ``rates`` a tuple, ``preset`` a preset name that fixes the
         ladder).  They are kept; their error terms are still reported.
     error_model
-        Default :func:`load_error_model` (the shipped one).
+        Default :func:`load_error_model` of ``scene`` (the one shipped for it:
+        :func:`wetgran.target.shipped.shipped_error_model`; the paper's for ``None``).
     jobs
         Parallel runs (for the wall-time estimate).
     max_cpu_hours
@@ -522,12 +523,13 @@ def plan(point: StatePoint | tuple[float, float], target: float, *,
     ------
     ValueError
         For an invalid target or budget, unknown fixed keys, a ``scene`` that is not the
-        error model's, or fixed settings that make the target unreachable (one line
-        naming the value and the fix).
+        error model's or, without ``error_model``, one wetgran ships no model of, or
+        fixed settings that make the target unreachable (one line naming the value and
+        the fix).
     """
     target = _check_target(target)
     budget = _check_budget(max_cpu_hours)
-    em = error_model or load_error_model()
+    em = error_model or load_error_model(scene=scene)
     if scene is not None:
         em.require_scene(scene)
     fixed = dict(fixed or {})
