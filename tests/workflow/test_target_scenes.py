@@ -18,7 +18,7 @@ import pytest
 from wetgran.cli import main
 from wetgran.options import plan_from
 from wetgran.params import n_particles
-from wetgran.phase_data import plan_inputs_of, target_command
+from wetgran.phase_data import plan_inputs_of, replan, target_command
 from wetgran.scene import PAPER_SCENE, Scene
 from wetgran.target import ErrorModel, load_error_model, plan
 from wetgran.target.shipped import shipped_error_model
@@ -232,6 +232,16 @@ def test_the_command_of_a_point_planned_from_the_shipped_spheres_names_no_file()
     inputs = plan_inputs_of(record)
     assert inputs is not None and inputs["error_model"] is None
     assert plan_from((0.62, 0.05), inputs, scene=SPHERES).to_dict() == p.to_dict()
+    # re-evaluated with a copy of that model: the settings left to the planner are checked
+    # against the point's own model, the shipped one of its scene
+    entry = {"key": "phi0.62_eps0.05_L8_3d", "phi": 0.62, "eps": 0.05, "length": 8.0,
+             "target": {"plan_inputs": inputs}}
+    copy = ErrorModel.from_dict(json.loads(shipped_error_model(SPHERES).read_text()),
+                                path="copy.json")
+    again = replan(entry, copy)
+    assert again.error_model_path == "copy.json"
+    assert {t: again.terms[t].value for t in again.terms} == \
+        {t: p.terms[t].value for t in p.terms}
 
 
 # ---------------------------------------------------------------------- the dry run

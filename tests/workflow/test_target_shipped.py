@@ -12,7 +12,7 @@ import pytest
 
 from wetgran.phase_data import PACKAGE_ERROR_MODEL, error_model_record
 from wetgran.scene import PAPER_SCENE, Scene
-from wetgran.target import load_error_model
+from wetgran.target import load_error_model, plan
 from wetgran.target.shipped import (
     is_shipped,
     names_shipped,
@@ -75,6 +75,13 @@ def test_the_package_model_of_a_document_is_that_of_its_scene(scene: Scene) -> N
     assert em.scene == scene and info["path"] == shipped_name(scene)
     assert info["sha256"] == hashlib.sha256(data).hexdigest()
     assert info["source"] == json.loads(data)["source"]
+
+
+def test_the_planner_of_a_scene_reads_its_shipped_model() -> None:
+    """:func:`wetgran.target.plan` without an error model plans spheres from theirs."""
+    p = plan((0.62, 0.05), 0.1, scene=SPHERES)
+    assert p.error_model_path == shipped_name(SPHERES)
+    assert p.terms["model"].status == "measured"
 
 
 def test_a_scene_without_a_shipped_model_is_refused_in_one_line() -> None:
