@@ -573,6 +573,10 @@ def report(results: dict[str, Any], study: Study = STUDIES["2d"]) -> str:
     if REFERENCE not in done:
         raise SystemExit("the reference setting is not finished yet: run the study first")
     ref = done[REFERENCE]
+    if not _finite(ref["sigma_y"]):
+        raise SystemExit(f"the reference ({ref['setting']['label']}) has no sigma_y (flags "
+                         f"{', '.join(ref.get('flags', [])) or 'none'}): no bias can be "
+                         "measured against it; nothing to report")
     rows = []
     for name in order:
         if name in done and done[name]["setting"]["knob"] != "lead" \

@@ -144,3 +144,12 @@ def test_percent_size(x: float, text: str) -> None:
                                             ("mu0.1", "docs/validation/accuracy_scenes.md")])
 def test_page_of_a_study(name: str, page: str) -> None:
     assert acc.STUDIES[name].page == page
+
+
+def test_report_refuses_a_reference_without_sigma_y() -> None:
+    """A study whose reference has no yield stress has no bias to report: one line."""
+    study = acc.STUDIES["mu0.1"]
+    ref = {"setting": {"label": "reference: Verlet dt 5e-4, 6 seeds"},
+           "sigma_y": float("nan"), "sigma_y_err": float("nan"), "flags": ["Syy:no_plateau"]}
+    with pytest.raises(SystemExit, match="has no sigma_y .flags Syy:no_plateau."):
+        acc.report({"settings": {acc.REFERENCE: ref}}, study)
