@@ -16,6 +16,7 @@ from typing import Any
 from ..option_table import OPTIONS, TARGET_FIXABLE, option
 from ..params import PRESETS, RunParams
 from ..scene import PAPER_SCENE, Scene
+from ..target.shipped import shipped_name
 
 __all__ = [
     "SHIPPED_ERROR_MODEL",
@@ -137,7 +138,7 @@ def measure_command(params: Sequence[Mapping[str, Any]],
     return shlex.join(args), None
 
 
-SHIPPED_ERROR_MODEL = "wetgran/data/error_model.json"
+SHIPPED_ERROR_MODEL = shipped_name(PAPER_SCENE)
 """How a target record names the error model shipped for the paper's scene (that of any
 scene: :func:`wetgran.target.shipped.shipped_name`)."""
 
